@@ -1,0 +1,13 @@
+"""flexarm: model, simulate and control flexible robots.
+
+Layers (imports point down only)::
+
+    cli, report, sweep        user-facing
+    reproduce                 one module per published study
+    scenario                  TOML experiment files -> validated objects
+    sim                       sampled-data closed loop, Result
+    control, paths            controllers, references and geometric paths
+    models                    plants
+"""
+
+__version__ = "0.1.0"

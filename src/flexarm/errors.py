@@ -1,0 +1,60 @@
+"""Exception classes of flexarm.
+
+Every error a user can cause by bad input is one of these; messages name the
+field or signal and give expected versus actual values.
+"""
+
+
+class FlexarmError(Exception):
+    """Base class of all flexarm errors."""
+
+
+class ParameterError(FlexarmError, ValueError):
+    """A physical or controller parameter is invalid (negative stiffness, singular inertia...)."""
+
+
+class ShapeError(FlexarmError, ValueError):
+    """An array has the wrong shape; the message gives expected and actual shapes."""
+
+
+class ScenarioError(FlexarmError, ValueError):
+    """A scenario file or override is invalid; the message names the field."""
+
+
+class WorkspaceError(FlexarmError, ValueError):
+    """A pose or path point is outside the reachable workspace or at a singularity."""
+
+
+class TrajectoryError(FlexarmError, ValueError):
+    """A reference or path cannot be used as asked (not smooth enough, wrong size...)."""
+
+
+class SensorError(FlexarmError, ValueError):
+    """A controller asks for a signal the configured sensors do not provide."""
+
+
+class DivergenceError(FlexarmError, RuntimeError):
+    """The closed loop diverged (NaN or blow-up).
+
+    Attributes
+    ----------
+    t : float
+        Time of detection, s.
+    state : numpy.ndarray
+        Last finite state before detection (or the offending one).
+    partial : object or None
+        The :class:`flexarm.sim.Result` of the samples computed before divergence.
+    """
+
+    def __init__(self, message, t=None, state=None, partial=None):
+        super().__init__(message)
+        self.t = t
+        self.state = state
+        self.partial = partial
+
+
+def check_shape(name, array, shape):
+    """Raise :class:`ShapeError` naming ``name`` unless ``array.shape == shape``."""
+    if tuple(array.shape) != tuple(shape):
+        raise ShapeError(f"{name}: expected shape {tuple(shape)}, got {tuple(array.shape)}")
+    return array

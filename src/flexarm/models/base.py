@@ -1,0 +1,117 @@
+"""The interface every plant and every rigid-body model implements."""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+import numpy as np
+
+
+class RigidDynamics(ABC):
+    """Rigid serial-chain dynamics ``M(q) ddq + C(q, dq) dq + g(q) = tau``.
+
+    Implemented by the Pinocchio-backed :class:`~flexarm.models.rigid_arm.RigidArm`
+    and by closed forms such as :class:`~flexarm.models.planar2r.GeTwoLinkArm`.
+    All arrays are in SI units; ``q`` and ``dq`` have size ``n``.
+    """
+
+    n: int
+
+    @abstractmethod
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """Link inertia matrix M(q), shape (n, n), kg m^2."""
+
+    @abstractmethod
+    def coriolis_matrix(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        """Coriolis/centripetal matrix C(q, dq) with dM/dt - 2C skew, shape (n, n)."""
+
+    @abstractmethod
+    def gravity(self, q: np.ndarray) -> np.ndarray:
+        """Gravity torque g(q), shape (n,), N m."""
+
+    def coriolis(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        """C(q, dq) dq, shape (n,), N m."""
+        return self.coriolis_matrix(q, dq) @ dq
+
+    def bias(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        """C(q, dq) dq + g(q), shape (n,), N m."""
+        return self.coriolis(q, dq) + self.gravity(q)
+
+    def inverse_dynamics(self, q, dq, ddq) -> np.ndarray:
+        """tau = M(q) ddq + C(q, dq) dq + g(q), shape (n,)."""
+        return self.mass_matrix(q) @ ddq + self.bias(q, dq)
+
+    @abstractmethod
+    def potential_energy(self, q: np.ndarray) -> float:
+        """Gravitational potential energy, J (zero level is the model's own)."""
+
+    def kinetic_energy(self, q: np.ndarray, dq: np.ndarray) -> float:
+        """1/2 dq^T M(q) dq, J."""
+        return 0.5 * float(dq @ self.mass_matrix(q) @ dq)
+
+    def compiled(self):
+        """Numba-compiled closed form, or None.
+
+        Returns ``(mass_matrix_fn, bias_fn, params)`` where ``mass_matrix_fn(q, params)``
+        and ``bias_fn(q, dq, params)`` are ``numba.njit`` functions and ``params`` a float
+        array. Plants built on this arm then integrate entirely in compiled code.
+        """
+        return None
+
+
+class Plant(ABC):
+    """A continuous-time plant ``dx/dt = f(t, x, u, w)``.
+
+    Subclasses define the state layout (``state_labels``), the inputs
+    (``input_labels``, actuator torques/forces) and the disturbance inputs
+    (``disturbance_labels``, external torques/forces ``w``). ``outputs(x)`` returns
+    every signal a sensor may read, by name.
+    """
+
+    state_labels: tuple[str, ...]
+    state_units: tuple[str, ...]
+    input_labels: tuple[str, ...]
+    disturbance_labels: tuple[str, ...] = ()
+
+    @property
+    def n_states(self) -> int:
+        return len(self.state_labels)
+
+    @property
+    def n_inputs(self) -> int:
+        return len(self.input_labels)
+
+    @property
+    def n_disturbances(self) -> int:
+        return len(self.disturbance_labels)
+
+    @abstractmethod
+    def dynamics(self, t: float, x: np.ndarray, u: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """State derivative, shape (n_states,)."""
+
+    @abstractmethod
+    def outputs(self, x: np.ndarray) -> dict[str, np.ndarray]:
+        """Every measurable signal of state ``x``, by name (e.g. ``q``, ``theta``, ``tip``)."""
+
+    def output_units(self) -> dict[str, str]:
+        """Units of the signals of :meth:`outputs`, by name."""
+        return {}
+
+    def energy(self, x: np.ndarray) -> float:
+        """Total mechanical energy, J. Plants without one raise NotImplementedError."""
+        raise NotImplementedError(f"{type(self).__name__} defines no energy")
+
+    def fastest_mode_rad_s(self, x: np.ndarray | None = None) -> float:
+        """Estimate of the fastest natural frequency, rad/s, used to choose RK4 substeps."""
+        return 100.0
+
+    def compiled_rhs(self):
+        """Numba-compiled right-hand side, or None.
+
+        Returns ``(f, params)`` with ``f(x, u, w, params) -> dx`` an ``numba.njit``
+        function; the simulator then runs the substep loop in compiled code.
+        """
+        return None
+
+    def zero_disturbance(self) -> np.ndarray:
+        return np.zeros(self.n_disturbances)

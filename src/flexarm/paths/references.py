@@ -1,0 +1,144 @@
+"""Joint-space time references ``q_d(t)`` with exact derivatives.
+
+A reference answers :meth:`Reference.evaluate` with the stacked derivatives
+``[q_d, dq_d, ddq_d, ...]`` up to a requested order. Each reference states how
+many derivatives exist (``smoothness``); asking for more raises
+:class:`~flexarm.errors.TrajectoryError`, so a controller that needs, say, the
+4th derivative cannot silently run on a C2 reference.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from math import comb, factorial
+
+import numpy as np
+
+from flexarm.errors import ParameterError, TrajectoryError
+
+
+class Reference(ABC):
+    """A time reference of dimension ``n``."""
+
+    n: int
+    #: Highest derivative order that exists and is continuous (math.inf for analytic).
+    smoothness: float = math.inf
+
+    def evaluate(self, t: float, order: int = 2) -> np.ndarray:
+        """Derivatives ``0..order`` at time ``t``, shape (order + 1, n)."""
+        if order > self.smoothness:
+            raise TrajectoryError(
+                f"{type(self).__name__}: derivative of order {order} requested, but the "
+                f"reference is only C{int(self.smoothness)}; use a smoother reference"
+            )
+        return self._evaluate(float(t), int(order))
+
+    def __call__(self, t: float) -> np.ndarray:
+        """Position ``q_d(t)``, shape (n,)."""
+        return self.evaluate(t, 0)[0]
+
+    @abstractmethod
+    def _evaluate(self, t: float, order: int) -> np.ndarray: ...
+
+    def sample(self, t: np.ndarray, order: int = 0) -> np.ndarray:
+        """Derivatives at many times, shape (len(t), order + 1, n)."""
+        return np.stack([self.evaluate(ti, order) for ti in np.asarray(t, float)])
+
+
+class Constant(Reference):
+    """Set point ``q_d(t) = value``."""
+
+    def __init__(self, value):
+        self.value = np.atleast_1d(np.asarray(value, float))
+        self.n = self.value.size
+
+    def _evaluate(self, t, order):
+        out = np.zeros((order + 1, self.n))
+        out[0] = self.value
+        return out
+
+
+class Sinusoid(Reference):
+    """``q_d(t) = offset + amplitude * sin(omega t + phase)``, element-wise.
+
+    Examples
+    --------
+    >>> r = Sinusoid(amplitude=[0.1, 0.1], omega_rad_s=10.0, phase_rad=np.pi / 6)
+    >>> np.round(r.evaluate(0.0, 1), 4)
+    array([[0.05 , 0.05 ],
+           [0.866, 0.866]])
+    """
+
+    def __init__(self, amplitude, omega_rad_s, phase_rad=0.0, offset=0.0):
+        amplitude = np.atleast_1d(np.asarray(amplitude, float))
+        n = amplitude.size
+        self.amplitude = amplitude
+        self.omega = np.broadcast_to(np.asarray(omega_rad_s, float), (n,)).copy()
+        self.phase = np.broadcast_to(np.asarray(phase_rad, float), (n,)).copy()
+        self.offset = np.broadcast_to(np.asarray(offset, float), (n,)).copy()
+        self.n = n
+
+    def _evaluate(self, t, order):
+        arg = self.omega * t + self.phase
+        out = np.empty((order + 1, self.n))
+        for k in range(order + 1):
+            out[k] = self.amplitude * self.omega**k * np.sin(arg + k * np.pi / 2)
+        out[0] += self.offset
+        return out
+
+
+class PolynomialRestToRest(Reference):
+    """Rest-to-rest motion from ``q0`` to ``q1`` in ``duration_s`` starting at ``t0_s``.
+
+    Uses the odd polynomial of degree ``2 r + 1`` whose first ``r`` derivatives
+    vanish at both ends (r = 2: quintic, C2 at the ends; r = 3: septic, C3...).
+    The reference is C``r`` as a function of time (constant before and after).
+    """
+
+    def __init__(self, q0, q1, duration_s, t0_s=0.0, rest_order=3):
+        self.q0 = np.atleast_1d(np.asarray(q0, float))
+        self.q1 = np.broadcast_to(np.asarray(q1, float), self.q0.shape).copy()
+        if duration_s <= 0:
+            raise ParameterError(f"duration_s: must be positive, got {duration_s}")
+        if rest_order < 1:
+            raise ParameterError(f"rest_order: must be at least 1, got {rest_order}")
+        self.duration = float(duration_s)
+        self.t0 = float(t0_s)
+        self.r = int(rest_order)
+        self.n = self.q0.size
+        self.smoothness = self.r
+        # s(tau) = sum_k c_k tau^(r+1+k), k = 0..r: the unique polynomial with s(0)=0, s(1)=1
+        # and s^(j)(0) = s^(j)(1) = 0 for j = 1..r.
+        r = self.r
+        self._coef = np.array(
+            [
+                (-1) ** k * comb(r + k, k) * comb(2 * r + 1, r - k)
+                for k in range(r + 1)
+            ],
+            float,
+        )
+        self._pow = np.arange(r + 1, 2 * r + 2)
+
+    def _shape(self, tau, order):
+        """s and its tau-derivatives 0..order at tau in [0, 1]."""
+        out = np.zeros(order + 1)
+        for j in range(order + 1):
+            p = self._pow - j
+            ok = p >= 0
+            fall = np.array([factorial(pp) / factorial(pp - j) if pp >= j else 0.0
+                             for pp in self._pow])
+            out[j] = np.sum(self._coef[ok] * fall[ok] * tau ** np.clip(p[ok], 0, None))
+        return out
+
+    def _evaluate(self, t, order):
+        tau = min(max((t - self.t0) / self.duration, 0.0), 1.0)
+        s = self._shape(tau, order)
+        if tau <= 0.0 or tau >= 1.0:
+            s[1:] = 0.0
+        out = np.empty((order + 1, self.n))
+        dq = self.q1 - self.q0
+        for j in range(order + 1):
+            out[j] = dq * s[j] / self.duration**j
+        out[0] += self.q0
+        return out
