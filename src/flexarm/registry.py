@@ -1,0 +1,117 @@
+"""Name -> factory registries for robots, controllers, references and studies.
+
+Modules register their factories at import time with the decorators below;
+:func:`load_all` imports every module of the packages that may register, so
+no central list needs editing when a study or controller is added.
+"""
+
+from __future__ import annotations
+
+import importlib
+import inspect
+import pkgutil
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import pydantic
+
+from flexarm.errors import ScenarioError
+
+
+@dataclass(frozen=True)
+class Entry:
+    """One registered factory."""
+
+    name: str
+    description: str
+    factory: Callable[..., Any]
+    kind: str
+    extra: dict = field(default_factory=dict)
+
+    def parameters(self) -> dict[str, inspect.Parameter]:
+        return dict(inspect.signature(self.factory).parameters)
+
+    def build(self, where: str, /, **kwargs):
+        """Call the factory with validated keyword arguments.
+
+        ``where`` names the scenario section (e.g. ``plant.params``) for error messages.
+        """
+        validated = pydantic.validate_call(
+            config=pydantic.ConfigDict(arbitrary_types_allowed=True, extra="forbid")
+        )(self.factory)
+        try:
+            return validated(**kwargs)
+        except pydantic.ValidationError as exc:
+            problems = []
+            for err in exc.errors():
+                loc = ".".join(str(p) for p in err["loc"])
+                msg = err["msg"]
+                if err["type"] == "unexpected_keyword_argument":
+                    allowed = ", ".join(k for k in self.parameters() if k not in ("nominal", "period_s"))
+                    msg = f"unknown field (allowed: {allowed})"
+                elif err["type"] == "missing_argument":
+                    msg = "required field missing"
+                problems.append(f"{where}.{loc}: {msg}")
+            raise ScenarioError(
+                f"{self.kind} '{self.name}': " + "; ".join(problems)
+            ) from None
+
+
+class Registry:
+    """A named collection of factories of one kind."""
+
+    def __init__(self, kind: str):
+        self.kind = kind
+        self._entries: dict[str, Entry] = {}
+
+    def register(self, name: str, description: str = "", **extra):
+        def deco(factory):
+            if name in self._entries and self._entries[name].factory is not factory:
+                raise ValueError(f"{self.kind} '{name}' registered twice")
+            self._entries[name] = Entry(name, description or (factory.__doc__ or "").strip().split("\n")[0],
+                                        factory, self.kind, dict(extra))
+            return factory
+
+        return deco
+
+    def get(self, name: str) -> Entry:
+        load_all()
+        try:
+            return self._entries[name]
+        except KeyError:
+            known = ", ".join(sorted(self._entries)) or "none"
+            raise ScenarioError(f"unknown {self.kind} '{name}' (known: {known})") from None
+
+    def names(self) -> list[str]:
+        load_all()
+        return sorted(self._entries)
+
+    def entries(self) -> list[Entry]:
+        load_all()
+        return [self._entries[k] for k in sorted(self._entries)]
+
+
+ROBOTS = Registry("robot")
+CONTROLLERS = Registry("controller")
+REFERENCES = Registry("reference")
+STUDIES = Registry("study")
+
+register_robot = ROBOTS.register
+register_controller = CONTROLLERS.register
+register_reference = REFERENCES.register
+register_study = STUDIES.register
+
+_PACKAGES = ("flexarm.models", "flexarm.control", "flexarm.paths", "flexarm.reproduce")
+_loaded = False
+
+
+def load_all() -> None:
+    """Import every module of the registering packages (once)."""
+    global _loaded
+    if _loaded:
+        return
+    _loaded = True
+    for pkg_name in _PACKAGES:
+        pkg = importlib.import_module(pkg_name)
+        for info in pkgutil.walk_packages(pkg.__path__, prefix=pkg_name + "."):
+            importlib.import_module(info.name)

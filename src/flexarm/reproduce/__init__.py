@@ -1,0 +1,1 @@
+"""One module per published study; each registers itself with ``@register_study``."""
