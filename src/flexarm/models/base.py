@@ -6,6 +6,8 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
+from flexarm.errors import ParameterError
+
 
 class RigidDynamics(ABC):
     """Rigid serial-chain dynamics ``M(q) ddq + C(q, dq) dq + g(q) = tau``.
@@ -112,6 +114,17 @@ class Plant(ABC):
         function; the simulator then runs the substep loop in compiled code.
         """
         return None
+
+    def initial_state(self, **spec) -> np.ndarray:
+        """Initial state from a scenario's ``plant.initial`` table (default: zero state).
+
+        Plants override this to accept named parts (``q``, ``dq``, ...) with their own defaults.
+        """
+        if spec:
+            raise ParameterError(
+                f"{type(self).__name__}.initial_state: takes no fields, got {sorted(spec)}"
+            )
+        return np.zeros(self.n_states)
 
     def zero_disturbance(self) -> np.ndarray:
         return np.zeros(self.n_disturbances)

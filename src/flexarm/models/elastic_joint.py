@@ -1,0 +1,201 @@
+"""Reduced (Spong 1987) elastic-joint robot on top of any rigid arm."""
+
+from __future__ import annotations
+
+import functools
+
+import numba
+import numpy as np
+
+from flexarm.errors import ParameterError, ShapeError
+from flexarm.models.base import Plant, RigidDynamics
+
+
+def _vector(name, value, n, positive=False, nonnegative=False):
+    v = np.broadcast_to(np.asarray(value, float), (n,)).copy() if np.ndim(value) == 0 else np.asarray(value, float)
+    if v.shape != (n,):
+        raise ShapeError(f"{name}: expected a scalar or shape ({n},), got {v.shape}")
+    if not np.all(np.isfinite(v)):
+        raise ParameterError(f"{name}: must be finite, got {v}")
+    if positive and np.any(v <= 0):
+        raise ParameterError(f"{name}: must be positive, got {v}")
+    if nonnegative and np.any(v < 0):
+        raise ParameterError(f"{name}: must be >= 0, got {v}")
+    return v
+
+
+class ElasticJointRobot(Plant):
+    r"""Elastic-joint robot, reduced model (Spong 1987).
+
+    .. math::
+
+        M(q)\ddot q + C(q,\dot q)\dot q + g(q) = K(\theta - q) + D(\dot\theta - \dot q) + w_q
+
+        J\ddot\theta + K(\theta - q) + D(\dot\theta - \dot q)
+            + B_v \dot\theta + F_c \tanh(\dot\theta/\epsilon_c) = u
+
+    State ``x = [q, theta, dq, dtheta]`` (link, motor), size 4n.
+
+    Parameters
+    ----------
+    rigid : RigidDynamics
+        Link dynamics (Pinocchio :class:`RigidArm` or a closed form).
+    stiffness : float or (n,) array, N m/rad
+        Joint stiffness K (diagonal), positive.
+    motor_inertia : float or (n,) array, kg m^2
+        Motor inertias J (diagonal, reflected to the link side), positive.
+    joint_damping : float or (n,) array, N m s/rad
+        Damping D of the elastic transmission.
+    motor_viscous, motor_coulomb : float or (n,) array
+        Motor-side friction, N m s/rad and N m; Coulomb smoothed by tanh with
+        ``coulomb_velocity`` (rad/s).
+    disturbance : {"joint_torque", "ee_force"}
+        How ``w`` enters: torques on the links (size n) or a force on the end
+        effector (size 3, through the position Jacobian transpose; needs a rigid
+        arm with ``jacobian``).
+
+    References
+    ----------
+    M. W. Spong, "Modeling and control of elastic joint robots", ASME J. Dyn. Sys.
+    Meas. Control 109 (1987) 310-319.
+    """
+
+    state_units_per_group = ("rad", "rad", "rad/s", "rad/s")
+
+    def __init__(self, rigid: RigidDynamics, stiffness, motor_inertia, joint_damping=0.0,
+                 motor_viscous=0.0, motor_coulomb=0.0, coulomb_velocity=1e-2,
+                 disturbance="joint_torque"):
+        n = rigid.n
+        self.rigid = rigid
+        self.n = n
+        self.K = _vector("stiffness", stiffness, n, positive=True)
+        self.J = _vector("motor_inertia", motor_inertia, n, positive=True)
+        self.D = _vector("joint_damping", joint_damping, n, nonnegative=True)
+        self.Bv = _vector("motor_viscous", motor_viscous, n, nonnegative=True)
+        self.Fc = _vector("motor_coulomb", motor_coulomb, n, nonnegative=True)
+        if coulomb_velocity <= 0:
+            raise ParameterError(f"coulomb_velocity: must be positive, got {coulomb_velocity}")
+        self.coulomb_velocity = float(coulomb_velocity)
+        if disturbance not in ("joint_torque", "ee_force"):
+            raise ParameterError(
+                f"disturbance: expected 'joint_torque' or 'ee_force', got '{disturbance}'"
+            )
+        if disturbance == "ee_force" and not hasattr(rigid, "jacobian"):
+            raise ParameterError("disturbance='ee_force' needs a rigid arm with a jacobian()")
+        self.disturbance = disturbance
+        idx = [f"{i + 1}" for i in range(n)]
+        self.state_labels = tuple(
+            [f"q{i}" for i in idx] + [f"theta{i}" for i in idx]
+            + [f"dq{i}" for i in idx] + [f"dtheta{i}" for i in idx]
+        )
+        self.state_units = tuple(u for u in self.state_units_per_group for _ in range(n))
+        self.input_labels = tuple(f"u{i}" for i in idx)
+        self.disturbance_labels = (
+            tuple(f"w{i}" for i in idx) if disturbance == "joint_torque" else ("fx", "fy", "fz")
+        )
+
+    # -- structure ------------------------------------------------------------
+    def split(self, x):
+        """Views (q, theta, dq, dtheta) of a state vector."""
+        n = self.n
+        return x[:n], x[n:2 * n], x[2 * n:3 * n], x[3 * n:]
+
+    def elastic_torque(self, x):
+        q, theta, _, _ = self.split(x)
+        return self.K * (theta - q)
+
+    def motor_friction(self, dtheta):
+        return self.Bv * dtheta + self.Fc * np.tanh(dtheta / self.coulomb_velocity)
+
+    # -- Plant interface ------------------------------------------------------
+    def dynamics(self, t, x, u, w):
+        q, theta, dq, dtheta = self.split(x)
+        tau_j = self.K * (theta - q) + self.D * (dtheta - dq)
+        tau_ext = w if self.disturbance == "joint_torque" else self.rigid.jacobian(q)[:3].T @ w
+        ddq = np.linalg.solve(self.rigid.mass_matrix(q), tau_j - self.rigid.bias(q, dq) + tau_ext)
+        ddtheta = (u - tau_j - self.motor_friction(dtheta)) / self.J
+        return np.concatenate([dq, dtheta, ddq, ddtheta])
+
+    def outputs(self, x):
+        q, theta, dq, dtheta = self.split(x)
+        out = {"q": q, "theta": theta, "dq": dq, "dtheta": dtheta,
+               "tau_elastic": self.K * (theta - q)}
+        if hasattr(self.rigid, "forward_kinematics"):
+            out["ee_position"] = self.rigid.forward_kinematics(q)[0]
+        return out
+
+    def output_units(self):
+        return {"q": "rad", "theta": "rad", "dq": "rad/s", "dtheta": "rad/s",
+                "tau_elastic": "N m", "ee_position": "m"}
+
+    def energy(self, x):
+        """Kinetic + gravitational + elastic energy, J."""
+        q, theta, dq, dtheta = self.split(x)
+        twist = theta - q
+        return (self.rigid.kinetic_energy(q, dq) + 0.5 * float(dtheta @ (self.J * dtheta))
+                + self.rigid.potential_energy(q) + 0.5 * float(twist @ (self.K * twist)))
+
+    def fastest_mode_rad_s(self, x=None):
+        """Largest undamped joint frequency sqrt(eig(K (J^-1 + M^-1))), rad/s."""
+        q = np.zeros(self.n) if x is None else x[:self.n]
+        minv = np.linalg.inv(self.rigid.mass_matrix(q))
+        a = np.diag(np.sqrt(self.K)) @ (np.diag(1 / self.J) + minv) @ np.diag(np.sqrt(self.K))
+        return float(np.sqrt(np.max(np.linalg.eigvalsh(0.5 * (a + a.T)))))
+
+    def static_motor_position(self, q):
+        """theta with the arm at rest at q: theta = q + K^-1 g(q)."""
+        q = np.asarray(q, float)
+        return q + self.rigid.gravity(q) / self.K
+
+    def initial_state(self, q=None, dq=None, theta="static", dtheta=None):
+        """State from parts; ``theta='static'`` puts the motors at the static twist of q."""
+        n = self.n
+        q = _vector("plant.initial.q", 0.0 if q is None else q, n)
+        dq = _vector("plant.initial.dq", 0.0 if dq is None else dq, n)
+        if isinstance(theta, str):
+            if theta != "static":
+                raise ParameterError(f"plant.initial.theta: expected 'static' or {n} values, got '{theta}'")
+            theta = self.static_motor_position(q)
+        theta = _vector("plant.initial.theta", theta, n)
+        dtheta = _vector("plant.initial.dtheta", dq if dtheta is None else dtheta, n)
+        return np.concatenate([q, theta, dq, dtheta])
+
+    def compiled_rhs(self):
+        comp = self.rigid.compiled()
+        if comp is None or self.disturbance != "joint_torque":
+            return None
+        mass_fn, bias_fn, rigid_params = comp
+        n = self.n
+        params = np.concatenate([self.K, self.J, self.D, self.Bv, self.Fc,
+                                 [self.coulomb_velocity], rigid_params])
+        return _compiled_elastic_rhs(mass_fn, bias_fn, n), params
+
+
+@functools.lru_cache(maxsize=None)
+def _compiled_elastic_rhs(mass_fn, bias_fn, n):
+    """Numba right-hand side of the reduced elastic-joint model on a closed-form arm."""
+
+    @numba.njit
+    def rhs(x, u, w, p):
+        K = p[0:n]
+        J = p[n:2 * n]
+        D = p[2 * n:3 * n]
+        Bv = p[3 * n:4 * n]
+        Fc = p[4 * n:5 * n]
+        vc = p[5 * n]
+        rp = p[5 * n + 1:]
+        q = x[0:n]
+        theta = x[n:2 * n]
+        dq = x[2 * n:3 * n]
+        dtheta = x[3 * n:4 * n]
+        tau_j = K * (theta - q) + D * (dtheta - dq)
+        ddq = np.linalg.solve(mass_fn(q, rp), tau_j - bias_fn(q, dq, rp) + w)
+        ddtheta = (u - tau_j - Bv * dtheta - Fc * np.tanh(dtheta / vc)) / J
+        out = np.empty(4 * n)
+        out[0:n] = dq
+        out[n:2 * n] = dtheta
+        out[2 * n:3 * n] = ddq
+        out[3 * n:4 * n] = ddtheta
+        return out
+
+    return rhs
