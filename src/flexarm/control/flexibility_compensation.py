@@ -1,0 +1,61 @@
+"""Flexibility compensation by elastic-torque feedback around any elastic-joint law.
+
+Yu & Chen (2015) after Liu et al. (2008), as used by Liu & Huang 2018, Eqs. (95)-(96)::
+
+    u_1 = -K_tp Z,        u' = K_a (u_s + u_f) + u_1,        Z = K (theta - q)
+
+With ``K_a = K_tp + I`` the motor equation ``J ddtheta + Z = u'`` becomes
+``J (I + K_tp)^-1 ddtheta + Z = u_s + u_f`` (spec R20): the apparent motor inertia is
+divided by ``1 + K_tp``. The compensation is unbounded: a large ``K_a`` multiplies every
+transient of the inner law.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from flexarm.control.base import Controller
+from flexarm.control.estimators import positive_vector
+
+
+class FlexibilityCompensation(Controller):
+    """Wrap an inner controller ``u_s + u_f`` with torque feedback ``K_a (.) - K_tp Z``.
+
+    Parameters
+    ----------
+    inner : Controller
+        The composite law ``u_s + u_f`` (reads ``q`` and ``theta`` at least).
+    nominal : ElasticJointRobot
+        Model whose stiffness ``K`` turns measured positions into ``Z = K (theta - q)``.
+    k_a, k_tp : array_like, shape (n,)
+        Diagonals of ``K_a`` and ``K_tp`` (dimensionless), positive.
+    """
+
+    def __init__(self, inner: Controller, nominal, k_a, k_tp):
+        super().__init__(inner.period_s)
+        self.inner = inner
+        self.K = np.asarray(nominal.K, float)
+        n = self.K.size
+        self.k_a = positive_vector("k_a", k_a, n)
+        self.k_tp = positive_vector("k_tp", k_tp, n)
+        self.measurements = tuple(dict.fromkeys(inner.measurements + ("q", "theta")))
+        self._u_inner = np.zeros(n)
+
+    def reset(self, t0=0.0, y0=None, ref=None):
+        self.inner.reset(t0, y0, ref)
+
+    def step(self, t, y, ref):
+        u_inner = self.inner.step(t, y, ref)
+        self._u_inner = u_inner
+        z = self.K * (y["theta"] - y["q"])
+        return self.k_a * u_inner - self.k_tp * z  # Eqs. (95)-(96)
+
+    def log(self):
+        out = dict(self.inner.log())
+        out["u_inner"] = self._u_inner
+        return out
+
+    def log_units(self):
+        out = dict(self.inner.log_units())
+        out["u_inner"] = "N m"
+        return out

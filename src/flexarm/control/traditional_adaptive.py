@@ -1,0 +1,177 @@
+"""Traditional adaptive output-feedback tracking (TA-OFT) of elastic-joint arms.
+
+The comparison controller of Liu & Huang 2018, section 6: the composite adaptive law
+of Yu & Chen (2015), Eqs. (90)-(92), fed by the study's position-only estimators::
+
+    u_s = Y(q, dq_hat, dq_r, ddq_r) P_hat + K_s s            (90), M_hat ddq_r as printed
+    P_hat' = Gamma^-1 Y^T s                                  (91), no projection
+    u_f = -K_D_hat Z'_hat                                    (92)
+
+with ``s = xi + Lambda e`` (``xi`` the filtered derivative of ``e = q_d - q``, Eq. (63)),
+``dq_r = dq_d + Lambda e``, ``ddq_r = ddq_d + Lambda xi``, ``dq_hat = dq_d - xi``.
+``Z'_hat = Z'_d - eta'_hat``: the high-gain observer (73)-(75) runs on
+``[e, theta_d - theta]`` with ``theta_d = q_d + K^-1 Y_d P_hat`` (Eq. (67) along the
+desired motion) and ``Z'_d = dY_d P_hat`` (spec O19, REVIEW default). TA-OFT+SF
+replaces ``K_s s`` by ``K_s Sat(s, I)`` (spec O10). Nothing bounds the torque.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from flexarm.control.base import Controller
+from flexarm.control.estimators import (
+    ApproximateDifferentiator,
+    ElasticTorqueRateObserver,
+    positive_vector,
+)
+from flexarm.control.flexibility_compensation import FlexibilityCompensation
+from flexarm.control.motor_reference import DesiredMotorTrajectory, elastic_joint_parts
+from flexarm.control.saturation import SmoothSaturation
+from flexarm.errors import ParameterError, ShapeError
+from flexarm.registry import register_controller
+
+
+class TraditionalAdaptiveOFT(Controller):
+    """TA-OFT (and TA-OFT+SF with ``saturate_s=True``), Liu & Huang 2018, (90)-(92).
+
+    Parameters
+    ----------
+    nominal : ElasticJointRobot
+        Controller model: rigid arm with ``regressor``, stiffness ``K``, motor inertia ``J``.
+    period_s : float
+        Sample period, s.
+    ks : array_like, shape (n,)
+        ``K_s`` on the sliding variable, N m s/rad.
+    lam : array_like, shape (n,)
+        ``Lambda``, 1/s.
+    kd_fast : array_like, shape (n,)
+        ``K_D_hat`` of the fast damping (92), s (N m per N m/s).
+    upsilon : array_like, shape (n,)
+        Differential-filter bandwidths, rad/s.
+    gamma : float or array_like, shape (r,)
+        Diagonal of ``Gamma``.
+    y1, y2 : float or array_like, shape (2n,)
+        Printed observer gains, used as ``y1/omega``, ``y2/omega^2`` (``observer_scale``).
+    p_hat0 : array_like, shape (r,)
+        Initial estimate.
+    saturate_s : bool
+        TA-OFT+SF: ``K_s Sat(s, I)`` instead of ``K_s s``.
+    saturation : str
+        Kind of :class:`SmoothSaturation` used with ``saturate_s``.
+    motor_inertia_feedforward : bool
+        Add ``J ddq_r`` to (90) (spec O11 option); default False, as printed.
+    """
+
+    measurements = ("q", "theta")
+
+    def __init__(self, nominal, period_s, *, ks, lam, kd_fast, upsilon, gamma, y1, y2, p_hat0,
+                 saturate_s=False, saturation="arctan", motor_inertia_feedforward=False,
+                 observer_scale=1.0):
+        super().__init__(period_s)
+        self.rigid, self.K, self.J = elastic_joint_parts(nominal)
+        n = self.n = self.rigid.n
+        self.ks = positive_vector("ks", ks, n)
+        self.lam = positive_vector("lam", lam, n)
+        self.kd_fast = positive_vector("kd_fast", kd_fast, n)
+        self.p_hat0 = np.atleast_1d(np.asarray(p_hat0, float))
+        r = self.rigid.regressor(np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)).shape[1]
+        if self.p_hat0.shape != (r,):
+            raise ShapeError(f"p_hat0: expected shape ({r},), got {self.p_hat0.shape}")
+        self.inv_gamma = 1.0 / positive_vector("gamma", gamma, r)
+        self.saturate_s = bool(saturate_s)
+        self.sat = SmoothSaturation(saturation)
+        self._unit = np.ones(n)
+        self.j_ff = self.J if motor_inertia_feedforward else np.zeros(n)
+        omega = float(observer_scale)
+        if not (np.isfinite(omega) and omega > 0):
+            raise ParameterError(f"observer_scale: must be positive, got {observer_scale}")
+        self.filter = ApproximateDifferentiator(positive_vector("upsilon", upsilon, n), period_s)
+        self.observer = ElasticTorqueRateObserver(
+            self.K, np.asarray(y1, float) / omega, np.asarray(y2, float) / omega**2, period_s)
+        self.motor_reference = DesiredMotorTrajectory(self.rigid, self.K)
+        self.reset()
+
+    def reset(self, t0=0.0, y0=None, ref=None):
+        self.p_hat = self.p_hat0.copy()
+        self._started = False
+        self._log = {}
+
+    def step(self, t, y, ref):
+        qd, dqd, ddqd = ref.evaluate(t, 2)
+        q = y["q"]
+        theta = y["theta"]
+        e = qd - q
+        if not self._started:
+            self.filter.reset(e)
+        xi = self.filter.output(e)
+        s = xi + self.lam * e
+        dq_r = dqd + self.lam * e
+        ddq_r = ddqd + self.lam * xi
+        y_r = self.rigid.regressor(q, dqd - xi, dq_r, ddq_r)
+        p_hat = self.p_hat
+        feedback = self.ks * (self.sat(s, self._unit) if self.saturate_s else s)
+        u_s = y_r @ p_hat + self.j_ff * ddq_r + feedback
+        # Fast damping (92) on Z' = Z'_d - eta', eta' from the observer on [e, theta_d - theta].
+        z_d, dz_d = self.motor_reference.elastic_torque_jet(t, ref, p_hat, order=1)
+        e_m = qd + z_d / self.K - theta
+        if not self._started:
+            self.observer.reset(e, e_m)
+            self._started = True
+        dz_hat = dz_d - self.observer.rate()
+        u_f = -self.kd_fast * dz_hat
+        self.filter.advance(e)
+        self.observer.advance(e, e_m)
+        self.p_hat = p_hat + self.period_s * self.inv_gamma * (y_r.T @ s)
+        self._log = {"p_hat": p_hat, "xi": xi, "s": s, "dz_hat": dz_hat, "u_s": u_s, "u_f": u_f}
+        return u_s + u_f
+
+    def log(self):
+        return self._log
+
+    def log_units(self):
+        return {"p_hat": "SI", "xi": "rad/s", "s": "rad/s", "dz_hat": "N m/s",
+                "u_s": "N m", "u_f": "N m"}
+
+
+@register_controller("ta_oft", "Traditional adaptive OFT of Yu & Chen (2015) with the study's "
+                     "estimators (Liu & Huang 2018, (90)-(92))")
+def ta_oft(nominal, period_s: float, ks: list[float], lam: list[float], kd_fast: list[float],
+           upsilon: list[float], gamma: float | list[float], y1: float | list[float],
+           y2: float | list[float], p_hat0: list[float], motor_inertia_feedforward: bool = False,
+           observer_scale: float = 1.0) -> TraditionalAdaptiveOFT:
+    """TA-OFT: Slotine-Li slow law, fast damping on the elastic-torque rate."""
+    return TraditionalAdaptiveOFT(nominal, period_s, ks=ks, lam=lam, kd_fast=kd_fast,
+                                  upsilon=upsilon, gamma=gamma, y1=y1, y2=y2, p_hat0=p_hat0,
+                                  motor_inertia_feedforward=motor_inertia_feedforward,
+                                  observer_scale=observer_scale)
+
+
+@register_controller("ta_oft_sf", "TA-OFT with a saturated sliding term K_s Sat(s, I) "
+                     "(Liu & Huang 2018, section 6.1; spec O10)")
+def ta_oft_sf(nominal, period_s: float, ks: list[float], lam: list[float],
+              kd_fast: list[float], upsilon: list[float], gamma: float | list[float],
+              y1: float | list[float], y2: float | list[float], p_hat0: list[float],
+              saturation: str = "arctan", motor_inertia_feedforward: bool = False,
+              observer_scale: float = 1.0) -> TraditionalAdaptiveOFT:
+    """TA-OFT+SF."""
+    return TraditionalAdaptiveOFT(nominal, period_s, ks=ks, lam=lam, kd_fast=kd_fast,
+                                  upsilon=upsilon, gamma=gamma, y1=y1, y2=y2, p_hat0=p_hat0,
+                                  saturate_s=True, saturation=saturation,
+                                  motor_inertia_feedforward=motor_inertia_feedforward,
+                                  observer_scale=observer_scale)
+
+
+@register_controller("ta_oft_fc", "TA-OFT with the flexibility compensation of Yu & Chen (2015) "
+                     "(Liu & Huang 2018, (90)-(92), (95), (96))")
+def ta_oft_fc(nominal, period_s: float, ks: list[float], lam: list[float],
+              kd_fast: list[float], upsilon: list[float], gamma: float | list[float],
+              y1: float | list[float], y2: float | list[float], p_hat0: list[float],
+              k_a: list[float], k_tp: list[float], motor_inertia_feedforward: bool = False,
+              observer_scale: float = 1.0) -> FlexibilityCompensation:
+    """TA-OFT+FC: u' = K_a (u_s + u_f) - K_tp Z around TA-OFT."""
+    inner = TraditionalAdaptiveOFT(nominal, period_s, ks=ks, lam=lam, kd_fast=kd_fast,
+                                   upsilon=upsilon, gamma=gamma, y1=y1, y2=y2, p_hat0=p_hat0,
+                                   motor_inertia_feedforward=motor_inertia_feedforward,
+                                   observer_scale=observer_scale)
+    return FlexibilityCompensation(inner, nominal, k_a=k_a, k_tp=k_tp)
