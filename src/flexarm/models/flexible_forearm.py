@@ -1,0 +1,539 @@
+"""The FLEXARM: a planar two-link arm with a rigid first link and a flexible forearm.
+
+The laboratory arm of De Luca et al. (CDC 1990) used in De Luca 1998, Sect. 3. It moves in
+the horizontal plane (no gravity); the forearm deflection is described by ``m`` assumed modes.
+Hub coordinates ``q = (theta_1, theta_2, delta_1..delta_m)``, state
+``x = [theta, delta, dtheta, ddelta]``, inputs the two joint torques. The tip output is
+``y = theta + J_y delta`` with ``J_y = [0; (phi_e / l_2 - phi'_0)^T]`` (spec
+``deluca1998-flexible-link-tip-tracking.md`` eq. (1.5)).
+
+Two parameter sets (spec Sect. 3.1):
+
+``flexarm-linear-as-published``
+    :class:`LinearFlexarm`, the linear model at ``theta_2 = 0`` exactly as published
+    (reference-coordinate inertia ``B^r`` and input matrix ``Q^r``), moved to hub coordinates.
+``flexarm-uniform-beam``
+    the physical nonlinear model with a uniform forearm and pinned (hub-inertia) modes,
+    built on :mod:`flexarm.models.flexible_link`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import brentq
+
+from flexarm.errors import ParameterError, ShapeError, WorkspaceError
+from flexarm.models.base import Plant
+from flexarm.registry import register_robot
+
+
+# ----------------------------------------------------------------------------------------
+# Pinned (unconstrained) modes of a uniform beam on a hub with inertia
+# ----------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class PinnedHubModes:
+    """Flexible eigenfunctions of a uniform beam on a rotating hub of inertia ``J_h`` (free tip).
+
+    The beam is pinned at the hub and the hub rotates with the beam slope at the root, so
+    ``phi(0) = 0``, ``EI phi''(0) + J_h omega^2 phi'(0) = 0``, ``phi''(L) = phi'''(L) = 0``
+    (spec Sect. 1.1, ``mode_type = "pinned"``; Bellezza, Lanari & Ulivi 1990). With
+    ``phi = a sin(bx) + b sinh(bx) + c (cos(bx) - cosh(bx))`` and ``omega^2 = EI b^4 / rho``
+    the boundary conditions give a 3 by 3 homogeneous system whose determinant vanishes at
+    the modal wavenumbers. The shapes are scaled to unit modal mass,
+    ``int rho phi_i^2 dx + J_h phi_i'(0)^2 = 1``, with ``phi_i'(0) > 0``; they are then
+    orthogonal to the rigid rotation, ``int rho x phi_i dx + J_h phi_i'(0) = 0``.
+    This family satisfies the ``ModeShapes`` protocol of :mod:`flexarm.models.beam_modes`.
+
+    Parameters
+    ----------
+    length_m : float
+        Beam length L, m.
+    n_modes : int
+        Number of flexible modes, 0..6.
+    mass_kg : float
+        Beam mass (uniform), kg.
+    flexural_rigidity_nm2 : float
+        EI, N m^2 (only the modal frequencies depend on it, not the shapes).
+    hub_inertia_kgm2 : float
+        Rotor inertia J_h rotating with the beam root, kg m^2.
+    """
+
+    length_m: float
+    n_modes: int
+    mass_kg: float
+    flexural_rigidity_nm2: float
+    hub_inertia_kgm2: float
+    _beta: np.ndarray = field(init=False, repr=False, compare=False)
+    _coef: np.ndarray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        for name in ("length_m", "mass_kg", "flexural_rigidity_nm2"):
+            if not np.isfinite(getattr(self, name)) or getattr(self, name) <= 0:
+                raise ParameterError(f"{name}: must be positive, got {getattr(self, name)}")
+        if not np.isfinite(self.hub_inertia_kgm2) or self.hub_inertia_kgm2 < 0:
+            raise ParameterError(f"hub_inertia_kgm2: must be >= 0, got {self.hub_inertia_kgm2}")
+        if not 0 <= self.n_modes <= 6:
+            raise ParameterError(f"n_modes: must be in 0..6, got {self.n_modes}")
+        L, rho, Jh = self.length_m, self.mass_kg / self.length_m, self.hub_inertia_kgm2
+
+        def bc_matrix(bl):
+            # rows: hub moment balance, phi''(L) = 0, phi'''(L) = 0 (the last two over cosh(bL))
+            g = Jh * (bl / L) ** 3 / rho
+            s, c, sh, ch = np.sin(bl), np.cos(bl), np.sinh(bl), np.cosh(bl)
+            return np.array([[g, g, -2.0],
+                             [-s / ch, sh / ch, -(c + ch) / ch],
+                             [-c / ch, 1.0, (s - sh) / ch]])
+
+        def det(bl):
+            return np.linalg.det(bc_matrix(bl))
+
+        roots = []
+        grid = np.linspace(0.5, 3.5 * (self.n_modes + 1), 400 * (self.n_modes + 1))
+        vals = [det(z) for z in grid]
+        for z0, z1, v0, v1 in zip(grid, grid[1:], vals, vals[1:]):
+            if len(roots) == self.n_modes:
+                break
+            if v0 * v1 < 0:
+                roots.append(brentq(det, z0, z1, xtol=1e-14))
+        if len(roots) < self.n_modes:
+            raise ParameterError(f"PinnedHubModes: found only {len(roots)} of {self.n_modes} modes")
+        object.__setattr__(self, "_beta", np.array(roots) / L)
+        object.__setattr__(self, "_coef", np.array([np.linalg.svd(bc_matrix(z))[2][-1] for z in roots]))
+        xg, wg = np.polynomial.legendre.leggauss(48)
+        x, w = 0.5 * L * (xg + 1), 0.5 * L * wg
+        phi, dphi0 = self.evaluate(x, 0), self.evaluate(np.array([0.0]), 1)[:, 0]
+        scale = np.sign(dphi0) / np.sqrt(rho * (phi**2) @ w + Jh * dphi0**2)
+        object.__setattr__(self, "_coef", self._coef * scale[:, None])
+
+    @property
+    def omega_rad_s(self) -> np.ndarray:
+        """Natural frequencies ``beta^2 sqrt(EI / rho)``, rad/s, shape (n_modes,)."""
+        return self._beta**2 * np.sqrt(self.flexural_rigidity_nm2 * self.length_m / self.mass_kg)
+
+    def evaluate(self, x, derivative: int = 0) -> np.ndarray:
+        """``d^k phi_i / dx^k (x)``, shape (n_modes, len(x)); ``x`` in m, ``k`` in 0..4."""
+        if derivative not in (0, 1, 2, 3, 4):
+            raise ParameterError(f"derivative: must be 0..4, got {derivative}")
+        x = np.atleast_1d(np.asarray(x, float))
+        z = np.outer(self._beta, x)
+        s, c, sh, ch = np.sin(z), np.cos(z), np.sinh(z), np.cosh(z)
+        sin_k = [s, c, -s, -c, s][derivative]
+        cos_k = [c, -s, -c, s, c][derivative]
+        sinh_k, cosh_k = (sh, ch) if derivative % 2 == 0 else (ch, sh)
+        a, b, cc = (self._coef[:, j:j + 1] for j in range(3))
+        return (a * sin_k + b * sinh_k + cc * (cos_k - cosh_k)) * self._beta[:, None] ** derivative
+
+
+# ----------------------------------------------------------------------------------------
+# Published linear model
+# ----------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class FlexarmLinearParameters:
+    """FLEXARM linear-model data (spec Sect. 3.1; De Luca et al. 1990 via ``initParams.m``).
+
+    Attributes
+    ----------
+    l1, l2 : float
+        Link lengths, m.
+    A : float
+        Total inertia about joint 1 with the arm stretched, minus the link-2 terms, kg m^2
+        (``J_1,tot``).
+    J2 : float
+        Total inertia of link 2 about joint 2, kg m^2.
+    h3 : float
+        ``l_1 S``, kg m^2 (first moment of link 2 times l_1).
+    h : tuple of float
+        ``l_1 v_i``: coupling of joint-1 acceleration with mode i, kg m.
+    freq_hz : tuple of float
+        Natural frequencies of the pinned modes, Hz (``K = diag((2 pi f)^2)`` with unit modal mass).
+    zeta : tuple of float
+        Modal damping ratios.
+    dphi0 : tuple of float
+        Mode slopes at the hub ``phi_i'(0)``, 1/m.
+    phi_e : tuple of float
+        Mode values at the tip ``phi_i(l_2)``.
+    output_alpha : float
+        Output ``y_2 = theta_2^r + alpha w(l_2) / l_2``: 1 the tip, 0 the reference line,
+        -1 the reflected tip (spec (1.5)).
+    """
+
+    l1: float = 0.3
+    l2: float = 0.7
+    A: float = 0.447
+    J2: float = 0.303
+    h3: float = 0.195
+    h: tuple = (0.336, 0.126)
+    freq_hz: tuple = (4.716, 14.395)
+    zeta: tuple = (0.07, 0.03)
+    dphi0: tuple = (5.74, 11.64)
+    phi_e: tuple = (-1.446, 1.369)
+    output_alpha: float = 1.0
+
+    def __post_init__(self):
+        m = len(self.freq_hz)
+        for name in ("h", "zeta", "dphi0", "phi_e"):
+            if len(getattr(self, name)) != m:
+                raise ParameterError(
+                    f"{name}: expected {m} values (one per mode of freq_hz), got {len(getattr(self, name))}")
+        for name in ("l1", "l2", "A", "J2"):
+            if not getattr(self, name) > 0:
+                raise ParameterError(f"{name}: must be positive, got {getattr(self, name)}")
+        if min(self.freq_hz) <= 0:
+            raise ParameterError(f"freq_hz: must be positive, got {self.freq_hz}")
+        if min(self.zeta) < 0:
+            raise ParameterError(f"zeta: must be non-negative, got {self.zeta}")
+        if not -1.0 <= self.output_alpha <= 1.0:
+            raise ParameterError(f"output_alpha: must lie in [-1, 1], got {self.output_alpha}")
+
+
+class FlexibleArmPlant(Plant):
+    """Plant wrapper of hub-coordinate flexible-arm dynamics with input matrix ``[I; 0]``.
+
+    ``B(q) ddq + n(q, dq) + K_q q + D_q dq = [I; 0] (tau + w)`` (spec (1.3)); ``w`` is an
+    external joint torque. Subclasses provide ``mass_matrix``, ``nonlinear_terms``,
+    ``stiffness_matrix``, ``damping_matrix``, ``tip_output_matrix`` and ``l1``, ``l2``.
+    """
+
+    n_joints = 2
+
+    def _labels(self):
+        m = self.n_modes
+        self.state_labels = (("theta1", "theta2") + tuple(f"delta{i + 1}" for i in range(m))
+                             + ("dtheta1", "dtheta2") + tuple(f"ddelta{i + 1}" for i in range(m)))
+        self.state_units = ("rad", "rad") + ("1",) * m + ("rad/s", "rad/s") + ("1/s",) * m
+        self.input_labels = ("tau1", "tau2")
+        self.disturbance_labels = ("w1", "w2")
+
+    def mass_matrix_batch(self, Q):
+        return np.stack([self.mass_matrix(q) for q in Q])
+
+    def nonlinear_terms_batch(self, Q, dQ):
+        return np.stack([self.nonlinear_terms(q, dq) for q, dq in zip(Q, dQ)])
+
+    def acceleration(self, q, dq, tau):
+        """``ddq`` of (1.3) for joint torques ``tau`` (N m), shape (n + m,)."""
+        n = self.n_joints
+        rhs = -self.nonlinear_terms(q, dq)
+        rhs[n:] -= self.stiffness_matrix() @ q[n:] + self.damping_matrix() @ dq[n:]
+        rhs[:n] += tau
+        return np.linalg.solve(self.mass_matrix(q), rhs)
+
+    def dynamics(self, t, x, u, w):
+        N = self.n_joints + self.n_modes
+        q, dq = x[:N], x[N:]
+        return np.concatenate([dq, self.acceleration(q, dq, np.asarray(u, float) + w)])
+
+    def tip_angles(self, x):
+        """Tip output ``y = theta + J_y delta``, rad, shape (2,)."""
+        n = self.n_joints
+        return x[:n] + self.tip_output_matrix() @ x[n:n + self.n_modes]
+
+    def tip_position(self, y):
+        """Cartesian tip position from tip angles ``y`` by 2R direct kinematics (spec 1.4), m."""
+        return np.array([self.l1 * np.cos(y[0]) + self.l2 * np.cos(y[0] + y[1]),
+                         self.l1 * np.sin(y[0]) + self.l2 * np.sin(y[0] + y[1])])
+
+    def tip_angles_for_position(self, p, elbow: int = 1):
+        """Tip angles that place the tip at ``p`` (m), elbow ``+1`` or ``-1``.
+
+        Raises
+        ------
+        WorkspaceError
+            If ``p`` is outside the annulus ``|l1 - l2| <= |p| <= l1 + l2``.
+        """
+        p = np.asarray(p, float)
+        r2 = float(p @ p)
+        c2 = (r2 - self.l1**2 - self.l2**2) / (2 * self.l1 * self.l2)
+        if not -1.0 <= c2 <= 1.0:
+            raise WorkspaceError(
+                f"tip point {p.tolist()} m is outside the workspace: |p| = {np.sqrt(r2):.4g} m, "
+                f"reachable {abs(self.l1 - self.l2):.4g}..{self.l1 + self.l2:.4g} m")
+        y2 = elbow * np.arccos(c2)
+        y1 = np.arctan2(p[1], p[0]) - np.arctan2(self.l2 * np.sin(y2), self.l1 + self.l2 * np.cos(y2))
+        return np.array([y1, y2])
+
+    def outputs(self, x):
+        n, m = self.n_joints, self.n_modes
+        y = self.tip_angles(x)
+        dy = x[n + m:2 * n + m] + self.tip_output_matrix() @ x[2 * n + m:]
+        return {"theta": x[:n], "delta": x[n:n + m], "dtheta": x[n + m:2 * n + m],
+                "ddelta": x[2 * n + m:], "q": x[:n], "dq": x[n + m:2 * n + m],
+                "tip": y, "dtip": dy, "tip_position": self.tip_position(y)}
+
+    def output_units(self):
+        return {"theta": "rad", "delta": "1", "dtheta": "rad/s", "ddelta": "1/s", "q": "rad",
+                "dq": "rad/s", "tip": "rad", "dtip": "rad/s", "tip_position": "m"}
+
+    def energy(self, x):
+        N = self.n_joints + self.n_modes
+        q, dq = x[:N], x[N:]
+        d = q[self.n_joints:]
+        return 0.5 * float(dq @ self.mass_matrix(q) @ dq + d @ self.stiffness_matrix() @ d)
+
+    def initial_state(self, theta=(0.0, 0.0), delta=None, dtheta=(0.0, 0.0), ddelta=None):
+        """State ``[theta, delta, dtheta, ddelta]`` (rad, modal units); deformations default to 0."""
+        m = self.n_modes
+        parts = [np.asarray(theta, float), np.zeros(m) if delta is None else np.asarray(delta, float),
+                 np.asarray(dtheta, float), np.zeros(m) if ddelta is None else np.asarray(ddelta, float)]
+        for name, arr, size in zip(("theta", "delta", "dtheta", "ddelta"), parts, (2, m, 2, m)):
+            if arr.shape != (size,):
+                raise ShapeError(f"initial_state.{name}: expected shape ({size},), got {arr.shape}")
+        return np.concatenate(parts)
+
+    def fastest_mode_rad_s(self, x=None):
+        N = self.n_joints + self.n_modes
+        q = np.zeros(N) if x is None else x[:N]
+        Kq = np.zeros((N, N))
+        Kq[self.n_joints:, self.n_joints:] = self.stiffness_matrix()
+        return float(np.sqrt(np.max(np.abs(np.linalg.eigvals(np.linalg.solve(self.mass_matrix(q), Kq))))))
+
+    def linearize(self, q_bar=None):
+        """``(A, B)`` of ``dx = A x + B tau`` at rest at ``q_bar`` (default: zero configuration)."""
+        n, N = self.n_joints, self.n_joints + self.n_modes
+        q_bar = np.zeros(N) if q_bar is None else np.asarray(q_bar, float)
+        Minv = np.linalg.inv(self.mass_matrix(q_bar))
+        Kq = np.zeros((N, N))
+        Dq = np.zeros((N, N))
+        Kq[n:, n:] = self.stiffness_matrix()
+        Dq[n:, n:] = self.damping_matrix()
+        A = np.block([[np.zeros((N, N)), np.eye(N)], [-Minv @ Kq, -Minv @ Dq]])
+        G = np.zeros((N, n))
+        G[:n] = np.eye(n)
+        return A, np.vstack([np.zeros((N, n)), Minv @ G])
+
+
+class LinearFlexarm(FlexibleArmPlant):
+    """The FLEXARM linear model as published (constant inertia, no velocity terms).
+
+    In reference coordinates ``(theta_1, theta_2^r, delta)`` the model is
+    ``B^r ddq^r + K_q q^r + D_q dq^r = Q^r tau`` with (spec Sect. 3.1)::
+
+        B^r = [[A + J2 + 2 h3, J2 + h3, h^T], [J2 + h3, J2, 0], [h, 0, I]],
+        Q^r = [[1, 0], [0, 1], [0, phi'_0]]
+
+    and ``theta_2 = theta_2^r + phi'_0^T delta`` (pinned modes: the torque acts on the hub).
+    The constant change ``q^r = T_h q`` gives ``B = T_h^T B^r T_h`` and input ``[I; 0]``.
+
+    Parameters
+    ----------
+    params : FlexarmLinearParameters
+    """
+
+    def __init__(self, params: FlexarmLinearParameters | None = None):
+        self.params = params or FlexarmLinearParameters()
+        p = self.params
+        m = len(p.freq_hz)
+        self.n_modes = m
+        self.l1, self.l2 = p.l1, p.l2
+        Br = np.zeros((2 + m, 2 + m))
+        Br[0, 0] = p.A + p.J2 + 2 * p.h3
+        Br[0, 1] = Br[1, 0] = p.J2 + p.h3
+        Br[1, 1] = p.J2
+        Br[0, 2:] = Br[2:, 0] = p.h
+        Br[2:, 2:] = np.eye(m)
+        self.B_reference = Br
+        self.Q_reference = np.zeros((2 + m, 2))
+        self.Q_reference[:2] = np.eye(2)
+        self.Q_reference[2:, 1] = p.dphi0
+        Th = np.eye(2 + m)
+        Th[1, 2:] = -np.asarray(p.dphi0)
+        self.T_hub = Th
+        self._B = Th.T @ Br @ Th
+        w = 2 * np.pi * np.asarray(p.freq_hz, float)
+        self._K = np.diag(w**2)
+        self._D = np.diag(2 * np.asarray(p.zeta) * w)
+        self._Jy = np.zeros((2, m))
+        # spec (1.5) with output_alpha: y_2 = theta_2^r + alpha w_e / l_2
+        self._Jy[1] = p.output_alpha * np.asarray(p.phi_e) / p.l2 - np.asarray(p.dphi0)
+        self._labels()
+
+    def mass_matrix(self, q):
+        return self._B.copy()
+
+    def mass_matrix_batch(self, Q):
+        return np.broadcast_to(self._B, (len(Q),) + self._B.shape)
+
+    def nonlinear_terms(self, q, dq):
+        return np.zeros(2 + self.n_modes)
+
+    def nonlinear_terms_batch(self, Q, dQ):
+        return np.zeros((len(Q), 2 + self.n_modes))
+
+    def stiffness_matrix(self):
+        return self._K.copy()
+
+    def damping_matrix(self):
+        return self._D.copy()
+
+    def tip_output_matrix(self):
+        return self._Jy.copy()
+
+    def with_parameters(self, **changes) -> "LinearFlexarm":
+        """A copy with some parameters changed (e.g. a payload or stiffness error)."""
+        from dataclasses import replace
+
+        return LinearFlexarm(replace(self.params, **changes))
+
+
+@register_robot("flexarm_linear", "FLEXARM two-link arm with flexible forearm, linear model as published")
+def flexarm_linear(J2: float = 0.303, h3: float = 0.195, freq_hz: list[float] = (4.716, 14.395),
+                   zeta: list[float] = (0.07, 0.03), output_alpha: float = 1.0) -> LinearFlexarm:
+    """FLEXARM linear model (set ``flexarm-linear-as-published``, spec Sect. 3.1)."""
+    return LinearFlexarm(FlexarmLinearParameters(J2=J2, h3=h3, freq_hz=tuple(freq_hz), zeta=tuple(zeta),
+                                                 output_alpha=output_alpha))
+
+
+# ----------------------------------------------------------------------------------------
+# Physical nonlinear model on the general flexible-link arm
+# ----------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class FlexarmBeamParameters:
+    """FLEXARM with a uniform forearm (set ``flexarm-uniform-beam``, spec Sect. 3.1).
+
+    Attributes
+    ----------
+    l1, l2 : float
+        Link lengths, m.
+    J1 : float
+        Inertia of link 1, hub 1 and the stator of motor 2 about joint 1, kg m^2.
+    m2 : float
+        Forearm mass (uniform), kg.
+    EI : float
+        Forearm flexural rigidity, N m^2.
+    Jh2 : float
+        Rotor inertia of joint 2 (rotating with the forearm root), kg m^2.
+    mh2 : float
+        Point mass at joint 2, kg.
+    payload_mass, payload_inertia : float
+        Tip payload, kg and kg m^2.
+    n_modes : int
+        Forearm modes m.
+    zeta : tuple of float
+        Modal damping ratios (on the beam's own modal mass, as in ``flexible_link``).
+    mode_type : {"pinned", "clamped"}
+        Pinned modes with the hub inertia (spec default for the FLEXARM) or clamped-free.
+    output_alpha : float
+        Output point: 1 tip, 0 reference line, -1 reflected tip (spec (1.5)).
+
+    Notes
+    -----
+    The mode shapes are those of the bare beam (no payload in the boundary conditions);
+    they stay admissible with a payload, whose terms then couple the modes.
+    """
+
+    l1: float = 0.3
+    l2: float = 0.7
+    J1: float = 0.279
+    m2: float = 1.868
+    EI: float = 2.4
+    Jh2: float = 6.35e-4
+    mh2: float = 0.0
+    payload_mass: float = 0.0
+    payload_inertia: float = 0.0
+    n_modes: int = 2
+    zeta: tuple = (0.07, 0.03)
+    mode_type: str = "pinned"
+    output_alpha: float = 1.0
+
+    def __post_init__(self):
+        if self.mode_type not in ("pinned", "clamped"):
+            raise ParameterError(f"mode_type: expected 'pinned' or 'clamped', got {self.mode_type!r}")
+        if len(self.zeta) != self.n_modes:
+            raise ParameterError(f"zeta: expected {self.n_modes} values (one per mode), got {len(self.zeta)}")
+        if not -1.0 <= self.output_alpha <= 1.0:
+            raise ParameterError(f"output_alpha: must lie in [-1, 1], got {self.output_alpha}")
+        if not self.J1 > 0:
+            raise ParameterError(f"J1: must be positive, got {self.J1}")
+
+
+class FlexibleForearm(FlexibleArmPlant):
+    """Nonlinear FLEXARM in hub coordinates, on :class:`flexarm.models.flexible_link.FlexibleLinkArm`.
+
+    ``FlexibleLinkArm`` uses reference-line angles ``q^r = (theta_1, theta_2^r, delta)`` and the
+    input matrix ``[I; 0 phi'_0]``. The hub angle is ``theta_2 = theta_2^r + phi'_0^T delta``,
+    so ``q^r = T_h q`` with a constant ``T_h`` (spec Sect. 1.3); then
+    ``B(q) = T_h^T B^r(T_h q) T_h``, ``n = T_h^T n^r``, and the input matrix is ``[I; 0]``.
+    Link 1 is a rigid link (0 modes) of zero distributed mass whose inertia ``J1`` is put on
+    hub 1.
+
+    Parameters
+    ----------
+    params : FlexarmBeamParameters
+    """
+
+    def __init__(self, params: FlexarmBeamParameters | None = None):
+        from flexarm.models.beam_modes import ClampedFreeModes
+        from flexarm.models.flexible_link import FlexibleArmParameters, FlexibleLink, FlexibleLinkArm
+
+        self.params = p = params or FlexarmBeamParameters()
+        self.n_modes = m = p.n_modes
+        self.l1, self.l2 = p.l1, p.l2
+        if p.mode_type == "pinned":
+            modes = PinnedHubModes(p.l2, m, p.m2, p.EI, p.Jh2)
+        else:
+            modes = ClampedFreeModes(p.l2, m)
+        links = (FlexibleLink(p.l1, 0.0, 1.0, n_modes=0),
+                 FlexibleLink(p.l2, p.m2, p.EI, n_modes=m, damping_ratios=tuple(p.zeta), modes=modes))
+        self.arm = FlexibleLinkArm(FlexibleArmParameters(
+            links=links, hub_inertias_kgm2=(p.J1, p.Jh2), joint_masses_kg=(p.mh2,),
+            payload_mass_kg=p.payload_mass, payload_inertia_kgm2=p.payload_inertia, gravity_m_s2=0.0))
+        mi = self.arm.modal[1]
+        self.dphi0 = mi.dphi_root if p.mode_type == "pinned" else np.zeros(m)
+        self.phi_e = mi.phi_tip
+        N = 2 + m
+        self.T_hub = np.eye(N)
+        self.T_hub[1, 2:] = -self.dphi0
+        self._T_inv = np.linalg.inv(self.T_hub)
+        self._K = self.arm.stiffness_matrix[2:, 2:]
+        self._D = self.arm.damping_matrix[2:, 2:]
+        self._Jy = np.zeros((2, m))
+        self._Jy[1] = p.output_alpha * self.phi_e / p.l2 - self.dphi0
+        self._labels()
+
+    def with_parameters(self, **changes) -> "FlexibleForearm":
+        """A copy with some parameters changed (payload, EI, ...)."""
+        from dataclasses import replace
+
+        return FlexibleForearm(replace(self.params, **changes))
+
+    def mass_matrix(self, q):
+        T = self.T_hub
+        return T.T @ self.arm.mass_matrix(T @ np.asarray(q, float)) @ T
+
+    def nonlinear_terms(self, q, dq):
+        T = self.T_hub
+        return T.T @ self.arm.velocity_terms(T @ np.asarray(q, float), T @ np.asarray(dq, float))
+
+    def stiffness_matrix(self):
+        return self._K.copy()
+
+    def damping_matrix(self):
+        return self._D.copy()
+
+    def tip_output_matrix(self):
+        return self._Jy.copy()
+
+    def dynamics(self, t, x, u, w):
+        T, Ti = self.T_hub, self._T_inv
+        N = T.shape[0]
+        x_ref = np.concatenate([T @ x[:N], T @ x[N:]])
+        dx_ref = self.arm.dynamics(t, x_ref, np.asarray(u, float), np.asarray(w, float))
+        return np.concatenate([Ti @ dx_ref[:N], Ti @ dx_ref[N:]])
+
+
+@register_robot("flexarm_beam", "FLEXARM two-link arm with flexible forearm, nonlinear uniform-beam model")
+def flexarm_beam(payload_mass: float = 0.0, payload_inertia: float = 0.0, EI: float = 2.4,
+                 m2: float = 1.868, n_modes: int = 2, zeta: list[float] = (0.07, 0.03),
+                 mode_type: str = "pinned", output_alpha: float = 1.0) -> FlexibleForearm:
+    """FLEXARM nonlinear model (set ``flexarm-uniform-beam``, spec Sect. 3.1)."""
+    return FlexibleForearm(FlexarmBeamParameters(
+        payload_mass=payload_mass, payload_inertia=payload_inertia, EI=EI, m2=m2, n_modes=n_modes,
+        zeta=tuple(zeta), mode_type=mode_type, output_alpha=output_alpha))
