@@ -1,0 +1,717 @@
+"""Planar serial arm with flexible links, by assumed modes.
+
+Each link ``k`` is a uniform Euler-Bernoulli beam (transverse bending only, no
+rotary inertia of the cross-section, no shear) of length ``L_k``, mass ``m_k``
+and flexural rigidity ``EI_k``, whose deflection is expanded on ``m_k`` mode
+shapes (clamped-free eigenfunctions by default; 0 modes is a rigid link):
+
+    w_k(x, t) = sum_j phi_kj(x) delta_kj(t),         x in [0, L_k]          (thesis 2.1)
+
+Kinematics (angles measured from the OX axis; with gravity OX points *down*,
+as in the thesis): link k's reference frame has angle
+``alpha_k = alpha_{k-1} + c * w_{k-1}'(L_{k-1}) + theta_k`` (``alpha_1 = theta_1``;
+``c = 1`` attaches link k to the *tangent* at the tip of link k-1, ``c = 0`` to its
+chord: ``tip_slope_coupling``), and its points are
+``r_k(x) = r_{k-1}(L_{k-1}) + R(alpha_k) [x, w_k(x)]^T``.
+
+Lumped bodies: a hub rotor of inertia ``J_h,k`` at joint k rotating with the
+root tangent of link k (angle ``alpha_k + w_k'(0)``), a point mass at each joint
+k >= 2 (the tip of link k-1), and a payload (point mass and rotary inertia,
+rotating with the tip tangent) at the tip of the last link.
+
+The generalized coordinates are ``q = [theta (n), delta (sum m_k)]`` and the
+plant state is ``x = [theta, delta, dtheta, ddelta]``. Lagrange's equations
+(thesis 2.2-2.3) read
+
+    M(q) ddq + h(q, dq) = B (u + w),
+    h = h0(q, dq) + dP_g/dq + K q + D dq,
+
+with ``h0`` the Coriolis/centripetal terms, ``P_g`` the gravity potential,
+``K = blockdiag(0, EI int phi'' phi''^T)`` the strain stiffness and ``D`` the
+(optional) modal damping. ``B`` maps motor torque k to the relative rotation
+of hub k with respect to the tip of link k-1, ``theta_k + w_k'(0)``; for
+clamped modes ``B = [I; 0]``.
+
+``M`` and ``h`` are computed exactly (no truncation beyond the modal
+expansion) from the constant modal integrals of
+:func:`flexarm.models.beam_modes.modal_integrals`, by a recursion along the
+chain that propagates, for each link root, the partial velocities
+``d r / d dq`` and the velocity-product ("bias") acceleration; the generalized
+inertia forces are then ``int (d r/d dq)^T r_ddot dm`` (Kane's form of
+Lagrange's equations). Gravity enters as a base acceleration ``-g`` (as in
+recursive Newton-Euler). The kernels are ``numba.njit``; their ``py_func`` is
+the readable reference.
+
+Public API (kept stable; used by other studies): :class:`FlexibleLink`,
+:class:`FlexibleArmParameters`, :class:`FlexibleLinkArm` with ``mass_matrix(q)``,
+``nonlinear_terms(q, dq)`` (``h``), ``velocity_terms``, ``gravity``,
+``stiffness_matrix``, ``damping_matrix``, ``input_matrix``, ``dynamics``,
+``outputs``, ``energy``, ``tip_positions``, ``tip_deflections``,
+``equilibrium(theta)``, ``potential_hessian``, ``linearize(x_eq, u_eq)``,
+``clamped_joint_frequencies``, ``initial_state``, ``with_payload``, ``compiled_rhs``.
+
+References
+----------
+W. J. Book, "Recursive Lagrangian dynamics of flexible manipulator arms",
+Int. J. Robotics Research 3(3), 1984.
+A. De Luca and B. Siciliano, "Closed-form dynamic model of planar multilink
+lightweight robots", IEEE Trans. SMC 21(4), 1991.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+from numba import njit
+
+from flexarm.errors import ParameterError, ShapeError
+from flexarm.models.base import Plant
+from flexarm.models.beam_modes import ClampedFreeModes, ModalIntegrals, ModeShapes, modal_integrals
+
+# Header of the flat parameter vector read by the compiled kernels.
+_H_N, _H_NQ, _H_G, _H_SLOPE, _H_MP, _H_JP, _H_K, _H_D, _H_B = range(9)
+_H_LINKS = 9  # followed by one offset per link
+
+
+@dataclass(frozen=True)
+class FlexibleLink:
+    """One uniform flexible link.
+
+    Parameters
+    ----------
+    length_m : float
+        L, m.
+    mass_kg : float
+        Link mass (uniform), kg.
+    flexural_rigidity_nm2 : float
+        EI, N m^2.
+    n_modes : int
+        Number of assumed modes m (0: rigid link).
+    damping_ratios : tuple of float
+        Modal damping ratio of each mode (empty: undamped). Applied on the link's own
+        modal mass and stiffness: ``D_jj = 2 zeta_j sqrt(K_jj Mbar_jj)``.
+    modes : ModeShapes or None
+        Mode-shape family (default: :class:`ClampedFreeModes` of this length); its
+        ``length_m`` and ``n_modes`` must match.
+    """
+
+    length_m: float
+    mass_kg: float
+    flexural_rigidity_nm2: float
+    n_modes: int = 2
+    damping_ratios: tuple[float, ...] = ()
+    modes: ModeShapes | None = None
+
+    def __post_init__(self):
+        if not (np.isfinite(self.length_m) and self.length_m > 0):
+            raise ParameterError(f"length_m: must be a positive length in m, got {self.length_m}")
+        if not (np.isfinite(self.mass_kg) and self.mass_kg >= 0):
+            raise ParameterError(f"mass_kg: must be >= 0 kg, got {self.mass_kg}")
+        if not (np.isfinite(self.flexural_rigidity_nm2) and self.flexural_rigidity_nm2 > 0):
+            raise ParameterError(
+                f"flexural_rigidity_nm2: must be a positive EI in N m^2, got "
+                f"{self.flexural_rigidity_nm2}")
+        if self.n_modes < 0:
+            raise ParameterError(f"n_modes: must be >= 0, got {self.n_modes}")
+        if self.damping_ratios and len(self.damping_ratios) != self.n_modes:
+            raise ParameterError(
+                f"damping_ratios: expected {self.n_modes} values (one per mode) or none, got "
+                f"{len(self.damping_ratios)}")
+        if any(not (np.isfinite(z) and z >= 0) for z in self.damping_ratios):
+            raise ParameterError(f"damping_ratios: must be >= 0, got {self.damping_ratios}")
+        if self.modes is not None and (
+            self.modes.n_modes != self.n_modes
+            or not math.isclose(self.modes.length_m, self.length_m, rel_tol=1e-12)
+        ):
+            raise ParameterError(
+                f"modes: family has n_modes={self.modes.n_modes}, length_m={self.modes.length_m}; "
+                f"link has n_modes={self.n_modes}, length_m={self.length_m}")
+
+    def shapes(self) -> ModeShapes:
+        return self.modes if self.modes is not None else ClampedFreeModes(self.length_m,
+                                                                          self.n_modes)
+
+
+@dataclass(frozen=True)
+class FlexibleArmParameters:
+    """Physical data of a planar flexible-link arm.
+
+    Parameters
+    ----------
+    links : tuple of FlexibleLink
+        Links from the base outwards (n >= 1).
+    hub_inertias_kgm2 : tuple of float
+        Rotor/hub inertia at each joint (length n), rotating with the root tangent of its link.
+    joint_masses_kg : tuple of float
+        Point masses at joints 2..n (length n - 1), i.e. at the tips of links 1..n-1.
+    payload_mass_kg, payload_inertia_kgm2 : float
+        Tip payload: point mass and rotary inertia (rotating with the tip tangent).
+    gravity_m_s2 : float
+        Gravity along +OX (0 for an arm moving in a horizontal plane).
+    tip_slope_coupling : bool
+        True: link k+1 is clamped to the tangent at the tip of link k (and the payload
+        rotates with the tip slope). False: to the chord (tip slope ignored).
+    n_quad : int
+        Gauss-Legendre points for the modal integrals.
+    """
+
+    links: tuple[FlexibleLink, ...]
+    hub_inertias_kgm2: tuple[float, ...]
+    joint_masses_kg: tuple[float, ...] = ()
+    payload_mass_kg: float = 0.0
+    payload_inertia_kgm2: float = 0.0
+    gravity_m_s2: float = 9.81
+    tip_slope_coupling: bool = True
+    n_quad: int = 32
+
+    def __post_init__(self):
+        n = len(self.links)
+        if n < 1:
+            raise ParameterError("links: at least one link is required")
+        if len(self.hub_inertias_kgm2) != n:
+            raise ParameterError(
+                f"hub_inertias_kgm2: expected {n} values (one per joint), got "
+                f"{len(self.hub_inertias_kgm2)}")
+        if len(self.joint_masses_kg) != n - 1:
+            raise ParameterError(
+                f"joint_masses_kg: expected {n - 1} values (joints 2..{n}), got "
+                f"{len(self.joint_masses_kg)}")
+        for name in ("hub_inertias_kgm2", "joint_masses_kg"):
+            vals = getattr(self, name)
+            if any(not (np.isfinite(v) and v >= 0) for v in vals):
+                raise ParameterError(f"{name}: must be >= 0, got {vals}")
+        for name in ("payload_mass_kg", "payload_inertia_kgm2"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v >= 0):
+                raise ParameterError(f"{name}: must be >= 0, got {v}")
+        if not np.isfinite(self.gravity_m_s2):
+            raise ParameterError(f"gravity_m_s2: must be finite, got {self.gravity_m_s2}")
+        if self.n_quad < 4:
+            raise ParameterError(f"n_quad: must be >= 4, got {self.n_quad}")
+
+
+# --------------------------------------------------------------------------- kernels
+@njit(cache=True)
+def _dot(a, b):
+    s = 0.0
+    for i in range(a.size):
+        s += a[i] * b[i]
+    return s
+
+
+@njit(cache=True)
+def _add_point_mass(mass, jr, ar, M, h):
+    """M += m J^T J and h += m J^T a for a point mass with partials J (2, nq), bias accel. a."""
+    nq = M.shape[0]
+    for i in range(nq):
+        h[i] += mass * (jr[0, i] * ar[0] + jr[1, i] * ar[1])
+        for j in range(nq):
+            M[i, j] += mass * (jr[0, i] * jr[0, j] + jr[1, i] * jr[1, j])
+
+
+@njit(cache=True)
+def _mass_bias(q, dq, P, M, h):
+    """Fill M(q) and h0(q, dq) + dP_g/dq (no strain, damping or input), in place.
+
+    Written with scalar loops (no temporaries, no BLAS calls on tiny arrays) for speed.
+    """
+    n = int(P[_H_N])
+    nq = int(P[_H_NQ])
+    slope = P[_H_SLOPE]
+    M[:, :] = 0.0
+    h[:] = 0.0
+    jr = np.zeros((2, nq))  # partial velocities of the link root, world frame
+    ar = np.array([-P[_H_G], 0.0])  # bias acceleration of the root (gravity as base accel.)
+    beta = np.zeros(nq)  # d alpha_k / d dq
+    beta[0] = 1.0
+    cx = np.empty(nq)
+    cy = np.empty(nq)
+    cs = np.empty(nq)
+    ah = np.empty(nq)
+    for k in range(n):
+        o = int(P[_H_LINKS + k])
+        L, mass, s1, s2 = P[o], P[o + 1], P[o + 2], P[o + 3]
+        m = int(P[o + 4])
+        c0 = int(P[o + 5])
+        jh, mj = P[o + 6], P[o + 7]
+        ia = o + 8
+        ib = ia + m
+        imm = ib + m
+        iphil = imm + m * m
+        idphil = iphil + m
+        idphi0 = idphil + m
+        alpha = _dot(beta, q)
+        dalpha = _dot(beta, dq)
+        ca, sa = math.cos(alpha), math.sin(alpha)
+        # point mass at the root (joint k >= 2) and hub rotor (angle alpha_k + w_k'(0))
+        if mj > 0.0:
+            _add_point_mass(mj, jr, ar, M, h)
+        for i in range(nq):
+            ah[i] = beta[i]
+        for r in range(m):
+            ah[c0 + r] += P[idphi0 + r]
+        # root partials and bias acceleration in the link frame
+        for i in range(nq):
+            cx[i] = ca * jr[0, i] + sa * jr[1, i]
+            cy[i] = -sa * jr[0, i] + ca * jr[1, i]
+        g0x = ca * ar[0] + sa * ar[1]
+        g0y = -sa * ar[0] + ca * ar[1]
+        aq = 0.0
+        adq = 0.0
+        wl = 0.0
+        dwl = 0.0
+        qmq = 0.0
+        qmdq = 0.0
+        for r in range(m):
+            aq += P[ia + r] * q[c0 + r]
+            adq += P[ia + r] * dq[c0 + r]
+            wl += P[iphil + r] * q[c0 + r]
+            dwl += P[iphil + r] * dq[c0 + r]
+            for s in range(m):
+                qmq += q[c0 + r] * P[imm + r * m + s] * q[c0 + s]
+                qmdq += dq[c0 + r] * P[imm + r * m + s] * q[c0 + s]
+        smx, smy = -aq, s1  # S mu, with mu = int rho [x, w] dx in the link frame
+        for i in range(nq):
+            cs[i] = cx[i] * smx + cy[i] * smy
+        for i in range(nq):
+            for j in range(nq):
+                M[i, j] += (mass * (cx[i] * cx[j] + cy[i] * cy[j]) + cs[i] * beta[j]
+                            + beta[i] * cs[j] + (s2 + qmq) * beta[i] * beta[j]
+                            + jh * ah[i] * ah[j])
+        for r in range(m):
+            for i in range(nq):
+                col = cy[i] * P[ia + r] + beta[i] * P[ib + r]
+                M[i, c0 + r] += col
+                M[c0 + r, i] += col
+            for s in range(m):
+                M[c0 + r, c0 + s] += P[imm + r * m + s]
+        dal2 = dalpha * dalpha
+        vx = mass * g0x - dal2 * s1 - 2.0 * dalpha * adq
+        vy = mass * g0y - dal2 * aq
+        vb = smx * g0x + smy * g0y + 2.0 * dalpha * qmdq
+        for i in range(nq):
+            h[i] += cx[i] * vx + cy[i] * vy + beta[i] * vb
+        for r in range(m):
+            mq = 0.0
+            for s in range(m):
+                mq += P[imm + r * m + s] * q[c0 + s]
+            h[c0 + r] += g0y * P[ia + r] - dal2 * mq
+        # tip of link k: partials and bias acceleration, back in the world frame
+        atx = g0x - dal2 * L - 2.0 * dalpha * dwl
+        aty = g0y - dal2 * wl
+        for i in range(nq):
+            jtx = cx[i] - wl * beta[i]
+            jty = cy[i] + L * beta[i]
+            jr[0, i] = ca * jtx - sa * jty
+            jr[1, i] = sa * jtx + ca * jty
+        for r in range(m):
+            jr[0, c0 + r] -= sa * P[iphil + r]
+            jr[1, c0 + r] += ca * P[iphil + r]
+        ar[0], ar[1] = ca * atx - sa * aty, sa * atx + ca * aty
+        for r in range(m):
+            beta[c0 + r] += slope * P[idphil + r]
+        if k < n - 1:
+            beta[k + 1] += 1.0
+    _add_point_mass(P[_H_MP], jr, ar, M, h)
+    jp = P[_H_JP]
+    for i in range(nq):
+        for j in range(nq):
+            M[i, j] += jp * beta[i] * beta[j]
+
+
+@njit(cache=True)
+def _tips_and_gravity_potential(q, P):
+    """Tip positions of every link (n, 2) in OXY and the gravity potential energy, J."""
+    n = int(P[_H_N])
+    g = P[_H_G]
+    slope = P[_H_SLOPE]
+    tips = np.zeros((n, 2))
+    r0x, r0y = 0.0, 0.0
+    alpha = q[0]
+    pg = 0.0
+    for k in range(n):
+        o = int(P[_H_LINKS + k])
+        L, mass, s1 = P[o], P[o + 1], P[o + 2]
+        m = int(P[o + 4])
+        c0 = int(P[o + 5])
+        mj = P[o + 7]
+        a = P[o + 8:o + 8 + m]
+        phil = P[o + 8 + 2 * m + m * m:o + 8 + 3 * m + m * m]
+        dphil = P[o + 8 + 3 * m + m * m:o + 8 + 4 * m + m * m]
+        qk = q[c0:c0 + m]
+        ca, sa = math.cos(alpha), math.sin(alpha)
+        pg -= g * (mj * r0x + mass * r0x + ca * s1 - sa * _dot(a, qk))
+        wl = _dot(phil, qk)
+        r0x, r0y = r0x + ca * L - sa * wl, r0y + sa * L + ca * wl
+        tips[k, 0], tips[k, 1] = r0x, r0y
+        alpha += slope * _dot(dphil, qk)
+        if k < n - 1:
+            alpha += q[k + 1]
+    pg -= g * P[_H_MP] * r0x
+    return tips, pg
+
+
+@njit(cache=True)
+def _rhs(x, u, w, P):
+    """dx/dt of the arm for torques u (n,) and joint-torque disturbances w (n,)."""
+    n = int(P[_H_N])
+    nq = int(P[_H_NQ])
+    q = x[:nq]
+    dq = x[nq:]
+    M = np.empty((nq, nq))
+    h = np.empty(nq)
+    _mass_bias(q, dq, P, M, h)
+    ok, od, ob = int(P[_H_K]), int(P[_H_D]), int(P[_H_B])
+    K = P[ok:ok + nq * nq].reshape((nq, nq))
+    D = P[od:od + nq * nq].reshape((nq, nq))
+    B = P[ob:ob + nq * n].reshape((nq, n))
+    f = -h
+    for i in range(nq):
+        for j in range(n):
+            f[i] += B[i, j] * (u[j] + w[j])
+        for j in range(nq):
+            f[i] -= K[i, j] * q[j] + D[i, j] * dq[j]
+    out = np.empty(2 * nq)
+    out[:nq] = dq
+    out[nq:] = _solve_spd(M, f)
+    return out
+
+
+@njit(cache=True)
+def _solve_spd(M, f):
+    """Solve M x = f for a symmetric positive definite M by Cholesky (small, unblocked)."""
+    n = f.size
+    Lc = np.zeros((n, n))
+    for j in range(n):
+        d = M[j, j]
+        for k in range(j):
+            d -= Lc[j, k] * Lc[j, k]
+        d = math.sqrt(d)
+        Lc[j, j] = d
+        for i in range(j + 1, n):
+            s = M[i, j]
+            for k in range(j):
+                s -= Lc[i, k] * Lc[j, k]
+            Lc[i, j] = s / d
+    y = np.empty(n)
+    for i in range(n):
+        s = f[i]
+        for k in range(i):
+            s -= Lc[i, k] * y[k]
+        y[i] = s / Lc[i, i]
+    x = np.empty(n)
+    for i in range(n - 1, -1, -1):
+        s = y[i]
+        for k in range(i + 1, n):
+            s -= Lc[k, i] * x[k]
+        x[i] = s / Lc[i, i]
+    return x
+
+
+# --------------------------------------------------------------------------- plant
+class FlexibleLinkArm(Plant):
+    """Planar n-link flexible arm by assumed modes (see the module docstring for the model).
+
+    Parameters
+    ----------
+    params : FlexibleArmParameters
+
+    Examples
+    --------
+    >>> link = FlexibleLink(length_m=1.0, mass_kg=5.0, flexural_rigidity_nm2=1000.0, n_modes=2)
+    >>> arm = FlexibleLinkArm(FlexibleArmParameters(links=(link,), hub_inertias_kgm2=(1.0,)))
+    >>> arm.state_labels
+    ('theta1', 'delta1_1', 'delta1_2', 'dtheta1', 'ddelta1_1', 'ddelta1_2')
+    >>> x0 = arm.initial_state(theta=[0.0])
+    >>> float(np.abs(arm.dynamics(0.0, x0, np.zeros(1), np.zeros(1))).max())  # hanging at rest
+    0.0
+    """
+
+    def __init__(self, params: FlexibleArmParameters):
+        self.params = params
+        self.modal: tuple[ModalIntegrals, ...] = tuple(
+            modal_integrals(lk.shapes(), lk.mass_kg, lk.flexural_rigidity_nm2, params.n_quad)
+            for lk in params.links)
+        self.n = len(params.links)
+        self.n_modes = tuple(lk.n_modes for lk in params.links)
+        self.nq = self.n + sum(self.n_modes)
+        self._offsets = np.cumsum((self.n,) + self.n_modes)[:-1]  # first modal index per link
+        theta = tuple(f"theta{k + 1}" for k in range(self.n))
+        delta = tuple(f"delta{k + 1}_{j + 1}" for k in range(self.n) for j in range(self.n_modes[k]))
+        self.state_labels = theta + delta + tuple("d" + s for s in theta + delta)
+        self.state_units = (("rad",) * self.n + ("m",) * (self.nq - self.n)
+                            + ("rad/s",) * self.n + ("m/s",) * (self.nq - self.n))
+        self.input_labels = tuple(f"u{k + 1}" for k in range(self.n))
+        self.disturbance_labels = tuple(f"w{k + 1}" for k in range(self.n))
+        self._K = np.zeros((self.nq, self.nq))
+        self._D = np.zeros((self.nq, self.nq))
+        self._B = np.zeros((self.nq, self.n))
+        self._B[:self.n, :] = np.eye(self.n)
+        for k, (lk, mi) in enumerate(zip(params.links, self.modal, strict=True)):
+            sl = self._modal_slice(k)
+            self._K[sl, sl] = mi.modal_stiffness
+            if lk.damping_ratios:
+                zeta = np.asarray(lk.damping_ratios, float)
+                self._D[sl, sl] = np.diag(
+                    2.0 * zeta * np.sqrt(np.diag(mi.modal_stiffness) * np.diag(mi.modal_mass)))
+            self._B[sl, k] = mi.dphi_root
+        self._P = self._pack()
+        self._fastest = None
+
+    # ---- construction helpers
+    def _modal_slice(self, k: int) -> slice:
+        c0 = int(self._offsets[k])
+        return slice(c0, c0 + self.n_modes[k])
+
+    def _pack(self) -> np.ndarray:
+        p = self.params
+        head = np.zeros(_H_LINKS + self.n)
+        head[[_H_N, _H_NQ, _H_G, _H_SLOPE, _H_MP, _H_JP]] = (
+            self.n, self.nq, p.gravity_m_s2, float(p.tip_slope_coupling), p.payload_mass_kg,
+            p.payload_inertia_kgm2)
+        blocks, pos = [], head.size
+        for k, mi in enumerate(self.modal):
+            head[_H_LINKS + k] = pos
+            mj = p.joint_masses_kg[k - 1] if k > 0 else 0.0
+            blk = np.concatenate([
+                [mi.length_m, mi.mass_kg, mi.first_moment, mi.second_moment, mi.n_modes,
+                 self._offsets[k], p.hub_inertias_kgm2[k], mj],
+                mi.a, mi.b, mi.modal_mass.ravel(), mi.phi_tip, mi.dphi_tip, mi.dphi_root])
+            blocks.append(blk)
+            pos += blk.size
+        for idx, mat in ((_H_K, self._K), (_H_D, self._D), (_H_B, self._B)):
+            head[idx] = pos
+            blocks.append(mat.ravel())
+            pos += mat.size
+        return np.ascontiguousarray(np.concatenate([head] + blocks))
+
+    def with_payload(self, mass_kg: float, inertia_kgm2: float) -> FlexibleLinkArm:
+        """The same arm with another tip payload (e.g. a controller's nominal model)."""
+        return FlexibleLinkArm(replace(self.params, payload_mass_kg=mass_kg,
+                                       payload_inertia_kgm2=inertia_kgm2))
+
+    # ---- checks
+    def _vec(self, name, v, size):
+        v = np.asarray(v, float)
+        if v.shape != (size,):
+            raise ShapeError(f"{name}: expected shape ({size},), got {v.shape}")
+        return v
+
+    def split(self, x) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(theta, delta, dtheta, ddelta)`` of a state, shapes (n,), (sum m,), (n,), (sum m,)."""
+        x = self._vec("x", x, 2 * self.nq)
+        n, nq = self.n, self.nq
+        return x[:n], x[n:nq], x[nq:nq + n], x[nq + n:]
+
+    # ---- dynamics terms
+    def mass_matrix(self, q) -> np.ndarray:
+        """M(q), shape (nq, nq), SI (kg m^2, kg m, kg)."""
+        q = self._vec("q", q, self.nq)
+        M, h = np.empty((self.nq, self.nq)), np.empty(self.nq)
+        _mass_bias(q, np.zeros(self.nq), self._P, M, h)
+        return M
+
+    def velocity_terms(self, q, dq) -> np.ndarray:
+        """Coriolis/centripetal terms h0(q, dq) of (2.3), shape (nq,)."""
+        return self._bias(q, dq) - self._bias(q, np.zeros(self.nq))
+
+    def gravity(self, q) -> np.ndarray:
+        """dP_g/dq, shape (nq,), N m and N."""
+        return self._bias(q, np.zeros(self.nq))
+
+    def _bias(self, q, dq):
+        q = self._vec("q", q, self.nq)
+        dq = self._vec("dq", dq, self.nq)
+        M, h = np.empty((self.nq, self.nq)), np.empty(self.nq)
+        _mass_bias(q, dq, self._P, M, h)
+        return h
+
+    def nonlinear_terms(self, q, dq) -> np.ndarray:
+        """h(q, dq) = h0 + dP_g/dq + K q + D dq, so that ``M ddq + h = B u``; shape (nq,)."""
+        return self._bias(q, dq) + self._K @ q + self._D @ dq
+
+    def potential_gradient(self, q) -> np.ndarray:
+        """dP/dq = dP_g/dq + K q (gravity plus strain), shape (nq,)."""
+        return self.gravity(q) + self._K @ q
+
+    @property
+    def stiffness_matrix(self) -> np.ndarray:
+        """K, shape (nq, nq): zero joint block, ``EI int phi'' phi''^T`` per link (N/m)."""
+        return self._K.copy()
+
+    @property
+    def damping_matrix(self) -> np.ndarray:
+        """D, shape (nq, nq): modal damping per link (N s/m), zero joint block."""
+        return self._D.copy()
+
+    @property
+    def input_matrix(self) -> np.ndarray:
+        """B, shape (nq, n): generalized force of each motor torque."""
+        return self._B.copy()
+
+    def dynamics(self, t, x, u, w=None) -> np.ndarray:
+        """dx/dt for torques ``u`` (n,) N m and joint-torque disturbances ``w`` (n,) N m."""
+        x = self._vec("x", x, 2 * self.nq)
+        u = self._vec("u", u, self.n)
+        w = np.zeros(self.n) if w is None else self._vec("w", w, self.n)
+        return _rhs(x, u, w, self._P)
+
+    def compiled_rhs(self):
+        return _rhs, self._P
+
+    # ---- kinematics and energy
+    def tip_positions(self, q) -> np.ndarray:
+        """Tip of every link in OXY (OX along gravity), shape (n, 2), m."""
+        return _tips_and_gravity_potential(self._vec("q", q, self.nq), self._P)[0]
+
+    def tip_deflections(self, q) -> np.ndarray:
+        """delta_k(L_k, t) = w_k(L_k) for every link, shape (n,), m."""
+        q = self._vec("q", q, self.nq)
+        return np.array([mi.phi_tip @ q[self._modal_slice(k)] for k, mi in enumerate(self.modal)])
+
+    def potential_energy(self, q) -> float:
+        """Gravity (zero at the base height) plus strain energy, J."""
+        q = self._vec("q", q, self.nq)
+        return float(_tips_and_gravity_potential(q, self._P)[1] + 0.5 * q @ self._K @ q)
+
+    def kinetic_energy(self, q, dq) -> float:
+        dq = self._vec("dq", dq, self.nq)
+        return 0.5 * float(dq @ self.mass_matrix(q) @ dq)
+
+    def energy(self, x) -> float:
+        x = self._vec("x", x, 2 * self.nq)
+        q, dq = x[:self.nq], x[self.nq:]
+        return self.kinetic_energy(q, dq) + self.potential_energy(q)
+
+    def outputs(self, x) -> dict[str, np.ndarray]:
+        theta, delta, dtheta, ddelta = self.split(x)
+        q = x[:self.nq]
+        tips = self.tip_positions(q)
+        return {
+            "theta": theta.copy(),
+            "dtheta": dtheta.copy(),
+            "delta": delta.copy(),
+            "ddelta": ddelta.copy(),
+            "hub": theta + self._B[self.n:].T @ delta,
+            "tip_deflection": self.tip_deflections(q),
+            "tip": tips[-1].copy(),
+            "link_tips": tips.ravel(),
+        }
+
+    def output_units(self) -> dict[str, str]:
+        return {"theta": "rad", "dtheta": "rad/s", "delta": "m", "ddelta": "m/s", "hub": "rad",
+                "tip_deflection": "m", "tip": "m", "link_tips": "m"}
+
+    # ---- equilibria and linearization
+    def equilibrium(self, theta, *, tol: float = 1e-12, max_iter: int = 30):
+        """Static equilibrium at joint angles ``theta``: ``(delta*, u*)``.
+
+        Solves ``dP/dq(theta, delta) = B u`` for ``delta`` (thesis 3.21 / 4.12,
+        ``dP/dp = 0`` for clamped modes) and the holding torques ``u``, by Newton's
+        method from ``delta = 0``.
+        """
+        theta = self._vec("theta", theta, self.n)
+        n, nq = self.n, self.nq
+        z = np.zeros(nq)  # unknowns [u, delta]
+
+        def residual(z):
+            q = np.concatenate([theta, z[n:]])
+            return self.potential_gradient(q) - self._B @ z[:n]
+
+        for _ in range(max_iter):
+            r = residual(z)
+            if np.max(np.abs(r)) <= tol * max(1.0, np.max(np.abs(self._K)) * 1e-3):
+                break
+            q = np.concatenate([theta, z[n:]])
+            J = np.empty((nq, nq))
+            J[:, :n] = -self._B
+            J[:, n:] = self.potential_hessian(q)[:, n:]
+            z = z - np.linalg.solve(J, r)
+        else:
+            raise ParameterError(f"theta={theta}: static equilibrium not found in {max_iter} "
+                                 "Newton steps (is the arm too soft for its load?)")
+        return z[n:].copy(), z[:n].copy()
+
+    def potential_hessian(self, q, step: float = 1e-6) -> np.ndarray:
+        """d^2P/dq^2 by central differences of the analytic gradient, shape (nq, nq).
+
+        Accuracy about ``step^2`` relative (1e-10 with the default step).
+        """
+        q = self._vec("q", q, self.nq)
+        H = np.empty((self.nq, self.nq))
+        for i in range(self.nq):
+            e = np.zeros(self.nq)
+            e[i] = step
+            H[:, i] = (self.potential_gradient(q + e) - self.potential_gradient(q - e)) / (2 * step)
+        return H
+
+    def linearize(self, x_eq, u_eq, step: float = 1e-6):
+        """Jacobians ``(A, B)`` of ``dx/dt = f(x, u)`` at ``(x_eq, u_eq)``.
+
+        ``A`` (2 nq, 2 nq) by central differences (relative step ``step``); ``B`` (2 nq, n)
+        is exact, ``[0; M^-1 B]``. Valid at any state, not only at equilibria.
+        """
+        x_eq = self._vec("x_eq", x_eq, 2 * self.nq)
+        u_eq = self._vec("u_eq", u_eq, self.n)
+        w0 = np.zeros(self.n)
+        N = 2 * self.nq
+        A = np.empty((N, N))
+        for i in range(N):
+            hi = step * max(1.0, abs(x_eq[i]))
+            e = np.zeros(N)
+            e[i] = hi
+            A[:, i] = (_rhs(x_eq + e, u_eq, w0, self._P) - _rhs(x_eq - e, u_eq, w0, self._P)) / (
+                2 * hi)
+        Bm = np.zeros((N, self.n))
+        Bm[self.nq:] = np.linalg.solve(self.mass_matrix(x_eq[:self.nq]), self._B)
+        return A, Bm
+
+    def clamped_joint_frequencies(self, theta, delta=None) -> np.ndarray:
+        """Natural frequencies (rad/s) with the joints locked at ``theta``.
+
+        ``sqrt(eig(M_pp^-1 P_pp))`` at ``(theta, delta)``, ``delta`` defaulting to the static
+        equilibrium; these are the flexible eigenvalues of the thesis' (3.26)/(4.18).
+        """
+        theta = self._vec("theta", theta, self.n)
+        if delta is None:
+            delta = self.equilibrium(theta)[0]
+        q = np.concatenate([theta, np.asarray(delta, float)])
+        n = self.n
+        Mpp = self.mass_matrix(q)[n:, n:]
+        Ppp = self.potential_hessian(q)[n:, n:]
+        lam = np.linalg.eigvals(np.linalg.solve(Mpp, Ppp))
+        return np.sort(np.sqrt(np.abs(lam.real)))
+
+    def fastest_mode_rad_s(self, x=None) -> float:
+        """Largest natural frequency at the straight (theta = 0, delta = 0) pose, rad/s."""
+        if self._fastest is None:
+            if self.nq == self.n:
+                self._fastest = 1.0
+            else:
+                M = self.mass_matrix(np.zeros(self.nq))
+                lam = np.linalg.eigvals(np.linalg.solve(M, self._K))
+                self._fastest = float(np.sqrt(np.max(np.abs(lam))))
+        return self._fastest
+
+    def initial_state(self, theta=None, dtheta=None, delta="static", ddelta=None) -> np.ndarray:
+        """State ``[theta, delta, dtheta, ddelta]``.
+
+        ``delta='static'`` puts the links at their static deflection under gravity at
+        ``theta`` (thesis: arm initially at rest); an array gives the modal coordinates.
+        """
+        n, m = self.n, self.nq - self.n
+        theta = np.zeros(n) if theta is None else self._vec("theta", theta, n)
+        dtheta = np.zeros(n) if dtheta is None else self._vec("dtheta", dtheta, n)
+        ddelta = np.zeros(m) if ddelta is None else self._vec("ddelta", ddelta, m)
+        if isinstance(delta, str):
+            if delta != "static":
+                raise ParameterError(f"delta: expected 'static' or an array, got '{delta}'")
+            delta = self.equilibrium(theta)[0]
+        else:
+            delta = self._vec("delta", delta, m)
+        return np.concatenate([theta, delta, dtheta, ddelta])
+
+
+__all__ = ["FlexibleArmParameters", "FlexibleLink", "FlexibleLinkArm"]
