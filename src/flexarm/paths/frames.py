@@ -171,5 +171,7 @@ class ParallelTransportFrame:
             normals = np.array([[-t[1], t[0]]])
         else:
             e = self.normal_interpolated(lam, t)
-            normals = np.array([e, np.cross(t, e)])
+            fork = np.array([t[1] * e[2] - t[2] * e[1], t[2] * e[0] - t[0] * e[2],
+                             t[0] * e[1] - t[1] * e[0]])
+            normals = np.array([e, fork])
         return FrameAt(float(lam), sigma, float(speed), t, normals, dt, normals @ dt)

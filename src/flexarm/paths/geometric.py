@@ -156,17 +156,18 @@ class TrigonometricPath(GeometricPath):
         self._check_layout(n_position, n - n_position, span, domain)
         self.offset, self.slope = offset, slope
         self.amplitude, self.omega, self.phase = amplitude, omega, phase
+        self._scaled = [amplitude]  # A omega^k, grown on demand
 
     def _evaluate(self, lam, order):
+        while len(self._scaled) <= order:
+            self._scaled.append(self._scaled[-1] * self.omega)
         arg = self.omega * lam + self.phase
         s, c = np.sin(arg), np.cos(arg)
-        # d^k/dlam^k sin(arg) cycles through sin, cos, -sin, -cos times omega^k
+        # d^k/dlam^k sin(arg) = omega^k * (sin, cos, -sin, -cos)[k mod 4]
         cycle = (s, c, -s, -c)
         out = np.empty((order + 1, self.offset.size))
-        w_k = np.ones_like(self.omega)
         for k in range(order + 1):
-            out[k] = np.sum(self.amplitude * w_k * cycle[k % 4], axis=1)
-            w_k = w_k * self.omega
+            out[k] = (self._scaled[k] * cycle[k % 4]).sum(axis=1)
         out[0] += self.offset + self.slope * lam
         if order >= 1:
             out[1] += self.slope

@@ -149,8 +149,8 @@ class PathCoordinates:
         dy = np.asarray(dy_t, float)
         if dy.shape != y.shape:
             raise ShapeError(f"dy_t: expected shape {y.shape}, got {dy.shape}")
-        lam = self.projection.project(y, lam_guess)
-        f = self.frame.at(lam)
+        lam, sigma = self.projection.project_with_derivatives(y, lam_guess)
+        f = self.frame.at(lam, sigma)
         r = y - f.sigma[0]
         alpha = float(r @ f.sigma[2]) / f.speed**2
         beta = 1.0 / (1.0 - alpha)

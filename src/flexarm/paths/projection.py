@@ -52,18 +52,19 @@ class PathProjection:
         self._coarse = np.linspace(lo, hi, 2001)
 
     def _newton(self, y, lam):
+        """Newton on phi; returns (lam*, sigma_t derivatives 0..3 at lam*) or None."""
         lo, hi = self.path.domain
         for _ in range(self.max_iter):
-            s = self.path.position(lam, 2)
+            s = self.path.position(lam, 3)
             r = y - s[0]
             phi = s[1] @ r
             dphi = s[2] @ r - s[1] @ s[1]
             if dphi >= 0:
                 return None
             step = phi / dphi
-            lam = min(max(lam - step, lo), hi)
             if abs(step) < self.tol:
-                return lam
+                return lam, s
+            lam = min(max(lam - step, lo), hi)
         return None
 
     def _search(self, y, lo, hi):
@@ -74,7 +75,11 @@ class PathProjection:
         return float(grid[int(np.argmin(d))])
 
     def project(self, y_t, lam_guess: float | None = None) -> float:
-        """lam* of the point ``y_t`` (n_position,), m.
+        """lam* of the point ``y_t`` (n_position,), m; see :meth:`project_with_derivatives`."""
+        return self.project_with_derivatives(y_t, lam_guess)[0]
+
+    def project_with_derivatives(self, y_t, lam_guess: float | None = None):
+        """lam* of the point ``y_t`` (n_position,), m, and sigma_t derivatives 0..3 there.
 
         Warm-started Newton from ``lam_guess`` (a global search on the domain
         when None), with a bracketed search over ``lam_guess +- window`` if
@@ -92,17 +97,18 @@ class PathProjection:
         lo, hi = self.path.domain
         if lam_guess is None:
             lam_guess = self._search(y, lo, hi)
-        lam = self._newton(y, float(lam_guess))
-        if lam is None:
+        found = self._newton(y, float(lam_guess))
+        if found is None:
             start = self._search(y, max(lo, lam_guess - self.window), min(hi, lam_guess + self.window))
-            lam = self._newton(y, start)
-        if lam is None:
+            found = self._newton(y, start)
+        if found is None:
             raise WorkspaceError(
                 f"projection of y_t={np.round(y, 5).tolist()} onto the path did not converge near "
                 f"lam={lam_guess:.6g}: the point is outside the feasible neighbourhood"
             )
-        self.check(y, lam)
-        return lam
+        lam, sigma = found
+        self.check(y, lam, sigma)
+        return lam, sigma
 
     def alpha(self, y_t, lam: float, sigma=None) -> float:
         """alpha(y_t) = (y_t - sigma_t)^T sigma_t'' / |sigma_t'|^2 at lam (dimensionless)."""

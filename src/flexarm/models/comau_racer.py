@@ -1,0 +1,92 @@
+"""Comau Racer 1.4 (Racer 7-1.4) six-axis arm with elastic joints (Bischof et al. 2017).
+
+Kinematics: the standard DH table of the paper's Table 1 with joint offsets
+o = (0, pi/2, 0, 0, 0, 0) (upper arm vertical at q = 0). The paper gives no
+inertial data; the link masses, centres of mass and inertias below are the
+ASSUMED values of the spec (``spec/bischof2017-path-following-elastic-joint.md``
+section 8.2): a ~100 kg arm of the 7 kg payload class. Motor inertias
+D_m = diag(15, 15, 2.5, 0.05, 0.05, 0.005) kg m^2 (ASSUMED, chosen by the spec for
+boundary-layer damping with the paper's eps D_b); joint stiffness
+K_c = 1e4 diag(35, 35, 19, 3, 1, 0.5) N m/rad (paper, section 5).
+
+References
+----------
+B. Bischof, T. Glueck, M. Boeck, A. Kugi, "Path following control for elastic
+joint robots", IFAC-PapersOnLine 50-1 (2017) 4806-4811, Table 1.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from flexarm.errors import ParameterError
+from flexarm.models.elastic_joint import ElasticJointRobot
+from flexarm.models.rigid_arm import DHLink, RigidArm
+from flexarm.registry import register_robot
+
+#: Table 1: (d_i m, a_i m, alpha_i rad); joint offsets o_i rad (spec 8.2).
+DH_TABLE = ((0.43, 0.15, np.pi / 2), (0.0, 0.59, 0.0), (0.0, 0.13, np.pi / 2),
+            (0.684, 0.0, -np.pi / 2), (0.0, 0.0, np.pi / 2), (0.1, 0.0, 0.0))
+JOINT_OFFSETS = (0.0, np.pi / 2, 0.0, 0.0, 0.0, 0.0)
+
+#: ASSUMED inertial data (spec 8.2): mass kg, COM in DH frame i m, diagonal inertia about the COM kg m^2.
+LINK_MASSES = (40.0, 25.0, 20.0, 10.0, 3.0, 0.5)
+LINK_COMS = ((-0.08, -0.10, 0.0), (-0.295, 0.0, 0.0), (-0.06, 0.0, 0.05),
+             (0.0, 0.342, 0.0), (0.0, 0.0, 0.03), (0.0, 0.0, -0.02))
+LINK_INERTIAS = ((0.93, 0.80, 0.93), (0.10, 0.80, 0.80), (0.30, 0.30, 0.20),
+                 (0.40, 0.02, 0.40), (0.01, 0.01, 0.008), (0.001, 0.001, 0.001))
+
+#: Paper section 5: K_c, N m/rad.
+STIFFNESS = tuple(1e4 * np.array([35.0, 35.0, 19.0, 3.0, 1.0, 0.5]))
+#: ASSUMED (spec 8.2): D_m, kg m^2.
+MOTOR_INERTIA = (15.0, 15.0, 2.5, 0.05, 0.05, 0.005)
+
+
+def comau_racer_rigid(payload_kg: float = 0.0, gravity=(0.0, 0.0, -9.81)) -> RigidArm:
+    """The rigid Racer 1.4 as a Pinocchio :class:`RigidArm` (TCP = DH frame 6).
+
+    Parameters
+    ----------
+    payload_kg : float
+        Optional point mass 0.1 m beyond the flange on z_6 (spec 8.2 option), kg.
+    gravity : (3,) array_like
+        Gravity in the base frame, m/s^2 (floor mounting: along -z_0).
+    """
+    if payload_kg < 0:
+        raise ParameterError(f"payload_kg: must be >= 0, got {payload_kg}")
+    links = []
+    for i, ((d, a, alpha), offset) in enumerate(zip(DH_TABLE, JOINT_OFFSETS)):
+        mass, com, inertia = LINK_MASSES[i], np.array(LINK_COMS[i]), np.diag(LINK_INERTIAS[i])
+        if i == 5 and payload_kg > 0:
+            p = np.array([0.0, 0.0, 0.1])
+            total = mass + payload_kg
+            c = (mass * com + payload_kg * p) / total
+            # parallel-axis theorem for both bodies about the combined COM
+            inertia = (inertia + mass * _shift(com - c) + payload_kg * _shift(p - c))
+            mass, com = total, c
+        links.append(DHLink(a=a, alpha=alpha, d=d, theta_offset=offset, mass=mass,
+                            com=tuple(com), inertia=tuple(map(tuple, inertia))))
+    return RigidArm.from_dh(links, gravity=gravity)
+
+
+def _shift(r):
+    """Parallel-axis term (r^T r I - r r^T) of a unit mass at offset r."""
+    return float(r @ r) * np.eye(3) - np.outer(r, r)
+
+
+@register_robot("comau_racer_elastic", "Comau Racer 1.4 with elastic joints (Bischof et al. 2017)")
+def comau_racer_elastic(
+    stiffness_scale: float = 1.0,
+    stiffness: list[float] = list(STIFFNESS),  # noqa: B006 - pydantic copies defaults
+    motor_inertia: list[float] = list(MOTOR_INERTIA),  # noqa: B006
+    payload_kg: float = 0.0,
+    motor_viscous: float | list[float] = 0.0,
+) -> ElasticJointRobot:
+    """Racer 1.4 with joint stiffness ``stiffness_scale * stiffness`` and an end-effector
+    force as disturbance input (w = f_ext, 3-D, N, through J_v^T)."""
+    if stiffness_scale <= 0:
+        raise ParameterError(f"stiffness_scale: must be positive, got {stiffness_scale}")
+    return ElasticJointRobot(comau_racer_rigid(payload_kg),
+                             stiffness=stiffness_scale * np.asarray(stiffness, float),
+                             motor_inertia=motor_inertia, motor_viscous=motor_viscous,
+                             disturbance="ee_force")
