@@ -171,6 +171,37 @@ class ElasticJointRobot(Plant):
         return _compiled_elastic_rhs(mass_fn, bias_fn, n), params
 
 
+@numba.njit(cache=True)
+def solve_small(a, b):
+    """Solve a x = b for a small dense a by Gaussian elimination with partial pivoting.
+
+    For n <= 6 this is several times faster inside numba than a LAPACK call.
+    """
+    n = b.shape[0]
+    m = a.copy()
+    x = b.copy()
+    for k in range(n):
+        piv = k
+        for i in range(k + 1, n):
+            if abs(m[i, k]) > abs(m[piv, k]):
+                piv = i
+        if piv != k:
+            for j in range(n):
+                m[k, j], m[piv, j] = m[piv, j], m[k, j]
+            x[k], x[piv] = x[piv], x[k]
+        for i in range(k + 1, n):
+            f = m[i, k] / m[k, k]
+            for j in range(k, n):
+                m[i, j] -= f * m[k, j]
+            x[i] -= f * x[k]
+    for k in range(n - 1, -1, -1):
+        acc = x[k]
+        for j in range(k + 1, n):
+            acc -= m[k, j] * x[j]
+        x[k] = acc / m[k, k]
+    return x
+
+
 @functools.lru_cache(maxsize=None)
 def _compiled_elastic_rhs(mass_fn, bias_fn, n):
     """Numba right-hand side of the reduced elastic-joint model on a closed-form arm."""
@@ -189,7 +220,7 @@ def _compiled_elastic_rhs(mass_fn, bias_fn, n):
         dq = x[2 * n:3 * n]
         dtheta = x[3 * n:4 * n]
         tau_j = K * (theta - q) + D * (dtheta - dq)
-        ddq = np.linalg.solve(mass_fn(q, rp), tau_j - bias_fn(q, dq, rp) + w)
+        ddq = solve_small(mass_fn(q, rp), tau_j - bias_fn(q, dq, rp) + w)
         ddtheta = (u - tau_j - Bv * dtheta - Fc * np.tanh(dtheta / vc)) / J
         out = np.empty(4 * n)
         out[0:n] = dq

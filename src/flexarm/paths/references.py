@@ -80,10 +80,8 @@ class Sinusoid(Reference):
         self.n = n
 
     def _evaluate(self, t, order):
-        arg = self.omega * t + self.phase
-        out = np.empty((order + 1, self.n))
-        for k in range(order + 1):
-            out[k] = self.amplitude * self.omega**k * np.sin(arg + k * np.pi / 2)
+        k = np.arange(order + 1)[:, None]
+        out = self.amplitude * self.omega**k * np.sin(self.omega * t + self.phase + k * (np.pi / 2))
         out[0] += self.offset
         return out
 

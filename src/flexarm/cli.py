@@ -1,0 +1,273 @@
+"""The ``flexarm`` command line (Typer + Rich).
+
+Every command that prints a table also takes ``--json`` and then prints the same
+content as JSON on stdout (numbers as numbers, units named).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Optional
+
+import typer
+from rich.console import Console
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+from rich.table import Table
+
+from flexarm.errors import DivergenceError, FlexarmError
+from flexarm.metrics import METRIC_UNITS
+from flexarm.registry import CONTROLLERS, REFERENCES, ROBOTS, STUDIES
+from flexarm.sim.result import jsonable
+
+app = typer.Typer(add_completion=False, no_args_is_help=True,
+                  help="Model, simulate and control flexible robots.")
+console = Console(stderr=True)
+out = Console()
+
+
+def _emit_json(obj) -> None:
+    sys.stdout.write(json.dumps(jsonable(obj), indent=2) + "\n")
+
+
+def _fail(message: str, code: int = 2):
+    console.print(f"[bold red]error:[/] {message}")
+    raise typer.Exit(code)
+
+
+def _parse_set(items: list[str]) -> dict:
+    """``FIELD=VALUE`` pairs; VALUE is parsed as JSON when it can be (numbers, lists)."""
+    overrides = {}
+    for item in items or []:
+        if "=" not in item:
+            _fail(f"--set '{item}': expected FIELD=VALUE, e.g. plant.params.stiffness=50")
+        key, _, raw = item.partition("=")
+        try:
+            overrides[key.strip()] = json.loads(raw)
+        except json.JSONDecodeError:
+            overrides[key.strip()] = raw
+    return overrides
+
+
+class LazyProgress:
+    """A Rich progress bar that appears only once work has taken longer than ``delay_s``."""
+
+    def __init__(self, description: str, delay_s: float = 1.0, enabled: bool = True):
+        self.description = description
+        self.delay_s = delay_s
+        self.enabled = enabled and console.is_terminal or enabled == "always"
+        self._start = time.perf_counter()
+        self._progress = None
+        self._task = None
+
+    def __call__(self, done: int, total: int) -> None:
+        if not self.enabled:
+            return
+        if self._progress is None:
+            if time.perf_counter() - self._start < self.delay_s:
+                return
+            self._progress = Progress(TextColumn("{task.description}"), BarColumn(),
+                                      TextColumn("{task.percentage:>3.0f}%"), TimeElapsedColumn(),
+                                      TimeRemainingColumn(), console=console, transient=True)
+            self._progress.start()
+            self._task = self._progress.add_task(self.description, total=total)
+        self._progress.update(self._task, completed=done)
+
+    def close(self):
+        if self._progress is not None:
+            self._progress.stop()
+
+
+@contextlib.contextmanager
+def progress_task(description: str, total: int):
+    """Progress bar for a known number of items (used by study reproductions)."""
+    with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
+                  TimeElapsedColumn(), console=console, transient=True,
+                  disable=not console.is_terminal) as prog:
+        task = prog.add_task(description, total=total)
+
+        class _Handle:
+            def advance(self, n: int = 1):
+                prog.advance(task, n)
+
+        yield _Handle()
+
+
+# -- list ---------------------------------------------------------------------------------
+
+@app.command("list")
+def list_cmd(
+    what: str = typer.Argument("all", help="robots, controllers, references, scenarios, studies or all"),
+    as_json: bool = typer.Option(False, "--json", help="Print JSON on stdout."),
+):
+    """List what is available: robots, controllers, references, scenarios, studies."""
+    from flexarm.scenario import list_scenarios
+
+    kinds = {"robots": ROBOTS, "controllers": CONTROLLERS, "references": REFERENCES, "studies": STUDIES}
+    wanted = list(kinds) + ["scenarios"] if what == "all" else [what]
+    content = {}
+    for kind in wanted:
+        if kind == "scenarios":
+            content["scenarios"] = [{"name": n} for n in list_scenarios()]
+        elif kind in kinds:
+            content[kind] = [{"name": e.name, "description": e.description} for e in kinds[kind].entries()]
+        else:
+            _fail(f"list: unknown kind '{kind}' (expected {', '.join(list(kinds) + ['scenarios', 'all'])})")
+    if as_json:
+        _emit_json(content)
+        return
+    for kind, rows in content.items():
+        table = Table(title=kind, show_header=True, header_style="bold")
+        table.add_column("name")
+        if rows and "description" in rows[0]:
+            table.add_column("description")
+        for row in rows:
+            table.add_row(*[str(v) for v in row.values()])
+        out.print(table)
+
+
+# -- run ----------------------------------------------------------------------------------
+
+def metrics_rows(metrics: dict) -> list[dict]:
+    rows = []
+    for name, value in metrics.items():
+        rows.append({"metric": name, "unit": METRIC_UNITS.get(name, ""), "value": value})
+    return rows
+
+
+def _fmt(v):
+    if v is None:
+        return "-"
+    if isinstance(v, list):
+        return ", ".join(_fmt(x) for x in v)
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    return str(v)
+
+
+@app.command("run")
+def run_cmd(
+    scenario: str = typer.Argument(..., help="Shipped scenario name (group/name[:variant]) or a TOML file."),
+    out_dir: Optional[Path] = typer.Option(None, "--out", help="Write timeseries.parquet, metrics.json, meta.json here."),
+    plot: bool = typer.Option(False, "--plot", help="Also write result.png (needs --out, else ./result.png)."),
+    sets: list[str] = typer.Option([], "--set", help="Override a field: --set plant.params.stiffness=50"),
+    as_json: bool = typer.Option(False, "--json", help="Print JSON on stdout."),
+):
+    """Run one scenario and print its metrics (and the paper's values where it has them)."""
+    from flexarm.scenario import load_scenario, published_comparison, run_scenario
+
+    try:
+        sc = load_scenario(scenario, _parse_set(sets))
+    except FlexarmError as exc:
+        _fail(str(exc))
+    bar = LazyProgress(f"running {sc.name}", enabled=not as_json)
+    try:
+        result = run_scenario(sc, progress=bar)
+        failure = None
+    except DivergenceError as exc:
+        result, failure = exc.partial, str(exc)
+    except FlexarmError as exc:
+        _fail(str(exc))
+    finally:
+        bar.close()
+    written = {}
+    if out_dir is not None and result is not None:
+        written = {k: str(v) for k, v in result.save(out_dir).items()}
+    if plot and result is not None and len(result.t) > 1:
+        png = (out_dir or Path(".")) / "result.png"
+        result.plot(png)
+        written["plot"] = str(png)
+    published = published_comparison(sc, result) if failure is None else []
+    if as_json:
+        _emit_json({"scenario": sc.name, "success": failure is None, "error": failure,
+                    "metrics": metrics_rows(result.metrics) if failure is None else [],
+                    "published": published, "files": written})
+    else:
+        if failure is None:
+            table = Table(title=f"{sc.name}", header_style="bold")
+            for col in ("metric", "unit", "value"):
+                table.add_column(col)
+            for row in metrics_rows(result.metrics):
+                table.add_row(row["metric"], row["unit"], _fmt(row["value"]))
+            out.print(table)
+            if published:
+                pt = Table(title="paper vs ours", header_style="bold")
+                for col in ("metric", "unit", "paper", "ours", "ratio"):
+                    pt.add_column(col)
+                for row in published:
+                    name = row["metric"] + (f"[{row['index']}]" if row["index"] is not None else "")
+                    pt.add_row(name, row["unit"], _fmt(row["paper"]), _fmt(row["ours"]), _fmt(row["ratio"]))
+                out.print(pt)
+        for kind, path in written.items():
+            console.print(f"wrote {kind}: {path}")
+    if failure is not None:
+        if not as_json:
+            console.print(f"[bold red]run failed:[/] {failure}")
+        raise typer.Exit(1)
+
+
+# -- reproduce ----------------------------------------------------------------------------
+
+def _records_table(report) -> Table:
+    table = Table(title=f"{report.study}: {report.title}", header_style="bold")
+    for col in ("experiment", "controller", "metric", "unit", "paper", "ours", "ratio"):
+        table.add_column(col, overflow="fold")
+    for r in report.records:
+        table.add_row(r.experiment, r.controller, r.metric, r.unit, _fmt(r.paper), _fmt(r.ours),
+                      _fmt(r.ratio))
+    return table
+
+
+@app.command("reproduce")
+def reproduce_cmd(
+    study: str = typer.Argument("all", help="Study id (see 'flexarm list studies') or 'all'."),
+    out_dir: Path = typer.Option(Path("results"), "--out", help="Folder for figures and tables."),
+    quick: bool = typer.Option(False, "--quick", help="Shortened runs (smoke test)."),
+    as_json: bool = typer.Option(False, "--json", help="Print records as JSON on stdout."),
+):
+    """Reproduce published experiments: paper vs ours, with ratios, and paper-shaped figures."""
+    from flexarm.reproduce.study import StudyContext
+
+    ids = STUDIES.names() if study == "all" else [study]
+    if study != "all":
+        STUDIES.get(study)  # clear error for an unknown id
+    reports, failures = [], {}
+    for sid in ids:
+        entry = STUDIES.get(sid)
+        ctx = StudyContext(out_dir=out_dir / sid, quick=quick,
+                           progress=None if as_json else progress_task)
+        ctx.out_dir.mkdir(parents=True, exist_ok=True)
+        if not as_json:
+            console.print(f"[bold]reproducing {sid}[/] -> {ctx.out_dir}")
+        try:
+            report = entry.factory(ctx)
+        except Exception as exc:  # one study failing must not lose the others' results
+            failures[sid] = f"{type(exc).__name__}: {exc}"
+            console.print(f"[bold red]{sid} failed:[/] {failures[sid]}")
+            continue
+        reports.append(report)
+        (ctx.out_dir / "report.json").write_text(json.dumps(jsonable(report.as_dict()), indent=2))
+        if not as_json:
+            out.print(_records_table(report))
+            for c in report.claims:
+                mark = "[green]holds[/]" if c["holds"] else "[red]does not hold[/]"
+                out.print(f"  {mark}: {c['claim']}" + (f" ({c['why']})" if c["why"] else ""))
+            for f in report.figures:
+                console.print(f"  figure: {f}")
+    if as_json:
+        records = [r.as_dict() for rep in reports for r in rep.records]
+        _emit_json({"records": records, "claims": {rep.study: rep.claims for rep in reports},
+                    "failures": failures})
+    if failures:
+        raise typer.Exit(1)
+
+
+def main():  # pragma: no cover - console entry point
+    app()
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

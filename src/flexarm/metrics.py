@@ -1,0 +1,93 @@
+"""Metrics: pure functions of result arrays.
+
+``t`` has shape (N,), error-like arrays shape (N, n). Integrals use the trapezoidal
+rule over the sample times.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: Band of the adjusting time, rad (Liu & Huang 2018, §6: "falls into 1e-3 rad").
+ADJUSTING_BAND_RAD = 1e-3
+
+
+def _span(t):
+    span = float(t[-1] - t[0])
+    if span <= 0:
+        raise ValueError("metrics: need at least two distinct sample times")
+    return span
+
+
+def rms(t, e) -> np.ndarray:
+    """Per-column sqrt(1/T int e_i^2 dt) (Liu & Huang 2018, (93))."""
+    return np.sqrt(np.trapezoid(np.asarray(e) ** 2, t, axis=0) / _span(t))
+
+
+def rms_total(t, e) -> float:
+    """sqrt(1/T int ||e||^2 dt) (Liu & Huang 2018, (94))."""
+    return float(np.sqrt(np.trapezoid(np.sum(np.asarray(e) ** 2, axis=1), t) / _span(t)))
+
+
+def max_abs(x) -> np.ndarray:
+    """Per-column max |x_i|."""
+    return np.max(np.abs(np.asarray(x)), axis=0)
+
+
+def adjusting_time(t, e, band=ADJUSTING_BAND_RAD) -> np.ndarray:
+    """Per column, the first time after which |e_i| stays within ``band`` to the end (NaN if never)."""
+    e = np.abs(np.asarray(e))
+    out = np.full(e.shape[1], np.nan)
+    for i in range(e.shape[1]):
+        outside = np.nonzero(e[:, i] > band)[0]
+        if outside.size == 0:
+            out[i] = t[0]
+        elif outside[-1] < len(t) - 1:
+            out[i] = t[outside[-1] + 1]
+    return out
+
+
+def first_entry_time(t, e, band=ADJUSTING_BAND_RAD) -> np.ndarray:
+    """Per column, the first time |e_i| <= band (NaN if never); Liu 2018 O16's literal reading."""
+    e = np.abs(np.asarray(e))
+    out = np.full(e.shape[1], np.nan)
+    for i in range(e.shape[1]):
+        inside = np.nonzero(e[:, i] <= band)[0]
+        if inside.size:
+            out[i] = t[inside[0]]
+    return out
+
+
+def settling_time(t, y, final, initial=None, fraction=0.02) -> np.ndarray:
+    """Per column, the time after which |y_i - final_i| stays within ``fraction`` of the move.
+
+    The move is ``|final - initial|`` (initial defaults to ``y[0]``); NaN where it never settles.
+    """
+    y = np.asarray(y)
+    final = np.broadcast_to(np.asarray(final, float), y.shape[1:])
+    initial = y[0] if initial is None else np.asarray(initial, float)
+    band = fraction * np.maximum(np.abs(final - initial), 1e-12)
+    out = np.full(y.shape[1], np.nan)
+    for i in range(y.shape[1]):
+        out[i] = adjusting_time(t, (y[:, i] - final[i])[:, None], band[i])[0]
+    return out
+
+
+def tracking_metrics(t, e, u, band=ADJUSTING_BAND_RAD) -> dict:
+    """The standard set: RMS per joint and total, max |e|, max |u|, adjusting and first-entry times."""
+    return {
+        "rms_e": rms(t, e).tolist(),
+        "rms_e_total": rms_total(t, e),
+        "max_abs_e": max_abs(e).tolist(),
+        "max_abs_u": max_abs(u).tolist(),
+        "adjusting_time": adjusting_time(t, e, band).tolist(),
+        "first_entry_time": first_entry_time(t, e, band).tolist(),
+    }
+
+
+METRIC_UNITS = {
+    "rms_e": "rad", "rms_e_total": "rad", "max_abs_e": "rad", "max_abs_u": "N m",
+    "adjusting_time": "s", "first_entry_time": "s", "max_deflection": "m",
+    "max_abs_tau_elastic": "N m", "wall_time": "s", "real_time_factor": "-",
+    "controller_us_per_step": "us",
+}

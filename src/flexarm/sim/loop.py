@@ -1,0 +1,190 @@
+"""The sampled-data closed loop.
+
+Timing (tested in ``tests/test_sim_timing.py``)
+------------------------------------------------
+At each sample ``t_k = k T``, k = 0 .. N-1 with ``N = round(duration / T)``:
+
+1. the sensors read the plant outputs at ``x(t_k)`` (quantization, noise, backward
+   differences);
+2. the controller computes ``u_k = step(t_k, y_k, ref)``; the first update is at t = 0;
+3. actuator limits clip it;
+4. with ``delay_steps = d`` the plant receives ``u_{k-d}`` (zero before the first), a
+   d-sample computation delay;
+5. the input is held (ZOH) while the plant is integrated to ``t_{k+1}``; disturbances are
+   evaluated at the start of each integrator substep and held over it.
+
+The Result holds samples k = 0 .. N-1 (state, outputs, measurements and inputs at
+``t_k``) plus the final state at ``t_N`` in ``meta["x_final"]``.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from flexarm.errors import DivergenceError, ParameterError
+from flexarm.metrics import tracking_metrics
+from flexarm.sim.actuators import TorqueLimits
+from flexarm.sim.disturbances import Disturbance
+from flexarm.sim.integrators import Integrator
+from flexarm.sim.result import Result
+from flexarm.sim.sensors import SensorSuite
+
+
+def simulate(plant, controller, reference, duration_s, x0, *, sensors=None, actuators=None,
+             disturbance=None, integrator="rk4", substep_s=None, delay_steps=0,
+             tracked_output="q", compiled=True, max_state=1e8, progress=None, meta=None,
+             adjusting_band=1e-3) -> Result:
+    """Run the closed loop and return a :class:`Result` with metrics.
+
+    Parameters
+    ----------
+    plant : Plant
+    controller : Controller
+        Its ``period_s`` is the sample period T.
+    reference : Reference or object
+        Passed to ``controller.step``; when it has ``evaluate`` (a joint reference) its
+        position and first two derivatives are logged as ``ref``, ``ref_d1``, ``ref_d2``
+        and ``e = ref - <tracked_output>``.
+    duration_s : float
+    x0 : (n_states,) array
+    sensors : SensorSuite, optional
+        Default: exact signals named by ``controller.measurements``.
+    actuators : TorqueLimits, optional
+    disturbance : Disturbance, optional
+    integrator : {"rk4", "adaptive"}
+    substep_s : float, optional
+        RK4 step (default from ``plant.fastest_mode_rad_s``).
+    delay_steps : int
+        Computation delay in samples (0 or more).
+    progress : callable(k, N), optional
+        Called every 1 % of the run.
+
+    Raises
+    ------
+    DivergenceError
+        On a non-finite state or ``max |x| > max_state``; carries the partial Result.
+    """
+    period = controller.period_s
+    if not (np.isfinite(duration_s) and duration_s > 0):
+        raise ParameterError(f"duration_s: must be positive, got {duration_s}")
+    n_samples = int(round(duration_s / period))
+    if n_samples < 1:
+        raise ParameterError(f"duration_s ({duration_s}) is shorter than one period ({period})")
+    if delay_steps < 0:
+        raise ParameterError(f"delay_steps: must be >= 0, got {delay_steps}")
+    x = np.array(x0, float)
+    if x.shape != (plant.n_states,):
+        raise ParameterError(f"x0: expected shape ({plant.n_states},), got {x.shape}")
+    sensors = sensors or SensorSuite(controller.measurements)
+    actuators = actuators or TorqueLimits(None)
+    disturbance = disturbance or Disturbance(plant.n_disturbances)
+    stepper = Integrator(plant, period, method=integrator, substep_s=substep_s, compiled=compiled)
+    outputs0 = plant.outputs(x)
+    sensors.check(outputs0, controller.measurements)
+    sensors.reset()
+
+    nu = plant.n_inputs
+    logs = {"x": np.empty((n_samples, plant.n_states)), "u_cmd": np.empty((n_samples, nu)),
+            "u": np.empty((n_samples, nu)), "w": np.empty((n_samples, plant.n_disturbances))}
+    out_logs = {k: np.empty((n_samples,) + np.shape(v)) for k, v in outputs0.items()}
+    y_logs: dict[str, np.ndarray] = {}
+    ctrl_logs: dict[str, list] = {}
+    has_ref = hasattr(reference, "evaluate")
+    pending = [np.zeros(nu)] * delay_steps
+    sub_offsets = stepper.h * np.arange(stepper.nsub)
+    w_all = None
+    if not disturbance.profiles:
+        w_all = np.zeros((stepper.nsub, plant.n_disturbances))
+    stride = max(1, n_samples // 100)
+    wall0 = time.perf_counter()
+    ctrl_time = 0.0
+
+    def partial_result(k, message):
+        sl = slice(0, k)
+        sig = {name: arr[sl] for name, arr in logs.items()}
+        sig.update({name: arr[sl] for name, arr in out_logs.items()})
+        return Result(np.arange(k) * period, sig, meta=dict(meta or {}), success=False,
+                      message=message)
+
+    x_prev = x
+    t = 0.0
+    y = sensors.read(outputs0, period)
+    controller.reset(0.0, y, reference)
+    sensors.reset()
+    for k in range(n_samples):
+        t = k * period
+        outputs = plant.outputs(x)
+        y = sensors.read(outputs, period)
+        c0 = time.perf_counter()
+        u_cmd = np.asarray(controller.step(t, y, reference), float)
+        ctrl_time += time.perf_counter() - c0
+        if u_cmd.shape != (nu,) or not np.all(np.isfinite(u_cmd)):
+            raise DivergenceError(
+                f"controller returned {u_cmd!r} at t = {t:.6g} s (expected {nu} finite values)",
+                t=t, state=x.copy(), partial=partial_result(k, "controller output invalid"))
+        u = actuators.apply(u_cmd)
+        if delay_steps:
+            pending.append(u)
+            u_applied = pending.pop(0)
+        else:
+            u_applied = u
+        w_seq = w_all if w_all is not None else disturbance.sample(t + sub_offsets)
+        logs["x"][k] = x
+        logs["u_cmd"][k] = u_cmd
+        logs["u"][k] = u_applied
+        logs["w"][k] = w_seq[0]
+        for name, v in outputs.items():
+            out_logs[name][k] = v
+        for name, v in y.items():
+            if name not in y_logs:
+                y_logs[name] = np.empty((n_samples,) + np.shape(v))
+            y_logs[name][k] = v
+        for name, v in controller.log().items():
+            ctrl_logs.setdefault(name, []).append(np.array(v, float))
+        x_prev = x
+        x = stepper.advance(t, x, u_applied, w_seq)
+        if not np.all(np.isfinite(x)) or np.max(np.abs(x)) > max_state:
+            t_bad = (k + 1) * period
+            raise DivergenceError(
+                f"simulation diverged at t = {t_bad:.6g} s: state {np.array2string(x, precision=4)} "
+                f"(last finite state at t = {t:.6g} s: {np.array2string(x_prev, precision=4)})",
+                t=t_bad, state=x_prev.copy(), partial=partial_result(k + 1, "diverged"))
+        if progress is not None and (k % stride == 0 or k == n_samples - 1):
+            progress(k + 1, n_samples)
+    wall = time.perf_counter() - wall0
+
+    t_arr = np.arange(n_samples) * period
+    signals = dict(logs)
+    signals.update(out_logs)
+    signals.update({f"y.{k}": v for k, v in y_logs.items()})
+    signals.update({f"ctrl.{k}": np.stack(v) for k, v in ctrl_logs.items()})
+    units = {"u": "N m", "u_cmd": "N m", "w": "N m"}
+    units.update(plant.output_units())
+    units.update({f"ctrl.{k}": v for k, v in controller.log_units().items()})
+    labels = {"x": list(plant.state_labels), "u": list(plant.input_labels),
+              "u_cmd": list(plant.input_labels), "w": list(plant.disturbance_labels)}
+    metrics = {}
+    if has_ref:
+        ref_log = reference.sample(t_arr, 2)
+        signals["ref"], signals["ref_d1"], signals["ref_d2"] = (
+            ref_log[:, 0], ref_log[:, 1], ref_log[:, 2])
+        units["ref"] = units.get(tracked_output, "")
+        if tracked_output in signals and signals[tracked_output].shape == signals["ref"].shape:
+            signals["e"] = signals["ref"] - signals[tracked_output]
+            units["e"] = units["ref"]
+            metrics.update(tracking_metrics(t_arr, signals["e"], signals["u"], adjusting_band))
+    if "tau_elastic" in signals:
+        metrics["max_abs_tau_elastic"] = np.max(np.abs(signals["tau_elastic"]), axis=0).tolist()
+    metrics["max_abs_u_cmd"] = np.max(np.abs(signals["u_cmd"]), axis=0).tolist()
+    metrics["wall_time"] = wall
+    metrics["real_time_factor"] = duration_s / wall if wall > 0 else float("inf")
+    metrics["controller_us_per_step"] = 1e6 * ctrl_time / n_samples
+    full_meta = dict(meta or {})
+    full_meta.update(tracked_output=tracked_output, period_s=period, duration_s=duration_s,
+                     integrator=integrator, substeps=stepper.nsub, substep_s=stepper.h,
+                     compiled=stepper.is_compiled, delay_steps=delay_steps,
+                     torque_limit=None if actuators.limit is None else actuators.limit.tolist())
+    full_meta["x_final"] = x.tolist()
+    return Result(t_arr, signals, units, labels, full_meta, metrics)
