@@ -265,9 +265,20 @@ def reproduce_cmd(
         raise typer.Exit(1)
 
 
-def main():  # pragma: no cover - console entry point
-    app()
+
+
+def _register_extra_commands():
+    """Sweep, bench, compare and report commands live in :mod:`flexarm.cli_extra`."""
+    import importlib.util
+
+    if importlib.util.find_spec("flexarm.cli_extra") is not None:
+        from flexarm.cli_extra import register
+
+        register(app)
+
+
+_register_extra_commands()
 
 
 if __name__ == "__main__":  # pragma: no cover
-    main()
+    app()
