@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 from scipy.signal import lfilter
@@ -285,7 +286,7 @@ class StateTrajectory:
     def dt(self) -> float:
         return float(self.t[1] - self.t[0])
 
-    @property
+    @cached_property
     def state(self) -> np.ndarray:
         """Stacked ``x_d = [theta, delta, dtheta, ddelta]``, shape (N, 2(n+m))."""
         return np.hstack([self.theta, self.delta, self.dtheta, self.ddelta])

@@ -22,6 +22,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 from scipy.optimize import brentq
 
 from flexarm.errors import ParameterError, ShapeError, WorkspaceError
@@ -308,6 +309,15 @@ class FlexibleArmPlant(Plant):
         return A, np.vstack([np.zeros((N, n)), Minv @ G])
 
 
+@njit(cache=True)
+def _linear_rhs(x, u, w, P):
+    """``dx = A x + B (u + w)`` with ``P = [n_x, n_u, A.ravel(), B.ravel()]``."""
+    nx, nu = int(P[0]), int(P[1])
+    A = P[2:2 + nx * nx].reshape((nx, nx))
+    B = P[2 + nx * nx:2 + nx * nx + nx * nu].reshape((nx, nu))
+    return A @ x + B @ (u + w)
+
+
 class LinearFlexarm(FlexibleArmPlant):
     """The FLEXARM linear model as published (constant inertia, no velocity terms).
 
@@ -352,6 +362,14 @@ class LinearFlexarm(FlexibleArmPlant):
         # spec (1.5) with output_alpha: y_2 = theta_2^r + alpha w_e / l_2
         self._Jy[1] = p.output_alpha * np.asarray(p.phi_e) / p.l2 - np.asarray(p.dphi0)
         self._labels()
+        self._A_lin, self._B_lin = self.linearize()
+        self._P_lin = np.concatenate([[self._A_lin.shape[0], 2], self._A_lin.ravel(), self._B_lin.ravel()])
+
+    def dynamics(self, t, x, u, w):
+        return self._A_lin @ x + self._B_lin @ (np.asarray(u, float) + w)
+
+    def compiled_rhs(self):
+        return _linear_rhs, self._P_lin
 
     def mass_matrix(self, q):
         return self._B.copy()
@@ -525,7 +543,12 @@ class FlexibleForearm(FlexibleArmPlant):
         T, Ti = self.T_hub, self._T_inv
         N = T.shape[0]
         x_ref = np.concatenate([T @ x[:N], T @ x[N:]])
-        dx_ref = self.arm.dynamics(t, x_ref, np.asarray(u, float), np.asarray(w, float))
+        try:
+            dx_ref = self.arm.dynamics(t, x_ref, np.asarray(u, float), np.asarray(w, float))
+        except (ZeroDivisionError, np.linalg.LinAlgError):
+            # a blown-up state makes the inertia singular: report it as non-finite so the
+            # simulator stops with its DivergenceError naming the time
+            return np.full(x.shape, np.nan)
         return np.concatenate([Ti @ dx_ref[:N], Ti @ dx_ref[N:]])
 
 

@@ -1,0 +1,142 @@
+"""State-trajectory regulator: bounded-inverse feedforward plus linear state feedback.
+
+``tau = tau_d(t) + K_x (x_d(t) - x)`` with ``x = [theta, delta, dtheta, ddelta]``
+(De Luca 1998, Sect. 3: "iterative computation of the link deformations ... combined with a
+state trajectory regulator"; spec ``deluca1998-flexible-link-tip-tracking.md`` eq. (2.4)).
+``(x_d, tau_d)`` is the bounded state trajectory of
+:class:`flexarm.control.stable_inversion.BoundedInverse`, which starts before the motion
+(pre-actuation); ``K_x`` is an LQR gain of the linearisation at the mean configuration.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg
+
+from flexarm.control.base import Controller
+from flexarm.control.stable_inversion import BoundedInverse, StateTrajectory
+from flexarm.errors import ParameterError
+from flexarm.registry import register_controller
+
+
+def lqr_gain(plant, q_bar, q_weight: float = 100.0, dq_weight: float = 1.0, r_weight: float = 1.0,
+             period_s: float | None = None) -> np.ndarray:
+    """Continuous LQR gain of the flexible arm linearised at rest at ``q_bar``.
+
+    Weights ``Q = diag(q_weight I, dq_weight I)`` on ``[q, dq]`` and ``R = r_weight I``
+    (spec Sect. 5 default 100, 1, 1). With ``period_s`` the gain is checked on the
+    zero-order-hold discretisation: an unstable sampled loop raises ``ParameterError``.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, 2 (n + m))
+    """
+    if min(q_weight, dq_weight, r_weight) <= 0:
+        raise ParameterError(f"LQR weights must be positive, got q={q_weight}, dq={dq_weight}, r={r_weight}")
+    A, B = plant.linearize(q_bar)
+    N = A.shape[0] // 2
+    Q = np.diag(np.r_[np.full(N, q_weight), np.full(N, dq_weight)])
+    R = r_weight * np.eye(B.shape[1])
+    P = scipy.linalg.solve_continuous_are(A, B, Q, R)
+    K = np.linalg.solve(R, B.T @ P)
+    if period_s is not None:
+        n = A.shape[0]
+        E = scipy.linalg.expm(np.block([[A, B], [np.zeros((B.shape[1], n + B.shape[1]))]]) * period_s)
+        Ad, Bd = E[:n, :n], E[:n, n:]
+        rho = np.max(np.abs(np.linalg.eigvals(Ad - Bd @ K)))
+        if rho >= 1.0:
+            raise ParameterError(
+                f"LQR gain destabilises the loop sampled at {period_s} s (spectral radius {rho:.4f}); "
+                "lower the weights or sample faster")
+    return K
+
+
+class StateTrajectoryRegulator(Controller):
+    """Feedforward ``tau_d`` plus ``K_x (x_d - x)`` around the bounded state trajectory.
+
+    Parameters
+    ----------
+    nominal : FlexibleArmPlant
+        The controller's model (inversion and gain).
+    period_s : float
+        Sample period, s.
+    window_s : (float, float)
+        Inversion window ``[t_0, t_f]`` in simulation time, s; it must contain the pre- and
+        post-actuation intervals (the reference is at rest at both ends).
+    trajectory : StateTrajectory, optional
+        Precomputed bounded trajectory (else computed at :meth:`reset` from the reference).
+    gain : array (n, 2(n+m)), optional
+        State feedback ``K_x``; default :func:`lqr_gain` at the mean desired configuration.
+    feedback : bool
+        False applies the feedforward alone (open loop, for verification).
+    linear_solver : {"time", "fft", "harmonic"}
+        Linear solver of the inversion.
+    q_weight, dq_weight, r_weight : float
+        LQR weights.
+
+    Notes
+    -----
+    The torque is held over each sample (ZOH), so the feedforward applied on
+    ``[t_k, t_k + T)`` is the interval mean ``(tau_d(t_k) + tau_d(t_k + T)) / 2``: this keeps
+    the open-loop tip error second order in T.
+    """
+
+    measurements = ("theta", "delta", "dtheta", "ddelta")
+
+    def __init__(self, nominal, period_s: float, window_s=None, trajectory: StateTrajectory | None = None,
+                 gain=None, feedback: bool = True, linear_solver: str = "time", q_weight: float = 100.0,
+                 dq_weight: float = 1.0, r_weight: float = 1.0):
+        super().__init__(period_s)
+        if trajectory is None and window_s is None:
+            raise ParameterError("window_s: give the inversion window [t_0, t_f] or a precomputed trajectory")
+        if window_s is not None and not (len(window_s) == 2 and window_s[1] > window_s[0]):
+            raise ParameterError(f"window_s: expected [t_0, t_f] with t_f > t_0, got {window_s}")
+        self.nominal = nominal
+        self.window_s = None if window_s is None else (float(window_s[0]), float(window_s[1]))
+        self.trajectory = trajectory
+        self._gain = None if gain is None else np.asarray(gain, float)
+        self.feedback = bool(feedback)
+        self.linear_solver = linear_solver
+        self.weights = (q_weight, dq_weight, r_weight)
+        self.gain = self._gain
+        self._inverted_ref = None
+        self._log = {}
+
+    def reset(self, t0=0.0, y0=None, ref=None):
+        if self.window_s is not None and (self.trajectory is None or self._inverted_ref is not ref):
+            if ref is None:
+                raise ParameterError("StateTrajectoryRegulator.reset: a reference is needed to invert")
+            self.trajectory = BoundedInverse(self.nominal, self.linear_solver).solve(
+                ref, *self.window_s, dt=self.period_s)
+            self._inverted_ref = ref
+        if self._gain is None:
+            q_bar = np.r_[self.trajectory.theta.mean(axis=0), np.zeros(self.nominal.n_modes)]
+            self.gain = lqr_gain(self.nominal, q_bar, *self.weights, period_s=self.period_s)
+        self._log = {}
+
+    def step(self, t, y, ref):
+        x = np.concatenate([y["theta"], y["delta"], y["dtheta"], y["ddelta"]])
+        x_d, tau0 = self.trajectory.at(t)
+        tau_ff = 0.5 * (tau0 + self.trajectory.at(t + self.period_s)[1])
+        u = tau_ff + self.gain @ (x_d - x) if self.feedback else tau_ff
+        n, m = self.nominal.n_joints, self.nominal.n_modes
+        self._log = {"tau_ff": tau_ff, "delta_d": x_d[n:n + m],
+                     "tip_d": x_d[:n] + self.nominal.tip_output_matrix() @ x_d[n:n + m]}
+        return u
+
+    def log(self):
+        return self._log
+
+    def log_units(self):
+        return {"tau_ff": "N m", "tip_d": "rad", "delta_d": "1"}
+
+
+@register_controller("state_trajectory_regulator",
+                     "bounded-inverse feedforward + LQR around the state trajectory (De Luca 1998)")
+def state_trajectory_regulator(nominal, period_s: float, window_s: list[float], feedback: bool = True,
+                               linear_solver: str = "time", q_weight: float = 100.0,
+                               dq_weight: float = 1.0, r_weight: float = 1.0) -> StateTrajectoryRegulator:
+    """Factory for scenarios; the inversion runs at reset on the scenario's reference."""
+    return StateTrajectoryRegulator(nominal, period_s, window_s=window_s, feedback=feedback,
+                                    linear_solver=linear_solver, q_weight=q_weight,
+                                    dq_weight=dq_weight, r_weight=r_weight)
