@@ -454,6 +454,7 @@ class BoundedInverse:
         y, dy, ddy = yd[:, 0], yd[:, 1], yd[:, 2]
         theta_bar = y.mean(axis=0) if self.linearization is None else self.linearization
         zd = zero_dynamics(self.model, np.concatenate([theta_bar, np.zeros(self.m)]))
+        _check_hyperbolic(zd)
         if not periodic:
             self._check_window(t, yd, zd)
         solver = self._linear_solver(zd, dt, n_pts)
