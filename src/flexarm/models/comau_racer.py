@@ -17,6 +17,8 @@ joint robots", IFAC-PapersOnLine 50-1 (2017) 4806-4811, Table 1.
 
 from __future__ import annotations
 
+from typing import Literal
+
 import numpy as np
 
 from flexarm.errors import ParameterError
@@ -69,6 +71,43 @@ def comau_racer_rigid(payload_kg: float = 0.0, gravity=(0.0, 0.0, -9.81)) -> Rig
     return RigidArm.from_dh(links, gravity=gravity)
 
 
+class PathFrameForceRobot(ElasticJointRobot):
+    """Elastic-joint robot whose end-effector force is given in a moving path frame.
+
+    The disturbance ``w = (f_par, f_perp, f_fork)`` (N) holds the components of a
+    pure force at the TCP along the parallel-transport frame of a path at the
+    point closest to the TCP: ``f = w_1 e_par(lam*) + w_2 e_perp(lam*) + w_3 e_fork(lam*)``,
+    entering as J_v^T f. ``w = (-F, 0, 0)`` is the force of Bischof et al. (2017),
+    section 5, that slows the robot along the path. The path is attached with
+    :meth:`attach_path` (it belongs to the experiment, not to the robot); a nonzero
+    force without an attached path raises :class:`~flexarm.errors.ParameterError`.
+    """
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, disturbance="ee_force", **kwargs)
+        self.disturbance_labels = ("f_par", "f_perp", "f_fork")
+        self._coordinates = None
+        self._lam = None
+
+    def attach_path(self, coordinates) -> None:
+        """Attach a :class:`~flexarm.paths.path_coordinates.PathCoordinates` (duck-typed)."""
+        self._coordinates = coordinates
+        self._lam = None
+
+    def dynamics(self, t, x, u, w):
+        if not np.any(w):
+            return super().dynamics(t, x, u, w)
+        if self._coordinates is None:
+            raise ParameterError(
+                "plant.params.force_frame='path': the force is given in the path frame but no path "
+                "is attached (the bischof2017 reproduction attaches the reference path)"
+            )
+        p = self.rigid.forward_kinematics(x[: self.n])[0]
+        lam, sigma = self._coordinates.projection.project_with_derivatives(p, self._lam)
+        self._lam = lam
+        return super().dynamics(t, x, u, self._coordinates.frame.at(lam, sigma).basis @ w)
+
+
 def _shift(r):
     """Parallel-axis term (r^T r I - r r^T) of a unit mass at offset r."""
     return float(r @ r) * np.eye(3) - np.outer(r, r)
@@ -81,12 +120,15 @@ def comau_racer_elastic(
     motor_inertia: list[float] = list(MOTOR_INERTIA),  # noqa: B006
     payload_kg: float = 0.0,
     motor_viscous: float | list[float] = 0.0,
+    force_frame: Literal["base", "path"] = "base",
 ) -> ElasticJointRobot:
     """Racer 1.4 with joint stiffness ``stiffness_scale * stiffness`` and an end-effector
-    force as disturbance input (w = f_ext, 3-D, N, through J_v^T)."""
+    force as disturbance input (w, 3-D, N, through J_v^T), in base-frame components
+    (``force_frame='base'``) or along the path frame (``'path'``, :class:`PathFrameForceRobot`)."""
     if stiffness_scale <= 0:
         raise ParameterError(f"stiffness_scale: must be positive, got {stiffness_scale}")
-    return ElasticJointRobot(comau_racer_rigid(payload_kg),
-                             stiffness=stiffness_scale * np.asarray(stiffness, float),
-                             motor_inertia=motor_inertia, motor_viscous=motor_viscous,
-                             disturbance="ee_force")
+    kwargs = dict(stiffness=stiffness_scale * np.asarray(stiffness, float),
+                  motor_inertia=motor_inertia, motor_viscous=motor_viscous)
+    if force_frame == "path":
+        return PathFrameForceRobot(comau_racer_rigid(payload_kg), **kwargs)
+    return ElasticJointRobot(comau_racer_rigid(payload_kg), disturbance="ee_force", **kwargs)

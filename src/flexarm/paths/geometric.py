@@ -181,8 +181,8 @@ class SplinePath(GeometricPath):
     (k = 5) is C4, which is enough for the singular-perturbation path
     following controller (C3). The full-state controller needs C5; use
     ``degree=7`` (C6) for it. Boundary conditions: the derivatives of order
-    1..(k-1)/2 vanish at both ends ("clamped", the path starts and ends at rest
-    in its curvature), which makes the spline unique.
+    (k+1)/2 .. k-1 vanish at both ends (the "natural" spline generalized to
+    degree k), which makes the spline unique and keeps it regular at its ends.
 
     Parameters
     ----------
@@ -221,8 +221,7 @@ class SplinePath(GeometricPath):
         lam = np.asarray(parameters, float)
         if lam.shape != (pts.shape[0],) or np.any(np.diff(lam) <= 0):
             raise ParameterError("SplinePath.parameters: expected one strictly increasing value per waypoint")
-        nb = (degree - 1) // 2
-        bc = [(j, np.zeros(pts.shape[1])) for j in range(1, nb + 1)]
+        bc = [(j, np.zeros(pts.shape[1])) for j in range((degree + 1) // 2, degree)]
         self._spline = make_interp_spline(lam, pts, k=degree, bc_type=(bc, bc))
         self.degree = int(degree)
         self.smoothness = degree - 1

@@ -1,0 +1,284 @@
+"""Bischof, Glueck, Boeck, Kugi 2017: path following control for elastic-joint robots.
+
+Experiments (spec ``bischof2017-path-following-elastic-joint.md`` section 9):
+
+* E1 (Fig. 3): singular-perturbation path following (PFC) on the Comau Racer 1.4
+  with a 100 N force against the motion between 1.5 s and 2.0 s;
+* E2 (Fig. 4): task-space computed-torque trajectory tracking (CTC) with the same
+  force; its output is projected onto the path like the PFC's;
+* E4: the PFC with the joint stiffness scaled by 0.25 and 4 (eps D_b / sqrt(scale));
+* E5 (beyond the paper): full-state vs singular-perturbation path following on a
+  planar three-link elastic-joint arm, accuracy vs stiffness and cost per step
+  (:mod:`flexarm.reproduce.bischof2017_full_state`).
+
+The paper prints no numbers: every record has ``paper = None`` and the claims
+are checked as ratios between our runs (see ``docs/studies/bischof2017.md``).
+"""
+
+from __future__ import annotations
+
+import json
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from flexarm import __version__  # noqa: E402
+from flexarm.paths import euler_zyx  # noqa: E402
+from flexarm.registry import register_study  # noqa: E402
+from flexarm.reproduce.study import Record, StudyContext, StudyReport  # noqa: E402
+from flexarm.scenario import build, load_scenario  # noqa: E402
+from flexarm.sim import simulate  # noqa: E402
+
+STUDY = "bischof2017"
+SCENARIOS = {"PFC": "bischof2017/path_following", "CTC": "bischof2017/trajectory_tracking"}
+#: Force window of the paper (section 5), s; the transient of the initial offset is excluded
+#: from the "outside" statistics before SETTLED_S.
+FORCE_WINDOW = (1.5, 2.0)
+SETTLED_S = 0.5
+#: E4: stiffness scale factors; eps D_b is scaled by 1/sqrt(factor) to keep the fast damping ratio.
+STIFFNESS_SCALES = (0.25, 1.0, 4.0)
+#: Claim 2 is read as "at least CLAIM_RATIO times larger transversal error during the force".
+CLAIM_RATIO = 5.0
+
+
+def run(name: str, overrides: dict | None = None, progress=None):
+    """Build and simulate one scenario, attaching the reference path to the plant's force.
+
+    Returns ``(result, built)``.
+    """
+    sc = load_scenario(name, overrides)
+    b = build(sc)
+    if hasattr(b.plant, "attach_path"):
+        b.plant.attach_path(b.reference.coordinates)
+    meta = {"scenario": sc.name, "study": STUDY, "flexarm_version": __version__,
+            "seed": sc.simulation.seed, "scenario_json": json.dumps(sc.model_dump(), default=str)}
+    result = simulate(b.plant, b.controller, b.reference, sc.simulation.duration_s, b.x0,
+                      sensors=b.sensors, actuators=b.actuators, disturbance=b.disturbance,
+                      integrator=sc.simulation.integrator, substep_s=sc.simulation.substep_s,
+                      delay_steps=sc.simulation.delay_steps, compiled=sc.simulation.compiled,
+                      progress=progress, meta=meta)
+    return result, b
+
+
+def orientation_error_to_path(result, path) -> np.ndarray:
+    """Rotation angle (rad) between the end effector and sigma_r at the actual lam*, per sample."""
+    m_t = path.n_position
+    out = np.empty(len(result.t))
+    for k, (phi, lam) in enumerate(zip(result["ctrl.phi"], result["ctrl.lam"])):
+        R_p = euler_zyx.rotation_matrix(path.evaluate(lam)[0, m_t:])
+        R_e = euler_zyx.rotation_matrix(phi)
+        c = 0.5 * (np.trace(R_e.T @ R_p) - 1.0)
+        out[k] = np.arccos(np.clip(c, -1.0, 1.0))
+    return out
+
+
+def path_metrics(result, reference, window=FORCE_WINDOW, settled_s=SETTLED_S) -> dict:
+    """Transversal, tangential and orientation statistics of a run, in and outside ``window``.
+
+    Keys: ``max_xi_during``/``max_xi_outside`` (m, Euclidean norm of (xi_1, xi_3)),
+    ``max_orientation_during``/``_outside`` (rad, angle to sigma_r(lam*)),
+    ``max_tangential_lag`` (m, max eta_1,d - eta_1 during the window),
+    ``xi_settling_s`` (first time after which |xi| < 1 mm until the window),
+    ``orientation_progress`` (progress of the controller's orientation reference during the
+    window over that of the time-parametrized reference sigma_r(lam_d(t)), first angle).
+    """
+    t = result.t
+    during = (t >= window[0]) & (t < window[1])
+    outside = (t >= settled_s) & ~during
+    xi = np.linalg.norm(result["ctrl.xi"], axis=1)
+    orient = orientation_error_to_path(result, reference.path)
+    lag = result["ctrl.eta_d"] - result["ctrl.eta"]
+    before = t < window[0]
+    above = np.nonzero((xi >= 1e-3) & before)[0]
+    settle = float(t[above[-1] + 1]) if above.size and above[-1] + 1 < len(t) else 0.0
+    metrics = {
+        "max_xi_during": float(np.max(xi[during])) if during.any() else float("nan"),
+        "max_xi_outside": float(np.max(xi[outside])) if outside.any() else float("nan"),
+        "max_orientation_during": float(np.max(orient[during])) if during.any() else float("nan"),
+        "max_orientation_outside": float(np.max(orient[outside])) if outside.any() else float("nan"),
+        "max_tangential_lag": float(np.max(lag[during])) if during.any() else float("nan"),
+        "xi_settling_s": settle,
+        "max_abs_tau": np.max(np.abs(result["u"]), axis=0).tolist(),
+    }
+    if during.any() and t[-1] >= window[1]:
+        k0, k1 = np.searchsorted(t, window[0]), np.searchsorted(t, window[1]) - 1
+        m_t = reference.path.n_position
+        lam_d = [reference.coordinates.parameter_at(float(reference(t[k])[0])) for k in (k0, k1)]
+        timed = np.diff([reference.path.evaluate(v)[0, m_t] for v in lam_d])[0]
+        used = result["ctrl.phi_d"][k1, 0] - result["ctrl.phi_d"][k0, 0]
+        metrics["orientation_progress"] = float(used / timed)
+    return metrics
+
+
+# -- figures ------------------------------------------------------------------------------
+
+def _shade(ax, window=FORCE_WINDOW):
+    ax.axvspan(*window, color="0.9", zorder=0)
+
+
+def figure_path_3d(results, reference, path_png):
+    """Fig. 2: the path and the TCP paths of both controllers in 3-D."""
+    lam = np.linspace(*reference.path.span, 400)
+    sig = np.array([reference.path.position(v)[0] for v in lam])
+    fig = plt.figure(figsize=(6.5, 5.5))
+    ax = fig.add_subplot(projection="3d")
+    ax.plot(*sig.T, "k--", lw=1.2, label=r"path $\sigma_t(\lambda)$")
+    for (name, res), c in zip(results.items(), ("C0", "C3")):
+        p = res["ee_position"]
+        ax.plot(*p.T, color=c, lw=1.5, label=f"TCP, {name}")
+        ax.scatter(*p[0], color=c, s=15)
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_zlabel("z [m]")
+    ax.set_title("Path and end-effector position (cf. paper Fig. 2)")
+    ax.legend(loc="upper left", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path_png, dpi=120)
+    plt.close(fig)
+    return path_png
+
+
+def figure_time_series(res, reference, name, path_png):
+    """Figs. 3/4: eta_1 vs eta_1,d, xi_1 and xi_3, phi vs phi_d, motor torques."""
+    t = res.t
+    fig, axes = plt.subplots(5, 1, figsize=(7.5, 11), sharex=True)
+    ax = axes[0]
+    ax.plot(t, res["ctrl.eta"], label=r"$\eta_1$")
+    ax.plot(t, res["ctrl.eta_d"], "--", label=r"$\eta_{1,d}$")
+    ax.set_ylabel(r"$\eta_1$ [m]")
+    ax = axes[1]
+    ax.plot(t, 1e3 * res["ctrl.xi"][:, 0], label=r"$\xi_1$")
+    ax.plot(t, 1e3 * res["ctrl.xi"][:, 1], label=r"$\xi_3$")
+    ax.set_ylabel(r"$\xi$ [mm]")
+    ax = axes[2]
+    ax.plot(t, res["ctrl.phi"][:, 0], label=r"$\varphi$")
+    m_t = reference.path.n_position
+    phi_path = np.array([reference.path.evaluate(v)[0, m_t] for v in res["ctrl.lam"]])
+    ax.plot(t, phi_path, "--", label=r"$\varphi_d=\sigma_{r,1}(\lambda^*)$")
+    if "ctrl.lam_d" in res:
+        ax.plot(t, res["ctrl.phi_d"][:, 0], ":", label=r"commanded $\sigma_{r,1}(\lambda_d(t))$")
+    ax.set_ylabel(r"$\varphi$ [rad]")
+    for ax, idx in ((axes[3], range(3)), (axes[4], range(3, 6))):
+        for i in idx:
+            ax.plot(t, res["u"][:, i], label=rf"$\tau_{i + 1}$")
+        ax.set_ylabel(r"$\tau$ [Nm]")
+    axes[-1].set_xlabel("t [s]")
+    for ax in axes:
+        _shade(ax)
+        ax.grid(alpha=0.3)
+        ax.legend(loc="best", fontsize=8, ncol=3)
+    axes[0].set_title(f"{name} on the elastic-joint Racer 1.4; shaded: 100 N force against the motion")
+    fig.tight_layout()
+    fig.savefig(path_png, dpi=110)
+    plt.close(fig)
+    return path_png
+
+
+def figure_stiffness(runs, path_png):
+    """E4: transversal error of the PFC for scaled joint stiffness."""
+    fig, ax = plt.subplots(figsize=(7.5, 3.5))
+    for scale, res in runs.items():
+        ax.plot(res.t, 1e3 * np.linalg.norm(res["ctrl.xi"], axis=1), label=f"K_c x {scale:g}")
+    _shade(ax)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel(r"$|\xi|$ [mm]")
+    ax.set_yscale("log")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend()
+    ax.set_title(r"PFC, joint stiffness scaled ($\varepsilon D_b$ / sqrt(scale))")
+    fig.tight_layout()
+    fig.savefig(path_png, dpi=110)
+    plt.close(fig)
+    return path_png
+
+
+# -- the study ----------------------------------------------------------------------------
+
+def _records(report, experiment, controller, metrics):
+    units = {"max_xi_during": ("max |xi| during force", "mm", 1e3),
+             "max_xi_outside": ("max |xi| outside force (t >= 0.5 s)", "mm", 1e3),
+             "max_orientation_during": ("max orientation error during force", "rad", 1.0),
+             "max_orientation_outside": ("max orientation error outside force (t >= 0.5 s)", "rad", 1.0),
+             "max_tangential_lag": ("max eta_1,d - eta_1 during force", "mm", 1e3),
+             "xi_settling_s": ("settling of |xi| to 1 mm", "s", 1.0),
+             "orientation_progress": ("orientation reference progress during force / time-based", "-", 1.0)}
+    for key, (label, unit, scale) in units.items():
+        if key in metrics:
+            report.records.append(Record(STUDY, experiment, controller, label, unit, None,
+                                         scale * metrics[key]))
+    for i, v in enumerate(metrics["max_abs_tau"]):
+        report.records.append(Record(STUDY, experiment, controller, f"max |tau_{i + 1}|", "N m", None, v))
+
+
+@register_study(STUDY, title="Path following control for elastic joint robots (Bischof et al. 2017)",
+                spec="bischof2017-path-following-elastic-joint.md")
+def reproduce(ctx: StudyContext) -> StudyReport:
+    report = StudyReport(STUDY, "Path following control for elastic joint robots (Bischof et al. 2017)")
+    duration = 0.3 if ctx.quick else None
+    over = {"simulation.duration_s": duration} if duration else {}
+    results, metrics = {}, {}
+    with ctx.task("bischof2017 E1/E2 (Racer 1.4, 4 s each)", 2) as task:
+        for ctrl, name in SCENARIOS.items():
+            res, built = run(name, over)
+            results[ctrl], reference = res, built.reference
+            metrics[ctrl] = path_metrics(res, reference)
+            _records(report, "E1" if ctrl == "PFC" else "E2", ctrl, metrics[ctrl])
+            report.records.append(Record(STUDY, "E1" if ctrl == "PFC" else "E2", ctrl,
+                                         "controller cost per step", "us", None,
+                                         res.metrics["controller_us_per_step"]))
+            task.advance()
+    out = ctx.out_dir
+    out.mkdir(parents=True, exist_ok=True)
+    report.figures.append(figure_path_3d(results, reference, out / "bischof2017_fig2_path.png"))
+    report.figures.append(figure_time_series(results["PFC"], reference, "Path following (PFC)",
+                                             out / "bischof2017_fig3_path_following.png"))
+    report.figures.append(figure_time_series(results["CTC"], reference, "Trajectory tracking (CTC)",
+                                             out / "bischof2017_fig4_trajectory_tracking.png"))
+    pf, tt = metrics["PFC"], metrics["CTC"]
+    ratio = tt["max_xi_during"] / pf["max_xi_during"]
+    report.records.append(Record(STUDY, "E1/E2", "CTC/PFC", "max |xi| during force ratio", "-",
+                                 None, ratio))
+    if not ctx.quick:
+        report.claim("(O1)/(O2) under a tangential force: the PFC keeps the transversal error near zero",
+                     pf["max_xi_during"] < 1e-3,
+                     f"max |xi| during the force {1e3 * pf['max_xi_during']:.3f} mm (< 1 mm)")
+        report.claim(f"trajectory tracking deviates much more from the path (>= {CLAIM_RATIO:g}x)",
+                     ratio >= CLAIM_RATIO,
+                     f"CTC/PFC max |xi| during the force = {ratio:.1f}")
+        prog = pf.get("orientation_progress", float("nan"))
+        report.claim("with the PFC the orientation reference slows down with the path progress",
+                     prog < 0.95 and tt.get("orientation_progress", 1.0) > 0.99,
+                     f"orientation reference progress during the force relative to the time-based "
+                     f"reference: PFC {prog:.3f}, CTC {tt.get('orientation_progress', float('nan')):.3f}")
+        runs = {1.0: results["PFC"]}
+        with ctx.task("bischof2017 E4 (stiffness scaling)", 2) as task:
+            for scale in STIFFNESS_SCALES:
+                if scale == 1.0:
+                    continue
+                eps_db = (np.array(reference_eps_db()) / np.sqrt(scale)).tolist()
+                res, _ = run(SCENARIOS["PFC"], {"plant.params.stiffness_scale": scale,
+                                                "controller.gains.eps_db": eps_db})
+                runs[scale] = res
+                task.advance()
+        for scale, res in sorted(runs.items()):
+            m = path_metrics(res, reference)
+            exp = f"E4 K_c x {scale:g}"
+            for key, label in (("max_xi_during", "max |xi| during force"),
+                               ("max_xi_outside", "max |xi| outside force (t >= 0.5 s)")):
+                report.records.append(Record(STUDY, exp, "PFC", label, "mm", None, 1e3 * m[key]))
+            report.records.append(Record(STUDY, exp, "PFC", "max |tau_f| (fast-mode activity)", "N m",
+                                         None, float(np.max(np.abs(res["ctrl.tau_f"])))))
+        report.figures.append(figure_stiffness(dict(sorted(runs.items())),
+                                               out / "bischof2017_e4_stiffness.png"))
+    report.notes.append("The paper gives no numeric results; 'paper' is empty for every record. "
+                        "Robot inertias, motor inertias, path, force magnitude and initial state are "
+                        "the spec's ASSUMED values (docs/studies/bischof2017.md).")
+    return report
+
+
+def reference_eps_db():
+    """eps D_b of the shipped path-following scenario, s."""
+    return load_scenario(SCENARIOS["PFC"]).controller.gains["eps_db"]
