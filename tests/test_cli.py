@@ -1,0 +1,69 @@
+"""The command line, run as a user runs it: the venv's interpreter in a subprocess."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from flexarm.scenario import list_scenarios
+
+
+def flexarm(*args, check=True):
+    proc = subprocess.run([sys.executable, "-m", "flexarm.cli", *args], capture_output=True,
+                          text=True, timeout=300)
+    if check and proc.returncode != 0:
+        raise AssertionError(f"flexarm {' '.join(args)} failed ({proc.returncode}):\n{proc.stderr}")
+    return proc
+
+
+def test_help_lists_commands():
+    text = flexarm("--help").stdout
+    for cmd in ("list", "run", "reproduce"):
+        assert cmd in text
+
+
+def test_list_json_has_every_kind():
+    data = json.loads(flexarm("list", "--json").stdout)
+    assert {"robots", "controllers", "references", "studies", "scenarios"} <= set(data)
+    assert any(r["name"] == "ge_elastic_2link" for r in data["robots"])
+    assert any(c["name"] == "singular_perturbation" for c in data["controllers"])
+
+
+@pytest.mark.parametrize("name", [n for n in list_scenarios() if n.startswith("demo/")])
+def test_run_each_demo_scenario(name, tmp_path):
+    proc = flexarm("run", name, "--json", "--out", str(tmp_path), "--plot",
+                   "--set", "simulation.duration_s=0.3")
+    data = json.loads(proc.stdout)
+    assert data["success"] and data["scenario"] == name
+    metrics = {m["metric"]: m for m in data["metrics"]}
+    assert metrics["rms_e_total"]["unit"] == "rad"
+    assert isinstance(metrics["rms_e_total"]["value"], float)
+    assert all(u <= lim for u, lim in zip(metrics["max_abs_u"]["value"], [200.0, 100.0], strict=True))
+    for f in ("timeseries.parquet", "metrics.json", "meta.json", "result.png"):
+        assert (tmp_path / f).stat().st_size > 0
+
+
+def test_run_bad_field_exits_with_named_error():
+    proc = flexarm("run", "demo/ge_pd_regulation", "--set", "plant.params.stiffness=-3", check=False)
+    assert proc.returncode == 2
+    assert "stiffness: must be positive" in proc.stderr
+
+
+def test_diverging_run_keeps_partial_results(tmp_path):
+    proc = flexarm("run", "demo/ge_singular_perturbation", "--out", str(tmp_path), "--json",
+                   "--set", "controller.period_s=0.01", "--set", "controller.gains.kp=1e6",
+                   "--set", "controller.gains.kd=1e4", "--set", "controller.gains.kf=0",
+                   "--set", "actuators.torque_limit=null", check=False)
+    assert proc.returncode == 1
+    data = json.loads(proc.stdout)
+    assert not data["success"] and "diverged at t =" in data["error"]
+    assert (tmp_path / "timeseries.parquet").stat().st_size > 0
+
+
+def test_reproduce_demo_quick_json(tmp_path):
+    data = json.loads(flexarm("reproduce", "demo", "--quick", "--json", "--out", str(tmp_path)).stdout)
+    assert data["failures"] == {}
+    rec = data["records"][0]
+    assert set(rec) == {"study", "experiment", "controller", "metric", "unit", "paper", "ours", "ratio"}
+    assert rec["paper"] is None and isinstance(rec["ours"], float)
