@@ -28,7 +28,7 @@ plant state is ``x = [theta, delta, dtheta, ddelta]``. Lagrange's equations
 
 with ``h0`` the Coriolis/centripetal terms, ``P_g`` the gravity potential,
 ``K = blockdiag(0, EI int phi'' phi''^T)`` the strain stiffness and ``D`` the
-(optional) modal damping. ``B`` maps motor torque k to the relative rotation
+(optional) joint viscous friction and modal damping. ``B`` maps motor torque k to the relative rotation
 of hub k with respect to the tip of link k-1, ``theta_k + w_k'(0)``; for
 clamped modes ``B = [I; 0]``.
 
@@ -150,6 +150,9 @@ class FlexibleArmParameters:
         Tip payload: point mass and rotary inertia (rotating with the tip tangent).
     gravity_m_s2 : float
         Gravity along +OX (0 for an arm moving in a horizontal plane).
+    joint_viscous_nms_rad : tuple of float
+        Viscous friction at each joint (length n, or empty for none), N m s/rad, acting on
+        the joint coordinate theta_k.
     tip_slope_coupling : bool
         True: link k+1 is clamped to the tangent at the tip of link k (and the payload
         rotates with the tip slope). False: to the chord (tip slope ignored).
@@ -163,6 +166,7 @@ class FlexibleArmParameters:
     payload_mass_kg: float = 0.0
     payload_inertia_kgm2: float = 0.0
     gravity_m_s2: float = 9.81
+    joint_viscous_nms_rad: tuple[float, ...] = ()
     tip_slope_coupling: bool = True
     n_quad: int = 32
 
@@ -178,7 +182,11 @@ class FlexibleArmParameters:
             raise ParameterError(
                 f"joint_masses_kg: expected {n - 1} values (joints 2..{n}), got "
                 f"{len(self.joint_masses_kg)}")
-        for name in ("hub_inertias_kgm2", "joint_masses_kg"):
+        if self.joint_viscous_nms_rad and len(self.joint_viscous_nms_rad) != n:
+            raise ParameterError(
+                f"joint_viscous_nms_rad: expected {n} values (one per joint) or none, got "
+                f"{len(self.joint_viscous_nms_rad)}")
+        for name in ("hub_inertias_kgm2", "joint_masses_kg", "joint_viscous_nms_rad"):
             vals = getattr(self, name)
             if any(not (np.isfinite(v) and v >= 0) for v in vals):
                 raise ParameterError(f"{name}: must be >= 0, got {vals}")
@@ -354,35 +362,40 @@ def _tips_and_gravity_potential(q, P):
 
 
 @njit(cache=True)
-def _rhs(x, u, w, P):
-    """dx/dt of the arm for torques u (n,) and joint-torque disturbances w (n,)."""
+def _generalized_forces(x, u, w, P, M):
+    """Fill M(q) and return ``B (u + w) - h(q, dq)`` (everything but the inertia forces)."""
     n = int(P[_H_N])
     nq = int(P[_H_NQ])
     q = x[:nq]
     dq = x[nq:]
-    M = np.empty((nq, nq))
     h = np.empty(nq)
     _mass_bias(q, dq, P, M, h)
     ok, od, ob = int(P[_H_K]), int(P[_H_D]), int(P[_H_B])
-    K = P[ok:ok + nq * nq].reshape((nq, nq))
-    D = P[od:od + nq * nq].reshape((nq, nq))
-    B = P[ob:ob + nq * n].reshape((nq, n))
     f = -h
     for i in range(nq):
         for j in range(n):
-            f[i] += B[i, j] * (u[j] + w[j])
+            f[i] += P[ob + i * n + j] * (u[j] + w[j])
         for j in range(nq):
-            f[i] -= K[i, j] * q[j] + D[i, j] * dq[j]
+            f[i] -= P[ok + i * nq + j] * q[j] + P[od + i * nq + j] * dq[j]
+    return f
+
+
+@njit(cache=True)
+def _rhs(x, u, w, P):
+    """dx/dt of the arm for torques u (n,) and joint-torque disturbances w (n,)."""
+    nq = int(P[_H_NQ])
+    M = np.empty((nq, nq))
+    f = _generalized_forces(x, u, w, P, M)
     out = np.empty(2 * nq)
-    out[:nq] = dq
-    out[nq:] = _solve_spd(M, f)
+    out[:nq] = x[nq:]
+    out[nq:] = _cho_solve(_cholesky(M), f)
     return out
 
 
 @njit(cache=True)
-def _solve_spd(M, f):
-    """Solve M x = f for a symmetric positive definite M by Cholesky (small, unblocked)."""
-    n = f.size
+def _cholesky(M):
+    """Lower Cholesky factor of a small symmetric positive definite matrix (unblocked)."""
+    n = M.shape[0]
     Lc = np.zeros((n, n))
     for j in range(n):
         d = M[j, j]
@@ -395,6 +408,13 @@ def _solve_spd(M, f):
             for k in range(j):
                 s -= Lc[i, k] * Lc[j, k]
             Lc[i, j] = s / d
+    return Lc
+
+
+@njit(cache=True)
+def _cho_solve(Lc, f):
+    """Solve ``Lc Lc^T x = f``."""
+    n = f.size
     y = np.empty(n)
     for i in range(n):
         s = f[i]
@@ -408,6 +428,53 @@ def _solve_spd(M, f):
             s -= Lc[k, i] * x[k]
         x[i] = s / Lc[i, i]
     return x
+
+
+@njit(cache=True)
+def _inverse(A):
+    """Inverse of a small square matrix by Gauss-Jordan with partial pivoting."""
+    n = A.shape[0]
+    W = np.zeros((n, 2 * n))
+    W[:, :n] = A
+    for i in range(n):
+        W[i, n + i] = 1.0
+    for c in range(n):
+        piv = c
+        for r in range(c + 1, n):
+            if abs(W[r, c]) > abs(W[piv, c]):
+                piv = r
+        if piv != c:
+            for k in range(2 * n):
+                W[c, k], W[piv, k] = W[piv, k], W[c, k]
+        d = W[c, c]
+        for k in range(2 * n):
+            W[c, k] /= d
+        for r in range(n):
+            if r != c:
+                fct = W[r, c]
+                for k in range(2 * n):
+                    W[r, k] -= fct * W[c, k]
+    return W[:, n:].copy()
+
+
+@njit(cache=True)
+def _joint_space_terms(x, P):
+    """``(a0, G, G^-1)`` with ``ddtheta = a0 + G u``: ``a0 = -D_1 h``, ``G = D_1 B``."""
+    n = int(P[_H_N])
+    nq = int(P[_H_NQ])
+    M = np.empty((nq, nq))
+    zero = np.zeros(n)
+    f0 = _generalized_forces(x, zero, zero, P, M)
+    Lc = _cholesky(M)
+    a0 = _cho_solve(Lc, f0)[:n].copy()
+    ob = int(P[_H_B])
+    G = np.empty((n, n))
+    for j in range(n):
+        col = np.empty(nq)
+        for i in range(nq):
+            col[i] = P[ob + i * n + j]
+        G[:, j] = _cho_solve(Lc, col)[:n]
+    return a0, G, _inverse(G)
 
 
 # --------------------------------------------------------------------------- plant
@@ -457,6 +524,11 @@ class FlexibleLinkArm(Plant):
                 self._D[sl, sl] = np.diag(
                     2.0 * zeta * np.sqrt(np.diag(mi.modal_stiffness) * np.diag(mi.modal_mass)))
             self._B[sl, k] = mi.dphi_root
+        self._phi_tip = np.zeros((self.n, self.nq))  # q -> tip deflections
+        for k, mi in enumerate(self.modal):
+            self._phi_tip[k, self._modal_slice(k)] = mi.phi_tip
+        if params.joint_viscous_nms_rad:
+            self._D[:self.n, :self.n] = np.diag(params.joint_viscous_nms_rad)
         self._P = self._pack()
         self._fastest = None
 
@@ -543,7 +615,7 @@ class FlexibleLinkArm(Plant):
 
     @property
     def damping_matrix(self) -> np.ndarray:
-        """D, shape (nq, nq): modal damping per link (N s/m), zero joint block."""
+        """D, shape (nq, nq): joint viscous friction (N m s/rad) and modal damping (N s/m)."""
         return self._D.copy()
 
     @property
@@ -561,6 +633,15 @@ class FlexibleLinkArm(Plant):
     def compiled_rhs(self):
         return _rhs, self._P
 
+    def joint_space_terms(self, x) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Joint accelerations as an affine function of the torques (thesis 2.5).
+
+        Returns ``(a0, G, G_inv)``, shapes (n,), (n, n), (n, n), with ``ddtheta = a0 + G u``:
+        ``a0 = -D_1(q) h(q, dq)`` and ``G = D_1(q) B`` (``= D_11`` for clamped modes),
+        where ``D_1`` are the first n rows of ``M^-1``; ``G_inv`` is its inverse.
+        """
+        return _joint_space_terms(self._vec("x", x, 2 * self.nq), self._P)
+
     # ---- kinematics and energy
     def tip_positions(self, q) -> np.ndarray:
         """Tip of every link in OXY (OX along gravity), shape (n, 2), m."""
@@ -568,8 +649,7 @@ class FlexibleLinkArm(Plant):
 
     def tip_deflections(self, q) -> np.ndarray:
         """delta_k(L_k, t) = w_k(L_k) for every link, shape (n,), m."""
-        q = self._vec("q", q, self.nq)
-        return np.array([mi.phi_tip @ q[self._modal_slice(k)] for k, mi in enumerate(self.modal)])
+        return self._phi_tip @ self._vec("q", q, self.nq)
 
     def potential_energy(self, q) -> float:
         """Gravity (zero at the base height) plus strain energy, J."""
@@ -586,16 +666,17 @@ class FlexibleLinkArm(Plant):
         return self.kinetic_energy(q, dq) + self.potential_energy(q)
 
     def outputs(self, x) -> dict[str, np.ndarray]:
-        theta, delta, dtheta, ddelta = self.split(x)
-        q = x[:self.nq]
-        tips = self.tip_positions(q)
+        x = self._vec("x", x, 2 * self.nq)
+        n, nq = self.n, self.nq
+        q = x[:nq]
+        tips = _tips_and_gravity_potential(q, self._P)[0]
         return {
-            "theta": theta.copy(),
-            "dtheta": dtheta.copy(),
-            "delta": delta.copy(),
-            "ddelta": ddelta.copy(),
-            "hub": theta + self._B[self.n:].T @ delta,
-            "tip_deflection": self.tip_deflections(q),
+            "theta": x[:n].copy(),
+            "dtheta": x[nq:nq + n].copy(),
+            "delta": x[n:nq].copy(),
+            "ddelta": x[nq + n:].copy(),
+            "hub": x[:n] + self._B[n:].T @ x[n:nq],
+            "tip_deflection": self._phi_tip @ q,
             "tip": tips[-1].copy(),
             "link_tips": tips.ravel(),
         }

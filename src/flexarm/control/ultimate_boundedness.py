@@ -1,0 +1,115 @@
+"""Nonlinear ultimate boundedness control (UBC) of flexible-arm joint angles (thesis ch. 4).
+
+Computed-torque-like law on the nominal model with an integral term and a continuous
+robustifying signal,
+
+    u_a = (D_11*)^-1 [D_1* h* + theta_c'' - K2 e' - K1 e - K0 z_s + u_r]      (4.2)
+    u_r = -K v / (|v| + delta),   v_i = F_i^T R_ii z_i = r12 e_i + r22 e_i' + r23 z_si   (4.8, 4.13)
+
+with ``e = theta - theta_c``, ``z_s' = e`` (4.3) and ``R_ii`` the solution of the Lyapunov
+equation ``E_i^T R_ii + R_ii E_i = -Q_ii`` (4.6) for the nominal error dynamics
+``E_i = [[0, 1, 0], [-k1, -k2, -k0], [1, 0, 0]]`` (4.5). The elastic modes are damped by
+the pole-placement stabilizer of :func:`flexarm.control.stabilizer.ubc_stabilizer`.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+from scipy.linalg import solve_continuous_lyapunov
+
+from flexarm.control.stabilizer import (
+    ElasticLinearization,
+    StabilizedJointController,
+    make_switch,
+    ubc_stabilizer,
+)
+from flexarm.errors import ParameterError
+from flexarm.registry import register_controller
+
+
+def lyapunov_weights(k0, k1, k2, Q=None) -> np.ndarray:
+    """``R`` of (4.6) for one joint's error system ``z = (e, e', z_s)``, shape (3, 3).
+
+    Examples
+    --------
+    >>> np.round(lyapunov_weights(700.0, 200.0, 21.0)[1], 6)   # thesis' (4.13) coefficients
+    array([0.10309 , 0.028719, 0.000714])
+    """
+    E = np.array([[0.0, 1.0, 0.0], [-k1, -k2, -k0], [1.0, 0.0, 0.0]])
+    if np.max(np.linalg.eigvals(E).real) >= 0:
+        raise ParameterError(
+            f"k0, k1, k2 = {k0}, {k1}, {k2}: the error dynamics s^3 + k2 s^2 + k1 s + k0 are not "
+            "Hurwitz (need k2 k1 > k0 > 0)")
+    Q = np.eye(3) if Q is None else np.asarray(Q, float)
+    return solve_continuous_lyapunov(E.T, -Q)
+
+
+class UltimateBoundednessControl(StabilizedJointController):
+    """Thesis' UBC law (4.2), (4.8) with the switched stabilizer (4.19).
+
+    Parameters
+    ----------
+    nominal : FlexibleLinkArm
+    period_s : float
+    k0, k1, k2 : array_like (n,)
+        Integral, proportional and derivative gains (thesis: 700, 200, 21 for both joints).
+    gain : float
+        Robust gain K = K* (thesis: 20, constant, O20), rad/s^2.
+    delta : float
+        Smoothing constant of (4.8) (thesis: 0.5).
+    stabilizer, switch :
+        See :class:`~flexarm.control.stabilizer.StabilizedJointController`.
+    """
+
+    def __init__(self, nominal, period_s, k0=700.0, k1=200.0, k2=21.0, gain=20.0, delta=0.5,
+                 stabilizer=None, switch=None):
+        n = nominal.n
+        self.k0, self.k1, self.k2 = (np.broadcast_to(np.asarray(v, float), (n,)).copy()
+                                     for v in (k0, k1, k2))
+        if not gain >= 0:
+            raise ParameterError(f"gain: must be >= 0, got {gain}")
+        if not delta > 0:
+            raise ParameterError(f"delta: must be > 0, got {delta}")
+        self.gain, self.delta = float(gain), float(delta)
+        self.v_coeffs = np.array([lyapunov_weights(self.k0[i], self.k1[i], self.k2[i])[1]
+                                  for i in range(n)])
+        super().__init__(nominal, period_s, stabilizer, switch)
+
+    def joint_law(self, e, de, z, ddref, a0, G_inv):
+        v = self.v_coeffs[:, 0] * e + self.v_coeffs[:, 1] * de + self.v_coeffs[:, 2] * z
+        self._v = v
+        u_r = -self.gain * v / (np.linalg.norm(v) + self.delta)  # (4.8)
+        return G_inv @ (ddref - self.k2 * de - self.k1 * e - self.k0 * z + u_r - a0)
+
+    def stabilizer_state(self, theta_dev, dtheta, e, de, z, dp, ddp):
+        return np.concatenate([theta_dev, dtheta, dp, ddp, z])  # x_a of (4.18)
+
+    def step(self, t, y, ref):
+        u = super().step(t, y, ref)
+        self._log["v"] = self._v.copy()
+        return u
+
+    def log_units(self):
+        return {**super().log_units(), "v": "rad/s"}
+
+
+@register_controller("thesis_ubc", "thesis ch. 4 ultimate boundedness control with switched "
+                                   "pole-placement stabilizer")
+def thesis_ubc(nominal, period_s: float, k0: float = 700.0, k1: float = 200.0, k2: float = 21.0,
+               gain: float = 20.0, delta: float = 0.5,
+               stabilizer: Literal["at_time", "neighbourhood", "open", "none"] = "at_time",
+               stabilizer_shift: float = -1.0, design_theta_deg: tuple[float, ...] = (100.0, 50.0),
+               switch_time_s: float = 3.0, switch_angle_tol_deg: float = 0.5,
+               switch_rate_tol_deg_s: float = 1.0) -> UltimateBoundednessControl:
+    """UBC (4.2)+(4.8) + stabilizer (4.19) designed on ``nominal`` at ``design_theta_deg``;
+    ``stabilizer`` modes as for ``thesis_vsc``."""
+    stab = switch = None
+    if stabilizer != "none":
+        lin = ElasticLinearization.at(nominal, np.deg2rad(design_theta_deg))
+        v_coeffs = np.tile(lyapunov_weights(k0, k1, k2)[1], (nominal.n, 1))
+        stab = ubc_stabilizer(lin, k0, k1, k2, v_coeffs, gain, delta, stabilizer_shift)
+        switch = make_switch(stabilizer, switch_time_s, switch_angle_tol_deg,
+                             switch_rate_tol_deg_s)
+    return UltimateBoundednessControl(nominal, period_s, k0, k1, k2, gain, delta, stab, switch)

@@ -1,0 +1,56 @@
+"""Named flexible-link robots: the thesis' two-link arm (Appendix A) and its chapter-5 link.
+
+Both are registered robots (``flexarm list robots``) built on
+:class:`~flexarm.models.flexible_link.FlexibleLinkArm`.
+"""
+
+from __future__ import annotations
+
+from flexarm.models.flexible_link import FlexibleArmParameters, FlexibleLink, FlexibleLinkArm
+from flexarm.registry import register_robot
+
+
+@register_robot("thesis_two_link_flexible", "two-link flexible arm of the VSC/UBC thesis "
+                                           "(Appendix A), vertical plane")
+def thesis_two_link_flexible(payload_mass_kg: float = 4.0, payload_inertia_kgm2: float = 1.0,
+                             n_modes: int = 2, gravity_m_s2: float = 9.81,
+                             damping_ratio: float = 0.0,
+                             tip_slope_coupling: bool = True) -> FlexibleLinkArm:
+    """Thesis Appendix A: m1 = m2 = 5 kg (OCR "bkg", spec R16), EI = 1000 N m^2, L = 1 m,
+    joint mass 1 kg at joint 2, hub inertias J0 = 1 and J01 = 0.8 kg m^2, nominal payload
+    4 kg / 1 kg m^2; gravity along OX (down, spec O6: 9.81 m/s^2); clamped-free modes;
+    undamped by default (thesis: frictionless, spec O7)."""
+    link = FlexibleLink(length_m=1.0, mass_kg=5.0, flexural_rigidity_nm2=1000.0,
+                        n_modes=n_modes, damping_ratios=(damping_ratio,) * n_modes
+                        if damping_ratio else ())
+    return FlexibleLinkArm(FlexibleArmParameters(
+        links=(link, link), hub_inertias_kgm2=(1.0, 0.8), joint_masses_kg=(1.0,),
+        payload_mass_kg=payload_mass_kg, payload_inertia_kgm2=payload_inertia_kgm2,
+        gravity_m_s2=gravity_m_s2, tip_slope_coupling=tip_slope_coupling))
+
+
+# Chapter-5 link: the thesis gives only "1 m long, 1 inch wide" on a DC-motor shaft. We take
+# an aluminium strip (E = 70 GPa, 2700 kg/m^3) 25.4 mm x 3 mm: rho A = 0.2057 kg/m,
+# EI = 70e9 * 0.0254 * 0.003^3 / 12 = 4.00 N m^2 (first clamped mode 2.5 Hz), moving in the
+# horizontal plane (spec O17, invented data).
+DSP_LINK_WIDTH_M = 0.0254
+DSP_LINK_THICKNESS_M = 0.003
+DSP_LINK_DENSITY_KG_M3 = 2700.0
+DSP_LINK_YOUNG_PA = 70e9
+
+
+@register_robot("thesis_dsp_single_link", "single flexible link of the thesis' DSP experiment "
+                                         "(chapter 5; beam data chosen, see docstring)")
+def thesis_dsp_single_link(hub_inertia_kgm2: float = 0.01, hub_viscous_nms_rad: float = 0.05,
+                           n_modes: int = 2, damping_ratio: float = 0.01,
+                           payload_mass_kg: float = 0.0) -> FlexibleLinkArm:
+    """1 m x 25.4 mm x 3 mm aluminium strip clamped to a DC-motor hub (J_h = 0.01 kg m^2,
+    viscous friction 0.05 N m s/rad), horizontal plane, 1 % modal damping."""
+    area = DSP_LINK_WIDTH_M * DSP_LINK_THICKNESS_M
+    ei = DSP_LINK_YOUNG_PA * DSP_LINK_WIDTH_M * DSP_LINK_THICKNESS_M**3 / 12.0
+    link = FlexibleLink(length_m=1.0, mass_kg=DSP_LINK_DENSITY_KG_M3 * area,
+                        flexural_rigidity_nm2=ei, n_modes=n_modes,
+                        damping_ratios=(damping_ratio,) * n_modes if damping_ratio else ())
+    return FlexibleLinkArm(FlexibleArmParameters(
+        links=(link,), hub_inertias_kgm2=(hub_inertia_kgm2,), payload_mass_kg=payload_mass_kg,
+        gravity_m_s2=0.0, joint_viscous_nms_rad=(hub_viscous_nms_rad,)))
