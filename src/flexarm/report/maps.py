@@ -1,0 +1,149 @@
+"""Robustness maps of a sweep table: a metric (or the success rate) over two varied fields.
+
+Two grid fields give heatmaps (the median over the Monte Carlo rows of each cell, over
+successful runs); otherwise scatter plots, one point per run, failed runs marked.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from flexarm.errors import ScenarioError  # noqa: E402
+from flexarm.metrics import METRIC_UNITS  # noqa: E402
+
+
+def _unit(metric: str) -> str:
+    unit = METRIC_UNITS.get(metric.split("[")[0], "")
+    return f" [{unit}]" if unit and unit != "-" else ""
+
+
+def _label(column: str) -> str:
+    return f"{column} (factor)" if column.endswith("*") else column
+
+
+def _fmt(v) -> str:
+    return f"{v:.4g}" if isinstance(v, (int, float)) else str(v)
+
+
+def _log_scale(values) -> bool:
+    x = np.asarray(values, float)
+    return bool(x.size and np.all(x > 0) and x.max() / x.min() > 20)
+
+
+def _heatmap(ax, df, x, y, values, cmap, vmin=None, vmax=None):
+    xs, ys = sorted(df[x].unique()), sorted(df[y].unique())
+    grid = np.full((len(ys), len(xs)), np.nan)
+    for (xv, yv), v in values.items():
+        grid[ys.index(yv), xs.index(xv)] = v
+    shown = np.ma.masked_invalid(grid)
+    cm = plt.get_cmap(cmap).copy()
+    cm.set_bad("0.8")
+    im = ax.imshow(shown, origin="lower", aspect="auto", cmap=cm, vmin=vmin, vmax=vmax)
+    ax.set_xticks(range(len(xs)), [_fmt(v) for v in xs], rotation=45 if len(xs) > 6 else 0)
+    ax.set_yticks(range(len(ys)), [_fmt(v) for v in ys])
+    if len(xs) * len(ys) <= 144:
+        for (i, j), v in np.ndenumerate(grid):
+            dark = np.isfinite(v) and cmap == "viridis" and im.norm(v) < 0.6
+            ax.text(j, i, "failed" if not np.isfinite(v) else f"{v:.3g}", ha="center", va="center",
+                    fontsize=7, color="w" if dark else "k")
+    return im
+
+
+def _scatter(ax, df, x, y, column, cmap, vmin=None, vmax=None):
+    ok = df[df["success"]]
+    bad = df[~df["success"]]
+    im = ax.scatter(ok[x], ok[y], c=ok[column], cmap=cmap, s=18, vmin=vmin, vmax=vmax, label="run")
+    if len(bad):
+        ax.scatter(bad[x], bad[y], marker="x", color="red", s=30, label=f"failed ({len(bad)})")
+        ax.legend(loc="best", fontsize=7)
+    for axis, col in (("x", x), ("y", y)):
+        if _log_scale(df[col]):
+            getattr(ax, f"set_{axis}scale")("log")
+    ax.grid(True, alpha=0.3)
+    return im
+
+
+def robustness_maps(df, x: str, y: str, metrics: list[str], out_dir, grid_columns=(),
+                    title: str = "") -> list[Path]:
+    """Write ``map_success.png`` and one ``map_<metric>.png`` per metric; return the paths.
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        A sweep table (:func:`flexarm.sweep.load_results`).
+    x, y : str
+        Two varied columns.
+    metrics : list of str
+        Metric columns to map.
+    grid_columns : sequence of str
+        The varied columns that are grids (heatmaps need x and y both on the grid).
+    """
+    for name in [x, y, *metrics]:
+        if name not in df.columns:
+            raise ScenarioError(f"--plot: '{name}' is not a column of the sweep table "
+                                f"(columns: {', '.join(map(str, df.columns))})")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    gridded = x in grid_columns and y in grid_columns
+    paths = []
+    n_runs, n_ok = len(df), int(df["success"].sum())
+    panels = [("success", None)] + [(m, m) for m in metrics]
+    for name, metric in panels:
+        fig, ax = plt.subplots(figsize=(6.4, 4.8))
+        if metric is None:
+            label = "success rate" if gridded else "success"
+            if gridded:
+                rate = df.groupby([x, y])["success"].mean().to_dict()
+                im = _heatmap(ax, df, x, y, rate, "RdYlGn", 0.0, 1.0)
+            else:
+                im = _scatter(ax, df.assign(_ok=df["success"].astype(float)), x, y, "_ok", "RdYlGn", 0, 1)
+            ax.set_title(f"{title}\nsuccess region: {n_ok}/{n_runs} runs succeed", fontsize=9)
+        else:
+            label = metric + _unit(metric)
+            ok = df[df["success"]]
+            finite = ok[metric].to_numpy(float)
+            finite = finite[np.isfinite(finite)]
+            vmin, vmax = (float(finite.min()), float(finite.max())) if finite.size else (None, None)
+            if gridded:
+                med = ok.groupby([x, y])[metric].median().to_dict()
+                im = _heatmap(ax, df, x, y, med, "viridis", vmin, vmax)
+                ax.set_title(f"{title}\n{metric}: median over the runs of each cell "
+                             "(grey: every run failed)", fontsize=9)
+            else:
+                im = _scatter(ax, df, x, y, metric, "viridis", vmin, vmax)
+                ax.set_title(f"{title}\n{metric}, one point per run", fontsize=9)
+        fig.colorbar(im, ax=ax, label=label)
+        ax.set_xlabel(_label(x))
+        ax.set_ylabel(_label(y))
+        fig.tight_layout()
+        safe = "".join(ch if ch.isalnum() or ch in "_-" else "_" for ch in name).strip("_")
+        path = out / f"map_{safe}.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        paths.append(path)
+    return paths
+
+
+def pick_axes(columns: list[str], wanted: str | None) -> tuple[str, str]:
+    """The two fields to map: ``wanted`` ('X,Y') or the first two varied columns."""
+    if wanted:
+        parts = [p.strip() for p in wanted.split(",")]
+        if len(parts) != 2:
+            raise ScenarioError(f"--axes '{wanted}': expected two varied columns 'X,Y'")
+        for p in parts:
+            if p not in columns:
+                raise ScenarioError(f"--axes: '{p}' is not varied (varied: {', '.join(columns)})")
+        return parts[0], parts[1]
+    if len(columns) < 2:
+        raise ScenarioError("--plot: robustness maps need two varied fields, the sweep varies "
+                            f"{len(columns)} ({', '.join(columns)})")
+    return columns[0], columns[1]
+
+
+__all__ = ["pick_axes", "robustness_maps"]
