@@ -177,9 +177,13 @@ def solve_small(a, b):
 
     For n <= 6 this is several times faster inside numba than a LAPACK call.
     """
-    n = b.shape[0]
-    m = a.copy()
-    x = b.copy()
+    return solve_small_inplace(a.copy(), b.copy())
+
+
+@numba.njit(cache=True)
+def solve_small_inplace(m, x):
+    """:func:`solve_small` overwriting ``m`` (with its elimination) and ``x`` (with the solution)."""
+    n = x.shape[0]
     for k in range(n):
         piv = k
         for i in range(k + 1, n):
@@ -208,25 +212,25 @@ def _compiled_elastic_rhs(mass_fn, bias_fn, n):
 
     @numba.njit
     def rhs(x, u, w, p):
-        K = p[0:n]
-        J = p[n:2 * n]
-        D = p[2 * n:3 * n]
-        Bv = p[3 * n:4 * n]
-        Fc = p[4 * n:5 * n]
-        vc = p[5 * n]
-        rp = p[5 * n + 1:]
+        # Element-wise loops: no temporaries besides M(q), the bias and the solve.
         q = x[0:n]
-        theta = x[n:2 * n]
         dq = x[2 * n:3 * n]
-        dtheta = x[3 * n:4 * n]
-        tau_j = K * (theta - q) + D * (dtheta - dq)
-        ddq = solve_small(mass_fn(q, rp), tau_j - bias_fn(q, dq, rp) + w)
-        ddtheta = (u - tau_j - Bv * dtheta - Fc * np.tanh(dtheta / vc)) / J
+        rp = p[5 * n + 1:]
+        vc = p[5 * n]
         out = np.empty(4 * n)
-        out[0:n] = dq
-        out[n:2 * n] = dtheta
-        out[2 * n:3 * n] = ddq
-        out[3 * n:4 * n] = ddtheta
+        rhs_link = bias_fn(q, dq, rp)
+        for i in range(n):
+            rhs_link[i] = -rhs_link[i]
+            tau_j = p[i] * (x[n + i] - x[i]) + p[2 * n + i] * (x[3 * n + i] - x[2 * n + i])
+            rhs_link[i] += tau_j + w[i]
+            dth = x[3 * n + i]
+            out[i] = x[2 * n + i]
+            out[n + i] = dth
+            out[3 * n + i] = (u[i] - tau_j - p[3 * n + i] * dth
+                              - p[4 * n + i] * np.tanh(dth / vc)) / p[n + i]
+        ddq = solve_small_inplace(mass_fn(q, rp), rhs_link)
+        for i in range(n):
+            out[2 * n + i] = ddq[i]
         return out
 
     return rhs

@@ -58,11 +58,11 @@ def ge_gravity(q, p):
 @numba.njit(cache=True)
 def ge_bias(q, dq, p):
     """C(q, dq) dq + g(q)."""
-    s2 = np.sin(q[1])
-    h = p[2] * s2
-    out = ge_gravity(q, p)
-    out[0] += -h * dq[1] * dq[0] - h * (dq[0] + dq[1]) * dq[1]
-    out[1] += h * dq[0] * dq[0]
+    h = p[2] * np.sin(q[1])
+    g12 = p[4] * p[5] * np.cos(q[0] + q[1])
+    out = np.empty(2)
+    out[0] = p[3] * p[5] * np.cos(q[0]) + g12 - h * dq[1] * dq[0] - h * (dq[0] + dq[1]) * dq[1]
+    out[1] = g12 + h * dq[0] * dq[0]
     return out
 
 

@@ -34,13 +34,23 @@ def compiled_rk4_hold(f):
 
     @numba.njit
     def rk4_hold_compiled(x, u, w_seq, p, h):
+        m = x.shape[0]
+        x = x.copy()
+        xt = np.empty(m)
         for i in range(w_seq.shape[0]):
             w = w_seq[i]
             k1 = f(x, u, w, p)
-            k2 = f(x + 0.5 * h * k1, u, w, p)
-            k3 = f(x + 0.5 * h * k2, u, w, p)
-            k4 = f(x + h * k3, u, w, p)
-            x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+            for j in range(m):
+                xt[j] = x[j] + 0.5 * h * k1[j]
+            k2 = f(xt, u, w, p)
+            for j in range(m):
+                xt[j] = x[j] + 0.5 * h * k2[j]
+            k3 = f(xt, u, w, p)
+            for j in range(m):
+                xt[j] = x[j] + h * k3[j]
+            k4 = f(xt, u, w, p)
+            for j in range(m):
+                x[j] += (h / 6.0) * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
         return x
 
     return rk4_hold_compiled
