@@ -321,7 +321,7 @@ class BoundedInverse:
         ``nonlinear_terms(q, dq) -> (n+m,)`` (velocity terms and gravity of spec (1.3)),
         ``stiffness_matrix() -> (m, m)``, ``damping_matrix() -> (m, m)``,
         ``tip_output_matrix() -> (n, m)`` (``J_y`` of spec (1.5)); optionally the batched
-        ``mass_matrix_batch(Q) -> (N, n+m, n+m)`` and ``nonlinear_terms_batch(Q, dQ) -> (N, n+m)``.
+        ``dynamics_terms_batch(Q, dQ) -> (B (N, n+m, n+m), n (N, n+m))``.
     linear_solver : {"time", "fft", "harmonic"}
         Linear non-causal inverse: modal split in time (Method A.1), zero-padded FFT
         (Method A.2, Bayo), or harmonic solution on the periodic window (Method C).
@@ -365,15 +365,13 @@ class BoundedInverse:
         self.K, self.D = model.stiffness_matrix(), model.damping_matrix()
 
     # -- batched model evaluation ---------------------------------------------------------
-    def _B(self, Q):
-        f = getattr(self.model, "mass_matrix_batch", None)
-        return f(Q) if f is not None else np.stack([self.model.mass_matrix(q) for q in Q])
-
-    def _nl(self, Q, dQ):
-        f = getattr(self.model, "nonlinear_terms_batch", None)
+    def _terms(self, Q, dQ):
+        """``B(q_k)``, ``n(q_k, dq_k)`` on the grid: the model's batched form when it has one."""
+        f = getattr(self.model, "dynamics_terms_batch", None)
         if f is not None:
             return f(Q, dQ)
-        return np.stack([self.model.nonlinear_terms(q, dq) for q, dq in zip(Q, dQ)])
+        return (np.stack([self.model.mass_matrix(q) for q in Q]),
+                np.stack([self.model.nonlinear_terms(q, dq) for q, dq in zip(Q, dQ)]))
 
     def _configuration(self, y, dy, delta, ddelta):
         Q = np.hstack([y - delta @ self.J_y.T, delta])
@@ -465,7 +463,7 @@ class BoundedInverse:
         history = []
         for _ in range(self.max_iter):
             Q, dQ = self._configuration(y, dy, delta, ddelta)
-            B, nl = self._B(Q), self._nl(Q, dQ)
+            B, nl = self._terms(Q, dQ)
             B_dt = B[:, n:, :n]
             M_z = B[:, n:, n:] - B_dt @ self.J_y
             rhs = (-np.einsum("kij,kj->ki", B_dt, ddy) - nl[:, n:]
@@ -492,7 +490,7 @@ class BoundedInverse:
             )
         # final consistent state: accelerations from the full equation (1.6), torque from (1.7)
         Q, dQ = self._configuration(y, dy, delta, ddelta)
-        B, nl = self._B(Q), self._nl(Q, dQ)
+        B, nl = self._terms(Q, dQ)
         B_dt = B[:, n:, :n]
         M_z = B[:, n:, n:] - B_dt @ self.J_y
         rhs = -np.einsum("kij,kj->ki", B_dt, ddy) - nl[:, n:] - ddelta @ self.D.T - delta @ self.K.T

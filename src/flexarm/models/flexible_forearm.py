@@ -27,6 +27,7 @@ from scipy.optimize import brentq
 
 from flexarm.errors import ParameterError, ShapeError, WorkspaceError
 from flexarm.models.base import Plant
+from flexarm.models.flexible_link import FlexibleArmParameters, FlexibleLink, FlexibleLinkArm, _mass_bias
 from flexarm.registry import register_robot
 
 
@@ -211,11 +212,10 @@ class FlexibleArmPlant(Plant):
         self.input_labels = ("tau1", "tau2")
         self.disturbance_labels = ("w1", "w2")
 
-    def mass_matrix_batch(self, Q):
-        return np.stack([self.mass_matrix(q) for q in Q])
-
-    def nonlinear_terms_batch(self, Q, dQ):
-        return np.stack([self.nonlinear_terms(q, dq) for q, dq in zip(Q, dQ)])
+    def dynamics_terms_batch(self, Q, dQ):
+        """``(B, n)`` at many configurations, shapes (N, 2+m, 2+m) and (N, 2+m)."""
+        return (np.stack([self.mass_matrix(q) for q in Q]),
+                np.stack([self.nonlinear_terms(q, dq) for q, dq in zip(Q, dQ)]))
 
     def acceleration(self, q, dq, tau):
         """``ddq`` of (1.3) for joint torques ``tau`` (N m), shape (n + m,)."""
@@ -374,14 +374,11 @@ class LinearFlexarm(FlexibleArmPlant):
     def mass_matrix(self, q):
         return self._B.copy()
 
-    def mass_matrix_batch(self, Q):
-        return np.broadcast_to(self._B, (len(Q),) + self._B.shape)
-
     def nonlinear_terms(self, q, dq):
         return np.zeros(2 + self.n_modes)
 
-    def nonlinear_terms_batch(self, Q, dQ):
-        return np.zeros((len(Q), 2 + self.n_modes))
+    def dynamics_terms_batch(self, Q, dQ):
+        return np.broadcast_to(self._B, (len(Q),) + self._B.shape), np.zeros((len(Q), 2 + self.n_modes))
 
     def stiffness_matrix(self):
         return self._K.copy()
@@ -472,6 +469,25 @@ class FlexarmBeamParameters:
             raise ParameterError(f"J1: must be positive, got {self.J1}")
 
 
+@njit(cache=True)
+def _hub_terms_batch(Q, dQ, P, T):
+    """``B(q_k)`` and ``n(q_k, dq_k)`` in hub coordinates for every row of ``Q``, ``dQ``.
+
+    ``T`` maps hub to reference coordinates; ``P`` is the packed flexible-link arm (gravity 0,
+    so the kernel's bias is the velocity term alone).
+    """
+    N, nq = Q.shape
+    B = np.empty((N, nq, nq))
+    H = np.empty((N, nq))
+    M = np.empty((nq, nq))
+    h = np.empty(nq)
+    for k in range(N):
+        _mass_bias(T @ Q[k], T @ dQ[k], P, M, h)
+        B[k] = T.T @ M @ T
+        H[k] = T.T @ h
+    return B, H
+
+
 class FlexibleForearm(FlexibleArmPlant):
     """Nonlinear FLEXARM in hub coordinates, on :class:`flexarm.models.flexible_link.FlexibleLinkArm`.
 
@@ -489,7 +505,6 @@ class FlexibleForearm(FlexibleArmPlant):
 
     def __init__(self, params: FlexarmBeamParameters | None = None):
         from flexarm.models.beam_modes import ClampedFreeModes
-        from flexarm.models.flexible_link import FlexibleArmParameters, FlexibleLink, FlexibleLinkArm
 
         self.params = p = params or FlexarmBeamParameters()
         self.n_modes = m = p.n_modes
@@ -525,6 +540,11 @@ class FlexibleForearm(FlexibleArmPlant):
     def mass_matrix(self, q):
         T = self.T_hub
         return T.T @ self.arm.mass_matrix(T @ np.asarray(q, float)) @ T
+
+    def dynamics_terms_batch(self, Q, dQ):
+        """``(B, n)`` at many configurations, shapes (N, 2+m, 2+m) and (N, 2+m) (compiled)."""
+        return _hub_terms_batch(np.ascontiguousarray(Q, dtype=float), np.ascontiguousarray(dQ, dtype=float),
+                                self.arm.compiled_rhs()[1], self.T_hub)
 
     def nonlinear_terms(self, q, dq):
         T = self.T_hub
