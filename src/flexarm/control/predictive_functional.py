@@ -254,7 +254,7 @@ class PFCLaw:
     @property
     def model_output(self) -> np.ndarray:
         """y_M(n) of each channel, shape (m,)."""
-        return np.sum(self.C * self.x, axis=1)
+        return (self.C * self.x).sum(axis=1)
 
     def step(self, c, c_future, y_p) -> np.ndarray:
         """u(n) for set point c(n) (m,), c(n + h_j) (n_h, m) and process output y_P(n) (m,)."""
@@ -262,15 +262,13 @@ class PFCLaw:
         if not self._started:
             self._errors[:] = e  # no history yet: constant extrapolation
             self._started = True
-        self._errors = np.roll(self._errors, 1, axis=0)
+        self._errors[1:] = self._errors[:-1].copy()
         self._errors[0] = e
-        e_m = self._fit_e @ self._errors  # (d_e, m)
-        c_m = self._fit_c @ (c_future - c)  # (d_c, m)
         drive = np.zeros((self.degree, self.m))
-        drive[: self.dc] += c_m
-        drive[: self.de] -= e_m
-        u = self.k0 * (c - y_p) + np.sum(self.k * drive.T, axis=1) + np.sum(self.v_x * self.x, axis=1)
-        self.x = np.einsum("mij,mj->mi", self.F, self.x) + self.G * u[:, None]
+        drive[: self.dc] = self._fit_c @ (c_future - c)  # c_m, m = 1..d_c
+        drive[: self.de] -= self._fit_e @ self._errors  # e_m (37), m = 1..d_e
+        u = self.k0 * (c - y_p) + (self.k * drive.T).sum(axis=1) + (self.v_x * self.x).sum(axis=1)
+        self.x = np.matmul(self.F, self.x[:, :, None])[:, :, 0] + self.G * u[:, None]
         self.u = u
         return u
 
@@ -390,7 +388,9 @@ class SecondOrderFit:
     Attributes
     ----------
     a, b : (2,) arrays
-        y(n) = -a_1 y(n-1) - a_2 y(n-2) + b_1 u(n-1) + b_2 u(n-2).
+        y(n) = -a_1 y(n-1) - a_2 y(n-2) + b_1 u(n-1) + b_2 u(n-2) + offset.
+    offset : float
+        Constant term of the fit (a static load the linear model does not hold), y's unit.
     num, den : arrays
         Continuous G(s) = num(s) / den(s) whose ZOH discretization is the ARX model
         (den monic, highest power first).
@@ -400,12 +400,13 @@ class SecondOrderFit:
 
     a: np.ndarray
     b: np.ndarray
+    offset: float
     num: np.ndarray
     den: np.ndarray
     residual_rms: float
 
     def describe(self, precision: int = 4) -> str:
-        """G(s) as text, e.g. ``(0.0012 s + 0.96) / (s^2 + 0.31 s + 0.02)``."""
+        """G(s) as text, e.g. ``(0.87) / (s^2 + 7.7 s + 3.5)``."""
         def poly(c):
             terms = []
             for p, v in zip(range(len(c) - 1, -1, -1), c, strict=True):
@@ -415,17 +416,21 @@ class SecondOrderFit:
         return f"({poly(self.num)}) / ({poly(self.den)})"
 
 
-def identify_second_order(u, y, period_s) -> SecondOrderFit:
-    """Fit y(n) = -a_1 y(n-1) - a_2 y(n-2) + b_1 u(n-1) + b_2 u(n-2) by least squares.
+def identify_second_order(u, y, period_s, offset: bool = True) -> SecondOrderFit:
+    """Fit y(n) = -a_1 y(n-1) - a_2 y(n-2) + b_1 u(n-1) + b_2 u(n-2) [+ c] by least squares.
 
     The continuous model is the exact inverse of the ZOH discretization (matrix
-    logarithm of the augmented state-transition matrix).
+    logarithm of the augmented state-transition matrix); a numerator zero of negligible
+    size is kept as computed.
 
     Parameters
     ----------
     u, y : (N,) arrays
         Input (e.g. the applied w, rad/s^2) and output (measured q - q_0, rad) at the samples.
     period_s : float
+    offset : bool
+        Fit a constant term c as well (a static load on the process, e.g. gravity the
+        linearization does not cancel); it is reported, not part of G(s).
 
     Raises
     ------
@@ -437,10 +442,13 @@ def identify_second_order(u, y, period_s) -> SecondOrderFit:
     if u.shape != y.shape or u.ndim != 1 or u.size < 10:
         raise ParameterError(f"identification data: u and y must be equal 1-D arrays of >= 10 "
                              f"samples, got {u.shape}, {y.shape}")
-    phi = np.column_stack([-y[1:-1], -y[:-2], u[1:-1], u[:-2]])
+    columns = [-y[1:-1], -y[:-2], u[1:-1], u[:-2]]
+    if offset:
+        columns.append(np.ones(y.size - 2))
+    phi = np.column_stack(columns)
     theta, *_ = np.linalg.lstsq(phi, y[2:], rcond=None)
     residual = float(np.sqrt(np.mean((phi @ theta - y[2:]) ** 2)))
-    a, b = theta[:2], theta[2:]
+    a, b = theta[:2], theta[2:4]
     model = DiscreteSISOModel.from_difference_equation(a, b, period_s)
     aug = np.zeros((3, 3))
     aug[:2, :2], aug[:2, 2], aug[2, 2] = model.F, model.G, 1.0
@@ -451,7 +459,7 @@ def identify_second_order(u, y, period_s) -> SecondOrderFit:
     log = np.real(log)
     num, den = scipy.signal.ss2tf(log[:2, :2], log[:2, 2:], model.C[None, :], np.zeros((1, 1)))
     num = np.trim_zeros(np.squeeze(num), "f")
-    return SecondOrderFit(a, b, num, den, residual)
+    return SecondOrderFit(a, b, float(theta[4]) if offset else 0.0, num, den, residual)
 
 
 class LinearizedExcitation(Controller):
@@ -499,3 +507,11 @@ class LinearizedExcitation(Controller):
 
     def log_units(self):
         return {"w": "rad/s^2"}
+
+
+@register_controller("h4_identification", "PRBS excitation of the linearized H4 for re-identification")
+def h4_identification(nominal: object, period_s: float, joint: int = 0, amplitude: float = 2.0,
+                      clock_samples: int = 3, kp: float = 100.0, kd: float = 20.0,
+                      duration_s: float = 4.0, seed: int = 0) -> LinearizedExcitation:
+    return LinearizedExcitation(nominal, period_s, joint, amplitude, clock_samples, kp, kd,
+                                duration_s, seed)

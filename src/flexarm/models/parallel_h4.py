@@ -116,9 +116,25 @@ def _jacobian_parts(X, q, gp):
 
 @numba.njit(cache=True)
 def _jacobian(X, q, gp):
-    """J = J_x^-1 J_q (16), dX/dt = J dq/dt."""
+    """J = J_x^-1 J_q (16), dX/dt = J dq/dt, and its singularity measure.
+
+    The measure is the reciprocal condition number of diag(1, 1, 1, h) J, computed from
+    J^-1 = J_q^-1 J_x (same condition number), so that it is 0 at a serial (J_q singular)
+    or a parallel (J_x singular) singularity; J is returned as zeros when it is 0.
+    """
     jx, jq = _jacobian_parts(X, q, gp)
-    return np.linalg.solve(jx, np.diag(jq))
+    J = np.zeros((4, 4))
+    for i in range(4):
+        if jq[i] == 0.0:
+            return J, 0.0
+    inv = np.empty((4, 4))
+    for i in range(4):
+        for k in range(4):
+            inv[i, k] = jx[i, k] / jq[i] / (gp[3] if k == 3 else 1.0)
+    sv = np.linalg.svd(inv)[1]
+    if sv[0] == 0.0 or sv[3] / sv[0] < 1e-15:
+        return J, 0.0
+    return np.linalg.solve(jx, np.diag(jq)), sv[3] / sv[0]
 
 
 @numba.njit(cache=True)
@@ -148,7 +164,7 @@ def _fgm(q, X0, gp, tol, max_iter):
     X = X0.copy()
     for it in range(1, max_iter + 1):
         qn, status, _ = _igm(X, gp)
-        if status != _OK:
+        if status != _OK or not np.all(np.isfinite(qn)) or not np.all(np.isfinite(q)):
             return X, _UNREACHABLE, it
         jx, jq = _jacobian_parts(X, qn, gp)
         dq = np.empty(4)
@@ -193,8 +209,11 @@ def _rhs(x, u, w, p):
     """Plant right-hand side, x = [q, dq]; p = [gp (10), X_guess (4), tol, max_iter, dp (17)]."""
     gp = p[:10]
     q, dq = x[:4], x[4:]
-    X, status, _ = _fgm(q, p[10:14], gp, p[14], int(p[15]))
     out = np.empty(8)
+    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(u)) and np.all(np.isfinite(w))):
+        out[:] = np.nan
+        return out
+    X, status, _ = _fgm(q, p[10:14], gp, p[14], int(p[15]))
     if status != _OK:
         out[:] = np.nan
         return out
@@ -311,7 +330,6 @@ class H4Kinematics:
         self.singular_rcond = float(singular_rcond)
         self.gp = self.geometry.kernel_params()
         self.centre = np.array(self.geometry.workspace_centre, float)
-        self._scale = np.array([1.0, 1.0, 1.0, self.geometry.half_length_h])
 
     @staticmethod
     def _pose(X, name="X") -> np.ndarray:
@@ -408,13 +426,9 @@ class H4Kinematics:
 
         0 at a serial singularity (J_q singular) or a parallel one (J_x singular).
         """
-        jx, jq = self.jacobian_parts(X, q)
-        if np.min(np.abs(jq)) == 0.0:
-            return 0.0
-        # J^-1 = J_q^-1 J_x has the same condition number as J; scale theta by h
-        inv = (jx / jq[:, None]) / self._scale[None, :]
-        s = np.linalg.svd(inv, compute_uv=False)
-        return float(s[-1] / s[0]) if s[0] > 0 else 0.0
+        X = self._pose(X)
+        q = self.igm(X) if q is None else np.asarray(q, float)
+        return float(_jacobian(X, q, self.gp)[1])
 
     def jacobian(self, X, q=None) -> np.ndarray:
         """J = J_x^-1 J_q (16), shape (4, 4): dX/dt = J dq/dt.
@@ -423,11 +437,11 @@ class H4Kinematics:
         """
         X = self._pose(X)
         q = self.igm(X) if q is None else np.asarray(q, float)
-        rc = self.singularity_measure(X, q)
+        J, rc = _jacobian(X, q, self.gp)
         if rc < self.singular_rcond:
             raise WorkspaceError(f"Jacobian is singular at X = {_fmt(X)} (reciprocal condition "
                                  f"number {rc:.3g} < {self.singular_rcond:.3g})")
-        return _jacobian(X, q, self.gp)
+        return J
 
     def jacobian_derivative_times_dq(self, X, q, dX, dq) -> np.ndarray:
         """dJ/dt dq/dt (4,), exact, at pose X with joint angles q and velocities dX = J dq."""

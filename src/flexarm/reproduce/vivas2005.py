@@ -1,0 +1,390 @@
+"""Vivas & Poignet (2005): PID, computed torque and predictive functional control of the H4.
+
+``flexarm reproduce vivas2005`` runs, on the simulated H4 (mismatch set M1, encoders,
+first-order differences, 1.5 ms):
+
+1. the re-identification of the compensated process (one joint at a time), printed
+   beside the paper's (43);
+2. the five tracking experiments of Table 2 (circle at 1, 2, 4 rad/s; angular path at
+   0.012 and 0.024 m/s) with PID, CTC, PFC (internal model from our identification)
+   and PFC with the paper's (43);
+3. the 4 kg load step in regulation (Figs. 14-19);
+
+and writes figures shaped like Figs. 9-19. The scenario files are
+``scenarios/vivas2005/*.toml``; the study doc is ``docs/studies/vivas2005.md``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from flexarm.control.predictive_functional import identify_second_order  # noqa: E402
+from flexarm.errors import DivergenceError  # noqa: E402
+from flexarm.registry import register_study  # noqa: E402
+from flexarm.reproduce.study import Record, StudyContext, StudyReport  # noqa: E402
+from flexarm.scenario import build, load_scenario, run_scenario  # noqa: E402
+from flexarm.sim import simulate  # noqa: E402
+
+STUDY = "vivas2005"
+TITLE = "Predictive functional control of the H4 parallel robot (Vivas & Poignet 2005)"
+
+#: Variant name -> label. "pfc" is the comparison's PFC (internal model identified on our
+#: simulated robot, as the paper re-identified its own); "pfc_paper" uses the paper's (43).
+CONTROLLERS = {"pid": "PID", "ctc": "CTC", "pfc": "PFC", "pfc_paper": "PFC (43)"}
+COMPARED = ("pid", "ctc", "pfc")
+COLORS = {"pid": "tab:blue", "ctc": "tab:orange", "pfc": "tab:green", "pfc_paper": "tab:red"}
+
+
+@dataclass(frozen=True)
+class Tracking:
+    """One row of Table 2."""
+
+    scenario: str
+    label: str
+    figure: str
+    paper: dict  # controller variant -> average tracking error, m
+
+
+TRACKING = {
+    "circle_w1": Tracking("vivas2005/circle_w1", "circle 1 rad/s", "Fig. 9",
+                          {"pid": 7.6116e-5, "ctc": 1.1498e-4, "pfc": 8.2559e-5}),
+    "circle_w2": Tracking("vivas2005/circle_w2", "circle 2 rad/s", "Fig. 10",
+                          {"pid": 1.4882e-4, "ctc": 1.6047e-4, "pfc": 8.0214e-5}),
+    "circle_w4": Tracking("vivas2005/circle_w4", "circle 4 rad/s", "Fig. 11",
+                          {"pid": 2.7094e-4, "ctc": 2.8236e-4, "pfc": 1.7974e-4}),
+    "angle_v012": Tracking("vivas2005/angle_v012", "angle 0.012 m/s", "Fig. 12",
+                           {"pid": 1.0743e-4, "ctc": 9.2060e-5, "pfc": 5.0723e-5}),
+    "angle_v024": Tracking("vivas2005/angle_v024", "angle 0.024 m/s", "Fig. 13",
+                           {"pid": 8.2959e-5, "ctc": 8.9723e-5, "pfc": 5.8633e-5}),
+}
+
+#: The paper's re-identified compensated process (43): G(s) = 2.7 / (s^2 - 52.6 s + 54.7).
+PAPER_G = {"num": [2.7], "den": [1.0, -52.6, 54.7]}
+CORNER_WINDOW_S = 0.25  # Figs. 12b/13b show 500 ms around the corner
+QUICK_TRACK_S = 0.3  # quick runs: this long after the path start
+LOAD_WINDOW_S = 1.0
+
+
+# ---------------------------------------------------------------------------
+# Runs
+# ---------------------------------------------------------------------------
+
+
+def identify(quick: bool = False):
+    """Re-identify the compensated process on each joint; returns 4 SecondOrderFit."""
+    fits = []
+    for joint in range(4):
+        overrides = {"controller.gains.joint": joint}
+        if quick:
+            overrides.update({"simulation.duration_s": 1.0, "controller.gains.duration_s": 1.0})
+        result = run_scenario("vivas2005/identification", overrides)
+        q = result["y.q"][:, joint] - result["y.q"][0, joint]
+        fits.append(identify_second_order(result["ctrl.w"][:, joint], q, result.meta["period_s"]))
+    return fits
+
+
+def pfc_model_overrides(fits) -> dict:
+    """Scenario overrides that give the PFC the identified per-joint G(s)."""
+    return {"controller.gains.plant_num": [[float(v) for v in f.num] for f in fits],
+            "controller.gains.plant_den": [[float(v) for v in f.den] for f in fits]}
+
+
+def run_variant(scenario: str, variant: str, overrides: dict | None = None, quick: bool = False):
+    """Build and run ``scenario:variant`` after checking the whole path is reachable.
+
+    Returns (result, built).
+    """
+    sc = load_scenario(f"{scenario}:{variant}", overrides)
+    built = build(sc)
+    ref = built.reference
+    duration = sc.simulation.duration_s
+    if quick:
+        duration = min(duration, getattr(ref, "t_start", 0.5) + QUICK_TRACK_S)
+    period = sc.controller.period_s
+    built.plant.kinematics.check_path(ref, np.arange(0.0, duration + 0.5 * period, period))
+    try:
+        result = simulate(built.plant, built.controller, ref, duration, built.x0,
+                          sensors=built.sensors, actuators=built.actuators,
+                          disturbance=built.disturbance, substep_s=sc.simulation.substep_s,
+                          tracked_output=sc.metrics.output,
+                          meta={"scenario": sc.name, "study": STUDY})
+    except DivergenceError as exc:
+        if exc.partial is None:
+            raise
+        result = exc.partial  # success = False; the caller reports the divergence
+    return result, built
+
+
+def position_error(result, reference, t_start: float):
+    """(t, ||p_d - p||) over t >= t_start: the 3-D tracking error of Table 2, m.
+
+    Computed from the logged true pose and the reference, so that it also works on the
+    partial result of a diverged run.
+    """
+    keep = result.t >= t_start - 1e-12
+    t = result.t[keep]
+    p_d = np.array([reference(ti)[:3] for ti in t]).reshape(-1, 3)
+    return t, np.linalg.norm(p_d - result["pose"][keep, :3], axis=1)
+
+
+def contour_error(result, reference, t_start: float) -> np.ndarray:
+    """Distance from the nacelle position to the geometric path, m (t >= t_start)."""
+    p = result["pose"][result.t >= t_start - 1e-12, :3]
+    if hasattr(reference, "radius"):
+        c = reference.centre[:3]
+        radial = np.linalg.norm(p[:, :2] - c[:2], axis=1) - reference.radius
+        return np.hypot(radial, p[:, 2] - c[2])
+    best = np.full(len(p), np.inf)
+    for a, b in zip(reference.vertices[:-1, :3], reference.vertices[1:, :3], strict=True):
+        d = b - a
+        s = np.clip((p - a) @ d / (d @ d), 0.0, 1.0)
+        best = np.minimum(best, np.linalg.norm(p - (a + s[:, None] * d), axis=1))
+    return best
+
+
+# ---------------------------------------------------------------------------
+# Figures
+# ---------------------------------------------------------------------------
+
+
+def _path_figure(name, spec, runs, path):
+    """Figs. 9-13 shape: (a) set point and obtained paths with a zoom, (b) tracking errors."""
+    fig, (ax_a, ax_b) = plt.subplots(1, 2, figsize=(11, 4.4))
+    first = next(iter(runs.values()))
+    result, built = first
+    ref = built.reference
+    t0 = getattr(ref, "t_start", 0.0)
+    keep = result.t >= t0
+    centre = built.plant.kinematics.centre
+    ref_xy = (np.array([ref(ti)[:2] for ti in result.t[keep]]) - centre[:2]) * 1e3
+    ax_a.plot(ref_xy[:, 0], ref_xy[:, 1], "k--", lw=1.2, label="set point")
+    zoom = ax_a.inset_axes([0.58, 0.06, 0.38, 0.38])
+    zoom.plot(ref_xy[:, 0], ref_xy[:, 1], "k--", lw=1.2)
+    worst = None
+    for variant, (res, _) in runs.items():
+        xy = (res["pose"][res.t >= t0, :2] - centre[:2]) * 1e3
+        ax_a.plot(xy[:, 0], xy[:, 1], color=COLORS[variant], lw=1, label=CONTROLLERS[variant])
+        zoom.plot(xy[:, 0], xy[:, 1], color=COLORS[variant], lw=1)
+        t, err = position_error(res, ref, t0)
+        ax_b.plot((t - t0) * 1e3, err * 1e6, color=COLORS[variant], lw=1, label=CONTROLLERS[variant])
+        if variant == "pid":
+            worst = int(np.argmax(err))
+    # zoom on the PID's largest error, +-4 times that error around the set point
+    k = worst if worst is not None else 0
+    half = max(4e3 * float(np.max(position_error(runs["pid"][0], ref, t0)[1])), 0.01)
+    zoom.set_xlim(ref_xy[k, 0] - half, ref_xy[k, 0] + half)
+    zoom.set_ylim(ref_xy[k, 1] - half, ref_xy[k, 1] + half)
+    zoom.set_title(f"zoom ({2 * half * 1e3:.0f} um wide)", fontsize=7)
+    zoom.tick_params(labelsize=6)
+    ax_a.indicate_inset_zoom(zoom, edgecolor="0.4")
+    ax_a.set_aspect("equal", adjustable="datalim")
+    ax_a.set_xlabel("x - x_c [mm]")
+    ax_a.set_ylabel("y - y_c [mm]")
+    ax_a.set_title(f"(a) {spec.label}: set point and obtained paths")
+    ax_a.legend(loc="upper left", fontsize=7)
+    if hasattr(ref, "t_vertices"):
+        tc = (ref.t_vertices[1] - t0) * 1e3
+        ax_b.axvspan(tc - CORNER_WINDOW_S * 1e3, tc + CORNER_WINDOW_S * 1e3, color="0.9",
+                     label="corner +-250 ms")
+    ax_b.set_xlabel("time from path start [ms]")
+    ax_b.set_ylabel("tracking error ||p_d - p|| [um]")
+    ax_b.set_title(f"(b) tracking errors (paper: {spec.figure}b)")
+    ax_b.grid(True, alpha=0.3)
+    ax_b.legend(fontsize=7)
+    fig.suptitle(f"Vivas & Poignet 2005 {spec.figure} (simulated H4, mismatch M1)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def _load_figure(runs, t_step, q_d, path):
+    """Figs. 14-19 shape: disturbance rejection q_d - q and torques, one column per controller."""
+    fig, axes = plt.subplots(2, len(runs), figsize=(4 * len(runs), 6), sharex=True,
+                             sharey="row", squeeze=False)
+    t0 = t_step - 0.1
+    for col, (variant, (res, _)) in enumerate(runs.items()):
+        keep = (res.t >= t0) & (res.t <= t0 + LOAD_WINDOW_S)
+        tm = (res.t[keep] - t0) * 1e3
+        for i in range(4):
+            axes[0, col].plot(tm, q_d[i] - res["q"][keep, i], lw=1, label=f"motor {i + 1}")
+            axes[1, col].step(tm, res["u"][keep, i], where="post", lw=1, label=f"motor {i + 1}")
+        axes[0, col].set_title(f"{CONTROLLERS[variant]}: disturbance rejection")
+        axes[1, col].set_title(f"{CONTROLLERS[variant]}: control torques")
+        for row in range(2):
+            axes[row, col].axvline(100, color="k", ls=":", lw=0.8)
+            axes[row, col].grid(True, alpha=0.3)
+        axes[1, col].set_xlabel("time [ms] (4 kg load at 100 ms)")
+    axes[0, 0].set_ylabel("q_d - q [rad]")
+    axes[1, 0].set_ylabel("torque [N m]")
+    axes[0, 0].legend(fontsize=7)
+    fig.suptitle("Vivas & Poignet 2005 Figs. 14-19: 4 kg load on the nacelle (simulated H4, M1)",
+                 fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+# ---------------------------------------------------------------------------
+# The study
+# ---------------------------------------------------------------------------
+
+
+def _record(report, experiment, controller, metric, unit, paper, ours):
+    report.records.append(Record(STUDY, experiment, controller, metric, unit, paper,
+                                 None if ours is None else float(ours)))
+
+
+def _diverged(report, experiment, controller, result):
+    t_end = float(result.t[-1]) if len(result.t) else 0.0
+    _record(report, experiment, controller, "diverged at", "s", None, t_end)
+    report.notes.append(f"{experiment}, {controller}: the closed loop diverged at t = {t_end:.3f} s "
+                        f"({result.message})")
+
+
+def _tracking(ctx, report, pfc_overrides):
+    """Table 2 runs; returns {experiment: {variant: mean error}}."""
+    means = {}
+    with ctx.task("vivas2005 tracking (Table 2)", len(TRACKING) * len(CONTROLLERS)) as task:
+        for name, spec in TRACKING.items():
+            runs = {}
+            for variant in CONTROLLERS:
+                overrides = pfc_overrides if variant == "pfc" else None
+                runs[variant] = run_variant(spec.scenario, variant, overrides, ctx.quick)
+                task.advance()
+            means[name] = {}
+            for variant, (res, built) in runs.items():
+                ref = built.reference
+                t0 = ref.t_start
+                paper = spec.paper["pfc" if variant == "pfc_paper" else variant]
+                label = CONTROLLERS[variant]
+                if not res.success:
+                    _diverged(report, name, label, res)
+                    means[name][variant] = np.inf
+                    continue
+                t, err = position_error(res, ref, t0)
+                means[name][variant] = float(np.mean(err))
+                _record(report, name, label, "mean tracking error (Table 2)", "m", paper,
+                        np.mean(err))
+                _record(report, name, label, "max tracking error", "m", None, np.max(err))
+                _record(report, name, label, "mean contour error", "m", None,
+                        np.mean(contour_error(res, ref, t0)))
+                if hasattr(ref, "t_vertices"):
+                    tc = ref.t_vertices[1]
+                    win = np.abs(t - tc) <= CORNER_WINDOW_S
+                    if np.any(win):
+                        _record(report, name, label, "mean tracking error, corner +-250 ms", "m",
+                                None, np.mean(err[win]))
+                _record(report, name, label, "max |torque|", "N m", None, np.max(np.abs(res["u"])))
+                _record(report, name, label, "controller cost per step", "us", None,
+                        res.metrics["controller_us_per_step"])
+            png = ctx.out_dir / f"vivas2005_{name}.png"
+            _path_figure(name, spec, {v: runs[v] for v in COMPARED}, png)
+            report.figures.append(png)
+    return means
+
+
+def _load_test(ctx, report, pfc_overrides):
+    """Figs. 14-19; returns {variant: (peak, settling time)}."""
+    runs = {}
+    with ctx.task("vivas2005 load test (Figs. 14-19)", len(CONTROLLERS)) as task:
+        for variant in CONTROLLERS:
+            overrides = pfc_overrides if variant == "pfc" else None
+            runs[variant] = run_variant("vivas2005/load_4kg", variant, overrides)
+            task.advance()
+    res0, built0 = runs["pid"]
+    t_step = built0.disturbance.profiles[0].t_start
+    q_d = built0.plant.kinematics.igm(built0.reference(0.0))
+    out = {}
+    for variant, (res, _) in runs.items():
+        label = CONTROLLERS[variant]
+        if not res.success:
+            _diverged(report, "load_4kg", label, res)
+            out[variant] = (np.inf, np.inf)
+            continue
+        after = res.t >= t_step
+        e = q_d - res["q"][after]
+        mag = np.max(np.abs(e), axis=1)
+        peak = float(np.max(mag))
+        # 2 % settling: last time the largest joint error is above 2 % of its peak
+        above = np.nonzero(mag > 0.02 * peak)[0]
+        settle = float(res.t[after][above[-1]] - t_step) if above.size else 0.0
+        before = res["u"][(res.t >= t_step - 0.05) & (res.t < t_step)].mean(axis=0)
+        _record(report, "load_4kg", label, "peak |q_d - q| after the load", "rad", None, peak)
+        _record(report, "load_4kg", label, "|q_d - q| at the end of the window", "rad", None,
+                mag[-1])
+        _record(report, "load_4kg", label, "2 % settling time", "s", None, settle)
+        _record(report, "load_4kg", label, "peak |torque change|", "N m", None,
+                np.max(np.abs(res["u"][after] - before)))
+        out[variant] = (peak, settle)
+    png = ctx.out_dir / "vivas2005_load_4kg.png"
+    _load_figure({v: runs[v] for v in COMPARED + ("pfc_paper",)}, t_step, q_d, png)
+    report.figures.append(png)
+    return out
+
+
+@register_study(STUDY, title=TITLE, spec="vivas2005-pfc-h4-parallel-robot.md")
+def reproduce(ctx: StudyContext) -> StudyReport:
+    report = StudyReport(STUDY, TITLE)
+    with ctx.task("vivas2005 re-identification (43)", 1) as task:
+        fits = identify(ctx.quick)
+        task.advance()
+    for j, fit in enumerate(fits):
+        ctrl = f"joint {j + 1}"
+        den = fit.den
+        _record(report, "identification", ctrl, "G(s) numerator gain b0", "rad/s^2 per unit w",
+                PAPER_G["num"][0], fit.num[-1])
+        _record(report, "identification", ctrl, "G(s) denominator a1 (s coefficient)", "1/s",
+                PAPER_G["den"][1], den[1])
+        _record(report, "identification", ctrl, "G(s) denominator a0", "1/s^2",
+                PAPER_G["den"][2], den[2])
+        report.notes.append(f"identified G(s), joint {j + 1}: {fit.describe()}  "
+                            f"(paper (43): 2.7 / (s^2 - 52.6 s + 54.7))")
+    pfc_overrides = pfc_model_overrides(fits)
+    means = _tracking(ctx, report, pfc_overrides)
+    load = _load_test(ctx, report, pfc_overrides)
+    if ctx.quick:
+        report.notes.append("quick run: tracking runs shortened to 0.3 s after the path start; "
+                            "claims are not evaluated")
+        return report
+    _claims(report, fits, means, load)
+    return report
+
+
+def _claims(report, fits, means, load):
+    """The paper's claims on our runs."""
+    report.claim(
+        "Feedback linearization alone does not give double integrators (model errors)",
+        any(abs(f.num[-1] - 1.0) > 0.05 or abs(f.den[1]) > 1.0 for f in fits),
+        "identified G(s): " + "; ".join(f.describe(3) for f in fits)
+        + " (1/s^2 would be exact; on the exact model M0 the same identification gives 1.00 / "
+        "(s^2 + 0.93 s - 0.04))")
+    best = {name: min(COMPARED, key=lambda v: m[v]) for name, m in means.items()}
+    for name in TRACKING:
+        paper_best = min(COMPARED, key=lambda v: TRACKING[name].paper[v])
+        report.claim(
+            f"PFC has the smallest average tracking error: {TRACKING[name].label}",
+            best[name] == "pfc",
+            f"ours: best {CONTROLLERS[best[name]]} ("
+            + ", ".join(f"{CONTROLLERS[v]} {means[name][v]:.3g} m" for v in COMPARED)
+            + f"); Table 2: best {CONTROLLERS[paper_best]}")
+    circles = ("circle_w1", "circle_w2", "circle_w4")
+    adv = [means[c]["pfc"] / min(means[c]["pid"], means[c]["ctc"]) for c in circles]
+    report.claim("PFC's advantage grows with speed (circle 1 -> 4 rad/s)", adv[2] < adv[0],
+                 "PFC / best other: " + ", ".join(f"{a:.2f}" for a in adv)
+                 + " (Table 2: 1.08, 0.54, 0.66)")
+    ctc_worse = sum(means[n]["ctc"] > means[n]["pid"] for n in TRACKING)
+    report.claim("CTC is worse than PID in 4 of 5 cases (Table 2)", ctc_worse == 4,
+                 f"ours: CTC worse than PID in {ctc_worse} of 5")
+    peaks = {v: load[v][0] for v in COMPARED}
+    settles = {v: load[v][1] for v in COMPARED}
+    report.claim("PFC rejects the 4 kg load with the smallest deviation and fastest recovery",
+                 min(peaks, key=peaks.get) == "pfc" and min(settles, key=settles.get) == "pfc",
+                 "peak |q_d - q| [rad]: " + ", ".join(f"{CONTROLLERS[v]} {peaks[v]:.3g}" for v in COMPARED)
+                 + "; 2 % settling [s]: " + ", ".join(f"{CONTROLLERS[v]} {settles[v]:.3g}"
+                                                     for v in COMPARED))
