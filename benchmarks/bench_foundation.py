@@ -36,7 +36,8 @@ def plain_rk4(x, u, p, h, n_steps):
         c2, s2 = np.cos(q2), np.sin(q2)
         m11, m12, m22 = p1 + p2 + 2 * p3 * c2, p2 + p3 * c2, p2
         z1, z2 = k * (t1 - q1), k * (t2 - q2)
-        b1 = -p3 * s2 * dq2 * dq1 - p3 * s2 * (dq1 + dq2) * dq2 + p4 * g * np.cos(q1) + p5 * g * np.cos(q1 + q2)
+        b1 = (-p3 * s2 * dq2 * dq1 - p3 * s2 * (dq1 + dq2) * dq2
+              + p4 * g * np.cos(q1) + p5 * g * np.cos(q1 + q2))
         b2 = p3 * s2 * dq1 * dq1 + p5 * g * np.cos(q1 + q2)
         r1, r2 = z1 - b1, z2 - b2
         det = m11 * m22 - m12 * m12
@@ -72,9 +73,13 @@ def main():
     x0 = robot.initial_state()
     print(f"Ge elastic-joint arm, k = 1e4 N m/rad, {DURATION:g} s at {1 / PERIOD:g} Hz control, "
           f"RK4 at {1 / SUBSTEP:g} Hz")
-    print(f"{'controller':<24}{'wall [s]':>10}{'real-time x':>14}{'ctrl [us/step]':>16}{'loop [us/step]':>16}")
-    for name, ctrl in [("pd_gravity", PDGravity(robot, PERIOD, [500, 500], [20, 20])),
-                       ("singular_perturbation", SingularPerturbation(robot, PERIOD, [100, 100], [20, 20], [20, 20]))]:
+    print(f"{'controller':<24}{'wall [s]':>10}{'real-time x':>14}"
+          f"{'ctrl [us/step]':>16}{'loop [us/step]':>16}")
+    controllers = [
+        ("pd_gravity", PDGravity(robot, PERIOD, [500, 500], [20, 20])),
+        ("singular_perturbation", SingularPerturbation(robot, PERIOD, [100, 100], [20, 20], [20, 20])),
+    ]
+    for name, ctrl in controllers:
         simulate(robot, ctrl, ref, 0.01, x0, substep_s=SUBSTEP)  # compile
         res = {}
 

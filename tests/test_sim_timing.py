@@ -49,7 +49,7 @@ def test_first_update_at_zero_and_zoh():
     np.testing.assert_allclose(times, [0.0, 0.1, 0.2])
     # u = 1 on [0, .1), 2 on [.1, .2), 3 on [.2, .3): exact piecewise-constant acceleration
     v, p = 0.0, 0.0
-    for k, (t, p_meas) in enumerate(ctrl.calls):
+    for k, (_t, p_meas) in enumerate(ctrl.calls):
         assert p_meas == pytest.approx(p, abs=1e-14)  # sampled at t_k, before the update
         u = k + 1
         p, v = p + v * 0.1 + 0.5 * u * 0.01, v + u * 0.1

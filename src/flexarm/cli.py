@@ -11,7 +11,6 @@ import json
 import sys
 import time
 from pathlib import Path
-from typing import Optional
 
 import typer
 from rich.console import Console
@@ -151,7 +150,7 @@ def _fmt(v):
 @app.command("run")
 def run_cmd(
     scenario: str = typer.Argument(..., help="Shipped scenario name (group/name[:variant]) or a TOML file."),
-    out_dir: Optional[Path] = typer.Option(None, "--out", help="Write timeseries.parquet, metrics.json, meta.json here."),
+    out_dir: Path | None = typer.Option(None, "--out", help="Write timeseries.parquet, metrics.json, meta.json here."),
     plot: bool = typer.Option(False, "--plot", help="Also write result.png (needs --out, else ./result.png)."),
     sets: list[str] = typer.Option([], "--set", help="Override a field: --set plant.params.stiffness=50"),
     as_json: bool = typer.Option(False, "--json", help="Print JSON on stdout."),

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import numpy as np
-
 from flexarm.control.base import Controller
 from flexarm.control.gains import gain_vector
 from flexarm.models.elastic_joint import ElasticJointRobot

@@ -12,7 +12,8 @@ from flexarm.models.base import Plant, RigidDynamics
 
 
 def _vector(name, value, n, positive=False, nonnegative=False):
-    v = np.broadcast_to(np.asarray(value, float), (n,)).copy() if np.ndim(value) == 0 else np.asarray(value, float)
+    v = np.asarray(value, float)
+    v = np.full(n, float(v)) if v.ndim == 0 else v
     if v.shape != (n,):
         raise ShapeError(f"{name}: expected a scalar or shape ({n},), got {v.shape}")
     if not np.all(np.isfinite(v)):
@@ -206,7 +207,7 @@ def solve_small_inplace(m, x):
     return x
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _compiled_elastic_rhs(mass_fn, bias_fn, n):
     """Numba right-hand side of the reduced elastic-joint model on a closed-form arm."""
 

@@ -24,7 +24,7 @@ def rk4_hold(f, t, x, u, w_seq, h):
     return x
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def compiled_rk4_hold(f):
     """Compiled :func:`rk4_hold` for a time-invariant numba ``f(x, u, w, p)``.
 
