@@ -54,8 +54,8 @@ def test_closed_form_ge_equals_pinocchio(ge_pair, rng):
         np.testing.assert_allclose(ge.mass_matrix(q), pin_arm.mass_matrix(q), atol=1e-10)
         np.testing.assert_allclose(ge.coriolis(q, dq), pin_arm.coriolis(q, dq), atol=1e-10)
         np.testing.assert_allclose(ge.gravity(q), pin_arm.gravity(q), atol=1e-10)
-        np.testing.assert_allclose(ge.coriolis_matrix(q, dq), pin_arm.coriolis_matrix(q, dq),
-                                   atol=1e-10)
+        c_ge, c_pin = ge.coriolis_matrix(q, dq), pin_arm.coriolis_matrix(q, dq)
+        np.testing.assert_allclose(c_ge, c_pin, atol=1e-10)
         assert abs(ge.potential_energy(q) - pin_arm.potential_energy(q)) < 1e-10
 
 

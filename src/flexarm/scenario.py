@@ -307,12 +307,24 @@ def build(scenario: Scenario) -> Built:
     return Built(sc, plant, controller, reference, x0, sensors, actuators, disturbance)
 
 
+def code_version() -> str:
+    """flexarm's version, with the git commit when run from a checkout."""
+    import subprocess
+
+    try:
+        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                                cwd=Path(__file__).parent, timeout=5).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        commit = ""
+    return f"{__version__}+{commit}" if commit else __version__
+
+
 def run_scenario(scenario, overrides=None, progress=None):
     """Load (if needed), build and simulate; returns the :class:`~flexarm.sim.Result`."""
     sc = load_scenario(scenario, overrides)
     b = build(sc)
     meta = {"scenario": sc.name, "study": sc.study.id if sc.study else None,
-            "flexarm_version": __version__, "seed": sc.simulation.seed,
+            "flexarm_version": _CODE_VERSION, "seed": sc.simulation.seed,
             "scenario_json": json.dumps(sc.model_dump(), default=str)}
     return simulate(
         b.plant, b.controller, b.reference, sc.simulation.duration_s, b.x0,
@@ -339,6 +351,8 @@ def published_comparison(scenario: Scenario, result) -> list[dict]:
                      "source": pub.source})
     return rows
 
+
+_CODE_VERSION = code_version()
 
 __all__ = ["Built", "ParameterError", "Scenario", "build", "list_scenarios", "load_scenario",
            "parse_scenario", "published_comparison", "run_scenario"]
