@@ -39,18 +39,24 @@ from flexarm.control.base import Controller
 from flexarm.control.estimators import (
     ApproximateDifferentiator,
     ElasticTorqueRateObserver,
+    PositionFeedbackStateMixin,
     positive_vector,
 )
 from flexarm.control.flexibility_compensation import FlexibilityCompensation
-from flexarm.control.motor_reference import DesiredMotorTrajectory, elastic_joint_parts
+from flexarm.control.motor_reference import (
+    DesiredMotorTrajectory,
+    elastic_joint_parts,
+    slow_manifold_torque,
+)
 from flexarm.control.saturation import SmoothSaturation
 from flexarm.errors import ParameterError
 from flexarm.registry import register_controller
 
 REGRESSOR_MODES = ("measured", "desired")
+TORQUE_REFERENCES = ("inverse_dynamics", "slow_manifold")
 
 
-class BoundedAdaptiveOFT(Controller):
+class BoundedAdaptiveOFT(PositionFeedbackStateMixin, Controller):
     """BA-OFT (weak flexibility) and BA-OFT+CC (``corrective=True``), Liu & Huang 2018.
 
     Parameters
@@ -88,6 +94,12 @@ class BoundedAdaptiveOFT(Controller):
         ``omega`` of Eq. (83); 1 uses the printed gains unchanged.
     adapt : bool
         False freezes ``P_hat`` at ``p_hat0`` (the fixed-gain law).
+    torque_reference : {"inverse_dynamics", "slow_manifold"}
+        The elastic-torque reference ``Z_d`` of ``eta = Z_d - Z``: the rigid inverse
+        dynamics ``Y_1 P_hat`` of Eqs. (45), (67), (75) (default, spec R17), or the
+        slow-manifold torque ``h_0`` of Eq. (18) that section 4.6 says ``Z_d`` equals
+        (:func:`~flexarm.control.motor_reference.slow_manifold_torque`), which includes
+        the slow feedback terms.
     """
 
     measurements = ("q", "theta")
@@ -95,7 +107,7 @@ class BoundedAdaptiveOFT(Controller):
     def __init__(self, nominal, period_s, *, kp, kd, kp_fast, kd_fast, k_e, k_xi, k_eta,
                  k_eta_dot, upsilon, epsilon, gamma, y1, y2, p_hat0, p_lower, p_upper,
                  corrective=False, saturation="arctan", regressor="measured",
-                 observer_scale=1.0, adapt=True):
+                 observer_scale=1.0, adapt=True, torque_reference="inverse_dynamics"):
         super().__init__(period_s)
         self.rigid, self.K, self.J = elastic_joint_parts(nominal)
         n = self.n = self.rigid.n
@@ -113,6 +125,10 @@ class BoundedAdaptiveOFT(Controller):
         if regressor not in REGRESSOR_MODES:
             raise ParameterError(f"regressor: expected one of {REGRESSOR_MODES}, got {regressor!r}")
         self.regressor_mode = regressor
+        if torque_reference not in TORQUE_REFERENCES:
+            raise ParameterError(
+                f"torque_reference: expected one of {TORQUE_REFERENCES}, got {torque_reference!r}")
+        self.torque_reference = torque_reference
         self.corrective = bool(corrective)
         self.adapt = bool(adapt)
         self.sat = SmoothSaturation(saturation)
@@ -149,12 +165,16 @@ class BoundedAdaptiveOFT(Controller):
             y_1 = self.rigid.regressor(q, dqd - xi, dqd, ddqd)
         else:
             y_1 = self.rigid.regressor(qd, dqd, dqd, ddqd)
-        z_d = y_1 @ p_hat
+        ff = y_1 @ p_hat
         sat_e = sat(e, self.k_e)
-        u_s = z_d + self.J * ddqd + self.kp * sat_e + self.kd * sat(xi, self.k_xi)
+        u_s = ff + self.J * ddqd + self.kp * sat_e + self.kd * sat(xi, self.k_xi)
         if self.corrective:
             ddy_d = self.motor_reference.regressor_jet(t, ref, 2)[2]
             u_s = u_s + self.mu_J * (ddy_d @ p_hat)  # corrective control (56) in (78)
+        if self.torque_reference == "inverse_dynamics":
+            z_d = ff  # Z_d = K (theta_d - q_d) = Y_1 P_hat, Eqs. (45), (67)
+        else:
+            z_d = slow_manifold_torque(self.rigid, q, dqd - xi, p_hat, self.J, u_s)
         # Fast law (77)/(79): eta = Z_d - Z from positions, eta' from the observer (75).
         e_m = qd + z_d / self.K - theta
         if not self._started:
@@ -170,7 +190,7 @@ class BoundedAdaptiveOFT(Controller):
             self.p_hat = self.adaptation.step(
                 p_hat, y_1.T @ (xi + self.epsilon * sat_e), self.period_s)
         self._log = {"p_hat": p_hat, "xi": xi, "eta": eta, "eta_dot_hat": eta_dot,
-                     "u_s": u_s, "u_f": u_f, "ff_bound": np.abs(y_1) @ self.p_abs_max}
+                     "u_s": u_s, "u_f": u_f, "z_d": z_d, "ff_bound": np.abs(y_1) @ self.p_abs_max}
         if self.corrective:
             self._log["ddh0_bound"] = np.abs(ddy_d) @ self.p_abs_max
         return u_s + u_f
@@ -180,7 +200,7 @@ class BoundedAdaptiveOFT(Controller):
 
     def log_units(self):
         return {"p_hat": "SI", "xi": "rad/s", "eta": "N m", "eta_dot_hat": "N m/s",
-                "u_s": "N m", "u_f": "N m", "ff_bound": "N m", "ddh0_bound": "N m/s^2"}
+                "u_s": "N m", "u_f": "N m", "z_d": "N m", "ff_bound": "N m", "ddh0_bound": "N m/s^2"}
 
     # -- a-priori torque bound --------------------------------------------------
     def torque_bound(self, ff_bound, ddq_d, ddh0_bound=None) -> np.ndarray:
@@ -219,7 +239,8 @@ def ba_oft(nominal, period_s: float, kp: list[float], kd: list[float], kp_fast: 
            gamma: float | list[float], y1: float | list[float], y2: float | list[float],
            p_hat0: list[float], p_lower: list[float], p_upper: list[float],
            saturation: str = "arctan", regressor: str = "measured",
-           observer_scale: float = 1.0, adapt: bool = True) -> BoundedAdaptiveOFT:
+           observer_scale: float = 1.0, adapt: bool = True,
+           torque_reference: str = "inverse_dynamics") -> BoundedAdaptiveOFT:
     """BA-OFT: saturated slow PD + feed-forward, saturated fast PD on the elastic torque."""
     return BoundedAdaptiveOFT(nominal, period_s, **_factory_args(locals()), corrective=False)
 
@@ -232,7 +253,8 @@ def ba_oft_cc(nominal, period_s: float, kp: list[float], kd: list[float],
               gamma: float | list[float], y1: float | list[float], y2: float | list[float],
               p_hat0: list[float], p_lower: list[float], p_upper: list[float],
               saturation: str = "arctan", regressor: str = "measured",
-              observer_scale: float = 1.0, adapt: bool = True) -> BoundedAdaptiveOFT:
+              observer_scale: float = 1.0, adapt: bool = True,
+           torque_reference: str = "inverse_dynamics") -> BoundedAdaptiveOFT:
     """BA-OFT+CC: BA-OFT plus the corrective control mu J ddh_0."""
     return BoundedAdaptiveOFT(nominal, period_s, **_factory_args(locals()), corrective=True)
 
@@ -246,7 +268,8 @@ def ba_oft_fc(nominal, period_s: float, kp: list[float], kd: list[float],
               p_hat0: list[float], p_lower: list[float], p_upper: list[float],
               k_a: list[float], k_tp: list[float], saturation: str = "arctan",
               regressor: str = "measured", observer_scale: float = 1.0,
-              adapt: bool = True) -> FlexibilityCompensation:
+              adapt: bool = True,
+              torque_reference: str = "inverse_dynamics") -> FlexibilityCompensation:
     """BA-OFT+FC: u' = K_a (u_s' + u_f) - K_tp Z around BA-OFT+CC (spec R21)."""
     args = _factory_args(locals())
     k_a, k_tp = args.pop("k_a"), args.pop("k_tp")

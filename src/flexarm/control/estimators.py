@@ -203,3 +203,31 @@ class ElasticTorqueRateObserver:
         x1[:self.n] = e
         x1[self.n:] = e_m
         self.observer.advance(x1)
+
+
+class PositionFeedbackStateMixin:
+    """Internal state of a controller built on the study's estimators, as one vector.
+
+    For controllers with ``filter`` (:class:`ApproximateDifferentiator`), ``observer``
+    (:class:`ElasticTorqueRateObserver`) and ``p_hat``; the vector is
+    ``[r, x1_hat, x2_hat, p_hat]``. Used to linearize a sampled closed loop and to
+    restart a controller from a saved state.
+    """
+
+    def internal_state(self) -> np.ndarray:
+        obs = self.observer.observer
+        return np.concatenate([self.filter.r, obs.x1_hat, obs.x2_hat, self.p_hat])
+
+    def set_internal_state(self, z) -> None:
+        """Load ``[r, x1_hat, x2_hat, p_hat]``; the next step continues from it (no re-init)."""
+        z = np.asarray(z, float)
+        n, m = self.filter.n, self.observer.observer.size
+        expected = n + 2 * m + self.p_hat.size
+        if z.shape != (expected,):
+            raise ShapeError(f"internal state: expected shape ({expected},), got {z.shape}")
+        obs = self.observer.observer
+        self.filter.r = z[:n].copy()
+        obs.x1_hat = z[n:n + m].copy()
+        obs.x2_hat = z[n + m:n + 2 * m].copy()
+        self.p_hat = z[n + 2 * m:].copy()
+        self._started = True

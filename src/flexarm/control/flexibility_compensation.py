@@ -50,6 +50,13 @@ class FlexibilityCompensation(Controller):
         z = self.K * (y["theta"] - y["q"])
         return self.k_a * u_inner - self.k_tp * z  # Eqs. (95)-(96)
 
+    def internal_state(self):
+        """The inner controller's internal state (the compensation itself has none)."""
+        return self.inner.internal_state()
+
+    def set_internal_state(self, z):
+        self.inner.set_internal_state(z)
+
     def log(self):
         out = dict(self.inner.log())
         out["u_inner"] = self._u_inner

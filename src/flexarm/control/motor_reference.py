@@ -117,3 +117,38 @@ def elastic_joint_parts(nominal):
             "regressor(q, dq, v, a); adaptive controllers need a model linear in P"
         )
     return rigid, np.asarray(nominal.K, float), np.asarray(nominal.J, float)
+
+
+def slow_manifold_torque(rigid, q, dq, p_hat, motor_inertia, u_s) -> np.ndarray:
+    """Elastic torque on the slow manifold, ``h_0`` of Liu & Huang 2018, Eq. (18).
+
+    ``0 = -a_1 dq - a_2 G + B_2 u_0 + A_2 h_0`` solved for ``h_0``::
+
+        h_0 = (M^-1 + J^-1)^-1 (M^-1 (C dq + G) + J^-1 u_s) = J (M + J)^-1 (C dq + G + M J^-1 u_s)
+
+    with ``M, C, G`` of the model at ``p_hat`` (built from the regressor, so any
+    linear-in-parameters arm works). Along an exactly tracked motion it equals the
+    rigid inverse dynamics ``M ddq + C dq + G``.
+
+    Parameters
+    ----------
+    rigid : RigidDynamics with ``regressor``
+    q, dq : numpy.ndarray, shape (n,)
+        Link position (rad) and velocity estimate (rad/s).
+    p_hat : numpy.ndarray, shape (r,)
+    motor_inertia : numpy.ndarray, shape (n,)
+        Diagonal of J, kg m^2.
+    u_s : numpy.ndarray, shape (n,)
+        Slow control torque, N m.
+    """
+    n = q.size
+    zero = np.zeros(n)
+    g = rigid.regressor(q, zero, zero, zero) @ p_hat
+    bias = rigid.regressor(q, dq, dq, zero) @ p_hat
+    m = np.empty((n, n))
+    for j in range(n):
+        unit = np.zeros(n)
+        unit[j] = 1.0
+        m[:, j] = rigid.regressor(q, zero, zero, unit) @ p_hat - g
+    return motor_inertia * np.linalg.solve(m + np.diag(motor_inertia),
+                                           bias + m @ (u_s / motor_inertia))

@@ -23,6 +23,7 @@ from flexarm.control.base import Controller
 from flexarm.control.estimators import (
     ApproximateDifferentiator,
     ElasticTorqueRateObserver,
+    PositionFeedbackStateMixin,
     positive_vector,
 )
 from flexarm.control.flexibility_compensation import FlexibilityCompensation
@@ -32,7 +33,7 @@ from flexarm.errors import ParameterError, ShapeError
 from flexarm.registry import register_controller
 
 
-class TraditionalAdaptiveOFT(Controller):
+class TraditionalAdaptiveOFT(PositionFeedbackStateMixin, Controller):
     """TA-OFT (and TA-OFT+SF with ``saturate_s=True``), Liu & Huang 2018, (90)-(92).
 
     Parameters
