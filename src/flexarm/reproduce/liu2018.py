@@ -1,0 +1,422 @@
+"""Liu & Huang (2018): bounded adaptive output-feedback tracking of flexible-joint arms.
+
+``flexarm reproduce liu2018`` runs every experiment of section 6 on the Ge two-link arm,
+in two configurations (``docs/studies/liu2018.md`` says why):
+
+* ``as-printed``: the gains as printed, the spec's readings (observer gains unscaled,
+  ``Z_d = Y_1 P_hat``);
+* ``alternative``: the study's one alternative configuration: the observer scaled by
+  Eq. (83), ``Z_d`` read as the slow-manifold torque ``h_0`` of Eq. (18), and for strong
+  flexibility ``K_eta_dot`` chosen by :func:`select_k_eta_dot` (linearized stability
+  margin, not tracking performance).
+
+Experiments: weak flexibility (k = 1e4; BA-OFT, TA-OFT, TA-OFT+SF; Table 1, Figs. 2-3), the
+BA-OFT+CC stiffness sweep (k = 10, 50, 100; Fig. 4) and the k = 50 comparison (BA-OFT+CC,
+BA-OFT+FC, TA-OFT+FC; Figs. 5-6 and the missing Table 2). The scenario files are
+``scenarios/liu2018/*.toml``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from flexarm import metrics as fm  # noqa: E402
+from flexarm.errors import DivergenceError  # noqa: E402
+from flexarm.paths.references import Constant  # noqa: E402
+from flexarm.registry import register_study  # noqa: E402
+from flexarm.reproduce.study import Record, StudyContext, StudyReport  # noqa: E402
+from flexarm.scenario import build, load_scenario, run_scenario  # noqa: E402
+from flexarm.sim.integrators import Integrator  # noqa: E402
+
+STUDY = "liu2018"
+TITLE = "Bounded adaptive output-feedback tracking of flexible-joint arms (Liu & Huang 2018)"
+CONFIGS = ("as-printed", "alternative")
+#: The configuration the claims are judged on (the README names it).
+NAMED_CONFIG = "alternative"
+WEAK = {"BA-OFT": "liu2018/weak_ba_oft", "TA-OFT": "liu2018/weak_ta_oft",
+        "TA-OFT+SF": "liu2018/weak_ta_oft_sf"}
+SWEEP = "liu2018/strong_ba_oft_cc"
+SWEEP_K = (10, 50, 100)
+COMPARISON = {"BA-OFT+CC": "liu2018/strong_ba_oft_cc", "BA-OFT+FC": "liu2018/strong_ba_oft_fc",
+              "TA-OFT+FC": "liu2018/strong_ta_oft_fc"}
+TORQUE_LIMITS_NM = np.array([200.0, 100.0])  # tau_1M, tau_2M (section 6)
+STEADY_WINDOW_S = 0.5  # "steady state": the last 0.5 s of a run
+QUICK_DURATION_S = 0.05
+LINEARIZATION_POINT_RAD = np.array([np.pi / 6, np.pi / 6])  # centre of the offset sinusoid
+K_ETA_DOT_GRID = (1e-3, 3e-3, 1e-2, 3e-2, 1e-1)
+COLORS = {"BA-OFT": "tab:green", "TA-OFT": "tab:red", "TA-OFT+SF": "tab:blue",
+          "BA-OFT+CC": "tab:green", "BA-OFT+FC": "tab:purple", "TA-OFT+FC": "tab:red"}
+
+
+def scenario_name(base: str, config: str, stiffness: float | None = None) -> str:
+    """``group/file[:variant]`` of an experiment; ``stiffness`` picks a sweep variant."""
+    parts = []
+    if stiffness is not None and stiffness != 50:
+        parts.append(f"k{int(stiffness)}")
+    if config == "alternative":
+        parts.append("alternative")
+    return base + (":" + "_".join(parts) if parts else "")
+
+
+@dataclass
+class Run:
+    """One closed-loop run and its metrics (from the partial result if it diverged)."""
+
+    name: str
+    label: str
+    t: np.ndarray
+    e: np.ndarray
+    u: np.ndarray
+    metrics: dict
+    diverged_at: float | None
+    result: object
+    scenario: object
+
+
+def run(name: str, label: str, quick: bool = False) -> Run:
+    """Run a scenario; a divergence keeps the samples computed before it."""
+    overrides = {"simulation.duration_s": QUICK_DURATION_S} if quick else None
+    sc = load_scenario(name, overrides)
+    diverged_at = None
+    try:
+        res = run_scenario(sc)
+    except DivergenceError as exc:
+        res, diverged_at = exc.partial, exc.t
+    t = res.t
+    if "e" in res.signals:
+        e = res["e"]
+    else:  # a partial result carries no reference: evaluate it
+        e = build(sc).reference.sample(t, 0)[:, 0] - res["q"]
+    u = res["u"]
+    m = {"diverged_at": diverged_at}
+    if len(t) > 1:
+        m.update(fm.tracking_metrics(t, e, u))
+        steady = t >= t[-1] - STEADY_WINDOW_S
+        m["steady_max_abs_e"] = np.max(np.abs(e[steady]), axis=0).tolist()
+        m["controller_us_per_step"] = res.metrics.get("controller_us_per_step")
+    return Run(name, label, t, e, u, m, diverged_at, res, sc)
+
+
+# ---------------------------------------------------------------------------
+# Linearization of the sampled closed loop
+# ---------------------------------------------------------------------------
+
+
+def closed_loop_poles(plant, controller, q_d, h: float = 1e-7) -> np.ndarray:
+    """Continuous-equivalent poles of the sampled closed loop at rest at ``q_d``, rad/s.
+
+    The state is the plant state plus the controller's estimator state (``P_hat`` fixed:
+    build the controller with ``adapt=False`` and the true parameters). The one-period
+    map is differentiated by central differences at the equilibrium ``q = q_d``,
+    ``theta = q_d + K^-1 g(q_d)``, estimators at zero error; its eigenvalues ``z`` give
+    ``s = log(z) / T``.
+    """
+    ref = Constant(q_d)
+    integ = Integrator(plant, controller.period_s)
+    w = np.zeros((integ.nsub, plant.n_disturbances))
+    controller.reset()
+    p_hat = getattr(controller, "inner", controller).p_hat.copy()
+    x_eq = plant.initial_state(q=q_d)
+    n_est = controller.internal_state().size - p_hat.size
+    z0 = np.concatenate([x_eq, np.zeros(n_est)])
+    nx = x_eq.size
+
+    def one_period(z):
+        controller.set_internal_state(np.concatenate([z[nx:], p_hat]))
+        u = controller.step(0.0, plant.outputs(z[:nx]), ref)
+        return np.concatenate([integ.advance(0.0, z[:nx], u, w),
+                               controller.internal_state()[:n_est]])
+
+    jac = np.column_stack([(one_period(z0 + d) - one_period(z0 - d)) / (2 * h)
+                           for d in h * np.eye(z0.size)])
+    return np.log(np.linalg.eigvals(jac).astype(complex)) / controller.period_s
+
+
+def frozen_controller(name: str, **gain_overrides):
+    """Plant and controller of a scenario with adaptation off at the true parameters."""
+    sc = load_scenario(name)
+    plant = build(sc).plant
+    overrides = {"controller.gains.adapt": False,
+                 "controller.gains.p_hat0": plant.rigid.p.tolist()}
+    overrides.update({f"controller.gains.{k}": v for k, v in gain_overrides.items()})
+    b = build(load_scenario(name, overrides))
+    return b.plant, b.controller
+
+
+def max_real_pole(name: str, **gain_overrides) -> float:
+    """Largest real part of the linearized sampled closed loop of a BA scenario, rad/s."""
+    plant, ctrl = frozen_controller(name, **gain_overrides)
+    return float(closed_loop_poles(plant, ctrl, LINEARIZATION_POINT_RAD).real.max())
+
+
+def select_k_eta_dot(grid=K_ETA_DOT_GRID) -> tuple[float, dict]:
+    """The strong-case ``K_eta_dot`` of the alternative configuration.
+
+    Every other gain as in ``strong_ba_oft_cc:alternative``; for each grid value the
+    worst (largest) real part of the linearized closed loop over k = 10, 50, 100; the
+    value with the most negative worst case wins. Returns ``(value, {value: worst})``.
+    """
+    worst = {}
+    for value in grid:
+        worst[value] = max(
+            max_real_pole(scenario_name(SWEEP, "alternative", k), k_eta_dot=[value, value])
+            for k in SWEEP_K)
+    return min(worst, key=worst.get), worst
+
+
+# ---------------------------------------------------------------------------
+# Records, claims, figures
+# ---------------------------------------------------------------------------
+
+_METRICS = (  # (record metric, result metric, index, unit, scale)
+    ("adjusting time J1", "first_entry_time", 0, "s", 1.0),
+    ("adjusting time J2", "first_entry_time", 1, "s", 1.0),
+    ("max torque J1", "max_abs_u", 0, "N m", 1.0),
+    ("max torque J2", "max_abs_u", 1, "N m", 1.0),
+    ("RMS e1", "rms_e", 0, "rad", 1.0),
+    ("RMS e2", "rms_e", 1, "rad", 1.0),
+    ("RMS e", "rms_e_total", None, "rad", 1.0),
+    ("computing cycle", "controller_us_per_step", None, "ms", 1e-3),
+)
+
+
+def _value(metrics: dict, key: str, index):
+    v = metrics.get(key)
+    if v is None:
+        return None
+    v = v[index] if index is not None else v
+    return None if v is None or not np.isfinite(v) else float(v)
+
+
+def _paper(scenario, key: str, index):
+    for pub in scenario.published:
+        if pub.metric == key and pub.index == index:
+            return pub.value * (1e-3 if pub.unit == "us" else 1.0)
+    return None
+
+
+def records_of(experiment: str, r: Run) -> list[Record]:
+    out = []
+    for metric, key, index, unit, scale in _METRICS:
+        ours = _value(r.metrics, key, index)
+        out.append(Record(STUDY, experiment, r.label, metric, unit, _paper(r.scenario, key, index),
+                          None if ours is None else ours * scale))
+    if r.diverged_at is not None:
+        out.append(Record(STUDY, experiment, r.label, "diverged at", "s", None, r.diverged_at))
+    return out
+
+
+def torque_bound_margin(r: Run) -> float | None:
+    """min over the run of (a-priori bound - |u|), N m, for BA runs (bounds (50)-(62))."""
+    sig = r.result.signals
+    if "ctrl.ff_bound" not in sig or r.diverged_at is not None:
+        return None
+    ctrl = build(r.scenario).controller
+    law = getattr(ctrl, "inner", ctrl)
+    if law is not ctrl:  # the FC wrapper is unbounded by design; bound its inner law
+        u = sig["ctrl.u_inner"]
+    else:
+        u = r.u
+    bound = law.torque_bound(sig["ctrl.ff_bound"], sig["ref_d2"], sig.get("ctrl.ddh0_bound"))
+    return float(np.min(bound - np.abs(u)))
+
+
+def table_markdown(title: str, runs: dict[str, Run]) -> str:
+    """A Table-1-shaped markdown table, paper / ours / ratio in each cell."""
+    head = "| controller | " + " | ".join(m[0] for m in _METRICS) + " |"
+    lines = [f"**{title}**", "", head, "|" + "---|" * (len(_METRICS) + 1)]
+    for label, r in runs.items():
+        cells = []
+        for _, key, index, _, scale in _METRICS:
+            ours = _value(r.metrics, key, index)
+            paper = _paper(r.scenario, key, index)
+            ours_s = "-" if ours is None else f"{ours * scale:.4g}"
+            if paper is None:
+                cells.append(ours_s)
+            else:
+                ratio = "" if ours is None else f" ({ours * scale / paper:.2f}x)"
+                cells.append(f"{paper:.4g} / {ours_s}{ratio}")
+        tag = f" (diverged at {r.diverged_at:.3g} s)" if r.diverged_at is not None else ""
+        lines.append(f"| {label}{tag} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def _band(ax):
+    for s in (-1e-3, 1e-3):
+        ax.axhline(s, color="0.5", lw=0.6, ls=":")
+
+
+def figure_errors(runs: dict[str, Run], title: str, path):
+    fig, axes = plt.subplots(2, 1, figsize=(7.5, 6), sharex=True)
+    for j, ax in enumerate(axes):
+        for label, r in runs.items():
+            tag = f" (diverged {r.diverged_at:.2f} s)" if r.diverged_at is not None else ""
+            ax.plot(r.t, r.e[:, j], lw=1.0, color=COLORS.get(label), label=label + tag)
+        _band(ax)
+        ax.set_ylabel(f"$e_{j + 1}$ (rad)")
+        ax.set_title(f"({'ab'[j]}) link {j + 1}", loc="left", fontsize=9)
+        ax.grid(alpha=0.3)
+        lim = max(np.nanmax(np.abs(r.e[:, j])) for r in runs.values())
+        ax.set_ylim(-min(lim, 2.0) * 1.1, min(lim, 2.0) * 1.1)
+    axes[0].legend(fontsize=8, loc="upper right")
+    axes[-1].set_xlabel("t (s)")
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def figure_torques(runs: dict[str, Run], title: str, path):
+    fig, axes = plt.subplots(2, 1, figsize=(7.5, 6), sharex=True)
+    for j, ax in enumerate(axes):
+        big = False
+        for label, r in runs.items():
+            ax.plot(r.t, r.u[:, j], lw=1.0, color=COLORS.get(label), label=label)
+            big |= bool(np.nanmax(np.abs(r.u[:, j])) > 20 * TORQUE_LIMITS_NM[j])
+        for s in (-1, 1):
+            ax.axhline(s * TORQUE_LIMITS_NM[j], color="k", lw=0.8, ls="--")
+        if big:  # unbounded laws reach 1e5-1e6 N m: keep the bounded ones readable
+            ax.set_yscale("symlog", linthresh=TORQUE_LIMITS_NM[j])
+        ax.set_ylabel(rf"$\tau_{j + 1}$ (N m)")
+        ax.set_title(f"({'ab'[j]}) joint {j + 1}; dashed: actuator limit "
+                     f"{TORQUE_LIMITS_NM[j]:.0f} N m", loc="left", fontsize=9)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8, loc="upper right")
+    axes[-1].set_xlabel("t (s)")
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def _exceeds(r: Run) -> bool:
+    return bool(np.any(np.max(np.abs(r.u), axis=0) > TORQUE_LIMITS_NM))
+
+
+def _claims(report: StudyReport, config: str, weak: dict, sweep: dict, comp: dict):
+    tag = f"[{config}] "
+    ba = weak["BA-OFT"]
+    ok = all(r.diverged_at is None for r in weak.values())
+    max_u = {k: np.max(np.abs(r.u), axis=0) for k, r in weak.items()}
+    rms = {k: r.metrics.get("rms_e_total", np.inf) for k, r in weak.items()}
+    report.claim(tag + "weak: BA-OFT has the smallest max torque of the three (both joints)",
+                 ok and all(np.all(max_u["BA-OFT"] < max_u[k]) for k in ("TA-OFT", "TA-OFT+SF")),
+                 "max |u|: " + ", ".join(f"{k} {np.round(v, 1).tolist()}" for k, v in max_u.items()))
+    report.claim(tag + "weak: BA-OFT has the smallest RMS e of the three",
+                 ok and all(rms["BA-OFT"] < rms[k] for k in ("TA-OFT", "TA-OFT+SF")),
+                 "RMS e: " + ", ".join(f"{k} {v:.4f}" for k, v in rms.items()))
+    first = {k: float(np.max(np.nan_to_num(r.metrics.get("first_entry_time", [np.nan]), nan=np.inf)))
+             for k, r in weak.items()}
+    report.claim(tag + "weak: BA-OFT has the shortest adjusting time",
+                 ok and all(first["BA-OFT"] < first[k] for k in ("TA-OFT", "TA-OFT+SF")),
+                 "slower joint first within 1e-3 rad (s): "
+                 + ", ".join(f"{k} {v:.3f}" for k, v in first.items()))
+    report.claim(tag + "weak: TA-OFT exceeds the actuator limits at the start, BA-OFT never does",
+                 _exceeds(weak["TA-OFT"]) and not _exceeds(ba) and ba.diverged_at is None,
+                 f"limits {TORQUE_LIMITS_NM.tolist()} N m")
+    steady = {k: np.max(r.metrics.get("steady_max_abs_e", [np.inf])) for k, r in sweep.items()}
+    report.claim(tag + "strong: BA-OFT+CC keeps both link errors below 1e-3 rad in steady "
+                 "state for k = 10, 50, 100",
+                 all(r.diverged_at is None for r in sweep.values())
+                 and all(v < 1e-3 for v in steady.values()),
+                 f"max |e| over the last {STEADY_WINDOW_S} s: "
+                 + ", ".join(f"k={k}: {v:.3g} rad" for k, v in steady.items()))
+    c_ok = all(r.diverged_at is None for r in comp.values())
+    c_rms = {k: r.metrics.get("rms_e_total", np.inf) for k, r in comp.items()}
+    c_u = {k: np.max(np.abs(r.u), axis=0) for k, r in comp.items()}
+    best = c_ok and all(c_rms["BA-OFT+CC"] < c_rms[k] and np.all(c_u["BA-OFT+CC"] < c_u[k])
+                        for k in ("BA-OFT+FC", "TA-OFT+FC"))
+    report.claim(tag + "k = 50: BA-OFT+CC has the smallest RMS e and max torque of its three", best,
+                 "RMS e / max |u|: " + ", ".join(
+                     f"{k} {c_rms[k]:.4g} / {np.round(c_u[k], 1).tolist()}" for k in comp)
+                 + ("" if c_ok else "; diverged: " + ", ".join(
+                     k for k, r in comp.items() if r.diverged_at is not None)))
+    report.claim(tag + "k = 50: the unbounded TA-OFT+FC exceeds the actuator limits",
+                 _exceeds(comp["TA-OFT+FC"]), f"max |u| {np.round(c_u['TA-OFT+FC'], 0).tolist()}")
+
+
+@register_study(STUDY, title=TITLE, spec="liu2018-bounded-adaptive-oft.md")
+def reproduce(ctx: StudyContext) -> StudyReport:
+    report = StudyReport(STUDY, TITLE)
+    out = ctx.out_dir
+    n_runs = len(CONFIGS) * (len(WEAK) + len(SWEEP_K) + len(COMPARISON) - 1)
+    all_runs = {}
+    with ctx.task("liu2018: weak, sweep and k = 50 comparison", n_runs) as task:
+        for config in CONFIGS:
+            weak = {}
+            for label, base in WEAK.items():
+                weak[label] = run(scenario_name(base, config), label, ctx.quick)
+                task.advance()
+            sweep = {}
+            for k in SWEEP_K:
+                sweep[k] = run(scenario_name(SWEEP, config, k), f"BA-OFT+CC k={k}", ctx.quick)
+                task.advance()
+            comp = {}
+            comp["BA-OFT+CC"] = Run(**{**sweep[50].__dict__, "label": "BA-OFT+CC"})
+            for label, base in COMPARISON.items():
+                if label != "BA-OFT+CC":
+                    comp[label] = run(scenario_name(base, config), label, ctx.quick)
+                    task.advance()
+            all_runs[config] = (weak, sweep, comp)
+
+    for config, (weak, sweep, comp) in all_runs.items():
+        for r in weak.values():
+            report.records.extend(records_of(f"weak k=1e4 [{config}]", r))
+        for k, r in sweep.items():
+            report.records.extend(records_of(f"strong sweep k={k} [{config}]", r))
+            report.records.append(Record(STUDY, f"strong sweep k={k} [{config}]", r.label,
+                                         "steady max |e|", "rad", 1e-3,
+                                         float(np.max(r.metrics.get("steady_max_abs_e",
+                                                                    [np.nan])))))
+        for label, r in comp.items():
+            if label != "BA-OFT+CC":
+                report.records.extend(records_of(f"strong k=50 [{config}]", r))
+        for label, r in {**weak, **{f"BA-OFT+CC k={k}": s for k, s in sweep.items()},
+                         "BA-OFT+FC": comp["BA-OFT+FC"]}.items():
+            margin = torque_bound_margin(r)
+            if margin is not None:
+                report.records.append(Record(STUDY, f"bound [{config}]", label,
+                                             "min(bound - |u|)", "N m", None, margin))
+        _claims(report, config, weak, sweep, comp)
+        report.notes.append(table_markdown(f"Table 1, weak flexibility [{config}]: paper / ours",
+                                           weak))
+        report.notes.append(table_markdown(f"Table 2, k = 50 [{config}] (paper's table missing)",
+                                           comp))
+        report.figures += [
+            figure_errors(weak, f"Fig. 2: tracking errors, k = 1e4 [{config}]",
+                          out / f"fig2_weak_errors_{config}.png"),
+            figure_torques(weak, f"Fig. 3: torques, k = 1e4 [{config}]",
+                           out / f"fig3_weak_torques_{config}.png"),
+            figure_errors({f"k = {k}": r for k, r in sweep.items()},
+                          f"Fig. 4: BA-OFT+CC tracking errors, k = 10, 50, 100 [{config}]",
+                          out / f"fig4_strong_sweep_{config}.png"),
+            figure_errors(comp, f"Fig. 5: tracking errors, k = 50 [{config}]",
+                          out / f"fig5_strong_errors_{config}.png"),
+            figure_torques(comp, f"Fig. 6: torques, k = 50 [{config}]",
+                           out / f"fig6_strong_torques_{config}.png"),
+        ]
+
+    # Linearized stability of the BA laws (P_hat = P, frozen), the basis of the alternative.
+    for config in CONFIGS:
+        for name, label in ((scenario_name(WEAK["BA-OFT"], config), "BA-OFT k=1e4"),
+                            *((scenario_name(SWEEP, config, k), f"BA-OFT+CC k={k}")
+                              for k in SWEEP_K)):
+            report.records.append(Record(STUDY, f"linearization [{config}]", label,
+                                         "max Re(pole)", "rad/s", None, max_real_pole(name)))
+    if not ctx.quick:
+        chosen, worst = select_k_eta_dot()
+        used = load_scenario(scenario_name(SWEEP, "alternative")).controller.gains["k_eta_dot"][0]
+        report.notes.append(
+            "K_eta_dot selection (worst max Re over k = 10, 50, 100, rad/s): "
+            + ", ".join(f"{v:g}: {w:.3f}" for v, w in worst.items())
+            + f"; selected {chosen:g}, scenario uses {used:g}"
+            + (" (agree)" if np.isclose(chosen, used) else " (DISAGREE: update the scenario)"))
+    return report
