@@ -8,8 +8,7 @@ Experiments (spec ``bischof2017-path-following-elastic-joint.md`` section 9):
   force; its output is projected onto the path like the PFC's;
 * E4: the PFC with the joint stiffness scaled by 0.25 and 4 (eps D_b / sqrt(scale));
 * E5 (beyond the paper): full-state vs singular-perturbation path following on a
-  planar three-link elastic-joint arm, accuracy vs stiffness and cost per step
-  (:mod:`flexarm.reproduce.bischof2017_full_state`).
+  planar three-link elastic-joint arm, accuracy vs stiffness and cost per step.
 
 The paper prints no numbers: every record has ``paper = None`` and the claims
 are checked as ratios between our runs (see ``docs/studies/bischof2017.md``).
@@ -40,6 +39,10 @@ FORCE_WINDOW = (1.5, 2.0)
 SETTLED_S = 0.5
 #: E4: stiffness scale factors; eps D_b is scaled by 1/sqrt(factor) to keep the fast damping ratio.
 STIFFNESS_SCALES = (0.25, 1.0, 4.0)
+#: E5: planar arm scenarios and stiffness scales (eps D_b of the SP law scaled by 1/sqrt(scale)).
+PLANAR = {"full-state": "bischof2017/planar3r_full_state",
+          "singular perturbation": "bischof2017/planar3r_singular_perturbation"}
+PLANAR_SCALES = (1.0, 0.3, 0.1, 0.03)
 #: Claim 2 is read as "at least CLAIM_RATIO times larger transversal error during the force".
 CLAIM_RATIO = 5.0
 
@@ -195,6 +198,57 @@ def figure_stiffness(runs, path_png):
     return path_png
 
 
+def planar_metrics(res, settled_s=SETTLED_S) -> dict:
+    """Errors of a planar run after the initial transient: max |xi|, max |eta_1 - eta_1,d|, max |angle error|."""
+    late = res.t >= settled_s
+    return {"max_xi": float(np.max(np.abs(res["ctrl.xi"][late]))),
+            "max_eta_error": float(np.max(np.abs(res["ctrl.eta"][late] - res["ctrl.eta_d"][late]))),
+            "max_angle_error": float(np.max(np.abs(res["ctrl.phi_err"][late]))),
+            "us_per_step": float(res.metrics["controller_us_per_step"])}
+
+
+def run_planar_comparison(scales=PLANAR_SCALES, duration_s=None, progress=None):
+    """E5: both planar controllers for each stiffness scale; returns {(controller, scale): Result}."""
+    eps_db = np.asarray(load_scenario(PLANAR["singular perturbation"]).controller.gains["eps_db"])
+    runs = {}
+    for scale in scales:
+        for ctrl, name in PLANAR.items():
+            over = {"plant.params.stiffness_scale": scale}
+            if ctrl == "singular perturbation":
+                over["controller.gains.eps_db"] = (eps_db / np.sqrt(scale)).tolist()
+            if duration_s is not None:
+                over["simulation.duration_s"] = duration_s
+            runs[ctrl, scale], _ = run(name, over)
+            if progress is not None:
+                progress()
+    return runs
+
+
+def figure_planar(runs, path_png):
+    """E5: max |xi| after the transient vs stiffness, and xi(t) at the lowest stiffness."""
+    fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(11, 4))
+    scales = sorted({s for _, s in runs})
+    for ctrl, marker in zip(PLANAR, ("o", "s")):
+        vals = [1e3 * planar_metrics(runs[ctrl, s])["max_xi"] for s in scales]
+        ax0.loglog(scales, vals, marker=marker, label=ctrl)
+        res = runs[ctrl, scales[0]]
+        ax1.plot(res.t, 1e3 * res["ctrl.xi"][:, 0], label=ctrl)
+    ax0.set_xlabel("joint stiffness scale K_c / K_c,nominal")
+    ax0.set_ylabel(r"max $|\xi_1|$ for t >= 0.5 s [mm]")
+    ax0.grid(alpha=0.3, which="both")
+    ax0.legend()
+    ax0.set_title("Planar 3R elastic arm: path accuracy vs stiffness")
+    ax1.set_xlabel("t [s]")
+    ax1.set_ylabel(r"$\xi_1$ [mm]")
+    ax1.grid(alpha=0.3)
+    ax1.legend()
+    ax1.set_title(f"transversal error at K_c x {scales[0]:g}")
+    fig.tight_layout()
+    fig.savefig(path_png, dpi=110)
+    plt.close(fig)
+    return path_png
+
+
 # -- the study ----------------------------------------------------------------------------
 
 def _records(report, experiment, controller, metrics):
@@ -273,6 +327,19 @@ def reproduce(ctx: StudyContext) -> StudyReport:
                                          None, float(np.max(np.abs(res["ctrl.tau_f"])))))
         report.figures.append(figure_stiffness(dict(sorted(runs.items())),
                                                out / "bischof2017_e4_stiffness.png"))
+    planar_scales = PLANAR_SCALES[:1] if ctx.quick else PLANAR_SCALES
+    with ctx.task("bischof2017 E5 (planar 3R: full-state vs SP)", 2 * len(planar_scales)) as task:
+        planar = run_planar_comparison(planar_scales, 0.1 if ctx.quick else None, task.advance)
+    for (ctrl, scale), res in planar.items():
+        m = planar_metrics(res, 0.0 if ctx.quick else SETTLED_S)
+        exp = f"E5 planar 3R K_c x {scale:g}"
+        report.records += [
+            Record(STUDY, exp, ctrl, "max |xi_1| (t >= 0.5 s)", "mm", None, 1e3 * m["max_xi"]),
+            Record(STUDY, exp, ctrl, "max |eta_1 - eta_1,d| (t >= 0.5 s)", "mm", None, 1e3 * m["max_eta_error"]),
+            Record(STUDY, exp, ctrl, "max |orientation error| (t >= 0.5 s)", "rad", None, m["max_angle_error"]),
+            Record(STUDY, exp, ctrl, "controller cost per step", "us", None, m["us_per_step"]),
+        ]
+    report.figures.append(figure_planar(planar, out / "bischof2017_e5_full_state_vs_sp.png"))
     report.notes.append("The paper gives no numeric results; 'paper' is empty for every record. "
                         "Robot inertias, motor inertias, path, force magnitude and initial state are "
                         "the spec's ASSUMED values (docs/studies/bischof2017.md).")
