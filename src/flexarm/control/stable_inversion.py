@@ -291,13 +291,27 @@ class StateTrajectory:
         """Stacked ``x_d = [theta, delta, dtheta, ddelta]``, shape (N, 2(n+m))."""
         return np.hstack([self.theta, self.delta, self.dtheta, self.ddelta])
 
+    @property
+    def periodic(self) -> bool:
+        """True for the harmonic solution: the window is one period of a periodic trajectory."""
+        return self.method == "harmonic"
+
     def at(self, t: float):
-        """Linear interpolation of ``(x_d, tau_d)`` at time ``t``; held constant outside the window."""
-        tt = min(max(float(t), self.t[0]), self.t[-1])
-        k = min(int((tt - self.t[0]) / self.dt), self.t.size - 2)
-        s = (tt - self.t[k]) / self.dt
-        x = self.state
-        return (1 - s) * x[k] + s * x[k + 1], (1 - s) * self.tau[k] + s * self.tau[k + 1]
+        """Linear interpolation of ``(x_d, tau_d)`` at time ``t``.
+
+        Outside the window the trajectory is held at its end values (rest), or repeated
+        when :attr:`periodic`.
+        """
+        x, tau, n_pts = self.state, self.tau, self.t.size
+        if self.periodic:
+            u = ((float(t) - self.t[0]) / self.dt) % n_pts
+            k = int(u)
+            s, k1 = u - k, (k + 1) % n_pts
+        else:
+            u = min(max((float(t) - self.t[0]) / self.dt, 0.0), n_pts - 1.0)
+            k = min(int(u), n_pts - 2)
+            s, k1 = u - k, k + 1
+        return (1 - s) * x[k] + s * x[k1], (1 - s) * tau[k] + s * tau[k1]
 
 
 def sample_reference(reference: Reference, t: np.ndarray) -> np.ndarray:
