@@ -116,25 +116,28 @@ def _jacobian_parts(X, q, gp):
 
 @numba.njit(cache=True)
 def _jacobian(X, q, gp):
-    """J = J_x^-1 J_q (16), dX/dt = J dq/dt, and its singularity measure.
+    """J = J_x^-1 J_q (16), dX/dt = J dq/dt, and a singularity measure in [0, 1].
 
-    The measure is the reciprocal condition number of diag(1, 1, 1, h) J, computed from
-    J^-1 = J_q^-1 J_x (same condition number), so that it is 0 at a serial (J_q singular)
-    or a parallel (J_x singular) singularity; J is returned as zeros when it is 0.
+    The measure is the smaller of the serial one, min_i |J_q,ii| / (l L) (a forearm in
+    line with its arm), and the parallel one, the reciprocal condition number of
+    J_x diag(1, 1, 1, 1/h) / L (the nacelle gains a mobility). J is returned as zeros
+    when the measure is 0.
     """
+    l, L, h = gp[0], gp[1], gp[3]
     jx, jq = _jacobian_parts(X, q, gp)
-    J = np.zeros((4, 4))
+    serial = 1.0
     for i in range(4):
-        if jq[i] == 0.0:
-            return J, 0.0
-    inv = np.empty((4, 4))
+        serial = min(serial, abs(jq[i]) / (l * L))
+    scaled = np.empty((4, 4))
     for i in range(4):
         for k in range(4):
-            inv[i, k] = jx[i, k] / jq[i] / (gp[3] if k == 3 else 1.0)
-    sv = np.linalg.svd(inv)[1]
-    if sv[0] == 0.0 or sv[3] / sv[0] < 1e-15:
-        return J, 0.0
-    return np.linalg.solve(jx, np.diag(jq)), sv[3] / sv[0]
+            scaled[i, k] = jx[i, k] / L / (h if k == 3 else 1.0)
+    sv = np.linalg.svd(scaled)[1]
+    parallel = sv[3] / sv[0] if sv[0] > 0.0 else 0.0
+    measure = min(serial, parallel)
+    if measure < 1e-15:
+        return np.zeros((4, 4)), 0.0
+    return np.linalg.solve(jx, np.diag(jq)), measure
 
 
 @numba.njit(cache=True)
@@ -258,7 +261,8 @@ class H4Geometry:
         Half side of the working cube (paper: 300 mm cube, so 0.15).
     theta_max_rad : float
         Largest |theta - theta_c| accepted in the working volume (the paper's cube is at
-        theta = 0; the spec's default tolerates +-0.35 rad, conditioning <= 6.2).
+        theta = 0; +-0.35 rad is this toolkit's choice: cond(diag(1, 1, 1, h) J) stays
+        below 5.4 on the cube's corners).
     branch : {+1, -1}
         Sign in front of acos in (14); +1 is the elbow-out working mode.
     """
@@ -306,8 +310,7 @@ class H4Kinematics:
     fgm_max_iter : int
         Iteration cap of the forward model; beyond it a WorkspaceError is raised.
     singular_rcond : float
-        A Jacobian whose reciprocal condition number (theta row scaled by h) is below this
-        is treated as singular.
+        A Jacobian whose :meth:`singularity_measure` is below this is treated as singular.
 
     Examples
     --------
@@ -422,13 +425,20 @@ class H4Kinematics:
         return _jacobian_parts(X, q, self.gp)
 
     def singularity_measure(self, X, q=None) -> float:
-        """Reciprocal condition number of diag(1, 1, 1, h) J, in [0, 1].
+        """min(serial, parallel) measure in [0, 1]: 0 at a singularity.
 
-        0 at a serial singularity (J_q singular) or a parallel one (J_x singular).
+        Serial: min_i |J_q,ii| / (l L), the sine of the angle between arm i and the
+        motion of its elbow. Parallel: reciprocal condition number of J_x with the theta
+        column scaled by 1/h and all by 1/L.
         """
         X = self._pose(X)
         q = self.igm(X) if q is None else np.asarray(q, float)
         return float(_jacobian(X, q, self.gp)[1])
+
+    def condition_number(self, X, q=None) -> float:
+        """Condition number of diag(1, 1, 1, h) J (the theta row as a length), >= 1."""
+        J = self.jacobian(X, q) * np.array([1.0, 1.0, 1.0, self.geometry.half_length_h])[:, None]
+        return float(np.linalg.cond(J))
 
     def jacobian(self, X, q=None) -> np.ndarray:
         """J = J_x^-1 J_q (16), shape (4, 4): dX/dt = J dq/dt.
@@ -439,8 +449,8 @@ class H4Kinematics:
         q = self.igm(X) if q is None else np.asarray(q, float)
         J, rc = _jacobian(X, q, self.gp)
         if rc < self.singular_rcond:
-            raise WorkspaceError(f"Jacobian is singular at X = {_fmt(X)} (reciprocal condition "
-                                 f"number {rc:.3g} < {self.singular_rcond:.3g})")
+            raise WorkspaceError(f"Jacobian is singular at X = {_fmt(X)} (singularity measure "
+                                 f"{rc:.3g} < {self.singular_rcond:.3g})")
         return J
 
     def jacobian_derivative_times_dq(self, X, q, dX, dq) -> np.ndarray:
@@ -615,6 +625,11 @@ class ParallelH4Robot(Plant):
         q = np.asarray(q, float)
         X, J, _, _ = self._terms(q, np.zeros(4))
         return self.dynamics_terms(q, np.zeros(4), J, np.zeros(4))[0]
+
+    def kinetic_energy(self, q, dq) -> float:
+        """1/2 dq^T A(q) dq, J."""
+        dq = np.asarray(dq, float)
+        return 0.5 * float(dq @ self.mass_matrix(q) @ dq)
 
     def bias(self, q, dq, payload_kg=0.0) -> np.ndarray:
         """H(q, dq) (25) with the neglected terms, shape (4,), N m."""

@@ -164,23 +164,30 @@ def _path_figure(name, spec, runs, path):
     centre = built.plant.kinematics.centre
     ref_xy = (np.array([ref(ti)[:2] for ti in result.t[keep]]) - centre[:2]) * 1e3
     ax_a.plot(ref_xy[:, 0], ref_xy[:, 1], "k--", lw=1.2, label="set point")
-    zoom = ax_a.inset_axes([0.58, 0.06, 0.38, 0.38])
+    corner = hasattr(ref, "t_vertices")
+    # the inset sits in an empty part of the plot: the circle's middle, or below the corner
+    zoom = ax_a.inset_axes([0.05, 0.08, 0.4, 0.42] if corner else [0.3, 0.3, 0.4, 0.4])
     zoom.plot(ref_xy[:, 0], ref_xy[:, 1], "k--", lw=1.2)
-    worst = None
+    errors = {}
     for variant, (res, _) in runs.items():
         xy = (res["pose"][res.t >= t0, :2] - centre[:2]) * 1e3
         ax_a.plot(xy[:, 0], xy[:, 1], color=COLORS[variant], lw=1, label=CONTROLLERS[variant])
         zoom.plot(xy[:, 0], xy[:, 1], color=COLORS[variant], lw=1)
         t, err = position_error(res, ref, t0)
+        errors[variant] = err
         ax_b.plot((t - t0) * 1e3, err * 1e6, color=COLORS[variant], lw=1, label=CONTROLLERS[variant])
-        if variant == "pid":
-            worst = int(np.argmax(err))
-    # zoom on the PID's largest error, +-4 times that error around the set point
-    k = worst if worst is not None else 0
-    half = max(4e3 * float(np.max(position_error(runs["pid"][0], ref, t0)[1])), 0.01)
+    # zoom (as the paper's) on the corner, or on the PID's largest error on the circle
+    if corner:
+        k = int(np.argmin(np.abs(result.t[keep] - ref.t_vertices[1])))
+        window = np.abs(result.t[keep] - ref.t_vertices[1]) <= CORNER_WINDOW_S
+        err_max = max(float(np.max(e[window])) for e in errors.values())
+    else:
+        k = int(np.argmax(errors["pid"]))
+        err_max = max(float(np.max(e)) for e in errors.values())
+    half = max(1.5e3 * err_max, 0.02)  # mm
     zoom.set_xlim(ref_xy[k, 0] - half, ref_xy[k, 0] + half)
     zoom.set_ylim(ref_xy[k, 1] - half, ref_xy[k, 1] + half)
-    zoom.set_title(f"zoom ({2 * half * 1e3:.0f} um wide)", fontsize=7)
+    zoom.set_title(f"zoom, {2 * half * 1e3:.0f} µm wide", fontsize=7)
     zoom.tick_params(labelsize=6)
     ax_a.indicate_inset_zoom(zoom, edgecolor="0.4")
     ax_a.set_aspect("equal", adjustable="datalim")
@@ -188,12 +195,12 @@ def _path_figure(name, spec, runs, path):
     ax_a.set_ylabel("y - y_c [mm]")
     ax_a.set_title(f"(a) {spec.label}: set point and obtained paths")
     ax_a.legend(loc="upper left", fontsize=7)
-    if hasattr(ref, "t_vertices"):
+    if corner:
         tc = (ref.t_vertices[1] - t0) * 1e3
         ax_b.axvspan(tc - CORNER_WINDOW_S * 1e3, tc + CORNER_WINDOW_S * 1e3, color="0.9",
                      label="corner +-250 ms")
     ax_b.set_xlabel("time from path start [ms]")
-    ax_b.set_ylabel("tracking error ||p_d - p|| [um]")
+    ax_b.set_ylabel("tracking error ||p_d - p|| [µm]")
     ax_b.set_title(f"(b) tracking errors (paper: {spec.figure}b)")
     ax_b.grid(True, alpha=0.3)
     ax_b.legend(fontsize=7)
@@ -204,22 +211,30 @@ def _path_figure(name, spec, runs, path):
 
 
 def _load_figure(runs, t_step, q_d, path):
-    """Figs. 14-19 shape: disturbance rejection q_d - q and torques, one column per controller."""
-    fig, axes = plt.subplots(2, len(runs), figsize=(4 * len(runs), 6), sharex=True,
-                             sharey="row", squeeze=False)
+    """Figs. 14-19 shape: disturbance rejection q_d - q and torques, one column per controller.
+
+    The compared controllers share their axes; a diverged run gets its own.
+    """
+    fig, axes = plt.subplots(2, len(runs), figsize=(4 * len(runs), 6), sharex=True, squeeze=False)
     t0 = t_step - 0.1
+    shared = [col for col, (res, _) in enumerate(runs.values()) if res.success]
     for col, (variant, (res, _)) in enumerate(runs.items()):
         keep = (res.t >= t0) & (res.t <= t0 + LOAD_WINDOW_S)
         tm = (res.t[keep] - t0) * 1e3
         for i in range(4):
             axes[0, col].plot(tm, q_d[i] - res["q"][keep, i], lw=1, label=f"motor {i + 1}")
             axes[1, col].step(tm, res["u"][keep, i], where="post", lw=1, label=f"motor {i + 1}")
-        axes[0, col].set_title(f"{CONTROLLERS[variant]}: disturbance rejection")
-        axes[1, col].set_title(f"{CONTROLLERS[variant]}: control torques")
+        status = "" if res.success else f" (diverged at {(res.t[-1] - t0) * 1e3:.0f} ms)"
+        axes[0, col].set_title(f"{CONTROLLERS[variant]}: disturbance rejection{status}", fontsize=9)
+        axes[1, col].set_title(f"{CONTROLLERS[variant]}: control torques", fontsize=9)
         for row in range(2):
             axes[row, col].axvline(100, color="k", ls=":", lw=0.8)
             axes[row, col].grid(True, alpha=0.3)
         axes[1, col].set_xlabel("time [ms] (4 kg load at 100 ms)")
+    for row in range(2):
+        lims = np.array([axes[row, c].get_ylim() for c in shared])
+        for c in shared:
+            axes[row, c].set_ylim(lims[:, 0].min(), lims[:, 1].max())
     axes[0, 0].set_ylabel("q_d - q [rad]")
     axes[1, 0].set_ylabel("torque [N m]")
     axes[0, 0].legend(fontsize=7)
