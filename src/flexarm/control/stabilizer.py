@@ -23,6 +23,7 @@ joint-space terms, the switching logic and the stabilizer input; the laws implem
 from __future__ import annotations
 
 import math
+import warnings
 from abc import abstractmethod
 from dataclasses import dataclass
 
@@ -131,7 +132,10 @@ class PolePlacementStabilizer:
         rigid = np.asarray(rigid_poles, complex)
         elastic = np.asarray(elastic_poles, complex)
         requested = _separate(np.concatenate([rigid, elastic + shift]), separation)
-        L = np.real(control.place(F, E, requested))
+        with warnings.catch_warnings():
+            # YT's robustness iteration may not converge; the spectrum is checked below.
+            warnings.filterwarnings("ignore", message="Convergence was not reached")
+            L = np.real(control.place(F, E, requested))
         achieved = np.linalg.eigvals(F - E @ L)
         err = _spectrum_distance(achieved, requested)
         scale = np.max(np.abs(requested))

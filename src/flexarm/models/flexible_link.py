@@ -154,8 +154,9 @@ class FlexibleArmParameters:
         Viscous friction at each joint (length n, or empty for none), N m s/rad, acting on
         the joint coordinate theta_k.
     tip_slope_coupling : bool
-        True: link k+1 is clamped to the tangent at the tip of link k (and the payload
-        rotates with the tip slope). False: to the chord (tip slope ignored).
+        True: link k+1 is clamped to the tangent at the tip of link k. False: to its chord
+        (the tip slope of link k is ignored in link k+1's angle). The payload always
+        rotates with the tip tangent of the last link.
     n_quad : int
         Gauss-Legendre points for the modal integrals.
     """
@@ -318,8 +319,11 @@ def _mass_bias(q, dq, P, M, h):
             jr[0, c0 + r] -= sa * P[iphil + r]
             jr[1, c0 + r] += ca * P[iphil + r]
         ar[0], ar[1] = ca * atx - sa * aty, sa * atx + ca * aty
+        # tip tangent angle: the payload always rotates with it; the next link only when
+        # attached to the tangent (slope = 1) rather than to the chord (slope = 0)
+        c_tip = 1.0 if k == n - 1 else slope
         for r in range(m):
-            beta[c0 + r] += slope * P[idphil + r]
+            beta[c0 + r] += c_tip * P[idphil + r]
         if k < n - 1:
             beta[k + 1] += 1.0
     _add_point_mass(P[_H_MP], jr, ar, M, h)

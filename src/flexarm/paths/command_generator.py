@@ -122,8 +122,10 @@ class DiscreteCommandGenerator(Reference):
     """Second-order discrete command filter of the thesis' (5.2)-(5.3), held between samples.
 
     ``y(n) = b1 x(n-1) + b2 x(n-2) + a1 y(n-1) - a2 y(n-2)`` with ``x(n) = theta*`` for
-    n >= 0 and y, x = 0 before; ``y(n)`` is held on ``[n T, (n+1) T)``. Only the position
-    exists (``smoothness = 0``): the DSP differentiates it itself (5.7).
+    n >= 0 and y, x = 0 before; ``y(n)`` is held on ``[n T, (n+1) T)``. A sequence has no
+    time derivatives; orders 1 and 2 return the backward differences
+    ``(y(n) - y(n-1)) / T`` (the DSP's reference rate, 5.7) and
+    ``(y(n) - 2 y(n-1) + y(n-2)) / T^2``.
 
     Parameters
     ----------
@@ -143,7 +145,7 @@ class DiscreteCommandGenerator(Reference):
     1.0
     """
 
-    smoothness = 0
+    smoothness = 2  # in the sense of backward differences, see above
 
     def __init__(self, theta_final, a1, a2, b1, b2, period_s):
         self.theta_final = np.atleast_1d(np.asarray(theta_final, float))
@@ -203,7 +205,14 @@ class DiscreteCommandGenerator(Reference):
         n = self.sample_index(t)
         if n >= self._y.shape[0]:
             self._extend(max(n, 2 * self._y.shape[0], 1024))
-        return self._y[n][None, :].copy()
+        y = [self._y[n - j] if n - j >= 0 else np.zeros(self.n) for j in range(order + 1)]
+        out = np.empty((order + 1, self.n))
+        out[0] = y[0]
+        if order >= 1:
+            out[1] = (y[0] - y[1]) / self.period_s
+        if order >= 2:
+            out[2] = (y[0] - 2 * y[1] + y[2]) / self.period_s**2
+        return out
 
 
 @register_reference("third_order_command", "thesis section 3.4 third-order step command generator")

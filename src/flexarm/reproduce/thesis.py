@@ -1,0 +1,349 @@
+"""Thesis: VSC and UBC of a two-link lightweight elastic arm, and the single-link DSP experiment.
+
+Spec ``thesis-flexible-link-vsc-ubc.md``. Runs every scenario of
+``src/flexarm/scenarios/thesis/`` (sections 3.4 and 4.4 of the thesis, and chapter 5),
+and prints per case the thesis' maxima (joint rate, tracking error, torque, tip
+deflection) beside ours, the stabilizers' poles beside (3.29)-(3.30) and (4.20)-(4.22),
+and writes figures shaped like the thesis' Figures 3-16. See ``docs/studies/thesis-vsc-ubc.md``.
+"""
+
+from __future__ import annotations
+
+import json
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from flexarm import __version__  # noqa: E402
+from flexarm.control.stabilizer import ElasticLinearization  # noqa: E402
+from flexarm.models.flexible_link_library import thesis_two_link_flexible  # noqa: E402
+from flexarm.registry import register_study  # noqa: E402
+from flexarm.reproduce.study import Record, StudyContext, StudyReport  # noqa: E402
+from flexarm.scenario import build, load_scenario  # noqa: E402
+from flexarm.sim import simulate  # noqa: E402
+
+STUDY = "thesis-vsc-ubc"
+TITLE = ("Two-link lightweight elastic arm: VSC and UBC with switched pole-placement "
+         "stabilizers; single-link DSP VSC (thesis)")
+#: (scenario, thesis figure file tag, short label), in the thesis' order.
+TWO_LINK_CASES = (
+    ("thesis/vsc:open", "fig03_vsc_open", "V0 VSC, stabilizer open"),
+    ("thesis/vsc", "fig05_vsc_nominal", "V1 VSC, nominal"),
+    ("thesis/vsc:initial_error", "fig07_vsc_initial_error", "V2 VSC, initial error (10, 5) deg"),
+    ("thesis/vsc:lower_payload", "fig08_vsc_lower_payload", "V3 VSC, payload -50 %"),
+    ("thesis/vsc:higher_payload", "fig09_vsc_higher_payload", "V4 VSC, payload +50 %"),
+    ("thesis/vsc:terminal_140_70", "fig10a_vsc_140_70", "V5 VSC, theta* = (140, 70) deg"),
+    ("thesis/vsc:terminal_80_40", "fig10b_vsc_80_40", "V6 VSC, theta* = (80, 40) deg"),
+    ("thesis/ubc:open", "fig11_ubc_open", "U0 UBC, stabilizer open"),
+    ("thesis/ubc", "fig13_ubc_nominal", "U1 UBC, nominal"),
+    ("thesis/ubc:initial_error", "fig14_ubc_initial_error", "U2 UBC, initial error (15, 5) deg"),
+    ("thesis/ubc:lower_payload", "fig15a_ubc_lower_payload", "U3 UBC, payload -50 %"),
+    ("thesis/ubc:higher_payload", "fig15b_ubc_higher_payload", "U4 UBC, payload +50 %"),
+    ("thesis/ubc:terminal_120_40", "fig15c_ubc_120_40", "U5 UBC, theta* = (120, 40) deg"),
+)
+DSP_CASES = (("thesis/dsp", "sgn"), ("thesis/dsp:saturation", "sat"),
+             ("thesis/dsp:as_printed", "sgn, generator as printed"))
+#: Thesis poles (3.29)-(3.30) and (4.20)-(4.22), rad/s: rigid (one per distinct value) and
+#: the imaginary parts of the elastic poles.
+THESIS_POLES = {
+    "thesis_vsc": {"rigid": (-35.0, complex(-2.5, 2.5)), "elastic": (36.0, 37.0, 106.0, 230.0)},
+    "thesis_ubc": {"rigid": (-6.95, complex(-7.04, 7.05)),
+                   "elastic": (36.58, 37.2, 106.4, 230.0)},
+}
+#: The command is "settled" when within this fraction of its step (for oscillation windows).
+SETTLED_FRACTION = 0.01
+#: Window length over which an oscillation amplitude is measured, s.
+WINDOW_S = 1.0
+
+
+# --------------------------------------------------------------------------- metrics
+def thesis_maxima(result) -> dict[str, list[float]]:
+    """The thesis' per-case maxima (spec O15: max of absolute values over the whole run)."""
+    return {
+        "max_abs_dtheta_deg_s": np.rad2deg(np.max(np.abs(result["dtheta"]), axis=0)).tolist(),
+        "max_abs_u": np.max(np.abs(result["u"]), axis=0).tolist(),
+        "max_abs_e_deg": np.rad2deg(np.max(np.abs(result["e"]), axis=0)).tolist(),
+        "max_abs_tip_deflection": np.max(np.abs(result["tip_deflection"]), axis=0).tolist(),
+    }
+
+
+def oscillation_amplitude(t, d, d_static, t0, t1) -> np.ndarray:
+    """Per link, max |d - d_static| over ``t0 <= t < t1`` (NaN if the window is empty)."""
+    m = (t >= t0) & (t < t1)
+    if not np.any(m):
+        return np.full(d.shape[1], np.nan)
+    return np.max(np.abs(d[m] - d_static), axis=0)
+
+
+def oscillation_summary(result, plant, reference, t_switch) -> dict[str, list[float]]:
+    """Elastic oscillation about the plant's static deflection at theta*.
+
+    ``peak``: from the time the command is within 1 % of its step to the switching time
+    (or the end); ``at_end``: the last second; ``after_5s``: the second starting 5 s after
+    switching (NaN if outside the run or never switched).
+    """
+    t = result.t
+    theta_star = reference.final_value
+    d_static = plant.tip_deflections(np.concatenate([theta_star,
+                                                     plant.equilibrium(theta_star)[0]]))
+    step = np.abs(theta_star - reference.theta_initial)
+    ref = result["ref"]
+    settled = np.all(np.abs(ref - theta_star) <= SETTLED_FRACTION * np.maximum(step, 1e-12),
+                     axis=1)
+    t_settled = float(t[np.argmax(settled)]) if np.any(settled) else float(t[-1])
+    t_end_peak = t_switch if t_switch is not None else float(t[-1]) + 1.0
+    d = result["tip_deflection"]
+    out = {
+        "t_command_settled_s": [t_settled],
+        "osc_peak": oscillation_amplitude(t, d, d_static, t_settled, t_end_peak).tolist(),
+        "osc_at_end": oscillation_amplitude(t, d, d_static, t[-1] - WINDOW_S + 1e-9,
+                                            t[-1] + 1).tolist(),
+    }
+    if t_switch is not None:
+        out["osc_after_5s"] = oscillation_amplitude(t, d, d_static, t_switch + 5.0,
+                                                    t_switch + 5.0 + WINDOW_S).tolist()
+    return out
+
+
+def switching_time(result) -> float | None:
+    """First sample with the stabilizer closed, s (None if never)."""
+    if "ctrl.stabilizer_closed" not in result:
+        return None
+    closed = np.asarray(result["ctrl.stabilizer_closed"]).ravel() > 0.5
+    return float(result.t[np.argmax(closed)]) if np.any(closed) else None
+
+
+def run(name: str, quick: bool = False):
+    """Build and simulate one thesis scenario; returns ``(scenario, built, result)``."""
+    overrides = {"simulation.duration_s": 0.3} if quick else None
+    sc = load_scenario(name, overrides)
+    b = build(sc)
+    meta = {"scenario": sc.name, "study": STUDY, "flexarm_version": __version__,
+            "seed": sc.simulation.seed, "scenario_json": json.dumps(sc.model_dump(), default=str)}
+    result = simulate(b.plant, b.controller, b.reference, sc.simulation.duration_s, b.x0,
+                      sensors=b.sensors, actuators=b.actuators, disturbance=b.disturbance,
+                      integrator=sc.simulation.integrator, substep_s=sc.simulation.substep_s,
+                      delay_steps=sc.simulation.delay_steps, tracked_output=sc.metrics.output,
+                      compiled=sc.simulation.compiled, meta=meta)
+    return sc, b, result
+
+
+# --------------------------------------------------------------------------- figures
+def plot_two_link(result, t_switch, title, path):
+    """Thesis-style panels: joint angles with command, errors, tip deflections, torques."""
+    t = result.t
+    fig, ax = plt.subplots(2, 2, figsize=(10, 6.5), sharex=True)
+    colors = ("tab:blue", "tab:red")
+    th, ref = np.rad2deg(result["theta"]), np.rad2deg(result["ref"])
+    e, d, u = np.rad2deg(result["e"]), result["tip_deflection"], result["u"]
+    for i in range(2):
+        c = colors[i]
+        ax[0, 0].plot(t, th[:, i], color=c, label=f"theta{i + 1}")
+        ax[0, 0].plot(t, ref[:, i], color=c, ls="--", lw=1, label=f"theta_c{i + 1}")
+        ax[0, 1].plot(t, -e[:, i], color=c, label=f"theta_c{i + 1} - theta{i + 1}")
+        ax[1, 0].plot(t, d[:, i], color=c, lw=0.8, label=f"d_e{i + 1} = delta{i + 1}(L{i + 1})")
+        ax[1, 1].plot(t, u[:, i], color=c, lw=0.8, label=f"u{i + 1}")
+    labels = (("joint angle [deg]", "tracking error [deg]"),
+              ("tip deflection [m]", "joint torque [N m]"))
+    for r in range(2):
+        for c in range(2):
+            a = ax[r, c]
+            a.set_ylabel(labels[r][c])
+            a.grid(True, alpha=0.3)
+            if t_switch is not None:
+                a.axvline(t_switch, color="k", ls=":", lw=1,
+                          label="stabilizer closed" if (r, c) == (0, 0) else None)
+            a.legend(fontsize=7, loc="best")
+    ax[1, 0].set_xlabel("t [s]")
+    ax[1, 1].set_xlabel("t [s]")
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_dsp(runs, path):
+    """Chapter-5 figure: joint angle vs command, relay/saturation torque, tip deflection."""
+    fig, ax = plt.subplots(3, 2, figsize=(11, 7.5), gridspec_kw={"width_ratios": [2, 1]})
+    for (label, result), c in zip(runs, ("tab:blue", "tab:orange", "tab:green"), strict=False):
+        t = result.t
+        zoom = t >= t[-1] - 0.25
+        th, ref = np.rad2deg(result["theta"][:, 0]), np.rad2deg(result["ref"][:, 0])
+        ax[0, 0].plot(t, th, color=c, label=f"theta ({label})")
+        ax[0, 0].plot(t, ref, color=c, ls="--", lw=1, label=f"theta_c ({label})")
+        ax[0, 1].plot(t[zoom], th[zoom] - ref[zoom], color=c, lw=0.8, label=label)
+        ax[1, 0].step(t, result["u"][:, 0], where="post", color=c, lw=0.5, label=label)
+        ax[1, 1].step(t[zoom], result["u"][zoom, 0], where="post", color=c, lw=0.8, label=label)
+        ax[2, 0].plot(t, 1e3 * result["tip_deflection"][:, 0], color=c, lw=0.8, label=label)
+        ax[2, 1].plot(t[zoom], 1e3 * result["tip_deflection"][zoom, 0], color=c, lw=0.8,
+                      label=label)
+    ylabels = ("joint angle [deg]", "motor torque [N m]", "tip deflection [mm]")
+    for r in range(3):
+        ax[r, 0].set_ylabel(ylabels[r])
+        for c in range(2):
+            ax[r, c].grid(True, alpha=0.3)
+            ax[r, c].legend(fontsize=7, loc="best")
+    ax[0, 1].set_ylabel("theta - theta_c [deg]")
+    ax[0, 1].set_title("last 0.25 s (terminal chatter)", fontsize=9)
+    ax[2, 0].set_xlabel("t [s]")
+    ax[2, 1].set_xlabel("t [s]")
+    fig.suptitle("Chapter 5: single flexible link, discrete VSC at 2 kHz, theta* = 46 deg "
+                 "(sgn vs sat)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def dsp_metrics(result, tail_s=2.0) -> dict[str, float]:
+    """Terminal behaviour over the last ``tail_s``: error, chatter of u, tip vibration."""
+    t = result.t
+    m = t >= t[-1] - tail_s
+    u = result["u"][m, 0]
+    e = result["e"][m, 0]
+    flips = np.count_nonzero(np.diff(np.sign(u)) != 0)
+    return {
+        "max_abs_e_deg": float(np.rad2deg(np.max(np.abs(result["e"][:, 0])))),
+        "terminal_abs_e_deg": float(np.rad2deg(np.mean(np.abs(e)))),
+        "terminal_u_sign_changes_per_s": flips / tail_s,
+        "terminal_rms_u": float(np.sqrt(np.mean(u**2))),
+        "terminal_tip_ptp_m": float(np.ptp(result["tip_deflection"][m, 0])),
+    }
+
+
+# --------------------------------------------------------------------------- poles
+def _match(ours, target):
+    """The pole of ``ours`` nearest to ``target``."""
+    ours = np.asarray(ours)
+    return complex(ours[np.argmin(np.abs(ours - target))])
+
+
+def pole_records(controller_name, stabilizer) -> list[Record]:
+    """Thesis poles beside the ones our stabilizer design uses and achieves."""
+    recs = []
+    exp = f"poles {controller_name}"
+    th = THESIS_POLES[controller_name]
+    for k, p in enumerate(th["rigid"]):
+        ours = _match(stabilizer.rigid_poles, p)
+        recs.append(Record(STUDY, exp, controller_name, f"rigid_pole_{k + 1}.re", "1/s",
+                           float(np.real(p)), ours.real))
+        if np.imag(p) != 0:
+            recs.append(Record(STUDY, exp, controller_name, f"rigid_pole_{k + 1}.im", "rad/s",
+                               float(np.imag(p)), abs(ours.imag)))
+    ours_el = np.sort(np.abs(stabilizer.elastic_poles.imag))[::2]
+    for k, w in enumerate(th["elastic"]):
+        recs.append(Record(STUDY, exp, controller_name, f"elastic_pole_{k + 1}.im", "rad/s",
+                           w, float(ours_el[k])))
+    achieved = stabilizer.achieved_poles
+    for k, w in enumerate(ours_el):
+        p = _match(achieved, complex(stabilizer.shift, w))
+        recs.append(Record(STUDY, exp, controller_name, f"closed_elastic_pole_{k + 1}.re", "1/s",
+                           stabilizer.shift, p.real))
+    return recs
+
+
+def chord_variant_records() -> list[Record]:
+    """Locked-joint frequencies of the chord-attachment variant (explains S4, see the doc)."""
+    arm = thesis_two_link_flexible(tip_slope_coupling=False)
+    lin = ElasticLinearization.at(arm, np.deg2rad([100.0, 50.0]))
+    ours = np.sort(np.abs(lin.elastic_poles.imag))[::2]
+    return [Record(STUDY, "elastic poles, link 2 on link-1 chord (variant)", "-",
+                   f"elastic_pole_{k + 1}.im", "rad/s", w, float(ours[k]))
+            for k, w in enumerate(THESIS_POLES["thesis_ubc"]["elastic"])]
+
+
+# --------------------------------------------------------------------------- the study
+@register_study(STUDY, title=TITLE, spec="thesis-flexible-link-vsc-ubc.md")
+def reproduce(ctx: StudyContext) -> StudyReport:
+    report = StudyReport(STUDY, TITLE)
+    out = ctx.out_dir
+    out.mkdir(parents=True, exist_ok=True)
+    summaries = {}
+    designed = {}
+    with ctx.task("thesis two-link cases (VSC, UBC)", len(TWO_LINK_CASES)) as task:
+        for name, tag, label in TWO_LINK_CASES:
+            sc, b, result = run(name, ctx.quick)
+            ctrl = sc.controller.type
+            t_sw = switching_time(result)
+            metrics = thesis_maxima(result)
+            metrics.update(oscillation_summary(result, b.plant, b.reference, t_sw))
+            summaries[name] = {"label": label, "controller": ctrl, "t_switch": t_sw, **metrics}
+            for pub in sc.published:
+                ours = metrics[pub.metric][pub.index or 0]
+                report.records.append(Record(STUDY, label, ctrl, f"{pub.metric}[{(pub.index or 0) + 1}]",
+                                             pub.unit, pub.value, ours))
+            for key in ("osc_peak", "osc_at_end", "osc_after_5s"):
+                for i, v in enumerate(metrics.get(key, [])):
+                    report.records.append(Record(STUDY, label, ctrl, f"{key}[{i + 1}]", "m", None, v))
+            if t_sw is not None:
+                paper_ts = 5.0 if ctrl == "thesis_vsc" else 3.0
+                report.records.append(Record(STUDY, label, ctrl, "t_switch", "s", paper_ts, t_sw))
+            designed.setdefault(ctrl, b.controller.stabilizer)
+            path = out / f"thesis_{tag}.png"
+            plot_two_link(result, t_sw, f"{label} ({sc.name})", path)
+            report.figures.append(path)
+            task.advance()
+    for ctrl, stab in designed.items():
+        report.records.extend(pole_records(ctrl, stab))
+    report.records.extend(chord_variant_records())
+
+    dsp_runs = []
+    with ctx.task("thesis chapter-5 DSP runs", len(DSP_CASES)) as task:
+        for name, label in DSP_CASES:
+            sc, b, result = run(name, ctx.quick)
+            for metric, value in dsp_metrics(result).items():
+                unit = {"max_abs_e_deg": "deg", "terminal_abs_e_deg": "deg",
+                        "terminal_u_sign_changes_per_s": "1/s", "terminal_rms_u": "N m",
+                        "terminal_tip_ptp_m": "m"}[metric]
+                report.records.append(Record(STUDY, f"DSP single link ({label})",
+                                             sc.controller.type, metric, unit, None, value))
+            summaries[name] = {"label": label, **dsp_metrics(result)}
+            dsp_runs.append((label, result))
+            task.advance()
+    path = out / "thesis_fig16_dsp_single_link.png"
+    plot_dsp(dsp_runs[:2], path)
+    report.figures.append(path)
+    (out / "thesis_summary.json").write_text(json.dumps(summaries, indent=2))
+    if not ctx.quick:
+        _claims(report, summaries, designed)
+    return report
+
+
+def _claims(report, s, designed):
+    """The thesis' claims, checked on our runs (criteria written in the study doc)."""
+    closed = [n for n, _, _ in TWO_LINK_CASES if not n.endswith(":open")]
+    tracking_cases = [n for n in closed if not n.endswith(":initial_error")]
+    worst_e = max(max(s[n]["max_abs_e_deg"]) for n in tracking_cases)
+    report.claim("Accurate joint tracking (max |e| below 2 deg in every case without initial "
+                 "error)", worst_e < 2.0, f"worst max |e| = {worst_e:.2f} deg")
+    for law in ("vsc", "ubc"):
+        open_case = s[f"thesis/{law}:open"]
+        persist = min(np.array(open_case["osc_at_end"]) / np.array(open_case["osc_peak"]))
+        report.claim(f"{law.upper()}: with the stabilizer open the elastic oscillation persists "
+                     "(last-second amplitude >= 50 % of its peak after the manoeuvre)",
+                     persist >= 0.5, f"smallest end/peak ratio = {persist:.2f}")
+        cases = [n for n in closed if n.startswith(f"thesis/{law}")]
+        ratios = {n: max(np.array(s[n]["osc_after_5s"]) / np.array(s[n]["osc_peak"]))
+                  for n in cases}
+        worst = max(ratios, key=ratios.get)
+        shift = designed[f"thesis_{law}"].shift
+        report.claim(f"{law.upper()}: the stabilizer damps the elastic modes in every case "
+                     "(amplitude 5 s after switching below 5 % of its peak)",
+                     ratios[worst] < 0.05,
+                     f"worst {s[worst]['label']}: {ratios[worst]:.3f} (linear design: "
+                     f"exp({shift} * 5) = {np.exp(shift * 5):.3f})")
+    rate_ratio = [s[n]["max_abs_dtheta_deg_s"][0] / {"thesis/vsc": 83.5, "thesis/ubc": 82.2}[n]
+                  for n in ("thesis/vsc", "thesis/ubc")]
+    report.claim("Peak joint rates equal the thesis' (within 3 %; they are set by the command "
+                 "generator, spec C1)", all(abs(r - 1) < 0.03 for r in rate_ratio),
+                 f"ratios {np.round(rate_ratio, 3).tolist()}")
+    sgn, sat = s["thesis/dsp"], s["thesis/dsp:saturation"]
+    report.claim("DSP: sgn relay chatters at the terminal angle; the saturation removes it "
+                 "(sign changes of u per s in the last 2 s at least 10x fewer)",
+                 sat["terminal_u_sign_changes_per_s"] * 10 <= sgn["terminal_u_sign_changes_per_s"],
+                 f"sgn {sgn['terminal_u_sign_changes_per_s']:.0f}/s, "
+                 f"sat {sat['terminal_u_sign_changes_per_s']:.0f}/s")
+    report.claim("DSP: accurate trajectory tracking (max |theta - theta_c| below 2 deg)",
+                 sgn["max_abs_e_deg"] < 2.0, f"max |e| = {sgn['max_abs_e_deg']:.2f} deg")
