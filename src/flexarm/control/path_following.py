@@ -31,6 +31,7 @@ C. Ott, Cartesian Impedance Control of Redundant and Flexible-Joint Robots, Spri
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 
 from flexarm.control.base import Controller
 from flexarm.errors import ParameterError, ShapeError, WorkspaceError
@@ -122,6 +123,46 @@ def wrap_angle(a):
     return float(np.pi - np.mod(np.pi - a, 2 * np.pi))
 
 
+class ArmTerms:
+    """Everything the composite laws need from the rigid model at (q, dq), in one pass.
+
+    For a Pinocchio :class:`~flexarm.models.rigid_arm.RigidArm` the kinematics,
+    Jacobian, J_dot dq, mass matrix and bias come from one forward pass on the
+    arm's own model (tests hold them equal to the arm's public methods); other
+    rigid models are queried through those methods.
+    """
+
+    def __init__(self, rigid):
+        self.rigid = rigid
+        model = getattr(rigid, "model", None)
+        self._pin = isinstance(model, pin.Model) and hasattr(rigid, "ee_frame")
+        if self._pin:
+            self.model = model
+            self.data = model.createData()
+            self.fid = model.getFrameId(rigid.ee_frame)
+            self._zeros = np.zeros(model.nv)
+            self._lower = np.tril_indices(model.nv, -1)
+
+    def __call__(self, q, dq):
+        """(p (3,) m, R (3, 3), J (6, n), J_dot dq (6,), M (n, n), C dq + g (n,))."""
+        if not self._pin:
+            r = self.rigid
+            p, R = r.forward_kinematics(q)
+            return (p, R, r.jacobian(q), r.jacobian_derivative_times_dq(q, dq), r.mass_matrix(q),
+                    r.bias(q, dq))
+        model, data, fid = self.model, self.data, self.fid
+        pin.forwardKinematics(model, data, q, dq, self._zeros)
+        pose = pin.updateFramePlacement(model, data, fid)
+        pin.computeJointJacobians(model, data)
+        J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+        acc = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+        M = pin.crba(model, data, q).copy()
+        M[self._lower] = M.T[self._lower]
+        bias = pin.nonLinearEffects(model, data, q, dq).copy()
+        return (pose.translation.copy(), pose.rotation.copy(), J,
+                np.concatenate([acc.linear, acc.angular]), M, bias)
+
+
 class CompositeElasticJointLaw:
     """The slow inverse dynamics (17) and the fast damping of the composite control.
 
@@ -136,21 +177,22 @@ class CompositeElasticJointLaw:
                 raise ParameterError(f"nominal.rigid: needs {attr}() (use a RigidArm)")
         self.nominal = nominal
         self.rigid = nominal.rigid
+        self.terms = ArmTerms(nominal.rigid)
         self.n = nominal.n
+        self.motor_inertia = np.diag(nominal.J)
         eps_db = np.broadcast_to(np.asarray(eps_db, float), (self.n,)).copy()
         if np.any(eps_db < 0):
             raise ParameterError(f"eps_db: must be >= 0 s, got {eps_db}")
         self.eps_db = eps_db
         self.fast_gain = eps_db * nominal.K  # N m s/rad on the twist rate
 
-    def slow(self, q, dq, J_task, v, drift):
-        """tau_s (17), N m; raises WorkspaceError at a singular task Jacobian."""
-        D = self.rigid.mass_matrix(q) + np.diag(self.nominal.J)
+    def slow(self, q, M, bias, J_task, v, drift):
+        """tau_s (17) from M(q) and n(q, dq), N m; raises WorkspaceError at a singular task Jacobian."""
         try:
             acc = np.linalg.solve(J_task, v - drift)
         except np.linalg.LinAlgError:
             raise WorkspaceError(f"task Jacobian singular at q={np.round(q, 4).tolist()} rad") from None
-        return self.rigid.bias(q, dq) + D @ acc
+        return bias + (M + self.motor_inertia) @ acc
 
     def fast(self, dq, dtheta):
         """tau_f = -eps D_b K_c (dtheta - dq), N m."""
@@ -212,10 +254,7 @@ class SingularPerturbationPathFollowing(Controller):
         q, dq, dtheta = (np.asarray(y[k], float) for k in ("q", "dq", "dtheta"))
         if q.shape != (self.law.n,):
             raise ShapeError(f"y['q']: expected shape ({self.law.n},), got {q.shape}")
-        rigid = self.law.rigid
-        p, R_e = rigid.forward_kinematics(q)
-        J = rigid.jacobian(q)
-        a_rest = rigid.jacobian_derivative_times_dq(q, dq)
+        p, R_e, J, a_rest, M, bias = self.law.terms(q, dq)
         rows_t = layout.position_rows
         J_t = J[rows_t]
         point = ref.coordinates.evaluate(p[rows_t], J_t @ dq, self._lam)
@@ -252,7 +291,7 @@ class SingularPerturbationPathFollowing(Controller):
             drift.append(a_rest[rows_r])
             v.append(v_r)
             log.update(phi_d=phi_d, phi_err=phi_err)
-        tau_s = self.law.slow(q, dq, np.vstack(J_task), np.concatenate(v), np.concatenate(drift))
+        tau_s = self.law.slow(q, M, bias, np.vstack(J_task), np.concatenate(v), np.concatenate(drift))
         tau_f = self.law.fast(dq, dtheta)
         log.update(tau_s=tau_s, tau_f=tau_f)
         self._log = log

@@ -98,10 +98,7 @@ class TaskSpaceComputedTorque(Controller):
         q, dq, dtheta = (np.asarray(y[k], float) for k in ("q", "dq", "dtheta"))
         if q.shape != (self.law.n,):
             raise ShapeError(f"y['q']: expected shape ({self.law.n},), got {q.shape}")
-        rigid = self.law.rigid
-        p, R_e = rigid.forward_kinematics(q)
-        J = rigid.jacobian(q)
-        a_rest = rigid.jacobian_derivative_times_dq(q, dq)
+        p, R_e, J, a_rest, M, bias = self.law.terms(q, dq)
         rows_t, m_t = layout.position_rows, layout.n_position
         lam_d, sig = ref.pose(t, 2)
         K_P, K_D = self._gains(ref.coordinates.frame.at(lam_d))
@@ -128,7 +125,7 @@ class TaskSpaceComputedTorque(Controller):
             # the path's orientation at the actual path progress, as the paper plots it
             log.update(phi_d=phi_d, phi_path=ref.path.evaluate(point.lam)[0, m_t:], phi_err=phi_err)
         rows = layout.rows()
-        tau_s = self.law.slow(q, dq, J[rows], np.concatenate(a_cmd), a_rest[rows])
+        tau_s = self.law.slow(q, M, bias, J[rows], np.concatenate(a_cmd), a_rest[rows])
         tau_f = self.law.fast(dq, dtheta)
         log.update(tau_s=tau_s, tau_f=tau_f)
         self._log = log

@@ -72,19 +72,32 @@ def comau_racer_rigid(payload_kg: float = 0.0, gravity=(0.0, 0.0, -9.81)) -> Rig
 
 
 class PathFrameForceRobot(ElasticJointRobot):
-    """Elastic-joint robot whose end-effector force is given in a moving path frame.
+    """Elastic-joint robot with an end-effector disturbance given in a moving path frame.
 
-    The disturbance ``w = (f_par, f_perp, f_fork)`` (N) holds the components of a
-    pure force at the TCP along the parallel-transport frame of a path at the
-    point closest to the TCP: ``f = w_1 e_par(lam*) + w_2 e_perp(lam*) + w_3 e_fork(lam*)``,
-    entering as J_v^T f. ``w = (-F, 0, 0)`` is the force of Bischof et al. (2017),
-    section 5, that slows the robot along the path. The path is attached with
-    :meth:`attach_path` (it belongs to the experiment, not to the robot); a nonzero
-    force without an attached path raises :class:`~flexarm.errors.ParameterError`.
+    The disturbance ``w = (f_par, f_perp, f_fork)`` (N) holds force components along
+    the parallel-transport frame of a path at the point closest to the TCP.
+    Two force models (``force_model``):
+
+    * ``"tcp_force"``: a pure force f = w_1 e_par + w_2 e_perp + w_3 e_fork at the TCP,
+      entering the links as J_v^T f (spec (1a')); it also accelerates the TCP across
+      the path and turns the tool, through the off-diagonal terms of J (D + D_m)^-1 J^T;
+    * ``"tangential_wrench"``: the wrench that decelerates the slow model (15) along
+      e_par only: link torque -c (D + D_m) J^-1 [e_par; 0], with c set so that its force
+      component along e_par is w_1 (w_2 = w_3 = 0 required). This is the disturbance
+      "that slows the robot down in the tangential direction" and nothing else.
+
+    The path belongs to the experiment, not to the robot: attach it with
+    :meth:`attach_path`; a nonzero disturbance without it raises
+    :class:`~flexarm.errors.ParameterError`.
     """
 
-    def __init__(self, *args, **kwargs):
-        super().__init__(*args, disturbance="ee_force", **kwargs)
+    FORCE_MODELS = ("tcp_force", "tangential_wrench")
+
+    def __init__(self, rigid, *args, force_model="tcp_force", **kwargs):
+        if force_model not in self.FORCE_MODELS:
+            raise ParameterError(f"force_model: expected one of {self.FORCE_MODELS}, got '{force_model}'")
+        super().__init__(rigid, *args, disturbance="joint_torque", **kwargs)
+        self.force_model = force_model
         self.disturbance_labels = ("f_par", "f_perp", "f_fork")
         self._coordinates = None
         self._lam = None
@@ -94,18 +107,32 @@ class PathFrameForceRobot(ElasticJointRobot):
         self._coordinates = coordinates
         self._lam = None
 
-    def dynamics(self, t, x, u, w):
-        if not np.any(w):
-            return super().dynamics(t, x, u, w)
+    def link_torque(self, x, w) -> np.ndarray:
+        """Link-side torque (n,) N m of the path-frame disturbance ``w`` at state ``x``."""
         if self._coordinates is None:
             raise ParameterError(
                 "plant.params.force_frame='path': the force is given in the path frame but no path "
                 "is attached (the bischof2017 reproduction attaches the reference path)"
             )
-        p = self.rigid.forward_kinematics(x[: self.n])[0]
+        q = x[: self.n]
+        p = self.rigid.forward_kinematics(q)[0]
         lam, sigma = self._coordinates.projection.project_with_derivatives(p, self._lam)
         self._lam = lam
-        return super().dynamics(t, x, u, self._coordinates.frame.at(lam, sigma).basis @ w)
+        basis = self._coordinates.frame.at(lam, sigma).basis
+        J = self.rigid.jacobian(q)
+        if self.force_model == "tcp_force":
+            return J[:3].T @ (basis @ w)
+        if np.any(w[1:]):
+            raise ParameterError("force_model='tangential_wrench': only the tangential component w_1 may be nonzero")
+        inertia = self.rigid.mass_matrix(q) + np.diag(self.J)
+        tau = inertia @ np.linalg.solve(J, np.concatenate([basis[:, 0], np.zeros(3)]))
+        force = np.linalg.solve(J.T, tau)[:3]  # the wrench's force part, N per unit c
+        return w[0] / (force @ basis[:, 0]) * tau
+
+    def dynamics(self, t, x, u, w):
+        if not np.any(w):
+            return super().dynamics(t, x, u, np.zeros(self.n))
+        return super().dynamics(t, x, u, self.link_torque(x, w))
 
 
 def _shift(r):
@@ -121,14 +148,18 @@ def comau_racer_elastic(
     payload_kg: float = 0.0,
     motor_viscous: float | list[float] = 0.0,
     force_frame: Literal["base", "path"] = "base",
+    force_model: Literal["tcp_force", "tangential_wrench"] = "tcp_force",
 ) -> ElasticJointRobot:
     """Racer 1.4 with joint stiffness ``stiffness_scale * stiffness`` and an end-effector
     force as disturbance input (w, 3-D, N, through J_v^T), in base-frame components
-    (``force_frame='base'``) or along the path frame (``'path'``, :class:`PathFrameForceRobot`)."""
+    (``force_frame='base'``) or along the path frame (``'path'``, :class:`PathFrameForceRobot`
+    with ``force_model``)."""
     if stiffness_scale <= 0:
         raise ParameterError(f"stiffness_scale: must be positive, got {stiffness_scale}")
     kwargs = dict(stiffness=stiffness_scale * np.asarray(stiffness, float),
                   motor_inertia=motor_inertia, motor_viscous=motor_viscous)
     if force_frame == "path":
-        return PathFrameForceRobot(comau_racer_rigid(payload_kg), **kwargs)
+        return PathFrameForceRobot(comau_racer_rigid(payload_kg), force_model=force_model, **kwargs)
+    if force_model != "tcp_force":
+        raise ParameterError("force_model='tangential_wrench' needs force_frame='path'")
     return ElasticJointRobot(comau_racer_rigid(payload_kg), disturbance="ee_force", **kwargs)

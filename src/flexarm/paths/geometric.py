@@ -166,8 +166,10 @@ class TrigonometricPath(GeometricPath):
         # d^k/dlam^k sin(arg) = omega^k * (sin, cos, -sin, -cos)[k mod 4]
         cycle = (s, c, -s, -c)
         out = np.empty((order + 1, self.offset.size))
+        single = self.omega.shape[1] == 1  # one harmonic per coordinate: no reduction needed
         for k in range(order + 1):
-            out[k] = (self._scaled[k] * cycle[k % 4]).sum(axis=1)
+            term = self._scaled[k] * cycle[k % 4]
+            out[k] = term[:, 0] if single else term.sum(axis=1)
         out[0] += self.offset + self.slope * lam
         if order >= 1:
             out[1] += self.slope
