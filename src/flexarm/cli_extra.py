@@ -105,6 +105,117 @@ def sweep_cmd(
         console.print(f"  figure: {f}")
 
 
+def bench_cmd(
+    duration_s: float = typer.Option(0.5, "--duration", min=0.0, help="Simulated seconds per scenario."),
+    pattern: str = typer.Option("*", "--scenario", help="Only scenarios matching this pattern (fnmatch)."),
+    variants: bool = typer.Option(False, "--variants", help="Also bench the scenarios' variants."),
+    out_dir: Path = typer.Option(DEFAULT_OUT, "--out", help="Writes <out>/bench/bench.json."),
+    as_json: bool = typer.Option(False, "--json", help="Print JSON on stdout."),
+):
+    """Computing cycle per control step and real-time factor of every shipped scenario."""
+    from flexarm.bench import run_bench
+    from flexarm.cli import _emit_json, _fmt, console, out, progress_task
+    from flexarm.scenario import list_scenarios
+    from flexarm.sim.result import jsonable
+
+    import fnmatch
+
+    n = sum(fnmatch.fnmatch(s, pattern) and (variants or ":" not in s) for s in list_scenarios())
+    with progress_task("bench", n) as bar:
+        content = run_bench(duration_s, pattern, variants, progress=bar.advance)
+    folder = out_dir / "bench"
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "bench.json").write_text(json.dumps(jsonable(content), indent=2))
+    if as_json:
+        _emit_json(content)
+        return
+    table = Table(title=f"per-step costs ({duration_s:g} s simulated per scenario)", header_style="bold")
+    cols = [("scenario", "scenario"), ("controller", "controller"), ("period us", "period_us"),
+            ("ctrl us/step", "controller_us_per_step"), ("sim us/step", "simulator_us_per_step"),
+            ("ctrl share of T", "controller_period_share"), ("real-time x", "real_time_factor")]
+    for label, _ in cols:
+        table.add_column(label, justify="left" if label in ("scenario", "controller") else "right")
+    for row in content["rows"]:
+        if row.get("error"):
+            table.add_row(row["scenario"], row["controller"], _fmt(row["period_us"]),
+                          f"[red]failed: {row['error'][:60]}[/]", "", "", "")
+        else:
+            table.add_row(*[_fmt(row[key]) for _, key in cols])
+    out.print(table)
+    for kind, names in content["unbenched"].items():
+        if names:
+            console.print(f"{kind} used by no scenario (not benched): {', '.join(names)}")
+
+
+def compare_cmd(
+    out_dir: Path = typer.Option(DEFAULT_OUT, "--out", help="Writes <out>/compare/ (figures, JSON, sweeps)."),
+    samples: int = typer.Option(20, "--samples", min=0, help="Monte Carlo runs per controller for "
+                                "the robustness columns (0: none)."),
+    seed: int = typer.Option(0, "--seed", help="Seed of the robustness sweeps."),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler for the sweeps."),
+    workers: int = typer.Option(2, "--workers", min=1, help="Processes of the LocalCluster."),
+    quick: bool = typer.Option(False, "--quick", help="0.3 s runs (smoke test)."),
+    as_json: bool = typer.Option(False, "--json", help="Print JSON on stdout."),
+):
+    """Rank every controller family on the same elastic-joint arm (compare/* scenarios)."""
+    from flexarm.cli import _emit_json, _fail, _fmt, console, out, progress_task
+    from flexarm.compare import family, run_comparison
+    from flexarm.errors import FlexarmError
+    from flexarm.sim.result import jsonable
+
+    folder = out_dir / "compare"
+    with progress_task("compare", len(family())) as bar:
+        try:
+            content = run_comparison(folder, quick=quick, samples=samples, seed=seed,
+                                     scheduler=scheduler, n_workers=workers, progress=bar.advance)
+        except FlexarmError as exc:
+            _fail(str(exc))
+    (folder / "compare.json").write_text(json.dumps(jsonable(content), indent=2))
+    if as_json:
+        _emit_json(content)
+        return
+    table = Table(title="cross-study comparison on ge_elastic_2link (ranked by RMS error)",
+                  header_style="bold")
+    cols = [("rank", "rank"), ("controller", "controller"), ("RMS e [rad]", "rms_e_total"),
+            ("max |e| [rad]", "max_abs_e"), ("max |u| [N m]", "max_abs_u"),
+            ("ctrl us/step", "controller_us_per_step")]
+    if samples:
+        cols += [("robust", "robust_rate"), ("RMS q95 [rad]", "rms_q95")]
+    for label, _ in cols:
+        table.add_column(label, justify="left" if label == "controller" else "right")
+    for row in content["rows"]:
+        cells = [_fmt(row[key]) for _, key in cols]
+        if not row["success"]:
+            cells[2] = "[red]diverged[/]"
+        table.add_row(*cells)
+    out.print(table)
+    for na in content["not_applicable"]:
+        console.print(f"[yellow]not applicable[/] {na['family']}: {na['reason']}")
+    for f in content["figures"]:
+        console.print(f"  figure: {f}")
+
+
+def report_cmd(
+    out_dir: Path = typer.Option(DEFAULT_OUT, "--out", help="Results folder to collect; the page is "
+                                 "written there as report.html."),
+    as_json: bool = typer.Option(False, "--json", help="Print the page's path as JSON."),
+):
+    """One static HTML page of the reproductions, comparison, benchmarks and sweeps in --out."""
+    from flexarm.cli import _emit_json, _fail, console
+    from flexarm.report import write_report
+
+    if not out_dir.is_dir():
+        _fail(f"--out {out_dir}: no such folder (run flexarm reproduce/compare/bench/sweep first)")
+    path = write_report(out_dir)
+    if as_json:
+        _emit_json({"report": str(path)})
+    else:
+        console.print(f"wrote {path} (open it in a browser)")
+
+
 def register(app: typer.Typer) -> None:
     """Add sweep, bench, compare and report to the ``flexarm`` app."""
     app.command("sweep")(sweep_cmd)
+    app.command("bench")(bench_cmd)
+    app.command("compare")(compare_cmd)
+    app.command("report")(report_cmd)

@@ -42,8 +42,7 @@ def _heatmap(ax, df, x, y, values, cmap, vmin=None, vmax=None):
     for (xv, yv), v in values.items():
         grid[ys.index(yv), xs.index(xv)] = v
     shown = np.ma.masked_invalid(grid)
-    cm = plt.get_cmap(cmap).copy()
-    cm.set_bad("0.8")
+    cm = plt.get_cmap(cmap).with_extremes(bad="0.8")
     im = ax.imshow(shown, origin="lower", aspect="auto", cmap=cm, vmin=vmin, vmax=vmax)
     ax.set_xticks(range(len(xs)), [_fmt(v) for v in xs], rotation=45 if len(xs) > 6 else 0)
     ax.set_yticks(range(len(ys)), [_fmt(v) for v in ys])

@@ -1,0 +1,49 @@
+"""flexarm bench: one row per scenario with per-step costs; broken scenarios are rows too."""
+
+import json
+import tomllib
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+import flexarm
+
+from flexarm.bench import bench_scenario
+from flexarm.cli import app
+from flexarm.registry import CONTROLLERS, ROBOTS
+from flexarm.scenario import list_scenarios, load_scenario
+
+
+def test_bench_json_rows(tmp_path):
+    res = CliRunner().invoke(app, ["bench", "--scenario", "demo/*", "--duration", "0.05", "--json",
+                                   "--out", str(tmp_path)])
+    assert res.exit_code == 0, res.output
+    content = json.loads(res.stdout)
+    assert json.loads((tmp_path / "bench" / "bench.json").read_text()) == content
+    rows = content["rows"]
+    assert {r["scenario"] for r in rows} == {n for n in list_scenarios() if n.startswith("demo/") and ":" not in n}
+    for r in rows:
+        assert r["error"] == ""
+        assert r["steps"] == round(0.05 / (r["period_us"] * 1e-6))
+        assert r["controller_us_per_step"] > 0 and r["simulator_us_per_step"] > 0
+        assert r["controller_period_share"] == pytest.approx(r["controller_us_per_step"] / r["period_us"])
+        # real-time factor and per-step costs describe the same wall time (up to the set-up)
+        per_step_s = (r["controller_us_per_step"] + r["simulator_us_per_step"]) * 1e-6
+        assert r["simulated_s"] / (r["steps"] * per_step_s) >= r["real_time_factor"]
+    used = {load_scenario(n).controller.type for n in list_scenarios() if ":" not in n}
+    assert set(content["unbenched"]["controllers"]) == set(CONTROLLERS.names()) - used
+    assert set(content["unbenched"]["robots"]) <= set(ROBOTS.names())
+
+
+def test_failing_scenario_is_a_row_with_its_error(tmp_path):
+    text = (Path(flexarm.__file__).parent / "scenarios" / "demo" / "ge_pd_regulation.toml").read_text()
+    data = tomllib.loads(text)
+    path = tmp_path / "unstable.toml"
+    gains = "gains = { kp = [1.0e8, 200.0], kd = [40.0, 20.0] }"
+    path.write_text(text.replace("gains = { kp = [400.0, 200.0], kd = [40.0, 20.0] }", gains)
+                    .replace("torque_limit = [200.0, 100.0]", "torque_limit = [1.0e12, 1.0e12]"))
+    assert data["controller"]["gains"]["kp"] == [400.0, 200.0]  # the replacement found its text
+    row = bench_scenario(str(path), 0.05)
+    assert row["error"].startswith("DivergenceError")
+    assert row["controller"] == "pd_gravity" and "controller_us_per_step" not in row

@@ -1,0 +1,72 @@
+"""The static HTML report, loaded in headless Chromium: its figures decode, its tables lay out."""
+
+import re
+import shutil
+import subprocess
+
+import pytest
+from typer.testing import CliRunner
+
+from flexarm.cli import app
+from flexarm.report.html import write_report
+from flexarm.report.maps import robustness_maps
+from flexarm.sweep import JOURNAL_FILE, load_results, make_plan, prepare_out, run_row
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+def _sweep_folder(folder):
+    """A small sweep written by the sweep's own functions, run in-process (no Dask)."""
+    plan = make_plan("demo/ge_pd_regulation", ["plant.params.stiffness=[500, 2000]",
+                                               "controller.gains.kp[0]=[300, 400]"],
+                     overrides={"simulation.duration_s": 0.05, "simulation.compiled": False})
+    prepare_out(plan, folder)
+    with (folder / JOURNAL_FILE).open("a") as fh:
+        import json
+        for row in plan.rows:
+            fh.write(json.dumps(run_row(plan.base, row, plan.scenario)) + "\n")
+    df = load_results(folder)
+    return robustness_maps(df, *plan.columns, ["rms_e_total"], folder, plan.columns)
+
+
+@pytest.fixture(scope="module")
+def results(tmp_path_factory):
+    root = tmp_path_factory.mktemp("results")
+    runner = CliRunner()
+    res = runner.invoke(app, ["reproduce", "demo", "--quick", "--out", str(root)])
+    assert res.exit_code == 0, res.output
+    res = runner.invoke(app, ["bench", "--scenario", "demo/ge_pd*", "--duration", "0.02", "--out", str(root)])
+    assert res.exit_code == 0, res.output
+    maps = _sweep_folder(root / "sweeps" / "small")
+    return root, len(maps)
+
+
+def test_report_collects_every_section(results):
+    root, n_maps = results
+    res = CliRunner().invoke(app, ["report", "--out", str(root)])
+    assert res.exit_code == 0, res.output
+    page = (root / "report.html").read_text()
+    for anchor in ("reproductions", "compare", "bench", "sweeps"):
+        assert f'id="{anchor}"' in page
+    assert "demo/ge_pd_regulation" in page and "sweeps/small" in page
+    assert "none found (run flexarm compare)" in page  # no comparison in this folder: said so
+    # demo figures (one per demo scenario) + the sweep's maps, all embedded
+    assert page.count('src="data:image/png;base64,') == page.count("<img") >= 2 + n_maps
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="chromium not installed (scripts/install_chromium.sh)")
+def test_report_renders_in_headless_chromium(results, tmp_path):
+    root, n_maps = results
+    page = write_report(root, tmp_path / "page.html")
+    shutil.rmtree(root / "sweeps")  # the page is self-contained: its figures do not need the files
+    proc = subprocess.run([CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu",
+                           "--virtual-time-budget=10000", "--dump-dom", page.as_uri()],
+                          capture_output=True, text=True, timeout=90)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    body = re.search(r"<body([^>]*)>", proc.stdout)
+    assert body, proc.stdout[:500]
+    attrs = dict(re.findall(r'data-([a-z-]+)="(\d+)"', body.group(1)))
+    assert int(attrs["images-total"]) >= 2 + n_maps
+    assert attrs["images-rendered"] == attrs["images-total"]
+    assert int(attrs["tables-total"]) >= 3  # paper vs ours, bench, sweep summary
+    assert attrs["tables-rendered"] == attrs["tables-total"]
