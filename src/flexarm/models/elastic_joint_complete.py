@@ -22,7 +22,6 @@ differences.
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass, field
 
@@ -32,6 +31,7 @@ import numpy as np
 from flexarm.errors import ParameterError, ShapeError
 from flexarm.models.base import Plant, RigidDynamics
 from flexarm.models.elastic_joint import ElasticJointRobot
+from flexarm.registry import register_robot
 
 # -- Taylor-series (jet) kernels ---------------------------------------------------------------
 # A jet is the array of normalized Taylor coefficients x_k = x^(k)(t0) / k!, k = 0..D.
@@ -548,6 +548,11 @@ class CompleteElasticJointRobot(Plant):
         self.input_labels = tuple(f"u{i}" for i in idx)
         self.disturbance_labels = tuple(f"w{i}" for i in idx)
 
+    @property
+    def rigid(self) -> PlanarLinkChain:
+        """The link chain (B, c, g), as the foundation's controllers read ``nominal.rigid``."""
+        return self.chain
+
     def split(self, x):
         """Views (q, theta, dq, dtheta) of a state vector."""
         n = self.n
@@ -630,30 +635,72 @@ class CompleteElasticJointRobot(Plant):
     def compiled_rhs(self):
         args = self._kernel_args()
         params = np.concatenate([a.ravel() if isinstance(a, np.ndarray) else [a] for a in args])
-        return _compiled_complete_rhs(self.n), params
+        return _packed_complete_rhs, params
 
 
-@functools.lru_cache(maxsize=None)
-def _compiled_complete_rhs(n):
+@numba.njit(cache=True)
+def _packed_complete_rhs(x, u, w, p):
     """Numba rhs ``f(x, u, w, params)`` of the complete model with packed parameters."""
+    n = x.shape[0] // 4
+    S = p[2 * n:2 * n + n * n].copy().reshape((n, n))
+    o = 2 * n + n * n
+    c = o + 3 * n + 1
+    return _complete_rhs_kernel(x, u, w, p[0:n], p[n:2 * n], S, p[o:o + n], p[o + n:o + 2 * n],
+                                p[o + 2 * n:o + 3 * n], p[o + 3 * n], p[c:c + n],
+                                p[c + n:c + 2 * n], p[c + 2 * n:c + 3 * n], p[c + 3 * n:c + 4 * n],
+                                p[c + 4 * n:c + 5 * n], p[c + 5 * n:c + 6 * n], p[c + 6 * n])
 
-    @numba.njit
-    def rhs(x, u, w, p):
-        K = p[0:n]
-        J = p[n:2 * n]
-        S = p[2 * n:2 * n + n * n].reshape((n, n))
-        o = 2 * n + n * n
-        D = p[o:o + n]
-        Bv = p[o + n:o + 2 * n]
-        Fc = p[o + 2 * n:o + 3 * n]
-        vc = p[o + 3 * n]
-        o += 3 * n + 1
-        return _complete_rhs_kernel(x, u, w, K, J, S.copy(), D, Bv, Fc, vc, p[o:o + n],
-                                    p[o + n:o + 2 * n], p[o + 2 * n:o + 3 * n],
-                                    p[o + 3 * n:o + 4 * n], p[o + 4 * n:o + 5 * n],
-                                    p[o + 5 * n:o + 6 * n], p[o + 6 * n])
 
-    return rhs
+def _scaled(data: PlanarElasticArmData, inertia_scale: float,
+            stiffness_scale: float) -> PlanarElasticArmData:
+    """``data`` with every mass and inertia times ``inertia_scale`` and K times ``stiffness_scale``."""
+    if not (inertia_scale > 0 and stiffness_scale > 0):
+        raise ParameterError(f"inertia_scale, stiffness_scale: must be positive, got "
+                             f"{inertia_scale}, {stiffness_scale}")
+    fields = {k: tuple(inertia_scale * np.asarray(getattr(data, k))) for k in
+              ("link_mass_kg", "link_inertia_kgm2", "rotor_mass_kg", "rotor_inertia_kgm2")}
+    fields["stiffness_Nm_rad"] = tuple(stiffness_scale * np.asarray(data.stiffness_Nm_rad))
+    base = {k: getattr(data, k) for k in data.__dataclass_fields__ if k != "n"}
+    return PlanarElasticArmData(**{**base, **fields})
+
+
+def _preset(preset, coupling, gravity_m_s2, stiffness_Nm_rad, gear_ratio, inertia_scale,
+            stiffness_scale, joint_damping, motor_viscous):
+    overrides = {"gravity_m_s2": gravity_m_s2}
+    if stiffness_Nm_rad is not None:
+        overrides["stiffness_Nm_rad"] = stiffness_Nm_rad
+    if gear_ratio is not None:
+        overrides["gear_ratio"] = gear_ratio
+    data = preset(**overrides)
+    if inertia_scale != 1.0 or stiffness_scale != 1.0:
+        data = _scaled(data, inertia_scale, stiffness_scale)
+    return CompleteElasticJointRobot(data, coupling=coupling, joint_damping=joint_damping,
+                                     motor_viscous=motor_viscous)
+
+
+@register_robot("deluca1998_2r", "Planar 2R elastic-joint arm, complete model with rotor coupling S "
+                                 "(De Luca 1998; spec §4.4)")
+def deluca1998_2r(coupling: bool = True, gravity_m_s2: float = 9.81,
+                  stiffness_Nm_rad: float | list[float] | None = None,
+                  gear_ratio: float | list[float] | None = None, inertia_scale: float = 1.0,
+                  stiffness_scale: float = 1.0, joint_damping: float | list[float] = 0.0,
+                  motor_viscous: float | list[float] = 0.0) -> CompleteElasticJointRobot:
+    """``coupling=False`` drops S (reduced model); ``inertia_scale`` scales every mass and
+    inertia (links and rotors), ``stiffness_scale`` every K_i (for model-error studies)."""
+    return _preset(PlanarElasticArmData.deluca_2r, coupling, gravity_m_s2, stiffness_Nm_rad,
+                   gear_ratio, inertia_scale, stiffness_scale, joint_damping, motor_viscous)
+
+
+@register_robot("deluca1998_3r", "Planar 3R elastic-joint arm, complete model with rotor coupling S "
+                                 "[ASSUMED data]")
+def deluca1998_3r(coupling: bool = True, gravity_m_s2: float = 9.81,
+                  stiffness_Nm_rad: float | list[float] | None = None,
+                  gear_ratio: float | list[float] | None = None, inertia_scale: float = 1.0,
+                  stiffness_scale: float = 1.0, joint_damping: float | list[float] = 0.0,
+                  motor_viscous: float | list[float] = 0.0) -> CompleteElasticJointRobot:
+    """As :func:`deluca1998_2r` on :meth:`PlanarElasticArmData.deluca_3r`."""
+    return _preset(PlanarElasticArmData.deluca_3r, coupling, gravity_m_s2, stiffness_Nm_rad,
+                   gear_ratio, inertia_scale, stiffness_scale, joint_damping, motor_viscous)
 
 
 def pinocchio_rotor_model(data: PlanarElasticArmData):
