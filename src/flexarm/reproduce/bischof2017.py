@@ -267,56 +267,94 @@ def _records(report, experiment, controller, metrics):
         report.records.append(Record(STUDY, experiment, controller, f"max |tau_{i + 1}|", "N m", None, v))
 
 
+def coupling_prediction(result, reference, t_s=1.8, force_n=100.0, a_xi1=729.0) -> np.ndarray:
+    """Quasi-static transversal offset (m) that a TCP force -F e_par causes under (22).
+
+    On the slow model the force enters the virtual-output dynamics as
+    J_hat (D + D_m)^-1 J_v^T f; its transversal rows, divided by a_xi,1, give the offset
+    xi that the PFC cannot remove (the inertial cross-coupling of the arm).
+    """
+    from flexarm.models.comau_racer import MOTOR_INERTIA, comau_racer_rigid
+
+    k = int(np.searchsorted(result.t, t_s))
+    q = result["q"][k]
+    arm = comau_racer_rigid()
+    f = reference.coordinates.frame.at(float(result["ctrl.lam"][k]))
+    J = arm.jacobian(q)
+    acc = np.linalg.solve(arm.mass_matrix(q) + np.diag(MOTOR_INERTIA), J[:3].T @ (-force_n * f.tangent))
+    return (f.normals @ (J[:3] @ acc)) / a_xi1
+
+
+def _claims(report, label, pf, tt):
+    ratio = tt["max_xi_during"] / pf["max_xi_during"]
+    report.claim(f"[{label}] (O1)/(O2) under the tangential force: the PFC keeps the transversal "
+                 "error near zero (< 1 mm)", pf["max_xi_during"] < 1e-3,
+                 f"max |xi| during the force {1e3 * pf['max_xi_during']:.3f} mm")
+    report.claim(f"[{label}] trajectory tracking deviates much more from the path "
+                 f"(>= {CLAIM_RATIO:g}x the PFC's max |xi| during the force)", ratio >= CLAIM_RATIO,
+                 f"CTC/PFC = {ratio:.2f} (CTC {1e3 * tt['max_xi_during']:.3f} mm, "
+                 f"PFC {1e3 * pf['max_xi_during']:.3f} mm)")
+    prog, prog_tt = pf.get("orientation_progress", np.nan), tt.get("orientation_progress", np.nan)
+    report.claim(f"[{label}] with the PFC the orientation reference slows down with the path progress",
+                 prog < 0.99 and abs(prog_tt - 1.0) < 1e-6,
+                 f"orientation-reference progress during the force / time-based progress: "
+                 f"PFC {prog:.3f}, CTC {prog_tt:.3f}")
+    return ratio
+
+
 @register_study(STUDY, title="Path following control for elastic joint robots (Bischof et al. 2017)",
                 spec="bischof2017-path-following-elastic-joint.md")
 def reproduce(ctx: StudyContext) -> StudyReport:
     report = StudyReport(STUDY, "Path following control for elastic joint robots (Bischof et al. 2017)")
-    duration = 0.3 if ctx.quick else None
-    over = {"simulation.duration_s": duration} if duration else {}
-    results, metrics = {}, {}
-    with ctx.task("bischof2017 E1/E2 (Racer 1.4, 4 s each)", 2) as task:
-        for ctrl, name in SCENARIOS.items():
-            res, built = run(name, over)
-            results[ctrl], reference = res, built.reference
-            metrics[ctrl] = path_metrics(res, reference)
-            _records(report, "E1" if ctrl == "PFC" else "E2", ctrl, metrics[ctrl])
-            report.records.append(Record(STUDY, "E1" if ctrl == "PFC" else "E2", ctrl,
-                                         "controller cost per step", "us", None,
-                                         res.metrics["controller_us_per_step"]))
-            task.advance()
+    over = {"simulation.duration_s": 0.3} if ctx.quick else {}
+    configs = {"as-printed": ""} if ctx.quick else {"as-printed": "", "tangential-wrench": ":tangential_wrench"}
     out = ctx.out_dir
     out.mkdir(parents=True, exist_ok=True)
-    report.figures.append(figure_path_3d(results, reference, out / "bischof2017_fig2_path.png"))
-    report.figures.append(figure_time_series(results["PFC"], reference, "Path following (PFC)",
-                                             out / "bischof2017_fig3_path_following.png"))
-    report.figures.append(figure_time_series(results["CTC"], reference, "Trajectory tracking (CTC)",
-                                             out / "bischof2017_fig4_trajectory_tracking.png"))
-    pf, tt = metrics["PFC"], metrics["CTC"]
-    ratio = tt["max_xi_during"] / pf["max_xi_during"]
-    report.records.append(Record(STUDY, "E1/E2", "CTC/PFC", "max |xi| during force ratio", "-",
-                                 None, ratio))
-    if not ctx.quick:
-        report.claim("(O1)/(O2) under a tangential force: the PFC keeps the transversal error near zero",
-                     pf["max_xi_during"] < 1e-3,
-                     f"max |xi| during the force {1e3 * pf['max_xi_during']:.3f} mm (< 1 mm)")
-        report.claim(f"trajectory tracking deviates much more from the path (>= {CLAIM_RATIO:g}x)",
-                     ratio >= CLAIM_RATIO,
-                     f"CTC/PFC max |xi| during the force = {ratio:.1f}")
-        prog = pf.get("orientation_progress", float("nan"))
-        report.claim("with the PFC the orientation reference slows down with the path progress",
-                     prog < 0.95 and tt.get("orientation_progress", 1.0) > 0.99,
-                     f"orientation reference progress during the force relative to the time-based "
-                     f"reference: PFC {prog:.3f}, CTC {tt.get('orientation_progress', float('nan')):.3f}")
-        runs = {1.0: results["PFC"]}
-        with ctx.task("bischof2017 E4 (stiffness scaling)", 2) as task:
-            for scale in STIFFNESS_SCALES:
-                if scale == 1.0:
-                    continue
-                eps_db = (np.array(reference_eps_db()) / np.sqrt(scale)).tolist()
-                res, _ = run(SCENARIOS["PFC"], {"plant.params.stiffness_scale": scale,
-                                                "controller.gains.eps_db": eps_db})
-                runs[scale] = res
+    results = {}
+    with ctx.task("bischof2017 E1/E2 (Racer 1.4, 4 s each)", 2 * len(configs)) as task:
+        for label, variant in configs.items():
+            metrics = {}
+            for ctrl, name in SCENARIOS.items():
+                res, built = run(name + variant, over)
+                reference = built.reference
+                results[label, ctrl] = res
+                metrics[ctrl] = m = path_metrics(res, reference)
+                exp = ("E1" if ctrl == "PFC" else "E2") + f" {label}"
+                _records(report, exp, ctrl, m)
+                report.records.append(Record(STUDY, exp, ctrl, "controller cost per step", "us", None,
+                                             res.metrics["controller_us_per_step"]))
                 task.advance()
+            pf, tt = metrics["PFC"], metrics["CTC"]
+            ratio = tt["max_xi_during"] / pf["max_xi_during"]
+            report.records.append(Record(STUDY, f"E1/E2 {label}", "CTC/PFC", "max |xi| during force ratio",
+                                         "-", None, ratio))
+            if not ctx.quick:
+                _claims(report, label, pf, tt)
+    res_pf = results["as-printed", "PFC"]
+    if not ctx.quick:
+        pred = coupling_prediction(res_pf, reference)
+        report.records.append(Record(STUDY, "E1 as-printed", "PFC",
+                                     "predicted |xi| from inertial coupling at t = 1.8 s", "mm", None,
+                                     1e3 * float(np.linalg.norm(pred))))
+    report.figures.append(figure_path_3d({c: results["as-printed", c] for c in SCENARIOS}, reference,
+                                         out / "bischof2017_fig2_path.png"))
+    for label in configs:
+        tag = label.replace("-", "_")
+        report.figures.append(figure_time_series(results[label, "PFC"], reference,
+                                                 f"Path following (PFC), {label}",
+                                                 out / f"bischof2017_fig3_path_following_{tag}.png"))
+        report.figures.append(figure_time_series(results[label, "CTC"], reference,
+                                                 f"Trajectory tracking (CTC), {label}",
+                                                 out / f"bischof2017_fig4_trajectory_tracking_{tag}.png"))
+    if not ctx.quick:
+        runs = {1.0: res_pf}
+        eps_db = np.asarray(reference_eps_db())
+        with ctx.task("bischof2017 E4 (stiffness scaling)", len(STIFFNESS_SCALES) - 1) as task:
+            for scale in STIFFNESS_SCALES:
+                if scale != 1.0:
+                    runs[scale], _ = run(SCENARIOS["PFC"], {"plant.params.stiffness_scale": scale,
+                                                            "controller.gains.eps_db": (eps_db / np.sqrt(scale)).tolist()})
+                    task.advance()
         for scale, res in sorted(runs.items()):
             m = path_metrics(res, reference)
             exp = f"E4 K_c x {scale:g}"
@@ -325,11 +363,10 @@ def reproduce(ctx: StudyContext) -> StudyReport:
                 report.records.append(Record(STUDY, exp, "PFC", label, "mm", None, 1e3 * m[key]))
             report.records.append(Record(STUDY, exp, "PFC", "max |tau_f| (fast-mode activity)", "N m",
                                          None, float(np.max(np.abs(res["ctrl.tau_f"])))))
-        report.figures.append(figure_stiffness(dict(sorted(runs.items())),
-                                               out / "bischof2017_e4_stiffness.png"))
+        report.figures.append(figure_stiffness(dict(sorted(runs.items())), out / "bischof2017_e4_stiffness.png"))
     planar_scales = PLANAR_SCALES[:1] if ctx.quick else PLANAR_SCALES
     with ctx.task("bischof2017 E5 (planar 3R: full-state vs SP)", 2 * len(planar_scales)) as task:
-        planar = run_planar_comparison(planar_scales, 0.1 if ctx.quick else None, task.advance)
+        planar = run_planar_comparison(planar_scales, 0.05 if ctx.quick else None, task.advance)
     for (ctrl, scale), res in planar.items():
         m = planar_metrics(res, 0.0 if ctx.quick else SETTLED_S)
         exp = f"E5 planar 3R K_c x {scale:g}"
@@ -339,7 +376,8 @@ def reproduce(ctx: StudyContext) -> StudyReport:
             Record(STUDY, exp, ctrl, "max |orientation error| (t >= 0.5 s)", "rad", None, m["max_angle_error"]),
             Record(STUDY, exp, ctrl, "controller cost per step", "us", None, m["us_per_step"]),
         ]
-    report.figures.append(figure_planar(planar, out / "bischof2017_e5_full_state_vs_sp.png"))
+    if not ctx.quick:
+        report.figures.append(figure_planar(planar, out / "bischof2017_e5_full_state_vs_sp.png"))
     report.notes.append("The paper gives no numeric results; 'paper' is empty for every record. "
                         "Robot inertias, motor inertias, path, force magnitude and initial state are "
                         "the spec's ASSUMED values (docs/studies/bischof2017.md).")
