@@ -53,7 +53,7 @@ def main():
     for label, model in (("linear", LinearFlexarm()), ("nonlinear", FlexibleForearm())):
         for solver in ("time", "fft"):
             inv = BoundedInverse(model, solver)
-            dt_s, traj = best_of(lambda: inv.solve(yd, 0.0, window, DT))
+            dt_s, traj = best_of(lambda inv=inv: inv.solve(yd, 0.0, window, DT))
             it = traj.iterations
             print(f"{label:<14} {solver:<9} {it:>4d} {1e3 * dt_s:9.1f} {1e3 * dt_s / it:8.1f} "
                   f"{1e6 * dt_s / t.size:9.2f} {dt_s / TARGET_S:9.3f}")

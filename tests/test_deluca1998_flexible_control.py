@@ -1,4 +1,7 @@
-"""Closed-loop tip tracking on the FLEXARM: state-trajectory regulator vs joint-level tracking (spec T6, T9)."""
+"""Closed-loop tip tracking on the FLEXARM: state-trajectory regulator vs joint-level tracking.
+
+Spec deluca1998-flexible-link-tip-tracking.md, tests T6 and T9.
+"""
 
 import numpy as np
 import pytest
@@ -102,7 +105,7 @@ def test_regulator_recovers_from_a_perturbed_initial_state(beam, beam_traj):
     # decays: the envelope over successive 0.5 s windows shrinks monotonically, and by more
     # than the slowest closed-loop pole alone (-1.87 rad/s over 2.5 s: 1e-2) over the run
     env = [e[i:i + 500].max() for i in range(0, 3000, 500)]
-    assert all(b < a for a, b in zip(env, env[1:]))
+    assert all(b < a for a, b in zip(env, env[1:], strict=False))
     assert env[-1] < 1e-2 * env[0]
     assert e[-100:].max() < 1e-4
 

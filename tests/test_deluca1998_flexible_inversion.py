@@ -1,4 +1,7 @@
-"""Bounded stable inversion of the FLEXARM tip output (spec deluca1998-flexible-link-tip-tracking.md, T2-T8, T10)."""
+"""Bounded stable inversion of the FLEXARM tip output.
+
+Spec deluca1998-flexible-link-tip-tracking.md, tests T2-T8 and T10.
+"""
 
 import numpy as np
 import pytest
@@ -114,7 +117,7 @@ def _zero_dynamics_residual(model, traj):
     Q = np.hstack([traj.theta, traj.delta])[k]
     dQ = np.hstack([traj.dtheta, traj.ddelta])[k]
     res, scale = [], 0.0
-    for i, (q, dq) in enumerate(zip(Q, dQ)):
+    for i, (q, dq) in enumerate(zip(Q, dQ, strict=True)):
         B = model.mass_matrix(q)
         h = model.nonlinear_terms(q, dq)
         Jy = model.tip_output_matrix()
@@ -156,7 +159,7 @@ def test_output_of_the_state_trajectory_is_the_desired_tip_exactly(lin, lin_traj
 
 
 def test_torque_starts_before_the_motion_and_decays_with_the_slowest_unstable_zero(lin_traj):
-    """Pre-actuation decays like exp(-28.44 |t|) (spec Sect. 3.2 and T10), post-actuation like exp(-22.47 t)."""
+    """Pre-actuation decays like exp(-28.44 |t|), post-actuation like exp(-22.47 t) (spec 3.2, T10)."""
     t = lin_traj.t - PRE
     tau = np.abs(lin_traj.tau).max(axis=1)
     assert tau[np.searchsorted(t, -0.2)] > 1e-3  # spec: ~6e-3 N m at t = -0.2 s

@@ -385,7 +385,7 @@ class BoundedInverse:
         if f is not None:
             return f(Q, dQ)
         return (np.stack([self.model.mass_matrix(q) for q in Q]),
-                np.stack([self.model.nonlinear_terms(q, dq) for q, dq in zip(Q, dQ)]))
+                np.stack([self.model.nonlinear_terms(q, dq) for q, dq in zip(Q, dQ, strict=True)]))
 
     def _configuration(self, y, dy, delta, ddelta):
         Q = np.hstack([y - delta @ self.J_y.T, delta])
@@ -494,7 +494,7 @@ class BoundedInverse:
             if change <= self.tol:
                 break
         if not history[-1] <= self.tol:
-            ratios = [b / a for a, b in zip(history, history[1:]) if a > 0]
+            ratios = [b / a for a, b in zip(history, history[1:], strict=False) if a > 0]
             raise InversionNotConvergedError(
                 f"link-deformation iteration did not converge in {len(history)} iterations "
                 f"(last correction {history[-1]:.3g}, tol {self.tol:g}; contraction ratios "

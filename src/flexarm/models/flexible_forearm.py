@@ -30,7 +30,6 @@ from flexarm.models.base import Plant
 from flexarm.models.flexible_link import FlexibleArmParameters, FlexibleLink, FlexibleLinkArm, _mass_bias
 from flexarm.registry import register_robot
 
-
 # ----------------------------------------------------------------------------------------
 # Pinned (unconstrained) modes of a uniform beam on a hub with inertia
 # ----------------------------------------------------------------------------------------
@@ -96,7 +95,7 @@ class PinnedHubModes:
         roots = []
         grid = np.linspace(0.5, 3.5 * (self.n_modes + 1), 400 * (self.n_modes + 1))
         vals = [det(z) for z in grid]
-        for z0, z1, v0, v1 in zip(grid, grid[1:], vals, vals[1:]):
+        for z0, z1, v0, v1 in zip(grid, grid[1:], vals, vals[1:], strict=False):
             if len(roots) == self.n_modes:
                 break
             if v0 * v1 < 0:
@@ -212,11 +211,6 @@ class FlexibleArmPlant(Plant):
         self.input_labels = ("tau1", "tau2")
         self.disturbance_labels = ("w1", "w2")
 
-    def dynamics_terms_batch(self, Q, dQ):
-        """``(B, n)`` at many configurations, shapes (N, 2+m, 2+m) and (N, 2+m)."""
-        return (np.stack([self.mass_matrix(q) for q in Q]),
-                np.stack([self.nonlinear_terms(q, dq) for q, dq in zip(Q, dQ)]))
-
     def acceleration(self, q, dq, tau):
         """``ddq`` of (1.3) for joint torques ``tau`` (N m), shape (n + m,)."""
         n = self.n_joints
@@ -282,7 +276,7 @@ class FlexibleArmPlant(Plant):
         m = self.n_modes
         parts = [np.asarray(theta, float), np.zeros(m) if delta is None else np.asarray(delta, float),
                  np.asarray(dtheta, float), np.zeros(m) if ddelta is None else np.asarray(ddelta, float)]
-        for name, arr, size in zip(("theta", "delta", "dtheta", "ddelta"), parts, (2, m, 2, m)):
+        for name, arr, size in zip(("theta", "delta", "dtheta", "ddelta"), parts, (2, m, 2, m), strict=True):
             if arr.shape != (size,):
                 raise ShapeError(f"initial_state.{name}: expected shape ({size},), got {arr.shape}")
         return np.concatenate(parts)
@@ -389,7 +383,7 @@ class LinearFlexarm(FlexibleArmPlant):
     def tip_output_matrix(self):
         return self._Jy.copy()
 
-    def with_parameters(self, **changes) -> "LinearFlexarm":
+    def with_parameters(self, **changes) -> LinearFlexarm:
         """A copy with some parameters changed (e.g. a payload or stiffness error)."""
         from dataclasses import replace
 
@@ -531,7 +525,7 @@ class FlexibleForearm(FlexibleArmPlant):
         self._Jy[1] = p.output_alpha * self.phi_e / p.l2 - self.dphi0
         self._labels()
 
-    def with_parameters(self, **changes) -> "FlexibleForearm":
+    def with_parameters(self, **changes) -> FlexibleForearm:
         """A copy with some parameters changed (payload, EI, ...)."""
         from dataclasses import replace
 

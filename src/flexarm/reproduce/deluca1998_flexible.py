@@ -55,9 +55,17 @@ def run(name: str, overrides: dict | None = None):
     sc = load_scenario(name, overrides)
     b = build(sc)
     try:
-        res = simulate(b.plant, b.controller, b.reference, sc.simulation.duration_s, b.x0,
-                       sensors=b.sensors, actuators=b.actuators, tracked_output=sc.metrics.output,
-                       meta={"scenario": sc.name, "study": STUDY})
+        res = simulate(
+            b.plant,
+            b.controller,
+            b.reference,
+            sc.simulation.duration_s,
+            b.x0,
+            sensors=b.sensors,
+            actuators=b.actuators,
+            tracked_output=sc.metrics.output,
+            meta={"scenario": sc.name, "study": STUDY},
+        )
         return res, b, None
     except DivergenceError as exc:
         return exc.partial, b, exc.t
@@ -69,9 +77,18 @@ def tip_signals(res, built) -> dict:
     yd = ref.sample(res.t, 0)[:, 0]
     tip = res["tip"]
     e = yd - tip
-    p_err = np.array([np.linalg.norm(plant.tip_position(a) - plant.tip_position(b)) for a, b in zip(tip, yd)])
-    return {"t": res.t, "e": e, "p_err": p_err, "tip": tip, "yd": yd,
-            "deflection": plant.l2 * (tip[:, 1] - res["theta"][:, 1]), "u": res["u"]}
+    p_err = np.array(
+        [np.linalg.norm(plant.tip_position(a) - plant.tip_position(b)) for a, b in zip(tip, yd, strict=True)]
+    )
+    return {
+        "t": res.t,
+        "e": e,
+        "p_err": p_err,
+        "tip": tip,
+        "yd": yd,
+        "deflection": plant.l2 * (tip[:, 1] - res["theta"][:, 1]),
+        "u": res["u"],
+    }
 
 
 def _summary(report, exp, ctrl, sig, diverged_at=None, settled=True):
@@ -80,11 +97,13 @@ def _summary(report, exp, ctrl, sig, diverged_at=None, settled=True):
     The residual vibration is the tip deflection from the hub line over the last
     ``RESIDUAL_WINDOW_S`` of the run, i.e. after the motion and its post-actuation.
     """
-    recs = [("max tip angle error", "rad", float(np.abs(sig["e"]).max())),
-            ("RMS tip angle error", "rad", float(np.sqrt(np.mean(np.sum(sig["e"] ** 2, axis=1) / 2)))),
-            ("max tip position error", "mm", 1e3 * float(sig["p_err"].max())),
-            ("max |tau_1|", "N m", float(np.abs(sig["u"][:, 0]).max())),
-            ("max |tau_2|", "N m", float(np.abs(sig["u"][:, 1]).max()))]
+    recs = [
+        ("max tip angle error", "rad", float(np.abs(sig["e"]).max())),
+        ("RMS tip angle error", "rad", float(np.sqrt(np.mean(np.sum(sig["e"] ** 2, axis=1) / 2)))),
+        ("max tip position error", "mm", 1e3 * float(sig["p_err"].max())),
+        ("max |tau_1|", "N m", float(np.abs(sig["u"][:, 0]).max())),
+        ("max |tau_2|", "N m", float(np.abs(sig["u"][:, 1]).max())),
+    ]
     if settled and diverged_at is None:
         last = sig["t"] >= sig["t"][-1] - RESIDUAL_WINDOW_S
         recs.append((RESIDUAL, "mm", 1e3 * float(np.abs(sig["deflection"][last]).max())))
@@ -104,8 +123,11 @@ def _shade(ax, t0=0.0, t1=MOTION_S):
 def figure_rest_to_rest(sigs: dict, path):
     """Tip angle, tip deflection and torques vs time from motion start; grey: pre/post-actuation."""
     fig, axes = plt.subplots(4, 1, figsize=(7.5, 10), sharex=True)
-    styles = {"regulator": dict(color="C0"), "joint PD": dict(color="C3", ls="--"),
-              "causal inversion": dict(color="C2", ls=":")}
+    styles = {
+        "regulator": dict(color="C0"),
+        "joint PD": dict(color="C3", ls="--"),
+        "causal inversion": dict(color="C2", ls=":"),
+    }
     first = next(iter(sigs.values()))
     t_ref = first["t"] - MOTION_START_S
     for j, ax in enumerate(axes[:2]):
@@ -118,8 +140,13 @@ def figure_rest_to_rest(sigs: dict, path):
     for name, s in sigs.items():
         axes[2].plot(s["t"] - MOTION_START_S, 1e3 * s["deflection"], label=name, **styles[name])
         for j, lw in ((0, 1.4), (1, 0.9)):
-            axes[3].plot(s["t"] - MOTION_START_S, s["u"][:, j], lw=lw,
-                         label=f"{name} $\\tau_{j + 1}$", **{k: v for k, v in styles[name].items()})
+            axes[3].plot(
+                s["t"] - MOTION_START_S,
+                s["u"][:, j],
+                lw=lw,
+                label=f"{name} $\\tau_{j + 1}$",
+                **{k: v for k, v in styles[name].items()},
+            )
     axes[2].set_ylabel("tip deflection from hub line\n$l_2 (y_2 - \\theta_2)$ [mm]")
     bounded = [s for name, s in sigs.items() if name != "causal inversion"]
     lim = 1.15e3 * max(np.abs(s["deflection"]).max() for s in bounded)
@@ -191,10 +218,18 @@ def figure_preactuation(traj_lin, rates, path):
 def figure_explosion(t, delta_causal, traj_lin, sigma, path):
     fig, ax = plt.subplots(figsize=(7.5, 3.8))
     ax.semilogy(t, np.maximum(delta_causal, 1e-12), label="causal inversion, $\\max|\\delta|$")
-    ax.semilogy(traj_lin.t - MOTION_START_S, np.maximum(np.abs(traj_lin.delta).max(axis=1), 1e-12),
-                label="bounded inverse, $\\max|\\delta_d|$")
-    ax.semilogy(t, delta_causal[np.searchsorted(t, 0.5)] * np.exp(sigma * (t - 0.5)), "k--", lw=1,
-                label=f"exp({sigma:.2f} t), largest unstable zero")
+    ax.semilogy(
+        traj_lin.t - MOTION_START_S,
+        np.maximum(np.abs(traj_lin.delta).max(axis=1), 1e-12),
+        label="bounded inverse, $\\max|\\delta_d|$",
+    )
+    ax.semilogy(
+        t,
+        delta_causal[np.searchsorted(t, 0.5)] * np.exp(sigma * (t - 0.5)),
+        "k--",
+        lw=1,
+        label=f"exp({sigma:.2f} t), largest unstable zero",
+    )
     ax.set_ylim(1e-8, 1e18)
     ax.set_xlabel("time from motion start [s]")
     ax.set_ylabel("modal deformation [1]")
@@ -210,7 +245,9 @@ def figure_explosion(t, delta_causal, traj_lin, sigma, path):
 def figure_periodic(sigs, path):
     fig, axes = plt.subplots(3, 1, figsize=(7.5, 7.5), sharex=True)
     first = next(iter(sigs.values()))
-    axes[0].plot(first["t"], np.degrees(first["yd"][:, 1]), color="k", lw=2.5, alpha=0.35, label="desired $y_{2d}$")
+    axes[0].plot(
+        first["t"], np.degrees(first["yd"][:, 1]), color="k", lw=2.5, alpha=0.35, label="desired $y_{2d}$"
+    )
     for name, s in sigs.items():
         axes[0].plot(s["t"], np.degrees(s["tip"][:, 1]), label=name)
         axes[1].semilogy(s["t"], np.maximum(1e3 * s["p_err"], 1e-9), label=name)
@@ -236,27 +273,73 @@ def linear_model_checks(report):
     lin = LinearFlexarm()
     zd = zero_dynamics(lin, np.zeros(4))
     for k, z in enumerate(np.sort(zd.eigenvalues.real)):
-        report.records.append(Record(STUDY, "E5 linear model", "-", f"tip zero {k + 1}", "rad/s", None, float(z)))
+        report.records.append(
+            Record(STUDY, "E5 linear model", "-", f"tip zero {k + 1}", "rad/s", None, float(z))
+        )
     ref = PolynomialRestToRest([0, 0], [np.pi / 4, np.pi / 4], 1.0, t0_s=MOTION_START_S)
     traj = BoundedInverse(lin).solve(ref, 0.0, MOTION_START_S + 2.0, 1e-3)
     for j in range(2):
-        report.records.append(Record(STUDY, "E5 linear model, T = 1 s", "bounded inverse",
-                                     f"max |delta_{j + 1}|", "1", None, float(np.abs(traj.delta[:, j]).max())))
-        report.records.append(Record(STUDY, "E5 linear model, T = 1 s", "bounded inverse",
-                                     f"max |tau_{j + 1}|", "N m", None, float(np.abs(traj.tau[:, j]).max())))
+        report.records.append(
+            Record(
+                STUDY,
+                "E5 linear model, T = 1 s",
+                "bounded inverse",
+                f"max |delta_{j + 1}|",
+                "1",
+                None,
+                float(np.abs(traj.delta[:, j]).max()),
+            )
+        )
+        report.records.append(
+            Record(
+                STUDY,
+                "E5 linear model, T = 1 s",
+                "bounded inverse",
+                f"max |tau_{j + 1}|",
+                "N m",
+                None,
+                float(np.abs(traj.tau[:, j]).max()),
+            )
+        )
     t = traj.t - MOTION_START_S
     tau = np.abs(traj.tau).max(axis=1)
     pre, post = (t > -0.8) & (t < -0.3), (t > 1.3) & (t < 1.8)
     slope_pre = float(np.polyfit(t[pre], np.log(tau[pre]), 1)[0])
     slope_post = float(-np.polyfit(t[post], np.log(tau[post]), 1)[0])
-    report.records.append(Record(STUDY, "E5 linear model, T = 1 s", "bounded inverse",
-                                 "pre-actuation decay rate", "1/s", None, slope_pre))
-    report.records.append(Record(STUDY, "E5 linear model, T = 1 s", "bounded inverse",
-                                 "post-actuation decay rate", "1/s", None, slope_post))
+    report.records.append(
+        Record(
+            STUDY,
+            "E5 linear model, T = 1 s",
+            "bounded inverse",
+            "pre-actuation decay rate",
+            "1/s",
+            None,
+            slope_pre,
+        )
+    )
+    report.records.append(
+        Record(
+            STUDY,
+            "E5 linear model, T = 1 s",
+            "bounded inverse",
+            "post-actuation decay rate",
+            "1/s",
+            None,
+            slope_post,
+        )
+    )
     fft = BoundedInverse(lin, "fft").solve(ref, 0.0, MOTION_START_S + 2.0, 1e-3)
-    report.records.append(Record(STUDY, "E5 linear model, T = 1 s", "time vs FFT inverse",
-                                 "max |delta| gap / max |delta|", "-", None,
-                                 float(np.abs(traj.delta - fft.delta).max() / np.abs(fft.delta).max())))
+    report.records.append(
+        Record(
+            STUDY,
+            "E5 linear model, T = 1 s",
+            "time vs FFT inverse",
+            "max |delta| gap / max |delta|",
+            "-",
+            None,
+            float(np.abs(traj.delta - fft.delta).max() / np.abs(fft.delta).max()),
+        )
+    )
     # causal inversion run feedforward-only on the same reference
     ref0 = PolynomialRestToRest([0, 0], [np.pi / 4, np.pi / 4], 1.0, t0_s=0.0)
     ctrl = CausalTipInversion(lin, 1e-3)
@@ -268,16 +351,39 @@ def linear_model_checks(report):
         dc[k] = np.abs(ctrl.log()["delta_internal"]).max()
     fit = (tc > 0.4) & (tc < 0.9)
     sigma = float(np.polyfit(tc[fit], np.log(dc[fit]), 1)[0])
-    report.records.append(Record(STUDY, "E5 linear model, T = 1 s", "causal inversion",
-                                 "growth rate of |delta|", "1/s", None, sigma))
-    report.records.append(Record(STUDY, "E5 linear model, T = 1 s", "causal inversion",
-                                 "max |delta| at t = 1 s", "1", None, float(dc[-1])))
-    report.claim("causal inversion of the tip output diverges (control explosion)",
-                 dc[-1] > 1e10 and abs(sigma / zd.eigenvalues.real.max() - 1) < 0.05,
-                 f"|delta| grows at {sigma:.2f} 1/s (largest unstable zero {zd.eigenvalues.real.max():.2f}) "
-                 f"to {dc[-1]:.2g} at 1 s")
-    return {"traj": traj, "rates": (zd.slowest_unstable_rate, zd.slowest_stable_rate),
-            "causal": (tc, dc, sigma)}
+    report.records.append(
+        Record(
+            STUDY,
+            "E5 linear model, T = 1 s",
+            "causal inversion",
+            "growth rate of |delta|",
+            "1/s",
+            None,
+            sigma,
+        )
+    )
+    report.records.append(
+        Record(
+            STUDY,
+            "E5 linear model, T = 1 s",
+            "causal inversion",
+            "max |delta| at t = 1 s",
+            "1",
+            None,
+            float(dc[-1]),
+        )
+    )
+    report.claim(
+        "causal inversion of the tip output diverges (control explosion)",
+        dc[-1] > 1e10 and abs(sigma / zd.eigenvalues.real.max() - 1) < 0.05,
+        f"|delta| grows at {sigma:.2f} 1/s (largest unstable zero {zd.eigenvalues.real.max():.2f}) "
+        f"to {dc[-1]:.2g} at 1 s",
+    )
+    return {
+        "traj": traj,
+        "rates": (zd.slowest_unstable_rate, zd.slowest_stable_rate),
+        "causal": (tc, dc, sigma),
+    }
 
 
 @register_study(STUDY, title=TITLE, spec="deluca1998-flexible-link-tip-tracking.md")
@@ -301,26 +407,38 @@ def reproduce(ctx: StudyContext) -> StudyReport:
     report.figures.append(figure_errors(sigs, out / "deluca1998_flexible_tip_error.png"))
     reg, pd = stats["regulator"], stats["joint PD"]
     ratio = reg["RMS tip angle error"] / pd["RMS tip angle error"]
-    report.records.append(Record(STUDY, "E1 rest-to-rest", "regulator / joint PD", "RMS tip error ratio", "-",
-                                 None, ratio))
-    report.claim("joint-level tracking: the tip deflects during the motion and keeps vibrating after it",
-                 pd[RESIDUAL] > 10 * reg[RESIDUAL] and pd[RESIDUAL] > 1.0,
-                 f"residual deflection {pd[RESIDUAL]:.2f} mm (regulator {reg[RESIDUAL]:.1e} mm) 0.5-1 s after "
-                 "the motion; the ringing is at the slow joint-PD pair (~0.4 Hz), not at the 4.7 Hz first "
-                 "mode the spec expects (docs/studies/deluca1998-flexible.md)")
-    report.claim(f"bounded feedforward + state regulator: tip RMS <= {BAND_EXACT:g} x joint-level (exact model)",
-                 ratio <= BAND_EXACT, f"ratio {ratio:.2e}; max tip error {reg['max tip position error']:.4f} mm")
+    report.records.append(
+        Record(STUDY, "E1 rest-to-rest", "regulator / joint PD", "RMS tip error ratio", "-", None, ratio)
+    )
+    report.claim(
+        "joint-level tracking: the tip deflects during the motion and keeps vibrating after it",
+        pd[RESIDUAL] > 10 * reg[RESIDUAL] and pd[RESIDUAL] > 1.0,
+        f"residual deflection {pd[RESIDUAL]:.2f} mm (regulator {reg[RESIDUAL]:.1e} mm) 0.5-1 s after "
+        "the motion; the ringing is at the slow joint-PD pair (~0.4 Hz), not at the 4.7 Hz first "
+        "mode the spec expects (docs/studies/deluca1998-flexible.md)",
+    )
+    report.claim(
+        f"bounded feedforward + state regulator: tip RMS <= {BAND_EXACT:g} x joint-level (exact model)",
+        ratio <= BAND_EXACT,
+        f"ratio {ratio:.2e}; max tip error {reg['max tip position error']:.4f} mm",
+    )
     lin = linear_model_checks(report)
-    report.figures.append(figure_preactuation(lin["traj"], lin["rates"], out / "deluca1998_flexible_preactuation.png"))
+    report.figures.append(
+        figure_preactuation(lin["traj"], lin["rates"], out / "deluca1998_flexible_preactuation.png")
+    )
     tc, dc, sigma = lin["causal"]
-    report.figures.append(figure_explosion(tc, dc, lin["traj"], sigma, out / "deluca1998_flexible_explosion.png"))
+    report.figures.append(
+        figure_explosion(tc, dc, lin["traj"], sigma, out / "deluca1998_flexible_explosion.png")
+    )
     if not ctx.quick:
         _model_errors(ctx, report)
         _no_preactuation(report)
         _periodic(ctx, report, out)
-    report.notes.append("No numbers of the chapter's FLEXARM experiments could be retrieved: 'paper' is empty for "
-                        "every record; E1-E4 use the nonlinear 'flexarm-uniform-beam' set, E5 the "
-                        "'flexarm-linear-as-published' set (spec Sect. 3.1).")
+    report.notes.append(
+        "No numbers of the chapter's FLEXARM experiments could be retrieved: 'paper' is empty for "
+        "every record; E1-E4 use the nonlinear 'flexarm-uniform-beam' set, E5 the "
+        "'flexarm-linear-as-published' set (spec Sect. 3.1)."
+    )
     return report
 
 
@@ -329,23 +447,43 @@ def _model_errors(ctx, report):
     with ctx.task("deluca1998-flexible E2 (model errors)", 4) as task:
         for exp, variant in pairs:
             rms = {}
-            for ctrl, scen in (("regulator", f"{REST}:{variant}"), ("joint PD", f"{REST}:{variant}_joint_pd")):
+            for ctrl, scen in (
+                ("regulator", f"{REST}:{variant}"),
+                ("joint PD", f"{REST}:{variant}_joint_pd"),
+            ):
                 res, b, t_div = run(scen)
                 sig = tip_signals(res, b)
                 rms[ctrl] = _summary(report, exp, ctrl, sig, t_div)
                 if ctrl == "regulator":
                     tail = sig["t"] > sig["t"][-1] - 0.3
-                    report.records.append(Record(STUDY, exp, ctrl, "tip error, last 0.3 s", "rad", None,
-                                                 float(np.abs(sig["e"][tail]).max())))
+                    report.records.append(
+                        Record(
+                            STUDY,
+                            exp,
+                            ctrl,
+                            "tip error, last 0.3 s",
+                            "rad",
+                            None,
+                            float(np.abs(sig["e"][tail]).max()),
+                        )
+                    )
                 task.advance()
             ratio = rms["regulator"]["RMS tip angle error"] / rms["joint PD"]["RMS tip angle error"]
-            report.records.append(Record(STUDY, exp, "regulator / joint PD", "RMS tip error ratio", "-", None, ratio))
+            report.records.append(
+                Record(STUDY, exp, "regulator / joint PD", "RMS tip error ratio", "-", None, ratio)
+            )
             if variant == "mismatch":
-                report.claim(f"under 10 % EI/rho mismatch: tip RMS <= {BAND_MISMATCH:g} x joint-level",
-                             ratio <= BAND_MISMATCH, f"ratio {ratio:.3f}")
+                report.claim(
+                    f"under 10 % EI/rho mismatch: tip RMS <= {BAND_MISMATCH:g} x joint-level",
+                    ratio <= BAND_MISMATCH,
+                    f"ratio {ratio:.3f}",
+                )
             else:
-                report.claim("with an unmodelled payload (10 % of m2) the regulator still beats joint-level tracking",
-                             ratio < 1.0, f"ratio {ratio:.3f} (spec gives no band for payload errors)")
+                report.claim(
+                    "with an unmodelled payload (10 % of m2) the regulator still beats joint-level tracking",
+                    ratio < 1.0,
+                    f"ratio {ratio:.3f} (spec gives no band for payload errors)",
+                )
 
 
 def _no_preactuation(report):
@@ -354,10 +492,14 @@ def _no_preactuation(report):
     stats = _summary(report, "E3 no pre-actuation", "regulator", sig, settled=False)
     tail = sig["t"] > sig["t"][-1] - 0.3
     final = float(np.abs(sig["e"][tail]).max())
-    report.records.append(Record(STUDY, "E3 no pre-actuation", "regulator", "tip error, last 0.3 s", "rad", None, final))
-    report.claim("without pre-actuation tracking is asymptotic, not exact (a transient that decays)",
-                 stats["max tip angle error"] > 1e-4 and final < 0.1 * stats["max tip angle error"],
-                 f"max {stats['max tip angle error']:.2e} rad, last 0.3 s {final:.2e} rad")
+    report.records.append(
+        Record(STUDY, "E3 no pre-actuation", "regulator", "tip error, last 0.3 s", "rad", None, final)
+    )
+    report.claim(
+        "without pre-actuation tracking is asymptotic, not exact (a transient that decays)",
+        stats["max tip angle error"] > 1e-4 and final < 0.1 * stats["max tip angle error"],
+        f"max {stats['max tip angle error']:.2e} rad, last 0.3 s {final:.2e} rad",
+    )
 
 
 def _periodic(ctx, report, out):
@@ -366,21 +508,53 @@ def _periodic(ctx, report, out):
         for name, scen in (("regulator (harmonic)", PERIODIC), ("joint PD", f"{PERIODIC}:joint_pd")):
             res, b, t_div = run(scen)
             sigs[name] = tip_signals(res, b)
-            stats[name] = _summary(report, "E4 periodic go-and-return", name, sigs[name], t_div, settled=False)
+            stats[name] = _summary(
+                report, "E4 periodic go-and-return", name, sigs[name], t_div, settled=False
+            )
             task.advance()
     report.figures.append(figure_periodic(sigs, out / "deluca1998_flexible_periodic.png"))
     ratio = stats["regulator (harmonic)"]["RMS tip angle error"] / stats["joint PD"]["RMS tip angle error"]
-    report.records.append(Record(STUDY, "E4 periodic go-and-return", "regulator / joint PD", "RMS tip error ratio",
-                                 "-", None, ratio))
+    report.records.append(
+        Record(
+            STUDY,
+            "E4 periodic go-and-return",
+            "regulator / joint PD",
+            "RMS tip error ratio",
+            "-",
+            None,
+            ratio,
+        )
+    )
     sc = load_scenario(PERIODIC)
     b = build(sc)
     period = b.reference.period_s
     harm = BoundedInverse(b.plant, "harmonic").solve(b.reference, 0.0, period, sc.controller.period_s)
     time = BoundedInverse(b.plant, "time").solve(b.reference, 0.0, period, sc.controller.period_s)
     gap = float(np.abs(harm.delta - time.delta[:-1]).max() / np.abs(time.delta).max())
-    report.records.append(Record(STUDY, "E4 periodic go-and-return", "harmonic vs time-domain inverse",
-                                 "max |delta| gap / max |delta|", "-", None, gap))
-    report.records.append(Record(STUDY, "E4 periodic go-and-return", "time-domain inverse",
-                                 "fixed-point iterations", "-", None, float(time.iterations)))
-    report.claim("the three methods give practically the same state trajectory",
-                 gap < 1e-4, f"harmonic (C) vs time-domain (A/B) deformations differ by {gap:.1e} of the peak")
+    report.records.append(
+        Record(
+            STUDY,
+            "E4 periodic go-and-return",
+            "harmonic vs time-domain inverse",
+            "max |delta| gap / max |delta|",
+            "-",
+            None,
+            gap,
+        )
+    )
+    report.records.append(
+        Record(
+            STUDY,
+            "E4 periodic go-and-return",
+            "time-domain inverse",
+            "fixed-point iterations",
+            "-",
+            None,
+            float(time.iterations),
+        )
+    )
+    report.claim(
+        "the three methods give practically the same state trajectory",
+        gap < 1e-4,
+        f"harmonic (C) vs time-domain (A/B) deformations differ by {gap:.1e} of the peak",
+    )
