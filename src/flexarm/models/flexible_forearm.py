@@ -19,7 +19,7 @@ Two parameter sets (spec Sect. 3.1):
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numba import njit
@@ -27,6 +27,7 @@ from scipy.optimize import brentq
 
 from flexarm.errors import ParameterError, ShapeError, WorkspaceError
 from flexarm.models.base import Plant
+from flexarm.models.beam_modes import ClampedFreeModes
 from flexarm.models.flexible_link import FlexibleArmParameters, FlexibleLink, FlexibleLinkArm, _mass_bias
 from flexarm.registry import register_robot
 
@@ -385,8 +386,6 @@ class LinearFlexarm(FlexibleArmPlant):
 
     def with_parameters(self, **changes) -> LinearFlexarm:
         """A copy with some parameters changed (e.g. a payload or stiffness error)."""
-        from dataclasses import replace
-
         return LinearFlexarm(replace(self.params, **changes))
 
 
@@ -498,8 +497,6 @@ class FlexibleForearm(FlexibleArmPlant):
     """
 
     def __init__(self, params: FlexarmBeamParameters | None = None):
-        from flexarm.models.beam_modes import ClampedFreeModes
-
         self.params = p = params or FlexarmBeamParameters()
         self.n_modes = m = p.n_modes
         self.l1, self.l2 = p.l1, p.l2
@@ -527,8 +524,6 @@ class FlexibleForearm(FlexibleArmPlant):
 
     def with_parameters(self, **changes) -> FlexibleForearm:
         """A copy with some parameters changed (payload, EI, ...)."""
-        from dataclasses import replace
-
         return FlexibleForearm(replace(self.params, **changes))
 
     def mass_matrix(self, q):
