@@ -177,9 +177,9 @@ def _path_figure(name, spec, runs, path):
         errors[variant] = err
         ax_b.plot((t - t0) * 1e3, err * 1e6, color=COLORS[variant], lw=1, label=CONTROLLERS[variant])
     # zoom (as the paper's) on the corner, or on the PID's largest error on the circle
-    if corner:
+    window = np.abs(result.t[keep] - ref.t_vertices[1]) <= CORNER_WINDOW_S if corner else []
+    if np.any(window):
         k = int(np.argmin(np.abs(result.t[keep] - ref.t_vertices[1])))
-        window = np.abs(result.t[keep] - ref.t_vertices[1]) <= CORNER_WINDOW_S
         err_max = max(float(np.max(e[window])) for e in errors.values())
     else:
         k = int(np.argmax(errors["pid"]))
@@ -337,10 +337,37 @@ def _load_test(ctx, report, pfc_overrides):
         _record(report, "load_4kg", label, "peak |torque change|", "N m", None,
                 np.max(np.abs(res["u"][after] - before)))
         out[variant] = (peak, settle)
+    plant = built0.plant
+    for payload in (0.0, 4.0):
+        rate = pid_linearized_growth_rate(plant, payload, 500.0, 5000.0, 6.0)
+        _record(report, "load_4kg", "PID", f"linearized growth rate, payload {payload:g} kg", "1/s",
+                None, rate)
+    report.notes.append(
+        "PID with the 4 kg load: the continuous linearization at the centre has eigenvalues with "
+        f"real part {pid_linearized_growth_rate(plant, 4.0, 500.0, 5000.0, 6.0):+.2f} 1/s (unstable; "
+        "stable up to about 3 kg): the vertical mode's inertia exceeds K_d K_p / K_i = 0.6 kg m^2. "
+        "Over the paper's 1 s window the growth looks like a lightly damped oscillation.")
     png = ctx.out_dir / "vivas2005_load_4kg.png"
     _load_figure({v: runs[v] for v in COMPARED + ("pfc_paper",)}, t_step, q_d, png)
     report.figures.append(png)
     return out
+
+
+def pid_linearized_growth_rate(plant, payload_kg: float, kp: float, ki: float, kd: float) -> float:
+    """Largest real part (1/s) of the PID closed loop linearized at the pose of ``plant``'s centre.
+
+    Continuous-time, A(q_c) with the payload, viscous friction, gravity a constant:
+    A ddq + (K_d + F_v) dq + K_p q + K_i int q = 0. Positive means unstable.
+    """
+    kin = plant.kinematics
+    q = kin.igm(kin.centre)
+    J = kin.jacobian(kin.centre, q)
+    A = plant.dynamics_terms(q, np.zeros(4), J, np.zeros(4), payload_kg=payload_kg)[0]
+    A_inv = np.linalg.inv(A)
+    damping = kd * np.eye(4) + np.diag(plant.params.viscous)
+    z, eye = np.zeros((4, 4)), np.eye(4)
+    closed = np.block([[z, eye, z], [-kp * A_inv, -A_inv @ damping, -ki * A_inv], [eye, z, z]])
+    return float(np.max(np.linalg.eigvals(closed).real))
 
 
 @register_study(STUDY, title=TITLE, spec="vivas2005-pfc-h4-parallel-robot.md")
