@@ -387,10 +387,20 @@ class BoundedInverse:
         return (np.stack([self.model.mass_matrix(q) for q in Q]),
                 np.stack([self.model.nonlinear_terms(q, dq) for q, dq in zip(Q, dQ, strict=True)]))
 
-    def _configuration(self, y, dy, delta, ddelta):
+    def _on_output(self, yd, delta, ddelta):
+        """Configuration on ``y = y_d`` and the deformation accelerations of the full (1.6).
+
+        Returns ``(Q, dQ, B, nl, dddelta)`` on the grid.
+        """
+        n = self.n
+        y, dy, ddy = yd[:, 0], yd[:, 1], yd[:, 2]
         Q = np.hstack([y - delta @ self.J_y.T, delta])
         dQ = np.hstack([dy - ddelta @ self.J_y.T, ddelta])
-        return Q, dQ
+        B, nl = self._terms(Q, dQ)
+        B_dt = B[:, n:, :n]
+        M_z = B[:, n:, n:] - B_dt @ self.J_y
+        rhs = -np.einsum("kij,kj->ki", B_dt, ddy) - nl[:, n:] - ddelta @ self.D.T - delta @ self.K.T
+        return Q, dQ, B, nl, np.linalg.solve(M_z, rhs[..., None])[..., 0]
 
     # -- checks -----------------------------------------------------------------------------
     def _check_window(self, t, yd, zd):
@@ -463,8 +473,8 @@ class BoundedInverse:
             raise ShapeError(f"y_d samples: expected shape {(n_pts, 3, self.n)}, got {yd.shape}")
         if not np.all(np.isfinite(yd)):
             raise TrajectoryError("desired tip trajectory has non-finite samples")
-        y, dy, ddy = yd[:, 0], yd[:, 1], yd[:, 2]
-        theta_bar = y.mean(axis=0) if self.linearization is None else self.linearization
+        ddy = yd[:, 2]
+        theta_bar = yd[:, 0].mean(axis=0) if self.linearization is None else self.linearization
         zd = zero_dynamics(self.model, np.concatenate([theta_bar, np.zeros(self.m)]))
         _check_hyperbolic(zd)
         if not periodic:
@@ -476,15 +486,12 @@ class BoundedInverse:
         delta, ddelta = solver.solve(f0)
         history = []
         for _ in range(self.max_iter):
-            Q, dQ = self._configuration(y, dy, delta, ddelta)
-            B, nl = self._terms(Q, dQ)
+            # remainder (2.3) with the accelerations of the full equation (1.6), not of the split
+            _, _, B, nl, dddelta = self._on_output(yd, delta, ddelta)
             B_dt = B[:, n:, :n]
             M_z = B[:, n:, n:] - B_dt @ self.J_y
-            rhs = (-np.einsum("kij,kj->ki", B_dt, ddy) - nl[:, n:]
-                   - ddelta @ self.D.T - delta @ self.K.T)
-            dddelta = np.linalg.solve(M_z, rhs[..., None])[..., 0]  # full (1.6), not the split
             r = (np.einsum("kij,kj->ki", M_z0[None] - M_z, dddelta)
-                 + np.einsum("kij,kj->ki", B_dt0[None] - B_dt, ddy) - nl[:, n:])  # (2.3)
+                 + np.einsum("kij,kj->ki", B_dt0[None] - B_dt, ddy) - nl[:, n:])
             new_delta, new_ddelta = solver.solve(f0 + r)
             change = float(np.max(np.abs(new_delta - delta)))
             history.append(change)
@@ -503,12 +510,7 @@ class BoundedInverse:
                 history,
             )
         # final consistent state: accelerations from the full equation (1.6), torque from (1.7)
-        Q, dQ = self._configuration(y, dy, delta, ddelta)
-        B, nl = self._terms(Q, dQ)
-        B_dt = B[:, n:, :n]
-        M_z = B[:, n:, n:] - B_dt @ self.J_y
-        rhs = -np.einsum("kij,kj->ki", B_dt, ddy) - nl[:, n:] - ddelta @ self.D.T - delta @ self.K.T
-        dddelta = np.linalg.solve(M_z, rhs[..., None])[..., 0]
+        Q, dQ, B, nl, dddelta = self._on_output(yd, delta, ddelta)
         ddtheta = ddy - dddelta @ self.J_y.T
         tau = (np.einsum("kij,kj->ki", B[:, :n, :n], ddtheta)
                + np.einsum("kij,kj->ki", B[:, :n, n:], dddelta) + nl[:, :n])
