@@ -25,7 +25,7 @@ link and motor positions ``q`` and ``theta``.
 
 Sampled-data realization: the study's controller is continuous-time (spec O15). It runs
 here at a short sample period; its linear internal states (filter, observer) are
-propagated exactly with the measurement held over a period, the estimate by one
+propagated exactly with the measurement linear between samples, the estimate by one
 projected Euler step per period (see :mod:`flexarm.control.estimators`,
 :mod:`flexarm.control.adaptation`).
 """
@@ -159,7 +159,7 @@ class BoundedAdaptiveOFT(PositionFeedbackStateMixin, Controller):
         e = qd - q
         if not self._started:
             self.filter.reset(e)
-        xi = self.filter.output(e)
+        xi = self.filter.update(e)
         sat, p_hat = self.sat, self.p_hat
         if self.regressor_mode == "measured":
             y_1 = self.rigid.regressor(q, dqd - xi, dqd, ddqd)
@@ -181,11 +181,8 @@ class BoundedAdaptiveOFT(PositionFeedbackStateMixin, Controller):
             self.observer.reset(e, e_m)
             self._started = True
         eta = z_d - self.K * (theta - q)
-        eta_dot = self.observer.rate()
+        eta_dot = self.observer.update(e, e_m)
         u_f = self.kp_fast * sat(eta, self.k_eta) + self.kd_fast * sat(eta_dot, self.k_eta_dot)
-        # Advance the internal states to the next sample.
-        self.filter.advance(e)
-        self.observer.advance(e, e_m)
         if self.adapt:
             self.p_hat = self.adaptation.step(
                 p_hat, y_1.T @ (xi + self.epsilon * sat_e), self.period_s)

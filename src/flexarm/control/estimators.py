@@ -8,14 +8,16 @@ Two linear estimators of Liu & Huang 2018, section 4.5:
   ``x1_hat' = x2_hat + y1 (x1 - x1_hat)``, ``x2_hat' = y2 (x1 - x1_hat)``.
 
 Both are continuous-time in the study. Here they run inside a sampled controller:
-between samples the measured input is held (as the sample-and-hold of a digital
-controller does) and the estimator state is propagated by the *exact*
-discretization of its linear ODE over one period. This is stable for any period,
-including the observer gains that put poles near -9000 rad/s, and converges to the
-continuous-time estimator at first order in the period (tested).
+between two samples the measured input is taken linear (first-order hold) and the
+estimator state is propagated by the *exact* discretization of its linear ODE over the
+period. This is stable for any period, including the observer gains that put poles
+near -9000 rad/s, exact for piecewise-linear inputs and second-order accurate for
+smooth ones (tested). (A zero-order hold would lag the input by half a period, which
+the differentiator magnifies by ``upsilon / omega``.)
 
-Each estimator is used as ``output`` (read the estimate for the current sample),
-then ``advance`` (propagate to the next sample with the current input held).
+Each estimator is ``reset`` with the first sample, then updated at every sample
+with the current measurement: it propagates from the previous sample and returns
+the estimate at the current one (no one-sample lag).
 """
 
 from __future__ import annotations
@@ -44,6 +46,22 @@ def _check_period(period_s: float) -> float:
     return float(period_s)
 
 
+def first_order_hold_matrices(A: np.ndarray, B: np.ndarray, period_s: float):
+    """Exact discretization of ``z' = A z + B u`` with ``u`` linear between samples.
+
+    Returns ``(Phi, G0, G1)`` such that, for ``u(t_k + s) = u_k + (u_{k+1} - u_k) s / T``,
+    ``z_{k+1} = Phi z_k + G0 u_k + G1 (u_{k+1} - u_k)`` (from one matrix exponential of
+    the system augmented with the input ramp).
+    """
+    n = A.shape[0]
+    aug = np.zeros((n + 2, n + 2))
+    aug[:n, :n] = A
+    aug[:n, n] = B
+    aug[n, n + 1] = 1.0 / period_s
+    e = scipy.linalg.expm(aug * period_s)
+    return e[:n, :n], e[:n, n], e[:n, n + 1]
+
+
 class ApproximateDifferentiator:
     """Approximate differential filter, Liu & Huang 2018, Eqs. (63)-(65).
 
@@ -55,37 +73,48 @@ class ApproximateDifferentiator:
     upsilon : array_like, shape (n,)
         Filter bandwidths ``upsilon_i`` (the study's ``mu_i``, renamed, spec S4), rad/s.
     period_s : float
-        Sample period, s. The input is held over a period and ``r`` propagated exactly:
-        ``r <- a r + (a - 1) upsilon e`` with ``a = exp(-upsilon T)``.
+        Sample period, s. Between two samples ``e`` is taken linear and ``r`` is
+        propagated exactly (:func:`first_order_hold_matrices`), so the filter is exact
+        for piecewise-linear inputs and second-order accurate for smooth ones.
 
     Examples
     --------
     >>> f = ApproximateDifferentiator([100.0], period_s=1e-3)
     >>> f.reset(np.array([0.5]))          # r(0) = -U e(0): xi(0) = 0 (spec O18)
-    >>> f.output(np.array([0.5]))
+    >>> f.update(np.array([0.5]))         # first sample: no propagation
     array([0.])
+    >>> np.round(f.update(np.array([0.501])), 4)   # e rising at 1 rad/s
+    array([0.0952])
     """
 
     def __init__(self, upsilon, period_s: float):
         self.upsilon = positive_vector("upsilon", upsilon)
         self.period_s = _check_period(period_s)
         self.n = self.upsilon.size
-        a = np.exp(-self.upsilon * self.period_s)
-        self._a = a
-        self._b = (a - 1.0) * self.upsilon
+        # Per channel r' = -u r - u^2 e: scalar A = -u, B = -u^2.
+        mats = [first_order_hold_matrices(np.array([[-u]]), np.array([-u * u]), self.period_s)
+                for u in self.upsilon]
+        self._phi = np.array([m[0][0, 0] for m in mats])
+        self._g0 = np.array([m[1][0] for m in mats])
+        self._g1 = np.array([m[2][0] for m in mats])
         self.r = np.zeros(self.n)
+        self.e_prev = None
 
     def reset(self, e0: np.ndarray) -> None:
         """Start with ``xi(0) = 0``: ``r(0) = -U e(0)`` (spec O18), avoiding a ``U e(0)`` spike."""
-        self.r = -self.upsilon * np.asarray(e0, float)
+        self.e_prev = np.array(e0, float)
+        self.r = -self.upsilon * self.e_prev
+        self._fresh = True
 
-    def output(self, e: np.ndarray) -> np.ndarray:
-        """Filtered derivative ``xi = U e + r`` (Eq. (65)), shape (n,), units of e per s."""
+    def update(self, e: np.ndarray) -> np.ndarray:
+        """Propagate ``r' = -U xi`` (Eq. (64)) from the previous sample to ``e``; return
+        ``xi = U e + r`` (Eq. (65)), shape (n,), units of e per s."""
+        if self._fresh:
+            self._fresh = False
+        else:
+            self.r = self._phi * self.r + self._g0 * self.e_prev + self._g1 * (e - self.e_prev)
+        self.e_prev = np.array(e, float)
         return self.upsilon * e + self.r
-
-    def advance(self, e: np.ndarray) -> None:
-        """Propagate ``r' = -U xi`` (Eq. (64)) over one period with ``e`` held."""
-        self.r = self._a * self.r + self._b * e
 
 
 class HighGainObserver:
@@ -103,8 +132,8 @@ class HighGainObserver:
     y1, y2 : array_like, shape (m,) or scalar
         Diagonal observer gains (1/s and 1/s^2); scalars are broadcast to ``size``.
     period_s : float
-        Sample period, s; the state is propagated by the exact discretization of the
-        observer with ``x1`` held over the period.
+        Sample period, s; between samples ``x1`` is taken linear and the observer
+        propagated exactly (:func:`first_order_hold_matrices`).
     size : int, optional
         Number of channels m when ``y1`` and ``y2`` are scalars.
 
@@ -112,7 +141,7 @@ class HighGainObserver:
     --------
     >>> obs = HighGainObserver(100.0, 1000.0, period_s=1e-3, size=1)
     >>> np.round(np.sort(obs.poles().real), 2)     # the study's printed gains (spec C1)
-    array([-88.73, -11.27])
+    array([[-88.73, -11.27]])
     """
 
     def __init__(self, y1, y2, period_s: float, size: int | None = None):
@@ -124,16 +153,20 @@ class HighGainObserver:
         self.size = m
         # Per channel: z' = A z + B x1 with A = [[-y1, 1], [-y2, 0]], B = [y1, y2].
         phi = np.empty((m, 2, 2))
-        gam = np.empty((m, 2))
+        g0 = np.empty((m, 2))
+        g1 = np.empty((m, 2))
         for i in range(m):
             A = np.array([[-self.y1[i], 1.0], [-self.y2[i], 0.0]])
-            B = np.array([self.y1[i], self.y2[i]])
-            phi[i] = scipy.linalg.expm(A * self.period_s)
-            gam[i] = np.linalg.solve(A, (phi[i] - np.eye(2)) @ B)
-        self._phi = phi
-        self._gam = gam
+            phi[i], g0[i], g1[i] = first_order_hold_matrices(
+                A, np.array([self.y1[i], self.y2[i]]), self.period_s)
+        self._p00, self._p01 = phi[:, 0, 0].copy(), phi[:, 0, 1].copy()
+        self._p10, self._p11 = phi[:, 1, 0].copy(), phi[:, 1, 1].copy()
+        self._g0 = g0.T.copy()
+        self._g1 = g1.T.copy()
         self.x1_hat = np.zeros(m)
         self.x2_hat = np.zeros(m)
+        self.x1_prev = np.zeros(m)
+        self._fresh = True
 
     @classmethod
     def scaled(cls, c1, c2, omega: float, period_s: float, size: int | None = None):
@@ -152,13 +185,20 @@ class HighGainObserver:
         """Start from ``x1_hat = x1(0)`` and ``x2_hat = x2_0`` (default 0; spec O18)."""
         self.x1_hat = np.array(x1_0, float)
         self.x2_hat = np.zeros(self.size) if x2_0 is None else np.array(x2_0, float)
+        self.x1_prev = self.x1_hat.copy()
+        self._fresh = True
 
-    def advance(self, x1: np.ndarray) -> None:
-        """Propagate both estimates over one period with the measurement ``x1`` held."""
-        phi, gam = self._phi, self._gam
-        a, b = self.x1_hat, self.x2_hat
-        self.x1_hat = phi[:, 0, 0] * a + phi[:, 0, 1] * b + gam[:, 0] * x1
-        self.x2_hat = phi[:, 1, 0] * a + phi[:, 1, 1] * b + gam[:, 1] * x1
+    def update(self, x1: np.ndarray) -> np.ndarray:
+        """Propagate from the previous sample to the measurement ``x1``; return ``x2_hat``."""
+        if self._fresh:
+            self._fresh = False
+        else:
+            a, b, u0 = self.x1_hat, self.x2_hat, self.x1_prev
+            du = x1 - u0
+            self.x1_hat = self._p00 * a + self._p01 * b + self._g0[0] * u0 + self._g1[0] * du
+            self.x2_hat = self._p10 * a + self._p11 * b + self._g0[1] * u0 + self._g1[1] * du
+        self.x1_prev = np.array(x1, float)
+        return self.x2_hat
 
 
 class ElasticTorqueRateObserver:
@@ -192,17 +232,14 @@ class ElasticTorqueRateObserver:
         """Start from the first measurement with zero rate estimate (spec O18)."""
         self.observer.reset(np.concatenate([e, e_m]))
 
-    def rate(self) -> np.ndarray:
-        """``eta'_hat = K (x2_hat_m - x2_hat_e)`` (Eq. (75)), shape (n,), N m/s."""
-        x2 = self.observer.x2_hat
-        return self.stiffness * (x2[self.n:] - x2[:self.n])
-
-    def advance(self, e: np.ndarray, e_m: np.ndarray) -> None:
-        """Propagate with the current ``e`` and ``e_m`` held over one period."""
+    def update(self, e: np.ndarray, e_m: np.ndarray) -> np.ndarray:
+        """Propagate to the current ``e``, ``e_m``; return ``eta'_hat = K (x2_hat_m - x2_hat_e)``
+        (Eq. (75)), shape (n,), N m/s."""
         x1 = self._x1
         x1[:self.n] = e
         x1[self.n:] = e_m
-        self.observer.advance(x1)
+        x2 = self.observer.update(x1)
+        return self.stiffness * (x2[self.n:] - x2[:self.n])
 
 
 class PositionFeedbackStateMixin:
@@ -210,24 +247,25 @@ class PositionFeedbackStateMixin:
 
     For controllers with ``filter`` (:class:`ApproximateDifferentiator`), ``observer``
     (:class:`ElasticTorqueRateObserver`) and ``p_hat``; the vector is
-    ``[r, x1_hat, x2_hat, p_hat]``. Used to linearize a sampled closed loop and to
+    ``[r, e_prev, x1_hat, x2_hat, x1_prev, p_hat]`` (the previous inputs are states of the
+    first-order-hold discretization). Used to linearize a sampled closed loop and to
     restart a controller from a saved state.
     """
 
     def internal_state(self) -> np.ndarray:
-        obs = self.observer.observer
-        return np.concatenate([self.filter.r, obs.x1_hat, obs.x2_hat, self.p_hat])
+        f, obs = self.filter, self.observer.observer
+        return np.concatenate([f.r, f.e_prev, obs.x1_hat, obs.x2_hat, obs.x1_prev, self.p_hat])
 
     def set_internal_state(self, z) -> None:
-        """Load ``[r, x1_hat, x2_hat, p_hat]``; the next step continues from it (no re-init)."""
+        """Load a vector of :meth:`internal_state`; the next step continues from it."""
         z = np.asarray(z, float)
-        n, m = self.filter.n, self.observer.observer.size
-        expected = n + 2 * m + self.p_hat.size
+        f, obs = self.filter, self.observer.observer
+        n, m = f.n, obs.size
+        expected = 2 * n + 3 * m + self.p_hat.size
         if z.shape != (expected,):
             raise ShapeError(f"internal state: expected shape ({expected},), got {z.shape}")
-        obs = self.observer.observer
-        self.filter.r = z[:n].copy()
-        obs.x1_hat = z[n:n + m].copy()
-        obs.x2_hat = z[n + m:n + 2 * m].copy()
-        self.p_hat = z[n + 2 * m:].copy()
+        parts = np.split(z, np.cumsum([n, n, m, m, m]))
+        f.r, f.e_prev, obs.x1_hat, obs.x2_hat, obs.x1_prev, p_hat = (p.copy() for p in parts)
+        f._fresh = obs._fresh = False
+        self.p_hat = p_hat
         self._started = True

@@ -67,7 +67,10 @@ class SmoothSaturation:
 
     @property
     def bound(self) -> float:
-        """The constant ``p`` of property (iii): ``|sat(x, sigma)| < p`` for all x."""
+        """The constant ``p`` of property (iii): ``|sat(x, sigma)| < p`` for all x.
+
+        (In floating point tanh reaches 1.0 exactly for large arguments: ``<=`` there.)
+        """
         return _BOUND[self.kind]
 
     def slope_factor(self, sigma):
@@ -91,7 +94,8 @@ class SmoothSaturation:
         if self.kind in ("arctan", "arctan_div"):
             return c / (1.0 + s * s)
         if self.kind == "tanh":
-            return c / np.cosh(s) ** 2
+            z = np.exp(-2.0 * np.abs(s))  # sech^2 without overflow of cosh
+            return 4.0 * c * z / (1.0 + z) ** 2
         return c / (1.0 + s * s) ** 1.5
 
     def integral(self, x, sigma):

@@ -105,7 +105,7 @@ class TraditionalAdaptiveOFT(PositionFeedbackStateMixin, Controller):
         e = qd - q
         if not self._started:
             self.filter.reset(e)
-        xi = self.filter.output(e)
+        xi = self.filter.update(e)
         s = xi + self.lam * e
         dq_r = dqd + self.lam * e
         ddq_r = ddqd + self.lam * xi
@@ -119,10 +119,8 @@ class TraditionalAdaptiveOFT(PositionFeedbackStateMixin, Controller):
         if not self._started:
             self.observer.reset(e, e_m)
             self._started = True
-        dz_hat = dz_d - self.observer.rate()
+        dz_hat = dz_d - self.observer.update(e, e_m)
         u_f = -self.kd_fast * dz_hat
-        self.filter.advance(e)
-        self.observer.advance(e, e_m)
         self.p_hat = p_hat + self.period_s * self.inv_gamma * (y_r.T @ s)
         self._log = {"p_hat": p_hat, "xi": xi, "s": s, "dz_hat": dz_hat, "u_s": u_s, "u_f": u_f}
         return u_s + u_f
