@@ -8,7 +8,6 @@ import pytest
 from typer.testing import CliRunner
 
 import flexarm
-
 from flexarm.bench import bench_scenario
 from flexarm.cli import app
 from flexarm.registry import CONTROLLERS, ROBOTS
@@ -22,7 +21,8 @@ def test_bench_json_rows(tmp_path):
     content = json.loads(res.stdout)
     assert json.loads((tmp_path / "bench" / "bench.json").read_text()) == content
     rows = content["rows"]
-    assert {r["scenario"] for r in rows} == {n for n in list_scenarios() if n.startswith("demo/") and ":" not in n}
+    demos = {n for n in list_scenarios() if n.startswith("demo/") and ":" not in n}
+    assert {r["scenario"] for r in rows} == demos
     for r in rows:
         assert r["error"] == ""
         assert r["steps"] == round(0.05 / (r["period_us"] * 1e-6))

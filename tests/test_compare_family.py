@@ -5,8 +5,15 @@ import math
 import pandas as pd
 import pytest
 
-from flexarm.compare import (NOT_APPLICABLE, ROBUST_RMS_RAD, check_same_conditions, family, not_applicable,
-                             robustness_columns, run_comparison)
+from flexarm.compare import (
+    NOT_APPLICABLE,
+    ROBUST_RMS_RAD,
+    check_same_conditions,
+    family,
+    not_applicable,
+    robustness_columns,
+    run_comparison,
+)
 from flexarm.errors import ScenarioError
 from flexarm.registry import CONTROLLERS
 from flexarm.scenario import load_scenario, run_scenario

@@ -1,5 +1,6 @@
 """The static HTML report, loaded in headless Chromium: its figures decode, its tables lay out."""
 
+import json
 import re
 import shutil
 import subprocess
@@ -22,7 +23,6 @@ def _sweep_folder(folder):
                      overrides={"simulation.duration_s": 0.05, "simulation.compiled": False})
     prepare_out(plan, folder)
     with (folder / JOURNAL_FILE).open("a") as fh:
-        import json
         for row in plan.rows:
             fh.write(json.dumps(run_row(plan.base, row, plan.scenario)) + "\n")
     df = load_results(folder)

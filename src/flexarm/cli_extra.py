@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Optional
 
 import typer
 from rich.table import Table
@@ -24,7 +23,8 @@ def _summary_table(title: str, summary: dict) -> Table:
     for col in ("metric", "n", "min", "q05", "median", "q95", "max"):
         table.add_column(col, justify="left" if col == "metric" else "right")
     for row in summary["metrics"]:
-        table.add_row(row["metric"], str(row["n"]), *[_fmt(row[k]) for k in ("min", "q05", "median", "q95", "max")])
+        quantiles = [_fmt(row[k]) for k in ("min", "q05", "median", "q95", "max")]
+        table.add_row(row["metric"], str(row["n"]), *quantiles)
     return table
 
 
@@ -33,16 +33,16 @@ def sweep_cmd(
     vary: list[str] = typer.Option(..., "--vary", help="FIELD=SPEC or FIELD*=SPEC: a list [a, b], "
                                    "linspace(a, b, n), geomspace(a, b, n), range(a, b, step), "
                                    "uniform(a, b), normal(mu, sigma), loguniform(a, b)."),
-    samples: Optional[int] = typer.Option(None, "--samples", help="Monte Carlo runs per grid point."),
+    samples: int | None = typer.Option(None, "--samples", help="Monte Carlo runs per grid point."),
     seed: int = typer.Option(0, "--seed", help="Seed of the sweep (row i uses (seed, i))."),
-    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Existing Dask scheduler, "
+    scheduler: str | None = typer.Option(None, "--scheduler", help="Existing Dask scheduler, "
                                             "tcp://host:port (default: a LocalCluster)."),
     workers: int = typer.Option(2, "--workers", min=1, help="Processes of the LocalCluster."),
-    out_dir: Optional[Path] = typer.Option(None, "--out", help="Output folder (default "
+    out_dir: Path | None = typer.Option(None, "--out", help="Output folder (default "
                                            "results/sweeps/<scenario>-<hash>); rerun to resume."),
     sets: list[str] = typer.Option([], "--set", help="Fixed override, e.g. --set simulation.duration_s=2"),
     plot: bool = typer.Option(False, "--plot", help="Write robustness maps over two varied fields."),
-    axes: Optional[str] = typer.Option(None, "--axes", help="The two varied columns to map, 'X,Y'."),
+    axes: str | None = typer.Option(None, "--axes", help="The two varied columns to map, 'X,Y'."),
     metrics: list[str] = typer.Option([], "--metric", help="Metric column to summarize and map "
                                       "(repeatable; default RMS, max |e|, max |u|)."),
     as_json: bool = typer.Option(False, "--json", help="Print JSON on stdout."),
@@ -51,8 +51,7 @@ def sweep_cmd(
     from flexarm.cli import _emit_json, _fail, _parse_set, console, out, progress_task
     from flexarm.errors import FlexarmError
     from flexarm.report.maps import pick_axes, robustness_maps
-    from flexarm.sweep import (execute, load_results, make_plan, prepare_out, summarize,
-                               validate_plan)
+    from flexarm.sweep import execute, load_results, make_plan, prepare_out, summarize, validate_plan
 
     try:
         plan = make_plan(scenario, vary, samples, seed, _parse_set(sets))
@@ -113,12 +112,12 @@ def bench_cmd(
     as_json: bool = typer.Option(False, "--json", help="Print JSON on stdout."),
 ):
     """Computing cycle per control step and real-time factor of every shipped scenario."""
+    import fnmatch
+
     from flexarm.bench import run_bench
     from flexarm.cli import _emit_json, _fmt, console, out, progress_task
     from flexarm.scenario import list_scenarios
     from flexarm.sim.result import jsonable
-
-    import fnmatch
 
     n = sum(fnmatch.fnmatch(s, pattern) and (variants or ":" not in s) for s in list_scenarios())
     with progress_task("bench", n) as bar:
@@ -152,22 +151,25 @@ def compare_cmd(
     samples: int = typer.Option(20, "--samples", min=0, help="Monte Carlo runs per controller for "
                                 "the robustness columns (0: none)."),
     seed: int = typer.Option(0, "--seed", help="Seed of the robustness sweeps."),
-    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler for the sweeps."),
+    scheduler: str | None = typer.Option(None, "--scheduler", help="Dask scheduler for the sweeps."),
     workers: int = typer.Option(2, "--workers", min=1, help="Processes of the LocalCluster."),
+    robust_rms: float | None = typer.Option(None, "--robust-rms", min=0.0, help="RMS error under "
+                                               "which a sweep run counts as robust, rad (default 0.1)."),
     quick: bool = typer.Option(False, "--quick", help="0.3 s runs (smoke test)."),
     as_json: bool = typer.Option(False, "--json", help="Print JSON on stdout."),
 ):
     """Rank every controller family on the same elastic-joint arm (compare/* scenarios)."""
     from flexarm.cli import _emit_json, _fail, _fmt, console, out, progress_task
-    from flexarm.compare import family, run_comparison
+    from flexarm.compare import ROBUST_RMS_RAD, family, run_comparison
     from flexarm.errors import FlexarmError
     from flexarm.sim.result import jsonable
 
     folder = out_dir / "compare"
     with progress_task("compare", len(family())) as bar:
         try:
-            content = run_comparison(folder, quick=quick, samples=samples, seed=seed,
-                                     scheduler=scheduler, n_workers=workers, progress=bar.advance)
+            content = run_comparison(
+                folder, quick=quick, samples=samples, seed=seed, scheduler=scheduler, n_workers=workers,
+                robust_rms_rad=ROBUST_RMS_RAD if robust_rms is None else robust_rms, progress=bar.advance)
         except FlexarmError as exc:
             _fail(str(exc))
     (folder / "compare.json").write_text(json.dumps(jsonable(content), indent=2))
@@ -182,7 +184,8 @@ def compare_cmd(
     if samples:
         cols += [("robust", "robust_rate"), ("RMS q95 [rad]", "rms_q95")]
     for label, _ in cols:
-        table.add_column(label, justify="left" if label == "controller" else "right")
+        table.add_column(label, justify="left" if label == "controller" else "right",
+                         no_wrap=label == "controller")
     for row in content["rows"]:
         cells = [_fmt(row[key]) for _, key in cols]
         if not row["success"]:

@@ -30,8 +30,9 @@ GROUP = "compare"
 SAME_SECTIONS = ("plant", "reference", "disturbances", "sensors", "actuators", "simulation", "metrics")
 #: The sweep behind the robustness columns: the arm changes, the nominal models do not.
 ROBUSTNESS_VARY = ("plant.params.stiffness*=uniform(0.5, 1.5)", "plant.params.p*=uniform(0.8, 1.2)")
-#: A run counts as robust when it finishes and its RMS error is below this, rad.
-ROBUST_RMS_RAD = 0.05
+#: Default robustness threshold: a run counts as robust when it finishes with its total RMS
+#: error below this, rad (about 6 degrees: the scale of the reference's 0.1 rad amplitude).
+ROBUST_RMS_RAD = 0.1
 
 #: Families of the studies that do not run on the Ge elastic-joint arm, and why.
 NOT_APPLICABLE = {
@@ -98,35 +99,38 @@ def rank(rows: list[dict]) -> list[dict]:
     return ordered
 
 
-def robustness_columns(df, nominal_rms: float) -> dict:
+def robustness_columns(df, nominal_rms: float, robust_rms_rad: float = ROBUST_RMS_RAD) -> dict:
     """Robustness of one controller from its sweep table.
 
-    ``robust_rate``: share of runs that finish with ``rms_e_total < ROBUST_RMS_RAD``;
+    ``robust_rate``: share of runs that finish with ``rms_e_total < robust_rms_rad``;
     ``rms_q95``: 95th percentile of the RMS error over finished runs; ``degradation``:
     ``rms_q95 / nominal_rms``.
     """
     ok = df[df["success"]]
     rms = ok["rms_e_total"].to_numpy(float)
     q95 = float(np.quantile(rms, 0.95)) if rms.size else math.nan
-    robust = float(np.mean(df["success"] & (df["rms_e_total"].fillna(math.inf) < ROBUST_RMS_RAD)))
+    robust = float(np.mean(df["success"] & (df["rms_e_total"].fillna(math.inf) < robust_rms_rad)))
     return {"n_sweep": int(len(df)), "finished_rate": float(df["success"].mean()),
             "robust_rate": robust, "rms_q95": q95,
             "degradation": q95 / nominal_rms if nominal_rms > 0 and math.isfinite(q95) else math.nan}
 
 
 def run_comparison(out_dir, *, quick: bool = False, samples: int = 0, seed: int = 0,
-                   scheduler: str | None = None, n_workers: int = 2, progress=None) -> dict:
+                   scheduler: str | None = None, n_workers: int = 2,
+                   robust_rms_rad: float = ROBUST_RMS_RAD, progress=None) -> dict:
     """Run the family, rank it, optionally sweep each controller; write figures and JSON.
 
     Parameters
     ----------
     out_dir : path
         Figures (``compare_ranking.png``, ``compare_errors.png``, ``compare_robustness.png``)
-        and the sweeps (``robustness/<controller>/``) go here.
+        and the sweeps (``robustness/<controller>-<plan hash>/``, resumed when rerun) go here.
     quick : bool
         0.3 s runs (smoke tests) instead of the scenarios' duration.
     samples : int
         Monte Carlo runs per controller for the robustness columns (0: none).
+    robust_rms_rad : float
+        RMS error under which a finished sweep run counts as robust, rad.
     """
     from flexarm.sweep import execute, load_results, make_plan, validate_plan
 
@@ -155,18 +159,18 @@ def run_comparison(out_dir, *, quick: bool = False, samples: int = 0, seed: int 
             plan = make_plan(r["scenario"], list(ROBUSTNESS_VARY), samples=samples, seed=seed,
                              overrides=overrides)
             validate_plan(plan)
-            folder = out / "robustness" / r["controller"]
+            folder = out / "robustness" / f"{r['controller']}-{plan.fingerprint[:8]}"
             execute(plan, folder, scheduler=scheduler, n_workers=n_workers)
             sweeps[r["controller"]] = load_results(folder)
-            r.update(robustness_columns(sweeps[r["controller"]], r["rms_e_total"]))
+            r.update(robustness_columns(sweeps[r["controller"]], r["rms_e_total"], robust_rms_rad))
     figures = [_plot_ranking(rows, out / "compare_ranking.png"),
                _plot_errors(rows, results, out / "compare_errors.png")]
     if sweeps:
-        figures.append(_plot_robustness(rows, sweeps, out / "compare_robustness.png"))
+        figures.append(_plot_robustness(rows, sweeps, robust_rms_rad, out / "compare_robustness.png"))
     conditions = {k: v for k, v in scenarios[0].model_dump().items() if k in SAME_SECTIONS}
     return {"rows": rows, "not_applicable": not_applicable([sc.controller.type for sc in scenarios]),
             "conditions": conditions, "robustness_vary": list(ROBUSTNESS_VARY) if sweeps else [],
-            "robust_rms_rad": ROBUST_RMS_RAD, "samples": samples, "seed": seed, "quick": quick,
+            "robust_rms_rad": robust_rms_rad, "samples": samples, "seed": seed, "quick": quick,
             "figures": [str(f) for f in figures]}
 
 
@@ -222,14 +226,14 @@ def _plot_errors(rows, results, path) -> Path:
     return path
 
 
-def _plot_robustness(rows, sweeps, path) -> Path:
+def _plot_robustness(rows, sweeps, robust_rms_rad, path) -> Path:
     fig, ax = plt.subplots(figsize=(8, 4))
     data = [sweeps[r["controller"]].loc[lambda d: d["success"], "rms_e_total"].to_numpy(float)
             for r in rows]
     ax.boxplot([d if d.size else [np.nan] for d in data], whis=(5, 95))
     ax.set_xticks(range(1, len(rows) + 1), [f"{r['controller']}\n{100 * r['robust_rate']:.0f} % robust"
                                             for r in rows], fontsize=8)
-    ax.axhline(ROBUST_RMS_RAD, color="red", ls=":", lw=1, label=f"robust: RMS < {ROBUST_RMS_RAD} rad")
+    ax.axhline(robust_rms_rad, color="red", ls=":", lw=1, label=f"robust: RMS < {robust_rms_rad:g} rad")
     ax.set_yscale("log")
     ax.set_ylabel("RMS error [rad]")
     ax.set_title(f"RMS error over {len(next(iter(sweeps.values())))} perturbed arms per controller: "

@@ -40,9 +40,10 @@ import logging
 import math
 import os
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -200,7 +201,7 @@ def make_plan(scenario, vary: list[str], samples: int | None = None, seed: int =
     grids = [v for v in variations if not v.is_random]
     rows = []
     for point in itertools.product(*[g.grid_values() for g in grids]):
-        fixed = dict(zip([g.column for g in grids], point))
+        fixed = dict(zip([g.column for g in grids], point, strict=True))
         for _ in range(samples):
             run_id = len(rows)
             seq = row_seed(seed, run_id)

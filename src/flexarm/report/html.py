@@ -170,9 +170,9 @@ def render(root) -> str:
     toc = "".join(f'<li><a href="#{a}">{_e(h)}</a></li>' for a, h, _ in sections)
     body = "\n".join(f'<section id="{a}"><h2>{_e(h)}</h2>\n{b}</section>' for a, h, b in sections)
     template = Template((resources.files("flexarm.report") / "page.html").read_text())
+    generated = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
     return template.substitute(title="flexarm report", toc=toc, body=body, source=_e(Path(root).resolve()),
-                               version=_e(__version__),
-                               generated=datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"))
+                               version=_e(__version__), generated=generated)
 
 
 def write_report(root, out_file=None) -> Path:
