@@ -1,0 +1,74 @@
+"""Bischof et al. 2017 claims on our runs (shipped scenarios, cut at t = 2.05 s, just after the force).
+
+What holds and what does not is discussed in docs/studies/bischof2017.md; these tests pin
+the physics behind each verdict:
+
+* the PFC's orientation reference slows down with the path progress, the CTC's does not;
+* with the TCP force of the spec, the PFC's transversal error during the force is the
+  quasi-static inertial cross-coupling J_hat (D + D_m)^-1 J_v^T f / a_xi,1 (not a defect
+  of the law, and the reason why the paper's "xi stays ~0" holds only approximately);
+* with the tangential-channel disturbance (the documented alternative) the PFC keeps the
+  transversal error at the level of its undisturbed tracking error (invariance, (O2)).
+"""
+
+import numpy as np
+import pytest
+
+from flexarm.reproduce.bischof2017 import (
+    FORCE_WINDOW,
+    SCENARIOS,
+    coupling_prediction,
+    path_metrics,
+    run,
+)
+from flexarm.reproduce.study import StudyContext
+
+CUT = {"simulation.duration_s": 2.05}
+
+
+@pytest.fixture(scope="module")
+def runs():
+    out = {}
+    for key, name in (("PFC", SCENARIOS["PFC"]), ("CTC", SCENARIOS["CTC"]),
+                      ("PFC wrench", SCENARIOS["PFC"] + ":tangential_wrench")):
+        res, built = run(name, CUT)
+        out[key] = (res, built.reference, path_metrics(res, built.reference))
+    return out
+
+
+def test_orientation_reference_follows_path_progress(runs):
+    pf, tt = runs["PFC"][2], runs["CTC"][2]
+    # the PFC's orientation reference sigma_r(lam*) advanced ~25 % less than time would dictate
+    assert pf["orientation_progress"] < 0.9
+    assert tt["orientation_progress"] == pytest.approx(1.0, abs=1e-9)
+    # and the robot is really held back: tangential lag of several cm during the force
+    assert pf["max_tangential_lag"] > 0.02
+
+
+def test_transversal_error_under_tcp_force_is_the_inertial_coupling(runs):
+    res, ref, m = runs["PFC"]
+    predicted = np.linalg.norm(coupling_prediction(res, ref))
+    k = int(np.searchsorted(res.t, 1.8))
+    measured = np.linalg.norm(res["ctrl.xi"][k])
+    assert measured == pytest.approx(predicted, rel=0.25)
+    assert 1e-3 < m["max_xi_during"] < 5e-3  # a few mm: small against the 22 mm initial offset
+
+
+def test_path_invariance_under_tangential_channel_disturbance(runs):
+    res, _, m = runs["PFC wrench"]
+    assert m["max_xi_during"] < 2e-4
+    assert m["max_xi_during"] < 0.1 * runs["PFC"][2]["max_xi_during"]
+    # the force did act: the robot lags its tangential reference
+    assert m["max_tangential_lag"] > 2e-3
+    t = res.t
+    assert np.any((t >= FORCE_WINDOW[0]) & (t < FORCE_WINDOW[1]))
+
+
+def test_quick_reproduction_smoke(tmp_path):
+    from flexarm.registry import STUDIES
+
+    report = STUDIES.get("bischof2017").factory(StudyContext(out_dir=tmp_path, quick=True))
+    assert report.records and all(f.is_file() for f in report.figures)
+    keys = {(r.experiment, r.controller, r.metric) for r in report.records}
+    assert ("E1 as-printed", "PFC", "controller cost per step") in keys
+    assert any(r.experiment.startswith("E5") for r in report.records)
