@@ -121,3 +121,35 @@ def test_bad_parameters_and_unreachable_points_raise():
         arm.tip_angles_for_position([1.2, 0.0])
     y = arm.tip_angles_for_position([0.5, 0.4])
     np.testing.assert_allclose(arm.tip_position(y), [0.5, 0.4], atol=1e-14)
+
+
+def _circle(t, w=2.0):
+    """Tip circle of radius 0.1 m about (0.6, 0.4) m: position, velocity, acceleration, (N, 3, 2)."""
+    t = np.atleast_1d(t)
+    c, s = np.cos(w * t), np.sin(w * t)
+    return np.stack([np.stack([0.6 + 0.1 * c, 0.4 + 0.1 * s], 1), np.stack([-0.1 * w * s, 0.1 * w * c], 1),
+                     np.stack([-0.1 * w**2 * c, -0.1 * w**2 * s], 1)], 1)
+
+
+def test_cartesian_tip_trajectory_maps_to_tip_angles_with_exact_rates():
+    arm = LinearFlexarm()
+    t = np.linspace(0.0, 1.0, 11)
+    y = arm.tip_angles_from_cartesian(t, _circle(t))
+    np.testing.assert_allclose([arm.tip_position(yk) for yk in y[:, 0]], _circle(t)[:, 0], atol=1e-14)
+    # rates against central differences in time (step 1e-5 s: truncation ~1e-10, round-off ~1e-11)
+    h = 1e-5
+    y_p = arm.tip_angles_from_cartesian(t + h, _circle(t + h))
+    y_m = arm.tip_angles_from_cartesian(t - h, _circle(t - h))
+    np.testing.assert_allclose(y[:, 1], (y_p[:, 0] - y_m[:, 0]) / (2 * h), atol=1e-8)
+    np.testing.assert_allclose(y[:, 2], (y_p[:, 1] - y_m[:, 1]) / (2 * h), atol=1e-7)
+
+
+def test_cartesian_tip_trajectory_outside_the_workspace_names_the_sample():
+    arm = LinearFlexarm()
+    p = np.zeros((3, 3, 2))
+    p[:, 0] = [[0.6, 0.4], [0.9, 0.3], [1.1, 0.0]]
+    with pytest.raises(WorkspaceError, match=r"t = 2 s \(sample 2\).*outside the workspace"):
+        arm.tip_angles_from_cartesian([0.0, 1.0, 2.0], p)
+    p[:, 0] = [[0.6, 0.4], [0.9, 0.3], [0.9999999, 0.0]]
+    with pytest.raises(WorkspaceError, match="stretched singularity"):
+        arm.tip_angles_from_cartesian([0.0, 1.0, 2.0], p)

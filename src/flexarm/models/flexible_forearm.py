@@ -254,6 +254,60 @@ class FlexibleArmPlant(Plant):
         y1 = np.arctan2(p[1], p[0]) - np.arctan2(self.l2 * np.sin(y2), self.l1 + self.l2 * np.cos(y2))
         return np.array([y1, y2])
 
+    def tip_angles_from_cartesian(self, t, p, elbow: int = 1, min_sin_y2: float = 1e-3):
+        """Desired tip angles and their rates for a Cartesian tip trajectory.
+
+        Inverse kinematics of the 2R tip map (spec 1.4) with ``dy = J^-1 dp`` and
+        ``ddy = J^-1 (ddp - dJ dy)``; the result can be passed to
+        :meth:`flexarm.control.stable_inversion.BoundedInverse.solve` as samples.
+
+        Parameters
+        ----------
+        t : array (N,)
+            Sample times, s (for error messages).
+        p : array (N, 3, 2)
+            Tip position, velocity and acceleration in the plane, m, m/s, m/s^2.
+        elbow : {1, -1}
+            Elbow branch.
+        min_sin_y2 : float
+            Smallest ``|sin y_2|`` accepted: nearer the stretched or folded arm the map is singular.
+
+        Returns
+        -------
+        numpy.ndarray, shape (N, 3, 2)
+
+        Raises
+        ------
+        WorkspaceError
+            Naming the first sample (time and point) outside the workspace or at a singularity.
+        """
+        p = np.asarray(p, float)
+        if p.ndim != 3 or p.shape[1:] != (3, 2) or len(t) != len(p):
+            raise ShapeError(f"p: expected shape ({len(t)}, 3, 2), got {p.shape}")
+        out = np.empty_like(p)
+        l1, l2 = self.l1, self.l2
+        for k, (tk, (pk, dpk, ddpk)) in enumerate(zip(t, p, strict=True)):
+            try:
+                y = self.tip_angles_for_position(pk, elbow)
+            except WorkspaceError as exc:
+                where = f"Cartesian tip trajectory at t = {tk:.4g} s (sample {k})"
+                raise WorkspaceError(f"{where}: {exc}") from None
+            s2 = np.sin(y[1])
+            if abs(s2) < min_sin_y2:
+                pose = "stretched" if np.cos(y[1]) > 0 else "folded"
+                raise WorkspaceError(
+                    f"Cartesian tip trajectory at t = {tk:.4g} s (sample {k}): point {pk.tolist()} m is "
+                    f"at the {pose} singularity (|sin y2| = {abs(s2):.2e})")
+            a, b = y[0], y[0] + y[1]
+            J = np.array([[-l1 * np.sin(a) - l2 * np.sin(b), -l2 * np.sin(b)],
+                          [l1 * np.cos(a) + l2 * np.cos(b), l2 * np.cos(b)]])
+            dy = np.linalg.solve(J, dpk)
+            da, db = dy[0], dy[0] + dy[1]
+            dJdy = np.array([-l1 * np.cos(a) * da**2 - l2 * np.cos(b) * db**2,
+                             -l1 * np.sin(a) * da**2 - l2 * np.sin(b) * db**2])
+            out[k] = [y, dy, np.linalg.solve(J, ddpk - dJdy)]
+        return out
+
     def outputs(self, x):
         n, m = self.n_joints, self.n_modes
         y = self.tip_angles(x)
