@@ -11,8 +11,10 @@ from flexarm.control.stabilizer import (
     ElasticLinearization,
     PolePlacementStabilizer,
     SwitchingLogic,
+    linearized_closed_loop,
+    lyapunov_weights,
 )
-from flexarm.control.ultimate_boundedness import lyapunov_weights, thesis_ubc
+from flexarm.control.ultimate_boundedness import thesis_ubc
 from flexarm.control.variable_structure import (
     DiscreteVariableStructureControl,
     thesis_vsc,
@@ -138,47 +140,18 @@ def test_ubc_stabilizer_poles(ubc):
     assert np.sum(np.abs(achieved.real + 1.0) < 1e-6) == 8
 
 
-def closed_loop_poles(controller, arm, with_stabilizer):
-    """Eigenvalues of the numerically linearized continuous-time closed loop at rest at q*.
-
-    State ``[x_plant, z_s]``; the law is evaluated through the controller's own methods
-    with the command at theta* (theta_c' = theta_c'' = 0), as in the thesis' design.
-    """
-    n, nq = arm.n, arm.nq
-    p_star = arm.equilibrium(THETA_STAR)[0]
-    L = controller.stabilizer.L
-
-    def f(X):
-        x, z = X[:2 * nq], X[2 * nq:]
-        theta, p, dtheta, dp = x[:n], x[n:nq], x[nq:nq + n], x[nq + n:]
-        e = theta - THETA_STAR
-        a0, _, G_inv = arm.joint_space_terms(x)
-        u = controller.joint_law(e, dtheta, z, np.zeros(n), a0, G_inv)
-        if with_stabilizer:
-            xs = controller.stabilizer_state(e, dtheta, e, dtheta, z, p - p_star, dp)
-            u = u + G_inv @ (-L @ xs)
-        return np.concatenate([arm.dynamics(0.0, x, u), e])
-
-    X0 = np.concatenate([THETA_STAR, p_star, np.zeros(nq), np.zeros(n)])
-    np.testing.assert_allclose(f(X0), 0.0, atol=1e-8)  # q* at rest is an equilibrium
-    N = X0.size
-    J = np.empty((N, N))
-    for i in range(N):
-        h = 1e-7
-        e = np.zeros(N)
-        e[i] = h
-        J[:, i] = (f(X0 + e) - f(X0 - e)) / (2 * h)
-    return np.linalg.eigvals(J)
-
-
 @pytest.mark.parametrize("law", ["vsc", "ubc"])
 @pytest.mark.parametrize("with_stabilizer", [False, True])
 def test_stabilizer_model_matches_linearized_closed_loop(law, with_stabilizer, arm, vsc, ubc):
-    """(3.26)/(4.18) built from the thesis' derivation equal the closed loop's Jacobian."""
+    """(3.26)/(4.18) built from the thesis' derivation equal the closed loop's Jacobian
+    (numerical linearization of nominal plant + law + stabilizer, no thesis simplification)."""
     ctrl = vsc if law == "vsc" else ubc
     st = ctrl.stabilizer
     model = np.linalg.eigvals(st.F - st.E @ st.L if with_stabilizer else st.F)
-    numeric = closed_loop_poles(ctrl, arm, with_stabilizer)
+    _, numeric, X0 = linearized_closed_loop(ctrl, arm, THETA_STAR, with_stabilizer)
+    # nominal plant: the equilibrium is q* at rest with z_s = 0, as the thesis' design assumes
+    np.testing.assert_allclose(X0[arm.n:arm.nq], arm.equilibrium(THETA_STAR)[0], atol=1e-9)
+    np.testing.assert_allclose(X0[2 * arm.nq:], 0.0, atol=1e-9)
     # central differences with h = 1e-7 on a system with |eig| <= 150: ~1e-5 absolute
     for p in model:
         assert np.min(np.abs(numeric - p)) < 1e-4 * max(1.0, abs(p))
@@ -245,3 +218,22 @@ def test_discrete_vsc_difference_equations():
         s = 2 * 0.707 * 1.0 * ep + ev + 1.0 * r_int
         assert c.log()["S"][0] == pytest.approx(s, rel=1e-12)
         assert u[0] == 2.0 * np.sign(s)
+
+
+@pytest.mark.parametrize("law", ["vsc", "ubc"])
+def test_stabilizer_payload_robustness_by_linearization(law, vsc, ubc):
+    """Slowest closed-loop poles with the plant's payload changed, controller nominal.
+
+    Finding (contradicts the thesis' robustness claim for -50 %, see the study doc): the
+    stabilizer designed at the nominal payload keeps +50 % stable but destabilizes the
+    ~40 rad/s elastic pair at -50 % with both laws.
+    """
+    ctrl = vsc if law == "vsc" else ubc
+    shift = ctrl.stabilizer.shift
+    growth = {}
+    for name, (mp, jp) in {"nominal": (4.0, 1.0), "lower": (2.0, 0.5), "higher": (6.0, 1.5)}.items():
+        plant = thesis_two_link_flexible(payload_mass_kg=mp, payload_inertia_kgm2=jp)
+        growth[name] = np.max(linearized_closed_loop(ctrl, plant, THETA_STAR)[1].real)
+    assert growth["nominal"] == pytest.approx(shift, abs=1e-4)
+    assert growth["higher"] < 0.5 * shift
+    assert growth["lower"] > 0.05

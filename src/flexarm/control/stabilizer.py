@@ -22,6 +22,7 @@ joint-space terms, the switching logic and the stabilizer input; the laws implem
 
 from __future__ import annotations
 
+import functools
 import math
 import warnings
 from abc import abstractmethod
@@ -29,6 +30,7 @@ from dataclasses import dataclass
 
 import control
 import numpy as np
+from scipy.linalg import solve_continuous_lyapunov
 
 from flexarm.control.base import Controller
 from flexarm.errors import ParameterError, TrajectoryError
@@ -278,6 +280,112 @@ class SwitchingLogic:
             if hit:
                 self.t_switch = float(t)
         return self.t_switch is not None
+
+
+@functools.lru_cache(maxsize=64)
+def _design(law, params, theta_design_deg, gains):
+    from flexarm.models.flexible_link import FlexibleLinkArm
+
+    lin = ElasticLinearization.at(FlexibleLinkArm(params), np.deg2rad(theta_design_deg))
+    if law == "vsc":
+        return vsc_stabilizer(lin, **dict(gains))
+    g = dict(gains)
+    v = np.tile(lyapunov_weights(g["k0"], g["k1"], g["k2"])[1], (lin.theta_star.size, 1))
+    return ubc_stabilizer(lin, v_coeffs=v, **g)
+
+
+def design_stabilizer(law, nominal, theta_design_deg, **gains) -> PolePlacementStabilizer:
+    """The VSC (``law='vsc'``) or UBC (``'ubc'``) stabilizer of ``nominal`` at ``theta_design_deg``.
+
+    ``gains`` are the keyword arguments of :func:`vsc_stabilizer` / :func:`ubc_stabilizer`
+    (scalars; for UBC without ``v_coeffs``, computed from k0, k1, k2 with Q = I). Designs are
+    cached by (arm parameters, design angles, gains): a sweep or a study builds each once.
+    The returned object is shared; treat its arrays as read-only.
+    """
+    return _design(law, nominal.params, tuple(float(a) for a in theta_design_deg),
+                   tuple(sorted((k, float(v)) for k, v in gains.items())))
+
+
+def lyapunov_weights(k0, k1, k2, Q=None) -> np.ndarray:
+    """``R`` of (4.6) for one joint's error system ``z = (e, e', z_s)``, shape (3, 3).
+
+    Examples
+    --------
+    >>> np.round(lyapunov_weights(700.0, 200.0, 21.0)[1], 6)   # thesis' (4.13) coefficients
+    array([0.10309 , 0.028719, 0.000714])
+    """
+    E = np.array([[0.0, 1.0, 0.0], [-k1, -k2, -k0], [1.0, 0.0, 0.0]])
+    if np.max(np.linalg.eigvals(E).real) >= 0:
+        raise ParameterError(
+            f"k0, k1, k2 = {k0}, {k1}, {k2}: the error dynamics s^3 + k2 s^2 + k1 s + k0 are not "
+            "Hurwitz (need k2 k1 > k0 > 0)")
+    Q = np.eye(3) if Q is None else np.asarray(Q, float)
+    return solve_continuous_lyapunov(E.T, -Q)
+
+
+def linearized_closed_loop(controller, plant, theta_star, stabilizer_closed=True, step=1e-7):
+    """Jacobian of the continuous-time closed loop at rest at ``theta*`` and its eigenvalues.
+
+    The law of ``controller`` (a :class:`StabilizedJointController`, on its nominal model)
+    acts continuously on ``plant`` (which may differ, e.g. another payload) with the command
+    at rest at ``theta*``. State ``[x_plant, z_s]``; the equilibrium (the plant's static
+    deflection and the integral state that holds it) is found by Newton's method, then the
+    Jacobian by central differences. This is the thesis' stabilizer analysis without its
+    simplifications, used to verify (3.26)/(4.18) and to measure payload robustness.
+
+    Returns
+    -------
+    J : ndarray (2 nq + n, 2 nq + n)
+    eigenvalues : ndarray
+    X_eq : ndarray
+        The closed-loop equilibrium.
+    """
+    n, nq = plant.n, plant.nq
+    theta_star = np.asarray(theta_star, float)
+    nominal = controller.nominal
+    p_star_nominal = nominal.equilibrium(theta_star)[0]
+    L = controller.stabilizer.L if controller.stabilizer is not None else None
+    if stabilizer_closed and L is None:
+        raise ParameterError("stabilizer_closed: the controller has no stabilizer")
+
+    def f(X):
+        x, z = X[:2 * nq], X[2 * nq:]
+        theta, p, dtheta, dp = x[:n], x[n:nq], x[nq:nq + n], x[nq + n:]
+        e = theta - theta_star
+        a0, _, G_inv = nominal.joint_space_terms(x)
+        u = controller.joint_law(e, dtheta, z, np.zeros(n), a0, G_inv)
+        if stabilizer_closed:
+            xs = controller.stabilizer_state(e, dtheta, e, dtheta, z, p - p_star_nominal, dp)
+            u = u + G_inv @ (-L @ xs)
+        return np.concatenate([plant.dynamics(0.0, x, u), e])
+
+    # equilibrium: theta = theta*, rates zero; unknowns p and z_s make the accelerations vanish
+    v = np.concatenate([plant.equilibrium(theta_star)[0], np.zeros(n)])
+    m = nq - n
+
+    def residual(v):
+        return f(np.concatenate([theta_star, v[:m], np.zeros(nq), v[m:]]))[nq:2 * nq]
+
+    for _ in range(20):
+        r = residual(v)
+        if np.max(np.abs(r)) < 1e-10:
+            break
+        Jv = np.empty((nq, nq))
+        for i in range(nq):
+            e = np.zeros(nq)
+            e[i] = 1e-7
+            Jv[:, i] = (residual(v + e) - residual(v - e)) / 2e-7
+        v = v - np.linalg.solve(Jv, r)
+    else:
+        raise ParameterError("linearized_closed_loop: no closed-loop equilibrium found")
+    X0 = np.concatenate([theta_star, v[:m], np.zeros(nq), v[m:]])
+    N = X0.size
+    J = np.empty((N, N))
+    for i in range(N):
+        e = np.zeros(N)
+        e[i] = step
+        J[:, i] = (f(X0 + e) - f(X0 - e)) / (2 * step)
+    return J, np.linalg.eigvals(J), X0
 
 
 def make_switch(mode, time_s, angle_tol_deg, rate_tol_deg_s) -> SwitchingLogic:

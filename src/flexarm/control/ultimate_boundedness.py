@@ -10,6 +10,8 @@ with ``e = theta - theta_c``, ``z_s' = e`` (4.3) and ``R_ii`` the solution of th
 equation ``E_i^T R_ii + R_ii E_i = -Q_ii`` (4.6) for the nominal error dynamics
 ``E_i = [[0, 1, 0], [-k1, -k2, -k0], [1, 0, 0]]`` (4.5). The elastic modes are damped by
 the pole-placement stabilizer of :func:`flexarm.control.stabilizer.ubc_stabilizer`.
+The Lyapunov weights are :func:`flexarm.control.stabilizer.lyapunov_weights` (shared with the
+stabilizer design).
 """
 
 from __future__ import annotations
@@ -17,33 +19,14 @@ from __future__ import annotations
 from typing import Literal
 
 import numpy as np
-from scipy.linalg import solve_continuous_lyapunov
-
 from flexarm.control.stabilizer import (
-    ElasticLinearization,
     StabilizedJointController,
+    design_stabilizer,
+    lyapunov_weights,
     make_switch,
-    ubc_stabilizer,
 )
 from flexarm.errors import ParameterError
 from flexarm.registry import register_controller
-
-
-def lyapunov_weights(k0, k1, k2, Q=None) -> np.ndarray:
-    """``R`` of (4.6) for one joint's error system ``z = (e, e', z_s)``, shape (3, 3).
-
-    Examples
-    --------
-    >>> np.round(lyapunov_weights(700.0, 200.0, 21.0)[1], 6)   # thesis' (4.13) coefficients
-    array([0.10309 , 0.028719, 0.000714])
-    """
-    E = np.array([[0.0, 1.0, 0.0], [-k1, -k2, -k0], [1.0, 0.0, 0.0]])
-    if np.max(np.linalg.eigvals(E).real) >= 0:
-        raise ParameterError(
-            f"k0, k1, k2 = {k0}, {k1}, {k2}: the error dynamics s^3 + k2 s^2 + k1 s + k0 are not "
-            "Hurwitz (need k2 k1 > k0 > 0)")
-    Q = np.eye(3) if Q is None else np.asarray(Q, float)
-    return solve_continuous_lyapunov(E.T, -Q)
 
 
 class UltimateBoundednessControl(StabilizedJointController):
@@ -107,9 +90,8 @@ def thesis_ubc(nominal, period_s: float, k0: float = 700.0, k1: float = 200.0, k
     ``stabilizer`` modes as for ``thesis_vsc``."""
     stab = switch = None
     if stabilizer != "none":
-        lin = ElasticLinearization.at(nominal, np.deg2rad(design_theta_deg))
-        v_coeffs = np.tile(lyapunov_weights(k0, k1, k2)[1], (nominal.n, 1))
-        stab = ubc_stabilizer(lin, k0, k1, k2, v_coeffs, gain, delta, stabilizer_shift)
+        stab = design_stabilizer("ubc", nominal, design_theta_deg, k0=k0, k1=k1, k2=k2,
+                                 gain=gain, delta=delta, shift=stabilizer_shift)
         switch = make_switch(stabilizer, switch_time_s, switch_angle_tol_deg,
                              switch_rate_tol_deg_s)
     return UltimateBoundednessControl(nominal, period_s, k0, k1, k2, gain, delta, stab, switch)

@@ -23,10 +23,9 @@ import numpy as np
 
 from flexarm.control.base import Controller
 from flexarm.control.stabilizer import (
-    ElasticLinearization,
     StabilizedJointController,
+    design_stabilizer,
     make_switch,
-    vsc_stabilizer,
 )
 from flexarm.errors import ParameterError
 from flexarm.registry import register_controller
@@ -192,8 +191,8 @@ def thesis_vsc(nominal, period_s: float, zeta: float = 0.707, omega_rad_s: float
         if boundary_layer is None:
             raise ParameterError("stabilizer: the VSC stabilizer model (3.22) needs the boundary "
                                  "layer; set boundary_layer or stabilizer = 'none'")
-        lin = ElasticLinearization.at(nominal, np.deg2rad(design_theta_deg))
-        stab = vsc_stabilizer(lin, zeta, omega_rad_s, k, boundary_layer, stabilizer_shift)
+        stab = design_stabilizer("vsc", nominal, design_theta_deg, zeta=zeta, omega=omega_rad_s,
+                                 k=k, boundary_layer=boundary_layer, shift=stabilizer_shift)
         switch = make_switch(stabilizer, switch_time_s, switch_angle_tol_deg,
                              switch_rate_tol_deg_s)
     return VariableStructureControl(nominal, period_s, zeta, omega_rad_s, k, boundary_layer,
