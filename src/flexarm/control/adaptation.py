@@ -105,5 +105,12 @@ class ProjectionAdaptation:
         return np.where(blocked, 0.0, omega)
 
     def step(self, p_hat: np.ndarray, phi: np.ndarray, dt_s: float) -> np.ndarray:
-        """Estimate after one explicit step of length ``dt_s``, clipped to the box."""
-        return np.clip(p_hat + dt_s * self.rate(p_hat, phi), self.lower, self.upper)
+        """Estimate after one explicit step of length ``dt_s``, clipped to the box.
+
+        For ``p_hat`` in the box this equals ``clip(p_hat + dt proj(Gamma^-1 phi))``: where
+        :meth:`rate` blocks an entry at a bound, the unprojected step would leave the box
+        through that bound and the clip puts it back on it. So one clip does both.
+        """
+        # np.minimum/np.maximum: np.clip costs several times more on small arrays
+        return np.minimum(np.maximum(p_hat + dt_s * (self._inv_gamma * phi), self.lower),
+                          self.upper)

@@ -132,6 +132,9 @@ class BoundedAdaptiveOFT(PositionFeedbackStateMixin, Controller):
         self.corrective = bool(corrective)
         self.adapt = bool(adapt)
         self.sat = SmoothSaturation(saturation)
+        slope = self.sat.slope_factor
+        self._c_e, self._c_xi = slope(self.k_e), slope(self.k_xi)
+        self._c_eta, self._c_eta_dot = slope(self.k_eta), slope(self.k_eta_dot)
         self.adaptation = ProjectionAdaptation(p_lower, p_upper, gamma)
         self.p_hat0 = self.adaptation.check_inside("p_hat0", p_hat0)
         #: |p_hat_j| <= p_abs_max_j inside the box: the ||P^+|| of bounds (50), (59).
@@ -160,14 +163,14 @@ class BoundedAdaptiveOFT(PositionFeedbackStateMixin, Controller):
         if not self._started:
             self.filter.reset(e)
         xi = self.filter.update(e)
-        sat, p_hat = self.sat, self.p_hat
+        sat, p_hat = self.sat.with_slope, self.p_hat
         if self.regressor_mode == "measured":
             y_1 = self.rigid.regressor(q, dqd - xi, dqd, ddqd)
         else:
             y_1 = self.rigid.regressor(qd, dqd, dqd, ddqd)
         ff = y_1 @ p_hat
-        sat_e = sat(e, self.k_e)
-        u_s = ff + self.J * ddqd + self.kp * sat_e + self.kd * sat(xi, self.k_xi)
+        sat_e = sat(e, self._c_e)
+        u_s = ff + self.J * ddqd + self.kp * sat_e + self.kd * sat(xi, self._c_xi)
         if self.corrective:
             ddy_d = self.motor_reference.regressor_jet(t, ref, 2)[2]
             u_s = u_s + self.mu_J * (ddy_d @ p_hat)  # corrective control (56) in (78)
@@ -182,7 +185,7 @@ class BoundedAdaptiveOFT(PositionFeedbackStateMixin, Controller):
             self._started = True
         eta = z_d - self.K * (theta - q)
         eta_dot = self.observer.update(e, e_m)
-        u_f = self.kp_fast * sat(eta, self.k_eta) + self.kd_fast * sat(eta_dot, self.k_eta_dot)
+        u_f = self.kp_fast * sat(eta, self._c_eta) + self.kd_fast * sat(eta_dot, self._c_eta_dot)
         if self.adapt:
             self.p_hat = self.adaptation.step(
                 p_hat, y_1.T @ (xi + self.epsilon * sat_e), self.period_s)

@@ -163,6 +163,12 @@ class HighGainObserver:
         self._p10, self._p11 = phi[:, 1, 0].copy(), phi[:, 1, 1].copy()
         self._g0 = g0.T.copy()
         self._g1 = g1.T.copy()
+        # The same update as one matrix on [x1_hat, x2_hat, x1_prev, x1]:
+        self._step_matrix = np.block([
+            [np.diag(self._p00), np.diag(self._p01), np.diag(self._g0[0] - self._g1[0]),
+             np.diag(self._g1[0])],
+            [np.diag(self._p10), np.diag(self._p11), np.diag(self._g0[1] - self._g1[1]),
+             np.diag(self._g1[1])]])
         self.x1_hat = np.zeros(m)
         self.x2_hat = np.zeros(m)
         self.x1_prev = np.zeros(m)
@@ -193,10 +199,8 @@ class HighGainObserver:
         if self._fresh:
             self._fresh = False
         else:
-            a, b, u0 = self.x1_hat, self.x2_hat, self.x1_prev
-            du = x1 - u0
-            self.x1_hat = self._p00 * a + self._p01 * b + self._g0[0] * u0 + self._g1[0] * du
-            self.x2_hat = self._p10 * a + self._p11 * b + self._g0[1] * u0 + self._g1[1] * du
+            z = self._step_matrix @ np.concatenate([self.x1_hat, self.x2_hat, self.x1_prev, x1])
+            self.x1_hat, self.x2_hat = z[:self.size], z[self.size:]
         self.x1_prev = np.array(x1, float)
         return self.x2_hat
 

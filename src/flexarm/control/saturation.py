@@ -80,7 +80,14 @@ class SmoothSaturation:
 
     def __call__(self, x, sigma):
         """``Sat(x, diag(sigma))``, element-wise; ``x`` and ``sigma`` broadcast."""
-        s = self.slope_factor(sigma) * np.asarray(x, float)
+        return self.with_slope(np.asarray(x, float), self.slope_factor(sigma))
+
+    def with_slope(self, x: np.ndarray, slope: np.ndarray) -> np.ndarray:
+        """``Sat`` with the slope at the origin ``slope = slope_factor(sigma)`` given.
+
+        The hot path of controllers, which compute the slopes once.
+        """
+        s = slope * x
         if self.kind in ("arctan", "arctan_div"):
             return np.arctan(s)
         if self.kind == "tanh":

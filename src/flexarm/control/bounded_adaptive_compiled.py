@@ -1,0 +1,233 @@
+"""Numba-compiled BA-OFT for the Ge two-link arm (the fast path of sweeps and 1 kHz loops).
+
+:class:`CompiledBoundedAdaptiveOFT` runs the same law as
+:class:`~flexarm.control.bounded_adaptive.BoundedAdaptiveOFT` (Liu & Huang 2018,
+Eqs. (48), (49), (63), (73)-(77)) in one compiled kernel per step: filter, regressor,
+slow and fast laws, observer and projected adaptation. The readable Python class stays
+the reference; ``tests/test_liu2018_compiled.py`` holds the two equal sample by sample.
+
+Supported: the Ge two-link arm (``GeTwoLinkArm``, n = 2, r = 5), without the corrective
+term, ``torque_reference="inverse_dynamics"``, either regressor mode, every saturation
+kind. A :class:`~flexarm.paths.references.Sinusoid` reference is evaluated inside the
+kernel; any other reference is evaluated in Python and passed in.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from flexarm.control.bounded_adaptive import BoundedAdaptiveOFT
+from flexarm.control.saturation import KINDS
+from flexarm.errors import ParameterError
+from flexarm.models.planar2r import GeTwoLinkArm, ge_regressor
+from flexarm.paths.references import Sinusoid
+from flexarm.registry import register_controller
+
+# State layout (floats): r(2) e_prev(2) x1_hat(4) x2_hat(4) x1_prev(4) p_hat(5) started(1)
+_R, _EP, _X1, _X2, _XP, _P, _ST = 0, 2, 4, 8, 12, 16, 21
+_N_STATE = 22
+# Log layout: xi(2) eta(2) eta_dot_hat(2) u_s(2) u_f(2) z_d(2) ff_bound(2)
+_N_LOG = 14
+
+
+@numba.njit(cache=True)
+def _sat(kind, x, c):
+    s = c * x
+    if kind == 0 or kind == 3:  # arctan / arctan_div (c = 1/sigma precomputed)
+        return np.arctan(s)
+    if kind == 1:
+        return np.tanh(s)
+    return s / np.sqrt(1.0 + s * s)
+
+
+@numba.njit(cache=True)
+def _ba_oft_kernel(qd, dqd, ddqd, q, theta, g, s, w, log):
+    """One BA-OFT step; updates the state ``s`` in place, returns u (shape (2,))."""
+    # gain block g (see CompiledBoundedAdaptiveOFT._pack for the layout)
+    kind = int(g[0])
+    measured = g[1] > 0.5
+    adapt = g[2] > 0.5
+    eps = g[3]
+    period = g[4]
+    grav = g[5]
+    e = qd - q
+    if s[_ST] < 0.5:  # first sample: r(0) = -U e(0), x1_hat(0) = x1(0), x2_hat(0) = 0
+        for i in range(2):
+            s[_R + i] = -g[26 + i] * e[i]
+            s[_EP + i] = e[i]
+    else:  # filter (63)-(65), first-order hold
+        for i in range(2):
+            s[_R + i] = (g[28 + i] * s[_R + i] + g[30 + i] * s[_EP + i]
+                         + g[32 + i] * (e[i] - s[_EP + i]))
+            s[_EP + i] = e[i]
+    xi = np.empty(2)
+    for i in range(2):
+        xi[i] = g[26 + i] * e[i] + s[_R + i]
+    if measured:
+        y1 = ge_regressor(q, dqd - xi, dqd, ddqd, grav)
+    else:
+        y1 = ge_regressor(qd, dqd, dqd, ddqd, grav)
+    u = np.empty(2)
+    x1 = np.empty(4)
+    for i in range(2):
+        ff = 0.0
+        bnd = 0.0
+        for j in range(5):
+            ff += y1[i, j] * s[_P + j]
+            bnd += abs(y1[i, j]) * g[66 + j]
+        sat_e = _sat(kind, e[i], g[14 + i])
+        us = ff + g[24 + i] * ddqd[i] + g[6 + i] * sat_e + g[8 + i] * _sat(kind, xi[i], g[16 + i])
+        x1[i] = e[i]
+        x1[2 + i] = qd[i] + ff / g[22 + i] - theta[i]
+        log[i] = xi[i]
+        log[2 + i] = ff - g[22 + i] * (theta[i] - q[i])  # eta = Z_d - Z
+        log[6 + i] = us
+        log[10 + i] = ff
+        log[12 + i] = bnd
+        w[i] = sat_e
+    # observer (73) on x1 = [e, e_m], first-order hold
+    if s[_ST] < 0.5:
+        for i in range(4):
+            s[_X1 + i] = x1[i]
+            s[_X2 + i] = 0.0
+            s[_XP + i] = x1[i]
+        s[_ST] = 1.0
+    else:
+        for i in range(4):
+            a, b, u0 = s[_X1 + i], s[_X2 + i], s[_XP + i]
+            du = x1[i] - u0
+            s[_X1 + i] = g[34 + i] * a + g[38 + i] * b + g[50 + i] * u0 + g[58 + i] * du
+            s[_X2 + i] = g[42 + i] * a + g[46 + i] * b + g[54 + i] * u0 + g[62 + i] * du
+            s[_XP + i] = x1[i]
+    for i in range(2):
+        eta_dot = g[22 + i] * (s[_X2 + 2 + i] - s[_X2 + i])  # (75)
+        uf = g[10 + i] * _sat(kind, log[2 + i], g[18 + i]) + g[12 + i] * _sat(
+            kind, eta_dot, g[20 + i])
+        log[4 + i] = eta_dot
+        log[8 + i] = uf
+        u[i] = log[6 + i] + uf
+    if adapt:  # (48)-(49), projected Euler step, clipped to the box
+        for j in range(5):
+            phi = 0.0
+            for i in range(2):
+                phi += y1[i, j] * (xi[i] + eps * w[i])
+            om = g[71 + j] * phi
+            p = s[_P + j]
+            lo, hi = g[76 + j], g[81 + j]
+            if (p >= hi and om > 0.0) or (p <= lo and om < 0.0):
+                om = 0.0
+            p += period * om
+            s[_P + j] = min(max(p, lo), hi)
+    return u
+
+
+@numba.njit(cache=True)
+def _ba_oft_sinusoid(t, ref, q, theta, g, s, w, log):
+    """The kernel with a Sinusoid reference ``ref = [amplitude(2), omega(2), phase(2), offset(2)]``."""
+    qd = np.empty(2)
+    dqd = np.empty(2)
+    ddqd = np.empty(2)
+    for i in range(2):
+        a, om, ph = ref[i], ref[2 + i], ref[4 + i]
+        sn, cs = np.sin(om * t + ph), np.cos(om * t + ph)
+        qd[i] = ref[6 + i] + a * sn
+        dqd[i] = a * om * cs
+        ddqd[i] = -a * om * om * sn
+    return _ba_oft_kernel(qd, dqd, ddqd, q, theta, g, s, w, log)
+
+
+class CompiledBoundedAdaptiveOFT(BoundedAdaptiveOFT):
+    """:class:`BoundedAdaptiveOFT` with its step in one numba kernel (Ge two-link arm).
+
+    Same parameters as :class:`BoundedAdaptiveOFT`; raises
+    :class:`~flexarm.errors.ParameterError` for a configuration the kernel does not cover.
+    """
+
+    def __init__(self, nominal, period_s, **kwargs):
+        super().__init__(nominal, period_s, **kwargs)
+        if not isinstance(self.rigid, GeTwoLinkArm):
+            raise ParameterError("compiled BA-OFT: the nominal arm must be a GeTwoLinkArm "
+                                 f"(got {type(self.rigid).__name__}); use 'ba_oft'")
+        if self.corrective or self.torque_reference != "inverse_dynamics":
+            raise ParameterError("compiled BA-OFT: corrective control and "
+                                 "torque_reference='slow_manifold' are not compiled; use 'ba_oft'")
+        self._gains = self._pack()
+        self._work = np.zeros(2)
+        self._log_buf = np.zeros(_N_LOG)
+        self._ref_cache = (None, None)
+        self.reset()
+
+    def _pack(self) -> np.ndarray:
+        f, obs = self.filter, self.observer.observer
+        sat = self.sat
+        return np.concatenate([
+            [KINDS.index(sat.kind), self.regressor_mode == "measured", self.adapt,
+             self.epsilon, self.period_s, self.rigid.g],                     # 0..5
+            self.kp, self.kd, self.kp_fast, self.kd_fast,                    # 6..13
+            sat.slope_factor(self.k_e), sat.slope_factor(self.k_xi),         # 14..17
+            sat.slope_factor(self.k_eta), sat.slope_factor(self.k_eta_dot),  # 18..21
+            self.K, self.J, f.upsilon, f._phi, f._g0, f._g1,                 # 22..33
+            obs._p00, obs._p01, obs._p10, obs._p11,                          # 34..49
+            obs._g0[0], obs._g0[1], obs._g1[0], obs._g1[1],                  # 50..65
+            self.p_abs_max, 1.0 / self.adaptation.gamma,                     # 66..75
+            self.adaptation.lower, self.adaptation.upper,                    # 76..85
+        ]).astype(float)
+
+    def reset(self, t0=0.0, y0=None, ref=None):
+        super().reset(t0, y0, ref)
+        self._state = np.zeros(_N_STATE)
+        self._state[_P:_P + 5] = self.p_hat0
+
+    @property
+    def p_hat(self):
+        return self._state[_P:_P + 5].copy() if hasattr(self, "_state") else self.p_hat0
+
+    @p_hat.setter
+    def p_hat(self, value):
+        if hasattr(self, "_state"):
+            self._state[_P:_P + 5] = value
+
+    def step(self, t, y, ref):
+        self._p_prev = self._state[_P:_P + 5].copy()
+        if type(ref) is Sinusoid:
+            if self._ref_cache[0] is not ref:
+                self._ref_cache = (ref, np.concatenate([ref.amplitude, ref.omega, ref.phase,
+                                                        ref.offset]))
+            return _ba_oft_sinusoid(float(t), self._ref_cache[1], y["q"], y["theta"],
+                                    self._gains, self._state, self._work, self._log_buf)
+        qd, dqd, ddqd = ref.evaluate(t, 2)
+        return _ba_oft_kernel(qd, dqd, ddqd, y["q"], y["theta"], self._gains, self._state,
+                              self._work, self._log_buf)
+
+    def internal_state(self) -> np.ndarray:
+        """``[r, e_prev, x1_hat, x2_hat, x1_prev, p_hat]``, as the Python class."""
+        return self._state[:_ST].copy()
+
+    def set_internal_state(self, z) -> None:
+        z = np.asarray(z, float)
+        if z.shape != (_N_STATE - 1,):
+            raise ParameterError(f"internal state: expected shape ({_N_STATE - 1},), got {z.shape}")
+        self._state[:_ST] = z
+        self._state[_ST] = 1.0
+
+    def log(self):
+        b = self._log_buf
+        return {"p_hat": self._p_prev, "xi": b[0:2].copy(), "eta": b[2:4].copy(),
+                "eta_dot_hat": b[4:6].copy(), "u_s": b[6:8].copy(), "u_f": b[8:10].copy(),
+                "z_d": b[10:12].copy(), "ff_bound": b[12:14].copy()}
+
+
+@register_controller("ba_oft_compiled", "BA-OFT compiled with numba (Ge two-link arm; same law "
+                     "as 'ba_oft')")
+def ba_oft_compiled(nominal, period_s: float, kp: list[float], kd: list[float],
+                    kp_fast: list[float], kd_fast: list[float], k_e: list[float],
+                    k_xi: list[float], k_eta: list[float], k_eta_dot: list[float],
+                    upsilon: list[float], epsilon: float, gamma: float | list[float],
+                    y1: float | list[float], y2: float | list[float], p_hat0: list[float],
+                    p_lower: list[float], p_upper: list[float], saturation: str = "arctan",
+                    regressor: str = "measured", observer_scale: float = 1.0,
+                    adapt: bool = True) -> CompiledBoundedAdaptiveOFT:
+    """Compiled BA-OFT (the fast path for Monte Carlo sweeps of the weak scenario)."""
+    args = {k: v for k, v in locals().items() if k not in ("nominal", "period_s")}
+    return CompiledBoundedAdaptiveOFT(nominal, period_s, **args)
