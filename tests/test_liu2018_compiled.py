@@ -1,0 +1,45 @@
+"""The compiled BA-OFT equals the Python reference, sample by sample."""
+
+import numpy as np
+import pytest
+
+from flexarm.control.bounded_adaptive_compiled import CompiledBoundedAdaptiveOFT
+from flexarm.errors import ParameterError
+from flexarm.paths.references import PolynomialRestToRest
+from flexarm.scenario import build, load_scenario
+from flexarm.sim import simulate
+
+
+def _pair(**overrides):
+    sc = load_scenario("liu2018/weak_ba_oft:alternative",
+                       {"controller.gains.torque_reference": "inverse_dynamics",
+                        **{f"controller.gains.{k}": v for k, v in overrides.items()}})
+    b = build(sc)
+    gains = {k: v for k, v in sc.controller.gains.items() if k != "torque_reference"}
+    return b, CompiledBoundedAdaptiveOFT(b.plant, sc.controller.period_s, **gains)
+
+
+@pytest.mark.parametrize("regressor, reference", [("measured", "sinusoid"),
+                                                  ("desired", "rest_to_rest")])
+def test_compiled_equals_python(regressor, reference):
+    b, fast = _pair(regressor=regressor, p_hat0=[1.0, 0.3, 0.6, 4.5, 1.5])
+    ref = b.reference if reference == "sinusoid" else PolynomialRestToRest(
+        [0.0, 0.0], [0.6, -0.4], 0.15)
+    slow_run = simulate(b.plant, b.controller, ref, 0.2, b.x0)
+    fast_run = simulate(b.plant, fast, ref, 0.2, b.x0)
+    scale = np.max(np.abs(slow_run["u"]))
+    # same operations in another order: round-off only, amplified by the loop over 2000 steps
+    np.testing.assert_allclose(fast_run["u"], slow_run["u"], rtol=0, atol=1e-9 * scale)
+    for name in ("p_hat", "xi", "eta", "eta_dot_hat", "u_s", "u_f", "ff_bound"):
+        a, c = slow_run[f"ctrl.{name}"], fast_run[f"ctrl.{name}"]
+        np.testing.assert_allclose(c, a, rtol=1e-9, atol=1e-9 * np.max(np.abs(a)), err_msg=name)
+    np.testing.assert_allclose(fast.internal_state(), b.controller.internal_state(),
+                               rtol=1e-9, atol=1e-12)
+
+
+def test_unsupported_configurations_are_refused():
+    sc = load_scenario("liu2018/strong_ba_oft_cc")
+    gains = {k: v for k, v in sc.controller.gains.items()}
+    plant = build(sc).plant
+    with pytest.raises(ParameterError, match="not compiled"):
+        CompiledBoundedAdaptiveOFT(plant, 1e-4, **gains, corrective=True)
