@@ -69,7 +69,7 @@ def test_receding_horizon_plan_meets_the_reference_trajectory_at_the_coincidence
     c = 0.01
     x_plant = np.zeros(2)
     ys = []
-    for n in range(120):
+    for _ in range(120):
         y = m.C @ x_plant
         mu = _planned_inputs(m, law.x[0], y, c)
         u = law.step(np.array([c]), np.full((3, 1), c), np.array([y]))[0]

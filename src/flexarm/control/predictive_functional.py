@@ -28,7 +28,6 @@ from flexarm.control.computed_torque_task import MeasuredInverseDynamics
 from flexarm.errors import ParameterError
 from flexarm.registry import register_controller
 
-
 # ---------------------------------------------------------------------------
 # Internal model
 # ---------------------------------------------------------------------------

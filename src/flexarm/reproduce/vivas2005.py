@@ -181,9 +181,10 @@ def _path_figure(name, spec, runs, path):
     if np.any(window):
         k = int(np.argmin(np.abs(result.t[keep] - ref.t_vertices[1])))
         err_max = max(float(np.max(e[window])) for e in errors.values())
-    else:
-        k = int(np.argmax(errors["pid"]))
-        err_max = max(float(np.max(e)) for e in errors.values())
+    else:  # past the start transient where the run is long enough
+        late = (result.t[keep] - t0 >= 0.3) if result.t[-1] - t0 > 0.6 else np.ones(keep.sum(), bool)
+        k = int(np.flatnonzero(late)[np.argmax(errors["pid"][late])])
+        err_max = max(float(np.max(e[late])) for e in errors.values())
     half = max(1.5e3 * err_max, 0.02)  # mm
     zoom.set_xlim(ref_xy[k, 0] - half, ref_xy[k, 0] + half)
     zoom.set_ylim(ref_xy[k, 1] - half, ref_xy[k, 1] + half)
@@ -327,8 +328,10 @@ def _load_test(ctx, report, pfc_overrides):
         mag = np.max(np.abs(e), axis=1)
         peak = float(np.max(mag))
         # 2 % settling: last time the largest joint error is above 2 % of its peak
+        # (None: still above at the end of the window)
         above = np.nonzero(mag > 0.02 * peak)[0]
-        settle = float(res.t[after][above[-1]] - t_step) if above.size else 0.0
+        settle = 0.0 if not above.size else (
+            None if above[-1] == mag.size - 1 else float(res.t[after][above[-1]] - t_step))
         before = res["u"][(res.t >= t_step - 0.05) & (res.t < t_step)].mean(axis=0)
         _record(report, "load_4kg", label, "peak |q_d - q| after the load", "rad", None, peak)
         _record(report, "load_4kg", label, "|q_d - q| at the end of the window", "rad", None,
@@ -424,9 +427,10 @@ def _claims(report, fits, means, load):
     report.claim("CTC is worse than PID in 4 of 5 cases (Table 2)", ctc_worse == 4,
                  f"ours: CTC worse than PID in {ctc_worse} of 5")
     peaks = {v: load[v][0] for v in COMPARED}
-    settles = {v: load[v][1] for v in COMPARED}
+    settles = {v: np.inf if load[v][1] is None else load[v][1] for v in COMPARED}
     report.claim("PFC rejects the 4 kg load with the smallest deviation and fastest recovery",
                  min(peaks, key=peaks.get) == "pfc" and min(settles, key=settles.get) == "pfc",
                  "peak |q_d - q| [rad]: " + ", ".join(f"{CONTROLLERS[v]} {peaks[v]:.3g}" for v in COMPARED)
-                 + "; 2 % settling [s]: " + ", ".join(f"{CONTROLLERS[v]} {settles[v]:.3g}"
-                                                     for v in COMPARED))
+                 + "; 2 % settling [s]: " + ", ".join(
+                     f"{CONTROLLERS[v]} {settles[v]:.3g}" if np.isfinite(settles[v])
+                     else f"{CONTROLLERS[v]} not settled in 1 s" for v in COMPARED))
