@@ -30,6 +30,7 @@ C. Ott, Cartesian Impedance Control of Redundant and Flexible-Joint Robots, Spri
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 import pinocchio as pin
 
@@ -77,6 +78,7 @@ class TaskLayout:
         return self.position_rows + self.orientation_rows
 
 
+@numba.njit(cache=True)
 def orientation_acceleration(R_e, omega_e, phi_d, dphi_d, ddphi_d, a_zeta):
     """Angular acceleration command of Caccavale et al. (1998), paper eq. (20)-(21).
 

@@ -7,52 +7,69 @@ orientation error of Caccavale et al. (1998) needs.
 
 Note (Bischof et al. 2017, eq. (A.2)): the paper says ZYX but prints the ZYZ
 rate matrix, which is singular at the identity; ZYX is used throughout here.
+
+The functions are compiled with numba (they sit in the control loop); they take
+and return float arrays.
 """
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 
-def rotation_matrix(phi) -> np.ndarray:
+@numba.njit(cache=True)
+def rotation_matrix(phi):
     """Rotation matrix (3, 3) of ZYX Euler angles ``phi`` (3,), rad."""
-    a, b, c = phi
-    ca, sa, cb, sb, cc, sc = np.cos(a), np.sin(a), np.cos(b), np.sin(b), np.cos(c), np.sin(c)
-    return np.array([
-        [ca * cb, ca * sb * sc - sa * cc, ca * sb * cc + sa * sc],
-        [sa * cb, sa * sb * sc + ca * cc, sa * sb * cc - ca * sc],
-        [-sb, cb * sc, cb * cc],
-    ])
+    ca, sa = np.cos(phi[0]), np.sin(phi[0])
+    cb, sb = np.cos(phi[1]), np.sin(phi[1])
+    cc, sc = np.cos(phi[2]), np.sin(phi[2])
+    R = np.empty((3, 3))
+    R[0, 0], R[0, 1], R[0, 2] = ca * cb, ca * sb * sc - sa * cc, ca * sb * cc + sa * sc
+    R[1, 0], R[1, 1], R[1, 2] = sa * cb, sa * sb * sc + ca * cc, sa * sb * cc - ca * sc
+    R[2, 0], R[2, 1], R[2, 2] = -sb, cb * sc, cb * cc
+    return R
 
 
-def euler_angles(R) -> np.ndarray:
+@numba.njit(cache=True)
+def euler_angles(R):
     """ZYX Euler angles (3,) of a rotation matrix, rad, with vartheta in [-pi/2, pi/2]."""
-    return np.array([
-        np.arctan2(R[1, 0], R[0, 0]),
-        np.arctan2(-R[2, 0], np.hypot(R[0, 0], R[1, 0])),
-        np.arctan2(R[2, 1], R[2, 2]),
-    ])
+    out = np.empty(3)
+    out[0] = np.arctan2(R[1, 0], R[0, 0])
+    out[1] = np.arctan2(-R[2, 0], np.sqrt(R[0, 0] ** 2 + R[1, 0] ** 2))
+    out[2] = np.arctan2(R[2, 1], R[2, 2])
+    return out
 
 
-def rate_matrix(phi) -> np.ndarray:
+@numba.njit(cache=True)
+def rate_matrix(phi):
     """Euler-rate matrix T(phi) (3, 3) with omega = T(phi) dphi (base frame)."""
-    a, b = phi[0], phi[1]
-    ca, sa, cb, sb = np.cos(a), np.sin(a), np.cos(b), np.sin(b)
-    return np.array([[0.0, -sa, ca * cb], [0.0, ca, sa * cb], [1.0, 0.0, -sb]])
+    ca, sa = np.cos(phi[0]), np.sin(phi[0])
+    cb, sb = np.cos(phi[1]), np.sin(phi[1])
+    T = np.zeros((3, 3))
+    T[0, 1], T[0, 2] = -sa, ca * cb
+    T[1, 1], T[1, 2] = ca, sa * cb
+    T[2, 0], T[2, 2] = 1.0, -sb
+    return T
 
 
-def rate_matrix_derivative(phi, dphi) -> np.ndarray:
+@numba.njit(cache=True)
+def rate_matrix_derivative(phi, dphi):
     """Time derivative dT/dt (3, 3) along angle rates ``dphi``."""
-    a, b = phi[0], phi[1]
+    ca, sa = np.cos(phi[0]), np.sin(phi[0])
+    cb, sb = np.cos(phi[1]), np.sin(phi[1])
     da, db = dphi[0], dphi[1]
-    ca, sa, cb, sb = np.cos(a), np.sin(a), np.cos(b), np.sin(b)
-    return np.array([
-        [0.0, -ca * da, -sa * cb * da - ca * sb * db],
-        [0.0, -sa * da, ca * cb * da - sa * sb * db],
-        [0.0, 0.0, -cb * db],
-    ])
+    dT = np.zeros((3, 3))
+    dT[0, 1], dT[0, 2] = -ca * da, -sa * cb * da - ca * sb * db
+    dT[1, 1], dT[1, 2] = -sa * da, ca * cb * da - sa * sb * db
+    dT[2, 2] = -cb * db
+    return dT
 
 
-def skew(w) -> np.ndarray:
+@numba.njit(cache=True)
+def skew(w):
     """Cross-product matrix S(w) (3, 3): S(w) v = w x v."""
-    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+    S = np.zeros((3, 3))
+    S[0, 1], S[0, 2], S[1, 2] = -w[2], w[1], -w[0]
+    S[1, 0], S[2, 0], S[2, 1] = w[2], -w[1], w[0]
+    return S

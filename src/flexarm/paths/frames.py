@@ -20,6 +20,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from scipy.integrate import solve_ivp
 
@@ -148,15 +149,7 @@ class ParallelTransportFrame:
     # -- evaluation -------------------------------------------------------------
     def normal_interpolated(self, lam, tangent):
         """e_perp at lam from the stored grid (cubic Hermite), re-orthonormalized."""
-        g = self._grid
-        i = min(max(int(np.searchsorted(g, lam)) - 1, 0), g.size - 2)
-        h = g[i + 1] - g[i]
-        s = (lam - g[i]) / h
-        s2, s3 = s * s, s * s * s
-        e = ((2 * s3 - 3 * s2 + 1) * self._normals[i] + (s3 - 2 * s2 + s) * h * self._derivs[i]
-             + (-2 * s3 + 3 * s2) * self._normals[i + 1] + (s3 - s2) * h * self._derivs[i + 1])
-        e = e - tangent * (tangent @ e)
-        return e / np.sqrt(e @ e)
+        return _hermite_normal(float(lam), tangent, self._grid, self._normals, self._derivs)
 
     def at(self, lam: float, sigma=None) -> FrameAt:
         """The frame and its lam-derivative at ``lam``.
@@ -175,3 +168,16 @@ class ParallelTransportFrame:
                              t[0] * e[1] - t[1] * e[0]])
             normals = np.array([e, fork])
         return FrameAt(float(lam), sigma, float(speed), t, normals, dt, normals @ dt)
+
+
+@numba.njit(cache=True)
+def _hermite_normal(lam, tangent, grid, values, derivs):
+    """Cubic Hermite interpolation of the stored normal, projected off the tangent and normalized."""
+    i = min(max(np.searchsorted(grid, lam) - 1, 0), grid.size - 2)
+    h = grid[i + 1] - grid[i]
+    s = (lam - grid[i]) / h
+    s2, s3 = s * s, s * s * s
+    e = ((2 * s3 - 3 * s2 + 1) * values[i] + (s3 - 2 * s2 + s) * h * derivs[i]
+         + (-2 * s3 + 3 * s2) * values[i + 1] + (s3 - s2) * h * derivs[i + 1])
+    e = e - tangent * (tangent @ e)
+    return e / np.sqrt(e @ e)

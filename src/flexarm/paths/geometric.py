@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 from abc import ABC, abstractmethod
 
+import numba
 import numpy as np
 from scipy.interpolate import make_interp_spline
 
@@ -156,24 +157,34 @@ class TrigonometricPath(GeometricPath):
         self._check_layout(n_position, n - n_position, span, domain)
         self.offset, self.slope = offset, slope
         self.amplitude, self.omega, self.phase = amplitude, omega, phase
-        self._scaled = [amplitude]  # A omega^k, grown on demand
+        self._scaled = amplitude[None]  # A omega^k for k = 0.., grown on demand
 
     def _evaluate(self, lam, order):
-        while len(self._scaled) <= order:
-            self._scaled.append(self._scaled[-1] * self.omega)
-        arg = self.omega * lam + self.phase
-        s, c = np.sin(arg), np.cos(arg)
-        # d^k/dlam^k sin(arg) = omega^k * (sin, cos, -sin, -cos)[k mod 4]
-        cycle = (s, c, -s, -c)
-        out = np.empty((order + 1, self.offset.size))
-        single = self.omega.shape[1] == 1  # one harmonic per coordinate: no reduction needed
-        for k in range(order + 1):
-            term = self._scaled[k] * cycle[k % 4]
-            out[k] = term[:, 0] if single else term.sum(axis=1)
-        out[0] += self.offset + self.slope * lam
+        if self._scaled.shape[0] <= order:
+            k = np.arange(order + 1)[:, None, None]
+            self._scaled = self.amplitude[None] * self.omega[None] ** k
+        return _trigonometric_derivatives(lam, order, self.offset, self.slope, self._scaled,
+                                          self.omega, self.phase)
+
+
+@numba.njit(cache=True)
+def _trigonometric_derivatives(lam, order, offset, slope, scaled, omega, phase):
+    """d^k/dlam^k of offset + slope lam + sum A sin(omega lam + phase), k = 0..order."""
+    n, terms = omega.shape
+    out = np.zeros((order + 1, n))
+    for i in range(n):
+        for j in range(terms):
+            arg = omega[i, j] * lam + phase[i, j]
+            s, c = np.sin(arg), np.cos(arg)
+            for k in range(order + 1):
+                # d^k sin(arg) = omega^k * (sin, cos, -sin, -cos)[k mod 4]
+                r = k % 4
+                v = s if r == 0 else (c if r == 1 else (-s if r == 2 else -c))
+                out[k, i] += scaled[k, i, j] * v
+        out[0, i] += offset[i] + slope[i] * lam
         if order >= 1:
-            out[1] += self.slope
-        return out
+            out[1, i] += slope[i]
+    return out
 
 
 class SplinePath(GeometricPath):

@@ -1,0 +1,79 @@
+"""Cost per control step of the Bischof 2017 controllers (plain script, not a timed test).
+
+    PYTHONPATH=src python benchmarks/bench_bischof2017.py [--steps N]
+
+Prints microseconds per ``step()`` (Pinocchio calls included) for
+* the singular-perturbation path follower and the task-space CTC on the six-axis Racer 1.4
+  (target: SP at most 200 us per step), with a breakdown of the SP step;
+* the full-state (Taylor-mode) and the SP path follower on the planar three-link arm,
+  and their ratio.
+States are taken along the shipped scenarios' initial pose with a random velocity.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from flexarm.reproduce.bischof2017 import PLANAR, SCENARIOS
+from flexarm.scenario import build, load_scenario
+
+
+def per_call_us(fn, steps):
+    """CPU time per call, us (process time: robust on a shared machine; equals wall time when idle)."""
+    fn()  # warm-up (numba compilation, projection warm start)
+    t0 = time.process_time()
+    for _ in range(steps):
+        fn()
+    return 1e6 * (time.process_time() - t0) / steps
+
+
+def measurements(built, rng):
+    n = built.plant.n
+    x = built.x0.copy()
+    x[2 * n:] = 0.2 * rng.standard_normal(2 * n)
+    q, theta, dq, dtheta = np.split(x, 4)
+    return {"q": q, "theta": theta, "dq": dq, "dtheta": dtheta}
+
+
+def main(steps: int) -> None:
+    rng = np.random.default_rng(0)
+    print(f"{'controller':48s} {'CPU us/step':>12s}")
+    costs = {}
+    for label, name in (("SP path following, Racer 1.4", SCENARIOS["PFC"]),
+                        ("task-space CTC, Racer 1.4", SCENARIOS["CTC"]),
+                        ("SP path following, planar 3R", PLANAR["singular perturbation"]),
+                        ("full-state path following, planar 3R", PLANAR["full-state"])):
+        b = build(load_scenario(name))
+        y = measurements(b, rng)
+        ctrl, ref = b.controller, b.reference
+        n = steps if "full-state" not in label else max(steps // 20, 20)
+        costs[label] = per_call_us(lambda: ctrl.step(1.0, y, ref), n)
+        print(f"{label:48s} {costs[label]:10.1f}")
+
+    b = build(load_scenario(SCENARIOS["PFC"]))
+    y = measurements(b, rng)
+    law, coords = b.controller.law, b.reference.coordinates
+    q, dq = y["q"], y["dq"]
+    p, R, J, a, M, bias = law.terms(q, dq)
+    print("\nbreakdown of the SP step on the Racer 1.4:")
+    parts = {
+        "Pinocchio terms (FK, J, Jdot dq, M, n)": lambda: law.terms(q, dq),
+        "path coordinates (projection, frame, eta, xi)": lambda: coords.evaluate(p, J[:3] @ dq, 0.02),
+        "tangential reference eta_1,d(t)": lambda: b.reference.evaluate(1.0, 2),
+    }
+    for label, fn in parts.items():
+        print(f"  {label:46s} {per_call_us(fn, steps):10.1f}")
+    sp = costs["SP path following, Racer 1.4"]
+    print(f"\nSP Racer 1.4: {sp:.1f} us/step against the 200 us target "
+          f"({'met' if sp <= 200 else 'NOT met'} on this machine)")
+    ratio = costs["full-state path following, planar 3R"] / costs["SP path following, planar 3R"]
+    print(f"full-state / SP on the planar 3R: {ratio:.1f}x per step")
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=2000)
+    main(parser.parse_args().steps)
