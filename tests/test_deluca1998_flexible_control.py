@@ -138,3 +138,17 @@ def test_lqr_gain_matches_the_spec_closed_loop_and_rejects_slow_sampling():
     assert re.min() == pytest.approx(-284, rel=5e-3)
     with pytest.raises(ParameterError, match="sampled at"):
         lqr_gain(lin, np.zeros(4), period_s=0.02)
+
+
+def test_iterative_learning_contracts_by_one_minus_gain_on_the_exact_linear_arm():
+    """Spec T11: with the exact non-causal inverse as Gamma the error contracts by (1 - gamma) per trial."""
+    from flexarm.control.iterative_learning import IterativeLearningTipController
+
+    lin = LinearFlexarm()
+    ilc = IterativeLearningTipController(lin, DT, gain=0.5)
+    learned = ilc.learn(lin, reference(), DUR, trials=4, start="zero")
+    # the update is linear and exact up to the O(dt^2) differentiation of e: 0.5 to 1e-6
+    np.testing.assert_allclose(ilc.history.contraction, 0.5, atol=1e-6)
+    bounded = BoundedInverse(lin).solve(reference(), 0.0, DUR, DT)
+    gap = np.abs(learned.tau - bounded.tau).max() / np.abs(bounded.tau).max()
+    assert gap == pytest.approx(0.5**4, rel=1e-3)  # converges to the Method-A/B torque

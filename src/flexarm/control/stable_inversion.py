@@ -348,7 +348,8 @@ class BoundedInverse:
     tail_tol : float or None
         Require ``exp(-sigma T_pre)`` and ``exp(-sigma_s T_post)`` below this, where sigma
         (sigma_s) is the slowest unstable (stable) zero: the pre- and post-actuation windows
-        must let the non-causal tails decay. None disables the check.
+        must let the non-causal tails decay, and the desired output must be at rest at both
+        ends. None disables both checks (e.g. to invert a measured error signal).
     n_harmonics : int or None
         Harmonic truncation of the ``"harmonic"`` solver.
 
@@ -413,7 +414,7 @@ class BoundedInverse:
                 "before and after the motion; widen the window or use linear_solver='harmonic' "
                 "for a periodic reference"
             )
-        if not moving.any() or self.tail_tol is None:
+        if not moving.any():
             return
         t_pre = t[np.argmax(moving)] - t[0]
         t_post = t[-1] - t[n_pts - 1 - np.argmax(moving[::-1])]
@@ -477,7 +478,7 @@ class BoundedInverse:
         theta_bar = yd[:, 0].mean(axis=0) if self.linearization is None else self.linearization
         zd = zero_dynamics(self.model, np.concatenate([theta_bar, np.zeros(self.m)]))
         _check_hyperbolic(zd)
-        if not periodic:
+        if not periodic and self.tail_tol is not None:
             self._check_window(t, yd, zd)
         solver = self._linear_solver(zd, dt, n_pts)
         B_dt0, M_z0 = zd.B_dt, zd.M_z
