@@ -158,3 +158,18 @@ def test_identification_recovers_a_known_second_order_process():
     assert fit.residual_rms < 1e-12
     with pytest.raises(ParameterError, match="u and y must be equal"):
         identify_second_order(u[:5], y[:5], T)
+
+
+def test_h4_pfc_takes_one_model_or_one_per_joint():
+    from flexarm.control.predictive_functional import PredictiveFunctionalControl
+    from flexarm.models.parallel_h4_truth import h4_nominal
+
+    nominal = h4_nominal()
+    per_joint = PredictiveFunctionalControl(nominal, T, [[0.8], [0.9], [1.0], [1.1]],
+                                            [[1.0, 8.0, 3.0]] * 4)
+    k0 = [g.k0 for g in per_joint.gains]
+    assert len(set(k0)) == 4 and k0 == sorted(k0, reverse=True)  # higher gain, lower k0
+    shared = PredictiveFunctionalControl(nominal, T, [2.7], [1.0, -52.6, 54.7])
+    assert shared.gains[0].k0 == pytest.approx(125.09588, rel=1e-7)  # (43) + Kv = 70
+    with pytest.raises(ParameterError, match="plant_num: expected one polynomial or 4"):
+        PredictiveFunctionalControl(nominal, T, [[1.0], [1.0]], [1.0, 0.0, 0.0])

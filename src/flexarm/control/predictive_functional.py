@@ -278,12 +278,12 @@ class PFCLaw:
 
 
 def _per_joint(name, value, n=4) -> list[np.ndarray]:
-    arr = [np.atleast_1d(np.asarray(v, float)) for v in value]
-    if all(a.size == 1 for a in arr):  # one polynomial given as a flat list
+    """One polynomial (flat list) for all joints, or n polynomials (list of lists)."""
+    if all(np.ndim(v) == 0 for v in value):
         return [np.asarray(value, float)] * n
-    if len(arr) != n:
-        raise ParameterError(f"{name}: expected one polynomial or {n} (one per joint), got {len(arr)}")
-    return arr
+    if len(value) != n or any(np.ndim(v) != 1 for v in value):
+        raise ParameterError(f"{name}: expected one polynomial or {n} (one per joint), got {value}")
+    return [np.asarray(v, float) for v in value]
 
 
 class PredictiveFunctionalControl(Controller):
