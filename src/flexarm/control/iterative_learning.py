@@ -7,8 +7,11 @@ Trial k applies ``tau^(k)`` open loop on the window from rest, measures the tip 
 
 where ``Gamma`` is the non-causal bounded inverse of the *linearised* nominal arm applied to the
 error: a whole trial is available before the update, so the pre-actuation costs nothing. On an
-exact linear plant the error contracts by ``1 - gamma`` per trial; on a mismatched plant the
-iteration converges to the plant's own bounded inverse when ``gamma`` is small enough.
+exact linear plant the error contracts by ``1 - gamma`` per trial and the torque converges to
+the bounded inverse. On a mismatched plant the fixed point is the plant's own bounded inverse,
+but convergence of these open-loop trials is not guaranteed: on the nonlinear FLEXARM with a
+10 % EI/density error the error does not contract monotonically at ``gamma = 0.5``
+(``docs/studies/deluca1998-flexible.md``).
 """
 
 from __future__ import annotations

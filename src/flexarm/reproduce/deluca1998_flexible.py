@@ -25,9 +25,10 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from flexarm.control.causal_tip_inversion import CausalTipInversion  # noqa: E402
+from flexarm.control.iterative_learning import IterativeLearningTipController  # noqa: E402
 from flexarm.control.stable_inversion import BoundedInverse, zero_dynamics  # noqa: E402
 from flexarm.errors import DivergenceError  # noqa: E402
-from flexarm.models.flexible_forearm import LinearFlexarm  # noqa: E402
+from flexarm.models.flexible_forearm import FlexibleForearm, LinearFlexarm  # noqa: E402
 from flexarm.paths.references import PolynomialRestToRest  # noqa: E402
 from flexarm.registry import register_study  # noqa: E402
 from flexarm.reproduce.study import Record, StudyContext, StudyReport  # noqa: E402
@@ -431,6 +432,7 @@ def reproduce(ctx: StudyContext) -> StudyReport:
         figure_explosion(tc, dc, lin["traj"], sigma, out / "deluca1998_flexible_explosion.png")
     )
     if not ctx.quick:
+        _learning(ctx, report)
         _model_errors(ctx, report)
         _no_preactuation(report)
         _periodic(ctx, report, out)
@@ -558,3 +560,42 @@ def _periodic(ctx, report, out):
         gap < 1e-4,
         f"harmonic (C) vs time-domain (A/B) deformations differ by {gap:.1e} of the peak",
     )
+
+
+def _learning(ctx, report):
+    """E6: iterative learning of the feedforward (spec T11), gamma = 0.5, 6 open-loop trials."""
+    ref = PolynomialRestToRest([0, 0], [np.pi / 4, np.pi / 4], 1.0, t0_s=0.7)
+    lin, beam = LinearFlexarm(), FlexibleForearm()
+    cases = (
+        ("exact linear model, from zero torque", lin, lin, "zero"),
+        (
+            "EI and rho +10 %, nonlinear, from the nominal inverse",
+            beam,
+            beam.with_parameters(EI=2.64, m2=2.0548),
+            "model",
+        ),
+    )
+    with ctx.task("deluca1998-flexible E6 (iterative learning, 6 trials each)", len(cases)) as task:
+        for label, nominal, plant, start in cases:
+            ilc = IterativeLearningTipController(nominal, 1e-3, gain=0.5)
+            ilc.learn(plant, ref, 2.4, trials=6, start=start)
+            for k, e in enumerate(ilc.history.error_norm):
+                report.records.append(
+                    Record(
+                        STUDY,
+                        f"E6 learning: {label}",
+                        "ILC gamma = 0.5",
+                        f"max tip error, trial {k + 1}",
+                        "rad",
+                        None,
+                        e,
+                    )
+                )
+            if start == "zero":
+                c = ilc.history.contraction
+                report.claim(
+                    "learning variant: the error contracts by (1 - gamma) per trial on the exact model",
+                    bool(np.all(np.abs(c - 0.5) < 1e-3)),
+                    f"contraction ratios {np.array2string(c, precision=4)}",
+                )
+            task.advance()
