@@ -166,7 +166,7 @@ def _path_figure(name, spec, runs, path):
     ax_a.plot(ref_xy[:, 0], ref_xy[:, 1], "k--", lw=1.2, label="set point")
     corner = hasattr(ref, "t_vertices")
     # the inset sits in an empty part of the plot: the circle's middle, or below the corner
-    zoom = ax_a.inset_axes([0.05, 0.08, 0.4, 0.42] if corner else [0.3, 0.3, 0.4, 0.4])
+    zoom = ax_a.inset_axes([0.13, 0.08, 0.38, 0.42] if corner else [0.3, 0.3, 0.4, 0.4])
     zoom.plot(ref_xy[:, 0], ref_xy[:, 1], "k--", lw=1.2)
     errors = {}
     for variant, (res, _) in runs.items():
