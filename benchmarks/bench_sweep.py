@@ -13,8 +13,11 @@ Run: .venv/bin/python benchmarks/bench_sweep.py [--runs 1000] [--duration 10]
 from __future__ import annotations
 
 import argparse
+import os
 import tempfile
 import time
+
+import pandas as pd
 
 from flexarm.scenario import load_scenario, run_scenario
 from flexarm.sweep import dask_client, execute, make_plan, run_row, validate_plan
@@ -24,7 +27,11 @@ VARY = ["plant.params.stiffness*=uniform(0.8, 1.2)", "plant.params.p*=uniform(0.
 
 
 def timed_sweep(plan, n_workers: int) -> float:
-    """Wall seconds of ``execute`` on a fresh LocalCluster of ``n_workers``, after warm-up."""
+    """Wall seconds of ``execute`` on a fresh LocalCluster of ``n_workers``, after warm-up.
+
+    Also prints the CPU the workers got: sum of the runs' CPU time / (wall x workers). Below
+    1 the workers waited for the CPU (other processes on the machine) or for Dask.
+    """
     warm = make_plan(plan.scenario, VARY, samples=n_workers, seed=99,
                      overrides={"simulation.duration_s": 0.01})
     with dask_client(n_workers=n_workers) as client, tempfile.TemporaryDirectory() as tmp:
@@ -33,8 +40,10 @@ def timed_sweep(plan, n_workers: int) -> float:
         t0 = time.perf_counter()
         outcome = execute(plan, tmp, client=client)
         wall = time.perf_counter() - t0
+        cpu = pd.read_parquet(outcome.table)["cpu_time_s"]
     print(f"  {n_workers} worker(s): {len(plan.rows)} runs in {wall:.1f} s = "
-          f"{len(plan.rows) / wall:.3f} runs/s ({outcome.n_failed} failed)")
+          f"{len(plan.rows) / wall:.3f} runs/s ({outcome.n_failed} failed); CPU per run "
+          f"{cpu.mean():.2f} s; workers busy {cpu.sum() / (wall * n_workers):.0%} of the wall time")
     return wall
 
 
@@ -60,6 +69,7 @@ def main():
     plan = make_plan(args.scenario, VARY, samples=args.runs, seed=0,
                      overrides={"simulation.duration_s": args.duration})
     validate_plan(plan)
+    print(f"load average before the sweeps: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
     walls = {n: timed_sweep(plan, n) for n in (1, 2)}
     speedup = walls[1] / walls[2]
     rate = args.runs / walls[2]

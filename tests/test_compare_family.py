@@ -1,10 +1,14 @@
 """The cross-study comparison family: same conditions, ranking, not-applicable list."""
 
+import json
 import math
+from pathlib import Path
 
 import pandas as pd
 import pytest
+from typer.testing import CliRunner
 
+from flexarm.cli import app
 from flexarm.compare import (
     NOT_APPLICABLE,
     ROBUST_RMS_RAD,
@@ -12,7 +16,6 @@ from flexarm.compare import (
     family,
     not_applicable,
     robustness_columns,
-    run_comparison,
 )
 from flexarm.errors import ScenarioError
 from flexarm.registry import CONTROLLERS
@@ -43,18 +46,22 @@ def test_not_applicable_names_real_controllers_with_reasons():
 
 
 def test_quick_comparison_ranks_by_rms(tmp_path):
-    content = run_comparison(tmp_path, quick=True)
+    res = CliRunner().invoke(app, ["compare", "--quick", "--samples", "0", "--json", "--out", str(tmp_path)])
+    assert res.exit_code == 0, res.output
+    content = json.loads(res.stdout)
+    assert json.loads((tmp_path / "compare" / "compare.json").read_text()) == content
     rows = content["rows"]
     assert {r["controller"] for r in rows} >= EXPECTED
     assert [r["rank"] for r in rows] == list(range(1, len(rows) + 1))
     ok = [r["rms_e_total"] for r in rows if r["success"]]
     assert ok == sorted(ok)
+    assert len(content["not_applicable"]) == len(NOT_APPLICABLE)
     # The ranking's numbers are those of the scenario run on its own.
     sp = next(r for r in rows if r["controller"] == "singular_perturbation")
     alone = run_scenario(load_scenario("compare/singular_perturbation", {"simulation.duration_s": 0.3}))
     assert sp["rms_e_total"] == pytest.approx(alone.metrics["rms_e_total"], rel=1e-12)
     for f in content["figures"]:
-        assert (tmp_path / f.split("/")[-1]).stat().st_size > 10_000
+        assert Path(f).stat().st_size > 10_000
 
 
 def test_robustness_columns_on_a_hand_made_table():

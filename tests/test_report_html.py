@@ -54,6 +54,11 @@ def test_report_collects_every_section(results):
     assert page.count('src="data:image/png;base64,') == page.count("<img") >= 2 + n_maps
 
 
+def test_report_refuses_a_missing_folder(tmp_path):
+    res = CliRunner().invoke(app, ["report", "--out", str(tmp_path / "nothing")])
+    assert res.exit_code == 2 and "no such folder" in " ".join(res.output.split())  # Rich wraps lines
+
+
 @pytest.mark.skipif(CHROMIUM is None, reason="chromium not installed (scripts/install_chromium.sh)")
 def test_report_renders_in_headless_chromium(results, tmp_path):
     root, n_maps = results

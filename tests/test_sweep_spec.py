@@ -110,5 +110,6 @@ def test_cli_refuses_bad_spec_without_running(tmp_path):
     res = CliRunner().invoke(app, ["sweep", SCENARIO, "--vary", "plant.params.stiffness=normal(100, 200)",
                                    "--samples", "20", "--out", str(out)])
     assert res.exit_code == 2
-    assert "plant.params.stiffness" in res.output and "must be positive" in res.output
+    text = " ".join(res.output.split())  # Rich wraps long lines
+    assert "plant.params.stiffness" in text and "must be positive" in text
     assert not out.exists()  # refused before the folder, let alone a run

@@ -53,7 +53,7 @@ from flexarm.scenario import apply_overrides, build, load_scenario, parse_scenar
 from flexarm.sweep_spec import Variation, check_distinct, get_path, parse_vary
 
 #: Columns that measure the machine, not the run: excluded when tables are compared.
-TIMING_COLUMNS = ("wall_time", "real_time_factor", "controller_us_per_step")
+TIMING_COLUMNS = ("wall_time", "real_time_factor", "controller_us_per_step", "cpu_time_s")
 #: Columns every row has besides the varied values and the metrics.
 ROW_COLUMNS = ("run_id", "seed", "success", "error", "diverged_at_s")
 PLAN_FILE, JOURNAL_FILE, TABLE_FILE = "plan.json", "runs.jsonl", "results.parquet"
@@ -269,12 +269,14 @@ def flatten_metrics(metrics: dict) -> dict[str, float]:
 def run_row(base: dict, row: dict, scenario_name: str = "sweep") -> dict:
     """Run one planned row; errors come back in the row (``success`` False, ``error``).
 
-    Executed on the Dask workers; it depends only on its arguments.
+    Executed on the Dask workers; it depends only on its arguments. ``cpu_time_s`` is the
+    CPU time of the worker process for the run (independent of the machine's load).
     """
     from flexarm.scenario import run_scenario
 
     out = {"run_id": row["run_id"], **row["values"], "seed": row["seed"], "success": False,
            "error": "", "diverged_at_s": math.nan}
+    cpu0 = time.process_time()
     try:
         sc = parse_scenario(apply_overrides(base, row["overrides"]), scenario_name)
         result = run_scenario(sc)
@@ -286,6 +288,7 @@ def run_row(base: dict, row: dict, scenario_name: str = "sweep") -> dict:
         out["diverged_at_s"] = math.nan if exc.t is None else float(exc.t)
     except Exception as exc:  # a failing run is a result of the sweep, never lost
         out["error"] = f"{type(exc).__name__}: {exc}"
+    out["cpu_time_s"] = time.process_time() - cpu0
     return out
 
 
