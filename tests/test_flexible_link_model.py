@@ -109,15 +109,32 @@ def test_potential_gradient_equals_derivative_of_potential_energy():
     np.testing.assert_allclose(arm.potential_gradient(q), fd, atol=1e-7 * np.abs(fd).max())
 
 
-def test_compiled_kernel_equals_python_reference():
-    from flexarm.models.flexible_link import _rhs
+PURE_PYTHON = """
+import json, sys, numpy as np
+from flexarm.models.flexible_link import FlexibleArmParameters, FlexibleLink, FlexibleLinkArm
+links = (FlexibleLink(1.0, 5.0, 1000.0, 1), FlexibleLink(1.0, 5.0, 1000.0, 2))
+arm = FlexibleLinkArm(FlexibleArmParameters(links=links, hub_inertias_kgm2=(1.0, 0.8),
+    joint_masses_kg=(1.0,), payload_mass_kg=4.0, payload_inertia_kgm2=1.0))
+x = np.array(json.loads(sys.argv[1]))
+print(json.dumps(arm.dynamics(0.0, x, np.array([3.0, -1.0])).tolist()))
+"""
+
+
+def test_compiled_kernels_equal_pure_python_reference():
+    """The numba kernels against the same source run by the interpreter (NUMBA_DISABLE_JIT)."""
+    import json
+    import os
+    import subprocess
+    import sys
 
     arm = two_link((1, 2))
     rng = np.random.default_rng(5)
     q, dq = random_state(arm, rng)
-    x, u = np.r_[q, dq], np.array([3.0, -1.0])
-    f, P = arm.compiled_rhs()
-    np.testing.assert_allclose(f(x, u, np.zeros(2), P), _rhs.py_func(x, u, np.zeros(2), P),
+    x = np.r_[q, dq]
+    env = dict(os.environ, NUMBA_DISABLE_JIT="1")
+    out = subprocess.run([sys.executable, "-c", PURE_PYTHON, json.dumps(x.tolist())], env=env,
+                         check=True, capture_output=True, text=True).stdout
+    np.testing.assert_allclose(arm.dynamics(0.0, x, np.array([3.0, -1.0])), json.loads(out),
                                rtol=1e-12, atol=1e-12)
 
 

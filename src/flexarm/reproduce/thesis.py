@@ -18,7 +18,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from flexarm import __version__  # noqa: E402
-from flexarm.control.stabilizer import ElasticLinearization  # noqa: E402
+from flexarm.control.stabilizer import ElasticLinearization, linearized_closed_loop  # noqa: E402
 from flexarm.models.flexible_link_library import thesis_two_link_flexible  # noqa: E402
 from flexarm.registry import register_study  # noqa: E402
 from flexarm.reproduce.study import Record, StudyContext, StudyReport  # noqa: E402
@@ -57,6 +57,10 @@ THESIS_POLES = {
 SETTLED_FRACTION = 0.01
 #: Window length over which an oscillation amplitude is measured, s.
 WINDOW_S = 1.0
+#: The thesis' settling claims: VSC "within 2.5 s after switching", UBC "within 3.5 s".
+SETTLE_CLAIM_S = {"thesis_vsc": 2.5, "thesis_ubc": 3.5}
+#: Plant payloads of the robustness analysis (kg, kg m^2); the controller stays nominal.
+PAYLOADS = {"nominal": (4.0, 1.0), "-50 %": (2.0, 0.5), "+50 %": (6.0, 1.5)}
 
 
 # --------------------------------------------------------------------------- metrics
@@ -78,12 +82,13 @@ def oscillation_amplitude(t, d, d_static, t0, t1) -> np.ndarray:
     return np.max(np.abs(d[m] - d_static), axis=0)
 
 
-def oscillation_summary(result, plant, reference, t_switch) -> dict[str, list[float]]:
+def oscillation_summary(result, plant, reference, t_switch, settle_s) -> dict[str, list[float]]:
     """Elastic oscillation about the plant's static deflection at theta*.
 
     ``peak``: from the time the command is within 1 % of its step to the switching time
-    (or the end); ``at_end``: the last second; ``after_5s``: the second starting 5 s after
-    switching (NaN if outside the run or never switched).
+    (or the end); ``at_end``: the last second; ``after_settle``: the second starting
+    ``settle_s`` after switching (the thesis' settling claim); ``after_5s``: the second
+    starting 5 s after switching (NaN if outside the run; both absent if never switched).
     """
     t = result.t
     theta_star = reference.final_value
@@ -103,8 +108,9 @@ def oscillation_summary(result, plant, reference, t_switch) -> dict[str, list[fl
                                             t[-1] + 1).tolist(),
     }
     if t_switch is not None:
-        out["osc_after_5s"] = oscillation_amplitude(t, d, d_static, t_switch + 5.0,
-                                                    t_switch + 5.0 + WINDOW_S).tolist()
+        for key, delay in (("osc_after_settle", settle_s), ("osc_after_5s", 5.0)):
+            out[key] = oscillation_amplitude(t, d, d_static, t_switch + delay,
+                                             t_switch + delay + WINDOW_S).tolist()
     return out
 
 
@@ -118,7 +124,7 @@ def switching_time(result) -> float | None:
 
 def run(name: str, quick: bool = False):
     """Build and simulate one thesis scenario; returns ``(scenario, built, result)``."""
-    overrides = {"simulation.duration_s": 0.3} if quick else None
+    overrides = {"simulation.duration_s": 0.1} if quick else None
     sc = load_scenario(name, overrides)
     b = build(sc)
     meta = {"scenario": sc.name, "study": STUDY, "flexarm_version": __version__,
@@ -160,7 +166,7 @@ def plot_two_link(result, t_switch, title, path):
     ax[1, 0].set_xlabel("t [s]")
     ax[1, 1].set_xlabel("t [s]")
     fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.08, right=0.98, bottom=0.08, top=0.93, wspace=0.22, hspace=0.12)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
@@ -192,24 +198,27 @@ def plot_dsp(runs, path):
     ax[2, 1].set_xlabel("t [s]")
     fig.suptitle("Chapter 5: single flexible link, discrete VSC at 2 kHz, theta* = 46 deg "
                  "(sgn vs sat)", fontsize=10)
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.07, right=0.98, bottom=0.07, top=0.93, wspace=0.2, hspace=0.25)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
 
 def dsp_metrics(result, tail_s=2.0) -> dict[str, float]:
-    """Terminal behaviour over the last ``tail_s``: error, chatter of u, tip vibration."""
+    """Terminal behaviour over the last ``tail_s``: error, chatter of u (RMS of u and of its
+    sample-to-sample change), tip vibration (peak-to-peak and RMS increment)."""
     t = result.t
     m = t >= t[-1] - tail_s
     u = result["u"][m, 0]
     e = result["e"][m, 0]
-    flips = np.count_nonzero(np.diff(np.sign(u)) != 0)
+    d = result["tip_deflection"][m, 0]
     return {
         "max_abs_e_deg": float(np.rad2deg(np.max(np.abs(result["e"][:, 0])))),
         "terminal_abs_e_deg": float(np.rad2deg(np.mean(np.abs(e)))),
-        "terminal_u_sign_changes_per_s": flips / tail_s,
         "terminal_rms_u": float(np.sqrt(np.mean(u**2))),
-        "terminal_tip_ptp_m": float(np.ptp(result["tip_deflection"][m, 0])),
+        "terminal_rms_du": float(np.sqrt(np.mean(np.diff(u) ** 2))),
+        "terminal_tip_ptp_m": float(np.ptp(d)),
+        # sample-to-sample tip increments: the chatter-driven (kHz) part of the vibration
+        "terminal_tip_rms_increment_m": float(np.sqrt(np.mean(np.diff(d) ** 2))),
     }
 
 
@@ -244,6 +253,23 @@ def pole_records(controller_name, stabilizer) -> list[Record]:
     return recs
 
 
+def robustness_records(controller_name, controller) -> tuple[list[Record], dict]:
+    """Largest real part of the linearized closed loop with the plant's payload changed."""
+    recs, growth = [], {}
+    for label, (mp, jp) in PAYLOADS.items():
+        plant = thesis_two_link_flexible(payload_mass_kg=mp, payload_inertia_kgm2=jp)
+        lam = linearized_closed_loop(controller, plant, np.deg2rad([100.0, 50.0]))[1]
+        worst = lam[np.argmax(lam.real)]
+        growth[label] = float(worst.real)
+        exp = f"linearized closed loop, plant payload {label}"
+        recs.append(Record(STUDY, exp, controller_name, "max_real_pole", "1/s",
+                           controller.stabilizer.shift if label == "nominal" else None,
+                           float(worst.real)))
+        recs.append(Record(STUDY, exp, controller_name, "its_frequency", "rad/s", None,
+                           float(abs(worst.imag))))
+    return recs, growth
+
+
 def chord_variant_records() -> list[Record]:
     """Locked-joint frequencies of the chord-attachment variant (explains S4, see the doc)."""
     arm = thesis_two_link_flexible(tip_slope_coupling=False)
@@ -268,25 +294,31 @@ def reproduce(ctx: StudyContext) -> StudyReport:
             ctrl = sc.controller.type
             t_sw = switching_time(result)
             metrics = thesis_maxima(result)
-            metrics.update(oscillation_summary(result, b.plant, b.reference, t_sw))
+            metrics.update(oscillation_summary(result, b.plant, b.reference, t_sw,
+                                               SETTLE_CLAIM_S[ctrl]))
             summaries[name] = {"label": label, "controller": ctrl, "t_switch": t_sw, **metrics}
             for pub in sc.published:
                 ours = metrics[pub.metric][pub.index or 0]
                 report.records.append(Record(STUDY, label, ctrl, f"{pub.metric}[{(pub.index or 0) + 1}]",
                                              pub.unit, pub.value, ours))
-            for key in ("osc_peak", "osc_at_end", "osc_after_5s"):
+            for key in ("osc_peak", "osc_at_end", "osc_after_settle", "osc_after_5s"):
                 for i, v in enumerate(metrics.get(key, [])):
                     report.records.append(Record(STUDY, label, ctrl, f"{key}[{i + 1}]", "m", None, v))
             if t_sw is not None:
                 paper_ts = 5.0 if ctrl == "thesis_vsc" else 3.0
                 report.records.append(Record(STUDY, label, ctrl, "t_switch", "s", paper_ts, t_sw))
-            designed.setdefault(ctrl, b.controller.stabilizer)
-            path = out / f"thesis_{tag}.png"
-            plot_two_link(result, t_sw, f"{label} ({sc.name})", path)
-            report.figures.append(path)
+            designed.setdefault(ctrl, b.controller)
+            if not ctx.quick or not report.figures:  # quick: one two-link figure is enough
+                path = out / f"thesis_{tag}.png"
+                plot_two_link(result, t_sw, f"{label} ({sc.name})", path)
+                report.figures.append(path)
             task.advance()
-    for ctrl, stab in designed.items():
-        report.records.extend(pole_records(ctrl, stab))
+    robust = {}
+    for ctrl, controller in designed.items():
+        report.records.extend(pole_records(ctrl, controller.stabilizer))
+        if not ctx.quick:  # a few seconds of numerical linearization
+            recs, robust[ctrl] = robustness_records(ctrl, controller)
+            report.records.extend(recs)
     report.records.extend(chord_variant_records())
 
     dsp_runs = []
@@ -295,8 +327,8 @@ def reproduce(ctx: StudyContext) -> StudyReport:
             sc, b, result = run(name, ctx.quick)
             for metric, value in dsp_metrics(result).items():
                 unit = {"max_abs_e_deg": "deg", "terminal_abs_e_deg": "deg",
-                        "terminal_u_sign_changes_per_s": "1/s", "terminal_rms_u": "N m",
-                        "terminal_tip_ptp_m": "m"}[metric]
+                        "terminal_rms_u": "N m", "terminal_rms_du": "N m",
+                        "terminal_tip_ptp_m": "m", "terminal_tip_rms_increment_m": "m"}[metric]
                 report.records.append(Record(STUDY, f"DSP single link ({label})",
                                              sc.controller.type, metric, unit, None, value))
             summaries[name] = {"label": label, **dsp_metrics(result)}
@@ -307,11 +339,11 @@ def reproduce(ctx: StudyContext) -> StudyReport:
     report.figures.append(path)
     (out / "thesis_summary.json").write_text(json.dumps(summaries, indent=2))
     if not ctx.quick:
-        _claims(report, summaries, designed)
+        _claims(report, summaries, designed, robust)
     return report
 
 
-def _claims(report, s, designed):
+def _claims(report, s, designed, robust):
     """The thesis' claims, checked on our runs (criteria written in the study doc)."""
     closed = [n for n, _, _ in TWO_LINK_CASES if not n.endswith(":open")]
     tracking_cases = [n for n in closed if not n.endswith(":initial_error")]
@@ -319,31 +351,45 @@ def _claims(report, s, designed):
     report.claim("Accurate joint tracking (max |e| below 2 deg in every case without initial "
                  "error)", worst_e < 2.0, f"worst max |e| = {worst_e:.2f} deg")
     for law in ("vsc", "ubc"):
+        ctrl = f"thesis_{law}"
+        shift = designed[ctrl].stabilizer.shift
         open_case = s[f"thesis/{law}:open"]
         persist = min(np.array(open_case["osc_at_end"]) / np.array(open_case["osc_peak"]))
         report.claim(f"{law.upper()}: with the stabilizer open the elastic oscillation persists "
                      "(last-second amplitude >= 50 % of its peak after the manoeuvre)",
                      persist >= 0.5, f"smallest end/peak ratio = {persist:.2f}")
         cases = [n for n in closed if n.startswith(f"thesis/{law}")]
-        ratios = {n: max(np.array(s[n]["osc_after_5s"]) / np.array(s[n]["osc_peak"]))
-                  for n in cases}
-        worst = max(ratios, key=ratios.get)
-        shift = designed[f"thesis_{law}"].shift
-        report.claim(f"{law.upper()}: the stabilizer damps the elastic modes in every case "
-                     "(amplitude 5 s after switching below 5 % of its peak)",
-                     ratios[worst] < 0.05,
-                     f"worst {s[worst]['label']}: {ratios[worst]:.3f} (linear design: "
-                     f"exp({shift} * 5) = {np.exp(shift * 5):.3f})")
+        for key, text, delay in (
+                ("osc_after_settle", f"settles within {SETTLE_CLAIM_S[ctrl]} s after switching "
+                 "(thesis)", SETTLE_CLAIM_S[ctrl]),
+                ("osc_after_5s", "decays below 5 % of its peak 5 s after switching (issue "
+                 "criterion)", 5.0)):
+            ratios = {n: max(np.array(s[n][key]) / np.array(s[n]["osc_peak"])) for n in cases}
+            worst = max(ratios, key=ratios.get)
+            report.claim(
+                f"{law.upper()}: with the stabilizer closed the elastic oscillation {text}, "
+                "in every case (amplitude below 5 % of its peak)", ratios[worst] < 0.05,
+                f"worst {s[worst]['label']}: {ratios[worst]:.3f}; nominal "
+                f"{ratios[f'thesis/{law}']:.3f}; linear design exp({shift} * {delay}) = "
+                f"{np.exp(shift * delay):.3f}")
+        g = robust[ctrl]
+        report.claim(f"{law.upper()}: the stabilizer designed at the nominal payload keeps the "
+                     "closed loop stable for +-50 % payload (linearization at theta*)",
+                     max(g.values()) < 0,
+                     "max real part of the closed-loop poles: " + ", ".join(
+                         f"{k} {v:+.3f}/s" for k, v in g.items()))
     rate_ratio = [s[n]["max_abs_dtheta_deg_s"][0] / {"thesis/vsc": 83.5, "thesis/ubc": 82.2}[n]
                   for n in ("thesis/vsc", "thesis/ubc")]
     report.claim("Peak joint rates equal the thesis' (within 3 %; they are set by the command "
                  "generator, spec C1)", all(abs(r - 1) < 0.03 for r in rate_ratio),
                  f"ratios {np.round(rate_ratio, 3).tolist()}")
     sgn, sat = s["thesis/dsp"], s["thesis/dsp:saturation"]
-    report.claim("DSP: sgn relay chatters at the terminal angle; the saturation removes it "
-                 "(sign changes of u per s in the last 2 s at least 10x fewer)",
-                 sat["terminal_u_sign_changes_per_s"] * 10 <= sgn["terminal_u_sign_changes_per_s"],
-                 f"sgn {sgn['terminal_u_sign_changes_per_s']:.0f}/s, "
-                 f"sat {sat['terminal_u_sign_changes_per_s']:.0f}/s")
+    report.claim("DSP: the sgn relay chatters at the terminal angle and the saturation removes "
+                 "it (terminal RMS of u and RMS tip increment each at least 5x smaller)",
+                 sat["terminal_rms_u"] * 5 <= sgn["terminal_rms_u"]
+                 and sat["terminal_tip_rms_increment_m"] * 5 <= sgn["terminal_tip_rms_increment_m"],
+                 f"RMS u: sgn {sgn['terminal_rms_u']:.3f}, sat {sat['terminal_rms_u']:.3f} N m; "
+                 f"RMS tip increment: sgn {sgn['terminal_tip_rms_increment_m']:.2e}, "
+                 f"sat {sat['terminal_tip_rms_increment_m']:.2e} m")
     report.claim("DSP: accurate trajectory tracking (max |theta - theta_c| below 2 deg)",
                  sgn["max_abs_e_deg"] < 2.0, f"max |e| = {sgn['max_abs_e_deg']:.2f} deg")

@@ -1,0 +1,44 @@
+"""The thesis-vsc-ubc reproduction in quick mode: records, figures, JSON shape."""
+
+import json
+import math
+
+import pytest
+
+from flexarm.registry import STUDIES
+from flexarm.reproduce.study import StudyContext
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory):
+    out = tmp_path_factory.mktemp("thesis")
+    return STUDIES.get("thesis-vsc-ubc").factory(StudyContext(out, quick=True))
+
+
+def test_records_cover_every_case_and_metric(report):
+    exps = {r.experiment for r in report.records}
+    assert sum(e.startswith(("V", "U")) for e in exps) == 13  # V0-V6, U0-U5
+    metrics = {r.metric.split("[")[0] for r in report.records}
+    for m in ("max_abs_dtheta_deg_s", "max_abs_u", "max_abs_e_deg", "max_abs_tip_deflection",
+              "elastic_pole_1.im", "rigid_pole_1.re", "closed_elastic_pole_1.re",
+              "terminal_rms_u"):
+        assert m in metrics
+    nominal = [r for r in report.records
+               if r.experiment.startswith("V1") and r.metric == "max_abs_dtheta_deg_s[1]"]
+    assert nominal[0].paper == 83.5
+
+
+def test_records_as_json(report):
+    rows = json.loads(json.dumps([r.as_dict() for r in report.records]))
+    assert set(rows[0]) == {"study", "experiment", "controller", "metric", "unit", "paper",
+                            "ours", "ratio"}
+    for row in rows:
+        assert row["study"] == "thesis-vsc-ubc"
+        if row["paper"] not in (None, 0) and row["ours"] is not None:
+            assert math.isclose(row["ratio"], row["ours"] / row["paper"])
+
+
+def test_figures_written(report):
+    assert len(report.figures) == 2  # quick mode: one two-link figure and the DSP figure
+    for f in report.figures:
+        assert f.exists() and f.stat().st_size > 10_000
