@@ -10,7 +10,9 @@ Experiments (spec ``deluca1998-flexible-link-tip-tracking.md``; scenarios in
 * E3 motion without pre-actuation (asymptotic instead of exact tracking);
 * E4 periodic go-and-return with the harmonic (nonlinear-regulation) solution, Method C;
 * E5 the published linear model: tip zeros, bounded-inverse magnitudes, explosion rate of
-  the causal inverse, pre-/post-actuation decay, agreement of the three linear solvers.
+  the causal inverse, pre-/post-actuation decay, agreement of the three linear solvers;
+* E6 iterative learning of the feedforward over open-loop trials (exact linear model, and the
+  nonlinear arm with a 10 % EI/density error).
 
 The chapter's experimental numbers could not be retrieved (spec Sect. 3.3): every record has
 ``paper = None``; the spec's acceptance bands are checked as claims.
