@@ -98,7 +98,8 @@ class ApproximateDifferentiator:
         self._g0 = np.array([m[1][0] for m in mats])
         self._g1 = np.array([m[2][0] for m in mats])
         self.r = np.zeros(self.n)
-        self.e_prev = None
+        self.e_prev = np.zeros(self.n)
+        self._fresh = True
 
     def reset(self, e0: np.ndarray) -> None:
         """Start with ``xi(0) = 0``: ``r(0) = -U e(0)`` (spec O18), avoiding a ``U e(0)`` spike."""

@@ -79,9 +79,12 @@ class Run:
     scenario: object
 
 
-def run(name: str, label: str, quick: bool = False) -> Run:
-    """Run a scenario; a divergence keeps the samples computed before it."""
-    overrides = {"simulation.duration_s": QUICK_DURATION_S} if quick else None
+def run(name: str, label: str, quick: bool = False, duration_s: float | None = None) -> Run:
+    """Run a scenario (``duration_s`` overrides its duration); a divergence keeps the
+    samples computed before it."""
+    if quick:
+        duration_s = QUICK_DURATION_S
+    overrides = {"simulation.duration_s": duration_s} if duration_s else None
     sc = load_scenario(name, overrides)
     diverged_at = None
     try:
@@ -347,6 +350,13 @@ def _claims(report: StudyReport, config: str, weak: dict, sweep: dict, comp: dic
 def reproduce(ctx: StudyContext) -> StudyReport:
     report = StudyReport(STUDY, TITLE)
     out = ctx.out_dir
+    # Linearized stability of the BA laws (P_hat = P, frozen), the basis of the alternative.
+    for config in CONFIGS:
+        for name, label in ((scenario_name(WEAK["BA-OFT"], config), "BA-OFT k=1e4"),
+                            *((scenario_name(SWEEP, config, k), f"BA-OFT+CC k={k}")
+                              for k in SWEEP_K)):
+            report.records.append(Record(STUDY, f"linearization [{config}]", label,
+                                         "max Re(pole)", "rad/s", None, max_real_pole(name)))
     n_runs = len(CONFIGS) * (len(WEAK) + len(SWEEP_K) + len(COMPARISON) - 1)
     all_runs = {}
     with ctx.task("liu2018: weak, sweep and k = 50 comparison", n_runs) as task:
@@ -404,13 +414,6 @@ def reproduce(ctx: StudyContext) -> StudyReport:
                            out / f"fig6_strong_torques_{config}.png"),
         ]
 
-    # Linearized stability of the BA laws (P_hat = P, frozen), the basis of the alternative.
-    for config in CONFIGS:
-        for name, label in ((scenario_name(WEAK["BA-OFT"], config), "BA-OFT k=1e4"),
-                            *((scenario_name(SWEEP, config, k), f"BA-OFT+CC k={k}")
-                              for k in SWEEP_K)):
-            report.records.append(Record(STUDY, f"linearization [{config}]", label,
-                                         "max Re(pole)", "rad/s", None, max_real_pole(name)))
     if not ctx.quick:
         chosen, worst = select_k_eta_dot()
         used = load_scenario(scenario_name(SWEEP, "alternative")).controller.gains["k_eta_dot"][0]

@@ -1,0 +1,87 @@
+"""Computing cycle per control step of the six Liu & Huang 2018 controllers.
+
+Run: ``python benchmarks/bench_liu2018.py [--steps N]``. Prints, per controller, the mean
+cost of ``controller.step`` (microseconds, best of 3 repeats of N steps along a recorded
+closed-loop trajectory, so the estimators see realistic inputs), the study's computing
+cycle (Table 1, Celeron 1007U; not comparable across platforms) and the ratio, then the
+compiled BA-OFT against the Python reference and the whole closed-loop cost per step.
+Targets (issue 3): BA-OFT <= 50 us in plain Python, compiled <= 5 us.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+import numpy as np
+
+from flexarm.control.bounded_adaptive_compiled import CompiledBoundedAdaptiveOFT
+from flexarm.scenario import build, load_scenario
+from flexarm.sim import simulate
+
+CONTROLLERS = {  # label -> (scenario, paper computing cycle in ms or None)
+    "BA-OFT": ("liu2018/weak_ba_oft:alternative", 11.32),
+    "TA-OFT": ("liu2018/weak_ta_oft:alternative", 6.27),
+    "TA-OFT+SF": ("liu2018/weak_ta_oft_sf:alternative", 9.85),
+    "BA-OFT+CC": ("liu2018/strong_ba_oft_cc:alternative", None),
+    "BA-OFT+FC": ("liu2018/strong_ba_oft_fc:alternative", None),
+    "TA-OFT+FC": ("liu2018/strong_ta_oft_fc:alternative", None),
+}
+
+
+def measurements(b, n):
+    """Link and motor positions of a short closed-loop run (cycled if n is larger)."""
+    res = simulate(b.plant, b.controller, b.reference, 200 * b.controller.period_s, b.x0)
+    q, th = res["q"], res["theta"]
+    idx = np.arange(n) % len(q)
+    return [{"q": q[i].copy(), "theta": th[i].copy()} for i in idx]
+
+
+def time_steps(ctrl, ref, ys, repeats=3) -> float:
+    """Best mean seconds per step over ``repeats`` passes."""
+    best = np.inf
+    period = ctrl.period_s
+    for _ in range(repeats):
+        ctrl.reset()
+        t0 = time.perf_counter()
+        for k, y in enumerate(ys):
+            ctrl.step(k * period, y, ref)
+        best = min(best, (time.perf_counter() - t0) / len(ys))
+    return best
+
+
+def main(steps: int) -> None:
+    print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs; {steps} steps")
+    print(f"{'controller':<12} {'us/step':>9} {'paper ms':>9} {'paper/ours':>11}")
+    costs = {}
+    for label, (name, paper_ms) in CONTROLLERS.items():
+        b = build(load_scenario(name))
+        ys = measurements(b, steps)
+        costs[label] = time_steps(b.controller, b.reference, ys)
+        us = 1e6 * costs[label]
+        ratio = f"{paper_ms * 1e3 / us:11.0f}" if paper_ms else f"{'-':>11}"
+        print(f"{label:<12} {us:9.1f} {paper_ms or '-':>9} {ratio}")
+
+    sc = load_scenario("liu2018/weak_ba_oft:alternative",
+                       {"controller.gains.torque_reference": "inverse_dynamics"})
+    b = build(sc)
+    gains = {k: v for k, v in sc.controller.gains.items() if k != "torque_reference"}
+    fast = CompiledBoundedAdaptiveOFT(b.plant, sc.controller.period_s, **gains)
+    ys = measurements(b, steps)
+    t_py = time_steps(b.controller, b.reference, ys)
+    t_nb = time_steps(fast, b.reference, ys)
+    print(f"\nBA-OFT (Z_d = Y_1 P_hat) Python {1e6 * t_py:.1f} us/step, compiled {1e6 * t_nb:.2f} "
+          f"us/step, speed-up {t_py / t_nb:.0f}x  (targets 50 us / 5 us)")
+    for label, ctrl in (("Python", b.controller), ("compiled", fast)):
+        res = simulate(b.plant, ctrl, b.reference, 1.0, b.x0)
+        n = len(res.t)
+        print(f"closed loop 1 s (10 000 steps, compiled plant) with {label} BA-OFT: "
+              f"{1e6 * res.metrics['wall_time'] / n:.1f} us/step, real-time factor "
+              f"{res.metrics['real_time_factor']:.2f}")
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--steps", type=int, default=5000)
+    main(parser.parse_args().steps)
