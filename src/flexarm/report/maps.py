@@ -13,6 +13,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter  # noqa: E402
 
 from flexarm.errors import ScenarioError  # noqa: E402
 from flexarm.metrics import METRIC_UNITS  # noqa: E402
@@ -64,6 +65,10 @@ def _scatter(ax, df, x, y, column, cmap, vmin=None, vmax=None):
     for axis, col in (("x", x), ("y", y)):
         if _log_scale(df[col]):
             getattr(ax, f"set_{axis}scale")("log")
+            which = ax.xaxis if axis == "x" else ax.yaxis
+            which.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
+            which.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+            which.set_minor_formatter(NullFormatter())
     ax.grid(True, alpha=0.3)
     return im
 
