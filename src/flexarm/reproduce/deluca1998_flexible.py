@@ -434,6 +434,7 @@ def reproduce(ctx: StudyContext) -> StudyReport:
         figure_explosion(tc, dc, lin["traj"], sigma, out / "deluca1998_flexible_explosion.png")
     )
     if not ctx.quick:
+        _residual_frequency(report)
         _learning(ctx, report)
         _model_errors(ctx, report)
         _no_preactuation(report)
@@ -601,3 +602,36 @@ def _learning(ctx, report):
                     f"contraction ratios {np.array2string(c, precision=4)}",
                 )
             task.advance()
+
+
+def _residual_frequency(report):
+    """Spec claim 2 (Sect. 3.3): joint-level tracking rings at the first mode (~4.7 Hz) after the motion.
+
+    The joint-PD run is extended to 6 s so that the 3.5 s after the motion resolve ~0.05 Hz
+    (Hann window, 8x zero padding); the prediction is the slowest pair of the linearised joint-PD
+    loop at the final configuration.
+    """
+    res, b, _ = run(f"{REST}:joint_pd", {"simulation.duration_s": 6.0})
+    after = res.t > MOTION_START_S + MOTION_S
+    e = res["e"][after, 1]
+    x = (e - e.mean()) * np.hanning(e.size)
+    f = np.fft.rfftfreq(8 * x.size, res.t[1] - res.t[0])
+    f_peak = float(f[np.argmax(np.abs(np.fft.rfft(x, 8 * x.size)))])
+    A, B = b.plant.linearize(np.r_[b.reference(MOTION_START_S + MOTION_S), 0.0, 0.0])
+    K = np.zeros((2, A.shape[0]))  # joint PD acts on theta and dtheta only
+    K[:, :2], K[:, 4:6] = np.diag(b.controller.kp), np.diag(b.controller.kd)
+    lam = np.linalg.eigvals(A - B @ K)
+    slowest = float(abs(lam[np.argmax(lam.real)].imag) / (2 * np.pi))
+    first_mode = float(np.sqrt(b.plant.stiffness_matrix()[0, 0]) / (2 * np.pi))  # unit modal mass
+    for metric, val in (
+        ("residual tip-error frequency (FFT peak)", f_peak),
+        ("slowest joint-PD closed-loop pair (linearised)", slowest),
+        ("first flexible mode, free hub", first_mode),
+    ):
+        report.records.append(Record(STUDY, "E1 rest-to-rest", "joint PD", metric, "Hz", None, val))
+    report.claim(
+        "joint-level tracking: the residual oscillation is at the first mode (~4.7 Hz)",
+        abs(f_peak - first_mode) <= 0.3,
+        f"FFT peak {f_peak:.2f} Hz after the motion = the slowest joint-PD pair {slowest:.2f} Hz; "
+        f"the first mode is at {first_mode:.2f} Hz and is damped by the joint loop",
+    )
