@@ -25,6 +25,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from flexarm import __version__  # noqa: E402
+from flexarm.errors import DivergenceError, WorkspaceError  # noqa: E402
 from flexarm.paths import euler_zyx  # noqa: E402
 from flexarm.registry import register_study  # noqa: E402
 from flexarm.reproduce.study import Record, StudyContext, StudyReport  # noqa: E402
@@ -81,6 +82,9 @@ def orientation_error_to_path(result, path) -> np.ndarray:
 def path_metrics(result, reference, window=FORCE_WINDOW, settled_s=SETTLED_S) -> dict:
     """Transversal, tangential and orientation statistics of a run, in and outside ``window``.
 
+    "Outside" excludes the first ``settled_s`` (initial offset) and the ``settled_s`` after
+    the window (recovery): t in [0.5, 1.5) and [2.5, end) s by default.
+
     Keys: ``max_xi_during``/``max_xi_outside`` (m, Euclidean norm of (xi_1, xi_3)),
     ``max_orientation_during``/``_outside`` (rad, angle to sigma_r(lam*)),
     ``max_tangential_lag`` (m, max eta_1,d - eta_1 during the window),
@@ -90,7 +94,7 @@ def path_metrics(result, reference, window=FORCE_WINDOW, settled_s=SETTLED_S) ->
     """
     t = result.t
     during = (t >= window[0]) & (t < window[1])
-    outside = (t >= settled_s) & ~during
+    outside = (t >= settled_s) & ~((t >= window[0]) & (t < window[1] + settled_s))
     xi = np.linalg.norm(result["ctrl.xi"], axis=1)
     orient = orientation_error_to_path(result, reference.path)
     lag = result["ctrl.eta_d"] - result["ctrl.eta"]
@@ -133,6 +137,9 @@ def figure_path_3d(results, reference, path_png):
         p = res["ee_position"]
         ax.plot(*p.T, color=c, lw=1.5, label=f"TCP, {name}")
         ax.scatter(*p[0], color=c, s=15)
+    res = next(iter(results.values()))
+    during = (res.t >= FORCE_WINDOW[0]) & (res.t < FORCE_WINDOW[1])
+    ax.plot(*res["ee_position"][during].T, color="orange", lw=5, alpha=0.5, label="during the force")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
@@ -173,7 +180,7 @@ def figure_time_series(res, reference, name, path_png):
         _shade(ax)
         ax.grid(alpha=0.3)
         ax.legend(loc="best", fontsize=8, ncol=3)
-    axes[0].set_title(f"{name} on the elastic-joint Racer 1.4; shaded: 100 N force against the motion")
+    axes[0].set_title(f"{name}, elastic-joint Racer 1.4 (shaded: force window)", fontsize=10)
     fig.tight_layout()
     fig.savefig(path_png, dpi=110)
     plt.close(fig)
@@ -199,7 +206,12 @@ def figure_stiffness(runs, path_png):
 
 
 def planar_metrics(res, settled_s=SETTLED_S) -> dict:
-    """Errors of a planar run after the initial transient: max |xi|, max |eta_1 - eta_1,d|, max |angle error|."""
+    """Errors of a planar run after the initial transient: max |xi|, max |eta_1 - eta_1,d|, max |angle error|.
+
+    A run that failed (an exception instead of a Result) gives NaN everywhere.
+    """
+    if isinstance(res, Exception):
+        return dict.fromkeys(("max_xi", "max_eta_error", "max_angle_error", "us_per_step"), float("nan"))
     late = res.t >= settled_s
     return {"max_xi": float(np.max(np.abs(res["ctrl.xi"][late]))),
             "max_eta_error": float(np.max(np.abs(res["ctrl.eta"][late] - res["ctrl.eta_d"][late]))),
@@ -208,7 +220,11 @@ def planar_metrics(res, settled_s=SETTLED_S) -> dict:
 
 
 def run_planar_comparison(scales=PLANAR_SCALES, duration_s=None, progress=None):
-    """E5: both planar controllers for each stiffness scale; returns {(controller, scale): Result}."""
+    """E5: both planar controllers for each stiffness scale; returns {(controller, scale): Result}.
+
+    A run whose output leaves the path's feasible neighbourhood or diverges is kept as the
+    exception (the simplified law failing at low stiffness is a result, not an error).
+    """
     eps_db = np.asarray(load_scenario(PLANAR["singular perturbation"]).controller.gains["eps_db"])
     runs = {}
     for scale in scales:
@@ -218,7 +234,10 @@ def run_planar_comparison(scales=PLANAR_SCALES, duration_s=None, progress=None):
                 over["controller.gains.eps_db"] = (eps_db / np.sqrt(scale)).tolist()
             if duration_s is not None:
                 over["simulation.duration_s"] = duration_s
-            runs[ctrl, scale], _ = run(name, over)
+            try:
+                runs[ctrl, scale], _ = run(name, over)
+            except (WorkspaceError, DivergenceError) as exc:
+                runs[ctrl, scale] = exc
             if progress is not None:
                 progress()
     return runs
@@ -231,8 +250,14 @@ def figure_planar(runs, path_png):
     for ctrl, marker in zip(PLANAR, ("o", "s")):
         vals = [1e3 * planar_metrics(runs[ctrl, s])["max_xi"] for s in scales]
         ax0.loglog(scales, vals, marker=marker, label=ctrl)
-        res = runs[ctrl, scales[0]]
-        ax1.plot(res.t, 1e3 * res["ctrl.xi"][:, 0], label=ctrl)
+        failed = [s for s in scales if isinstance(runs[ctrl, s], Exception)]
+        for s in failed:
+            ax0.annotate(f"{ctrl}: left the path tube", (s, np.nanmax(vals) if np.isfinite(vals).any() else 1.0),
+                         fontsize=8, rotation=90, va="top")
+        shown = [s for s in scales if not isinstance(runs[ctrl, s], Exception)]
+        if shown:
+            res = runs[ctrl, shown[0]]
+            ax1.plot(res.t, 1e3 * res["ctrl.xi"][:, 0], label=f"{ctrl}, K_c x {shown[0]:g}")
     ax0.set_xlabel("joint stiffness scale K_c / K_c,nominal")
     ax0.set_ylabel(r"max $|\xi_1|$ for t >= 0.5 s [mm]")
     ax0.grid(alpha=0.3, which="both")
@@ -242,7 +267,7 @@ def figure_planar(runs, path_png):
     ax1.set_ylabel(r"$\xi_1$ [mm]")
     ax1.grid(alpha=0.3)
     ax1.legend()
-    ax1.set_title(f"transversal error at K_c x {scales[0]:g}")
+    ax1.set_title("transversal error at the lowest stiffness each law survives")
     fig.tight_layout()
     fig.savefig(path_png, dpi=110)
     plt.close(fig)
@@ -253,9 +278,9 @@ def figure_planar(runs, path_png):
 
 def _records(report, experiment, controller, metrics):
     units = {"max_xi_during": ("max |xi| during force", "mm", 1e3),
-             "max_xi_outside": ("max |xi| outside force (t >= 0.5 s)", "mm", 1e3),
+             "max_xi_outside": ("max |xi| outside force and recovery", "mm", 1e3),
              "max_orientation_during": ("max orientation error during force", "rad", 1.0),
-             "max_orientation_outside": ("max orientation error outside force (t >= 0.5 s)", "rad", 1.0),
+             "max_orientation_outside": ("max orientation error outside force and recovery", "rad", 1.0),
              "max_tangential_lag": ("max eta_1,d - eta_1 during force", "mm", 1e3),
              "xi_settling_s": ("settling of |xi| to 1 mm", "s", 1.0),
              "orientation_progress": ("orientation reference progress during force / time-based", "-", 1.0)}
@@ -359,7 +384,7 @@ def reproduce(ctx: StudyContext) -> StudyReport:
             m = path_metrics(res, reference)
             exp = f"E4 K_c x {scale:g}"
             for key, label in (("max_xi_during", "max |xi| during force"),
-                               ("max_xi_outside", "max |xi| outside force (t >= 0.5 s)")):
+                               ("max_xi_outside", "max |xi| outside force and recovery")):
                 report.records.append(Record(STUDY, exp, "PFC", label, "mm", None, 1e3 * m[key]))
             report.records.append(Record(STUDY, exp, "PFC", "max |tau_f| (fast-mode activity)", "N m",
                                          None, float(np.max(np.abs(res["ctrl.tau_f"])))))
@@ -370,6 +395,8 @@ def reproduce(ctx: StudyContext) -> StudyReport:
     for (ctrl, scale), res in planar.items():
         m = planar_metrics(res, 0.0 if ctx.quick else SETTLED_S)
         exp = f"E5 planar 3R K_c x {scale:g}"
+        if isinstance(res, Exception):
+            report.notes.append(f"{exp}, {ctrl}: run stopped: {type(res).__name__}: {res}")
         report.records += [
             Record(STUDY, exp, ctrl, "max |xi_1| (t >= 0.5 s)", "mm", None, 1e3 * m["max_xi"]),
             Record(STUDY, exp, ctrl, "max |eta_1 - eta_1,d| (t >= 0.5 s)", "mm", None, 1e3 * m["max_eta_error"]),
