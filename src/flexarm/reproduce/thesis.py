@@ -166,7 +166,7 @@ def plot_two_link(result, t_switch, title, path):
     ax[1, 0].set_xlabel("t [s]")
     ax[1, 1].set_xlabel("t [s]")
     fig.suptitle(title, fontsize=10)
-    fig.subplots_adjust(left=0.08, right=0.98, bottom=0.08, top=0.93, wspace=0.22, hspace=0.12)
+    fig.subplots_adjust(left=0.095, right=0.985, bottom=0.08, top=0.93, wspace=0.3, hspace=0.12)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
