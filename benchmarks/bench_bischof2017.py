@@ -50,7 +50,7 @@ def main(steps: int) -> None:
         y = measurements(b, rng)
         ctrl, ref = b.controller, b.reference
         n = steps if "full-state" not in label else max(steps // 20, 20)
-        costs[label] = per_call_us(lambda: ctrl.step(1.0, y, ref), n)
+        costs[label] = per_call_us(lambda c=ctrl, y=y, r=ref: c.step(1.0, y, r), n)
         print(f"{label:48s} {costs[label]:10.1f}")
 
     b = build(load_scenario(SCENARIOS["PFC"]))

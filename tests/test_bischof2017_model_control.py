@@ -12,7 +12,7 @@ from flexarm.errors import ParameterError
 from flexarm.models.comau_racer import comau_racer_elastic, comau_racer_rigid
 from flexarm.models.planar3r_elastic import planar3r_elastic
 from flexarm.paths import euler_zyx
-from flexarm.reproduce.bischof2017 import SCENARIOS, PLANAR
+from flexarm.reproduce.bischof2017 import PLANAR, SCENARIOS
 from flexarm.scenario import build, load_scenario
 
 Q0 = np.array(load_scenario(SCENARIOS["PFC"]).plant.initial["q"])
@@ -48,7 +48,8 @@ def test_racer_dynamics_check_values_and_consistency():
     np.testing.assert_allclose(arm.gravity(Q0), [0.0, 43.75, 72.97, -0.008, -0.005, 0.0], atol=6e-3)
     # gravity is the gradient of the potential energy (central differences, h = 1e-6)
     h = 1e-6
-    grad = [(arm.potential_energy(Q0 + h * e) - arm.potential_energy(Q0 - h * e)) / (2 * h) for e in np.eye(6)]
+    grad = [(arm.potential_energy(Q0 + h * e) - arm.potential_energy(Q0 - h * e)) / (2 * h)
+            for e in np.eye(6)]
     np.testing.assert_allclose(grad, arm.gravity(Q0), atol=1e-6)
     # linear Jacobian against finite differences of FK, angular part through the log map
     J = arm.jacobian(Q0)
@@ -163,8 +164,8 @@ def test_planar_jets_match_pinocchio_and_finite_differences(planar_setup):
     rng = np.random.default_rng(4)
     q, dq, tau = rng.uniform(-1, 1, 3), rng.uniform(-1, 1, 3), rng.uniform(-5, 5, 3)
     ddq = ctrl.chain.acceleration(taylor.constant(q, 0), taylor.constant(dq, 0), taylor.constant(tau, 0))[0]
-    np.testing.assert_allclose(ddq, np.linalg.solve(plant.rigid.mass_matrix(q), tau - plant.rigid.bias(q, dq)),
-                               rtol=1e-12, atol=1e-10)
+    expected = np.linalg.solve(plant.rigid.mass_matrix(q), tau - plant.rigid.bias(q, dq))
+    np.testing.assert_allclose(ddq, expected, rtol=1e-12, atol=1e-10)
     x0 = np.concatenate([q, q + 0.01, dq, 0.5 * dq])
     xj = taylor.ode_jet(lambda x: ctrl.rhs(x, tau), x0, 3)
     f = lambda x: plant.dynamics(0.0, x, tau, np.zeros(3))  # noqa: E731

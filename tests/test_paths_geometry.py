@@ -87,7 +87,8 @@ def test_frame_orthonormal_right_handed_and_parallel_transported(name):
         de_perp = (frame.at(lam + h).normals[0] - frame.at(lam - h).normals[0]) / (2 * h)
         assert abs(de_perp @ f.normals[1]) < 1e-6 * max(1.0, np.linalg.norm(f.dtangent))
         # and it equals the ODE right-hand side -(e_perp . e_par') e_par
-        np.testing.assert_allclose(de_perp, -f.curvature[0] * f.tangent, atol=2e-6 * max(1, np.abs(f.curvature).max()))
+        tol = 2e-6 * max(1, np.abs(f.curvature).max())
+        np.testing.assert_allclose(de_perp, -f.curvature[0] * f.tangent, atol=tol)
 
 
 def test_helix_frame_against_analytic_transport():
@@ -138,7 +139,7 @@ def test_projection_is_the_true_closest_point(name):
         lam_star = coords.projection.project(y, lam + 0.01)
         # brute force: global minimum over a dense sampling, then a bounded scalar refinement
         i = int(np.argmin(np.sum((pts - y) ** 2, axis=1)))
-        ref = minimize_scalar(lambda v: np.sum((y - path.position(v)[0]) ** 2),
+        ref = minimize_scalar(lambda v, y=y: np.sum((y - path.position(v)[0]) ** 2),
                               bounds=(dense[max(i - 1, 0)], dense[min(i + 1, dense.size - 1)]),
                               method="bounded", options={"xatol": 1e-12}).x
         d_star = np.linalg.norm(y - path.position(lam_star)[0])

@@ -48,7 +48,7 @@ def derivatives(a: np.ndarray) -> np.ndarray:
     return a * scale.reshape((-1,) + (1,) * (a.ndim - 1))
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _cauchy(K: int) -> np.ndarray:
     """C[k, j, l] = 1 where j + l = k: the Cauchy product as a tensor."""
     C = np.zeros((K, K, K))

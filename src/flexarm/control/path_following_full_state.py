@@ -109,7 +109,7 @@ class PlanarChainJets:
                    P.translation[:2].copy(), float(np.arctan2(P.rotation[1, 0], P.rotation[0, 0])), g[:2])
 
     def kinematics(self, q):
-        """Jets of joint origins (K, n, 2), COMs (K, n, 2), sin/cos of absolute angles, EE (K, 2), EE angle."""
+        """Jets of joint origins (K, n, 2), COMs (K, n, 2), absolute angles (K, n), EE (K, 2), EE angle."""
         K = q.shape[0]
         phi = np.cumsum(q, axis=1)
         phi[0] += np.cumsum(self.rho)
@@ -263,7 +263,8 @@ class FullStatePathFollowing(Controller):
 
     def step(self, t, y, ref):
         if not isinstance(ref, PathReference) or ref.path.n_position != 2 or ref.path.n_orientation != 1:
-            raise ParameterError("full-state path following needs a planar PathReference (2 positions, 1 angle)")
+            raise ParameterError(
+                "full-state path following needs a planar PathReference (2 positions, 1 angle)")
         x0 = np.concatenate([np.asarray(y[k], float) for k in ("q", "theta", "dq", "dtheta")])
         if x0.shape != (4 * self.chain.n,):
             raise ShapeError(f"state from y: expected {4 * self.chain.n} values, got {x0.shape}")

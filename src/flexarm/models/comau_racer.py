@@ -57,7 +57,7 @@ def comau_racer_rigid(payload_kg: float = 0.0, gravity=(0.0, 0.0, -9.81)) -> Rig
     if payload_kg < 0:
         raise ParameterError(f"payload_kg: must be >= 0, got {payload_kg}")
     links = []
-    for i, ((d, a, alpha), offset) in enumerate(zip(DH_TABLE, JOINT_OFFSETS)):
+    for i, ((d, a, alpha), offset) in enumerate(zip(DH_TABLE, JOINT_OFFSETS, strict=True)):
         mass, com, inertia = LINK_MASSES[i], np.array(LINK_COMS[i]), np.diag(LINK_INERTIAS[i])
         if i == 5 and payload_kg > 0:
             p = np.array([0.0, 0.0, 0.1])
@@ -123,7 +123,8 @@ class PathFrameForceRobot(ElasticJointRobot):
         if self.force_model == "tcp_force":
             return J[:3].T @ (basis @ w)
         if np.any(w[1:]):
-            raise ParameterError("force_model='tangential_wrench': only the tangential component w_1 may be nonzero")
+            raise ParameterError(
+                "force_model='tangential_wrench': only the tangential component w_1 may be nonzero")
         inertia = self.rigid.mass_matrix(q) + np.diag(self.J)
         tau = inertia @ np.linalg.solve(J, np.concatenate([basis[:, 0], np.zeros(3)]))
         force = np.linalg.solve(J.T, tau)[:3]  # the wrench's force part, N per unit c

@@ -34,7 +34,7 @@ def planar3r_rigid(lengths=LENGTHS, masses=MASSES, g=9.81) -> RigidArm:
     return RigidArm.from_dh(links, gravity=(0.0, -g, 0.0))
 
 
-@register_robot("planar3r_elastic", "planar three-link elastic-joint arm, vertical plane (full-state PFC test arm)")
+@register_robot("planar3r_elastic", "planar three-link elastic-joint arm in a vertical plane")
 def planar3r_elastic(stiffness_scale: float = 1.0,
                      stiffness: list[float] = list(STIFFNESS),  # noqa: B006 - pydantic copies defaults
                      motor_inertia: list[float] = list(MOTOR_INERTIA),  # noqa: B006

@@ -151,7 +151,8 @@ class TrigonometricPath(GeometricPath):
         for name, v, shape in (("slope", slope, (n,)), ("amplitude", amplitude, amplitude.shape),
                                ("omega", omega, amplitude.shape), ("phase", phase, amplitude.shape)):
             if v.shape != shape or v.shape[0] != n:
-                raise ShapeError(f"TrigonometricPath.{name}: expected shape {(n,) + shape[1:]}, got {v.shape}")
+                raise ShapeError(
+                    f"TrigonometricPath.{name}: expected shape {(n,) + shape[1:]}, got {v.shape}")
         if not all(np.all(np.isfinite(v)) for v in (offset, slope, amplitude, omega, phase)):
             raise ParameterError("TrigonometricPath: coefficients must be finite")
         self._check_layout(n_position, n - n_position, span, domain)

@@ -102,9 +102,10 @@ class PathCoordinates:
         lo, hi = self.path.domain
         grid = np.linspace(lo, hi, int(np.ceil((hi - lo) / step)) + 1)
         cells = np.empty(grid.size - 1)
-        for i, (a, b) in enumerate(zip(grid[:-1], grid[1:])):
+        for i, (a, b) in enumerate(zip(grid[:-1], grid[1:], strict=True)):
             nodes = 0.5 * (b - a) * _GL_NODES + 0.5 * (a + b)
-            cells[i] = 0.5 * (b - a) * sum(w * self._speed(v) for w, v in zip(_GL_WEIGHTS, nodes))
+            speeds = np.array([self._speed(v) for v in nodes])
+            cells[i] = 0.5 * (b - a) * float(_GL_WEIGHTS @ speeds)
         s = np.concatenate([[0.0], np.cumsum(cells)])
         self._grid, self._s = grid, s
         self._ds = np.array([self._speed(v) for v in grid])

@@ -160,7 +160,7 @@ class PathReference(Reference):
         return lam, out
 
 
-@register_reference("path_cruise", "geometric path (analytic or spline) with a cruise-speed tangential reference")
+@register_reference("path_cruise", "geometric path with a cruise-speed tangential reference")
 def path_cruise(start: float, end: float, v_max: float, ramp_s: float,
                 analytic: dict | None = None, waypoints: list[list[float]] | None = None,
                 n_position: int = 3, spline_degree: int = 5, blend_degree: int = 5,

@@ -71,7 +71,7 @@ def orientation_error_to_path(result, path) -> np.ndarray:
     """Rotation angle (rad) between the end effector and sigma_r at the actual lam*, per sample."""
     m_t = path.n_position
     out = np.empty(len(result.t))
-    for k, (phi, lam) in enumerate(zip(result["ctrl.phi"], result["ctrl.lam"])):
+    for k, (phi, lam) in enumerate(zip(result["ctrl.phi"], result["ctrl.lam"], strict=True)):
         R_p = euler_zyx.rotation_matrix(path.evaluate(lam)[0, m_t:])
         R_e = euler_zyx.rotation_matrix(phi)
         c = 0.5 * (np.trace(R_e.T @ R_p) - 1.0)
@@ -133,7 +133,7 @@ def figure_path_3d(results, reference, path_png):
     fig = plt.figure(figsize=(6.5, 5.5))
     ax = fig.add_subplot(projection="3d")
     ax.plot(*sig.T, "k--", lw=1.2, label=r"path $\sigma_t(\lambda)$")
-    for (name, res), c in zip(results.items(), ("C0", "C3")):
+    for (name, res), c in zip(results.items(), ("C0", "C3"), strict=False):
         p = res["ee_position"]
         ax.plot(*p.T, color=c, lw=1.5, label=f"TCP, {name}")
         ax.scatter(*p[0], color=c, s=15)
@@ -247,13 +247,13 @@ def figure_planar(runs, path_png):
     """E5: max |xi| after the transient vs stiffness, and xi(t) at the lowest stiffness."""
     fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(11, 4))
     scales = sorted({s for _, s in runs})
-    for ctrl, marker in zip(PLANAR, ("o", "s")):
+    for ctrl, marker in zip(PLANAR, ("o", "s"), strict=True):
         vals = [1e3 * planar_metrics(runs[ctrl, s])["max_xi"] for s in scales]
         ax0.loglog(scales, vals, marker=marker, label=ctrl)
         failed = [s for s in scales if isinstance(runs[ctrl, s], Exception)]
         for s in failed:
-            ax0.annotate(f"{ctrl}: left the path tube", (s, np.nanmax(vals) if np.isfinite(vals).any() else 1.0),
-                         fontsize=8, rotation=90, va="top")
+            top = np.nanmax(vals) if np.isfinite(vals).any() else 1.0
+            ax0.annotate(f"{ctrl}: left the path tube", (s, top), fontsize=8, rotation=90, va="top")
         shown = [s for s in scales if not isinstance(runs[ctrl, s], Exception)]
         if shown:
             res = runs[ctrl, shown[0]]
@@ -332,7 +332,9 @@ def _claims(report, label, pf, tt):
 def reproduce(ctx: StudyContext) -> StudyReport:
     report = StudyReport(STUDY, "Path following control for elastic joint robots (Bischof et al. 2017)")
     over = {"simulation.duration_s": 0.3} if ctx.quick else {}
-    configs = {"as-printed": ""} if ctx.quick else {"as-printed": "", "tangential-wrench": ":tangential_wrench"}
+    configs = {"as-printed": ""}
+    if not ctx.quick:
+        configs["tangential-wrench"] = ":tangential_wrench"
     out = ctx.out_dir
     out.mkdir(parents=True, exist_ok=True)
     results = {}
@@ -377,8 +379,9 @@ def reproduce(ctx: StudyContext) -> StudyReport:
         with ctx.task("bischof2017 E4 (stiffness scaling)", len(STIFFNESS_SCALES) - 1) as task:
             for scale in STIFFNESS_SCALES:
                 if scale != 1.0:
-                    runs[scale], _ = run(SCENARIOS["PFC"], {"plant.params.stiffness_scale": scale,
-                                                            "controller.gains.eps_db": (eps_db / np.sqrt(scale)).tolist()})
+                    over = {"plant.params.stiffness_scale": scale,
+                            "controller.gains.eps_db": (eps_db / np.sqrt(scale)).tolist()}
+                    runs[scale], _ = run(SCENARIOS["PFC"], over)
                     task.advance()
         for scale, res in sorted(runs.items()):
             m = path_metrics(res, reference)
@@ -388,7 +391,8 @@ def reproduce(ctx: StudyContext) -> StudyReport:
                 report.records.append(Record(STUDY, exp, "PFC", label, "mm", None, 1e3 * m[key]))
             report.records.append(Record(STUDY, exp, "PFC", "max |tau_f| (fast-mode activity)", "N m",
                                          None, float(np.max(np.abs(res["ctrl.tau_f"])))))
-        report.figures.append(figure_stiffness(dict(sorted(runs.items())), out / "bischof2017_e4_stiffness.png"))
+        report.figures.append(figure_stiffness(dict(sorted(runs.items())),
+                                               out / "bischof2017_e4_stiffness.png"))
     planar_scales = PLANAR_SCALES[:1] if ctx.quick else PLANAR_SCALES
     with ctx.task("bischof2017 E5 (planar 3R: full-state vs SP)", 2 * len(planar_scales)) as task:
         planar = run_planar_comparison(planar_scales, 0.05 if ctx.quick else None, task.advance)
@@ -399,8 +403,10 @@ def reproduce(ctx: StudyContext) -> StudyReport:
             report.notes.append(f"{exp}, {ctrl}: run stopped: {type(res).__name__}: {res}")
         report.records += [
             Record(STUDY, exp, ctrl, "max |xi_1| (t >= 0.5 s)", "mm", None, 1e3 * m["max_xi"]),
-            Record(STUDY, exp, ctrl, "max |eta_1 - eta_1,d| (t >= 0.5 s)", "mm", None, 1e3 * m["max_eta_error"]),
-            Record(STUDY, exp, ctrl, "max |orientation error| (t >= 0.5 s)", "rad", None, m["max_angle_error"]),
+            Record(STUDY, exp, ctrl, "max |eta_1 - eta_1,d| (t >= 0.5 s)", "mm", None,
+                   1e3 * m["max_eta_error"]),
+            Record(STUDY, exp, ctrl, "max |orientation error| (t >= 0.5 s)", "rad", None,
+                   m["max_angle_error"]),
             Record(STUDY, exp, ctrl, "controller cost per step", "us", None, m["us_per_step"]),
         ]
     if not ctx.quick:
