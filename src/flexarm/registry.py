@@ -10,6 +10,7 @@ from __future__ import annotations
 import importlib
 import inspect
 import pkgutil
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -81,7 +82,8 @@ class Registry:
             return self._entries[name]
         except KeyError:
             known = ", ".join(sorted(self._entries)) or "none"
-            raise ScenarioError(f"unknown {self.kind} '{name}' (known: {known})") from None
+            broken = "".join(f"; module {m} failed to import: {e}" for m, e in IMPORT_ERRORS.items())
+            raise ScenarioError(f"unknown {self.kind} '{name}' (known: {known}){broken}") from None
 
     def names(self) -> list[str]:
         load_all()
@@ -104,10 +106,16 @@ register_study = STUDIES.register
 
 _PACKAGES = ("flexarm.models", "flexarm.control", "flexarm.paths", "flexarm.reproduce")
 _loaded = False
+#: Modules that failed to import in :func:`load_all`, with the error (tested to be empty).
+IMPORT_ERRORS: dict[str, str] = {}
 
 
 def load_all() -> None:
-    """Import every module of the registering packages (once)."""
+    """Import every module of the registering packages (once).
+
+    A module that fails to import does not take the others down: its error is kept in
+    :data:`IMPORT_ERRORS`, warned about, and named when one of its entries is asked for.
+    """
     global _loaded
     if _loaded:
         return
@@ -115,4 +123,8 @@ def load_all() -> None:
     for pkg_name in _PACKAGES:
         pkg = importlib.import_module(pkg_name)
         for info in pkgutil.walk_packages(pkg.__path__, prefix=pkg_name + "."):
-            importlib.import_module(info.name)
+            try:
+                importlib.import_module(info.name)
+            except Exception as exc:  # noqa: BLE001 - reported, never swallowed silently
+                IMPORT_ERRORS[info.name] = f"{type(exc).__name__}: {exc}"
+                warnings.warn(f"flexarm: module {info.name} failed to import: {exc}", stacklevel=2)

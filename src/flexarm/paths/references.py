@@ -80,9 +80,13 @@ class Sinusoid(Reference):
         self.n = n
 
     def _evaluate(self, t, order):
-        k = np.arange(order + 1)[:, None]
+        return self.sample(np.array([t]), order)[0]
+
+    def sample(self, t, order=0):
+        k = np.arange(order + 1)[None, :, None]
+        t = np.asarray(t, float)[:, None, None]
         out = self.amplitude * self.omega**k * np.sin(self.omega * t + self.phase + k * (np.pi / 2))
-        out[0] += self.offset
+        out[:, 0] += self.offset
         return out
 
 
@@ -119,24 +123,29 @@ class PolynomialRestToRest(Reference):
         self._pow = np.arange(r + 1, 2 * r + 2)
 
     def _shape(self, tau, order):
-        """s and its tau-derivatives 0..order at tau in [0, 1]."""
-        out = np.zeros(order + 1)
+        """s and its tau-derivatives 0..order, shape (len(tau), order + 1), tau in [0, 1]."""
+        tau = np.atleast_1d(tau)
+        out = np.zeros((tau.size, order + 1))
         for j in range(order + 1):
             p = self._pow - j
-            ok = p >= 0
-            fall = np.array([factorial(pp) / factorial(pp - j) if pp >= j else 0.0
-                             for pp in self._pow])
-            out[j] = np.sum(self._coef[ok] * fall[ok] * tau ** np.clip(p[ok], 0, None))
+            fall = np.array([factorial(pp) / factorial(pp - j) if pp >= j else 0.0 for pp in self._pow])
+            out[:, j] = (tau[:, None] ** np.clip(p, 0, None)) @ (self._coef * fall)
+        inside = (tau > 0.0) & (tau < 1.0)
+        out[~inside, 1:] = 0.0
+        return out
+
+    def _sample(self, t, order):
+        tau = np.clip((np.asarray(t, float) - self.t0) / self.duration, 0.0, 1.0)
+        s = self._shape(tau, order)
+        scale = (self.q1 - self.q0)[None, None, :] / self.duration ** np.arange(order + 1)[None, :, None]
+        out = s[:, :, None] * scale
+        out[:, 0] += self.q0
         return out
 
     def _evaluate(self, t, order):
-        tau = min(max((t - self.t0) / self.duration, 0.0), 1.0)
-        s = self._shape(tau, order)
-        if tau <= 0.0 or tau >= 1.0:
-            s[1:] = 0.0
-        out = np.empty((order + 1, self.n))
-        dq = self.q1 - self.q0
-        for j in range(order + 1):
-            out[j] = dq * s[j] / self.duration**j
-        out[0] += self.q0
-        return out
+        return self._sample(np.array([t]), order)[0]
+
+    def sample(self, t, order=0):
+        if order > self.smoothness:
+            return super().sample(t, order)  # raises the smoothness error
+        return self._sample(t, order)
