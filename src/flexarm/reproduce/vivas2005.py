@@ -9,6 +9,8 @@ first-order differences, 1.5 ms):
    0.012 and 0.024 m/s) with PID, CTC, PFC (internal model from our identification)
    and PFC with the paper's (43);
 3. the 4 kg load step in regulation (Figs. 14-19);
+4. (no paper values) the circle at 4 rad/s and the load step on the harsher plant M2 with a
+   one-sample computation delay;
 
 and writes figures shaped like Figs. 9-19. The scenario files are
 ``scenarios/vivas2005/*.toml``; the study doc is ``docs/studies/vivas2005.md``.
@@ -373,6 +375,35 @@ def pid_linearized_growth_rate(plant, payload_kg: float, kp: float, ki: float, k
     return float(np.max(np.linalg.eigvals(closed).real))
 
 
+#: Harsher plant for the robustness check: mismatch M2 (+15 % inertia) and a one-sample delay.
+ROBUSTNESS = {"plant.params.mismatch": "M2", "simulation.delay_steps": 1}
+
+
+def _robustness(ctx, report, pfc_overrides):
+    """Circle at 4 rad/s and the load step on M2 with a one-sample delay (no paper values)."""
+    with ctx.task("vivas2005 robustness (M2, 1-sample delay)", 2 * len(CONTROLLERS)) as task:
+        for variant, label in CONTROLLERS.items():
+            overrides = {**ROBUSTNESS, **(pfc_overrides if variant == "pfc" else {})}
+            res, built = run_variant("vivas2005/circle_w4", variant, overrides)
+            if res.success:
+                err = position_error(res, built.reference, built.reference.t_start)[1]
+                _record(report, "robustness_M2_delay", label,
+                        "circle 4 rad/s: mean tracking error", "m", None, np.mean(err))
+            else:
+                _diverged(report, "robustness_M2_delay circle 4 rad/s", label, res)
+            task.advance()
+            res, built = run_variant("vivas2005/load_4kg", variant, overrides)
+            if res.success:
+                q_d = built.plant.kinematics.igm(built.reference(0.0))
+                t_step = built.disturbance.profiles[0].t_start
+                mag = np.max(np.abs(q_d - res["q"][res.t >= t_step]), axis=1)
+                _record(report, "robustness_M2_delay", label,
+                        "4 kg load: peak |q_d - q|", "rad", None, np.max(mag))
+            else:
+                _diverged(report, "robustness_M2_delay 4 kg load", label, res)
+            task.advance()
+
+
 @register_study(STUDY, title=TITLE, spec="vivas2005-pfc-h4-parallel-robot.md")
 def reproduce(ctx: StudyContext) -> StudyReport:
     report = StudyReport(STUDY, TITLE)
@@ -395,8 +426,9 @@ def reproduce(ctx: StudyContext) -> StudyReport:
     load = _load_test(ctx, report, pfc_overrides)
     if ctx.quick:
         report.notes.append("quick run: tracking runs shortened to 0.3 s after the path start; "
-                            "claims are not evaluated")
+                            "no robustness runs; claims are not evaluated")
         return report
+    _robustness(ctx, report, pfc_overrides)
     _claims(report, fits, means, load)
     return report
 
