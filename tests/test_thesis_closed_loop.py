@@ -52,12 +52,13 @@ def test_vsc_sliding_phase_follows_designed_surface_dynamics():
                        eps * np.exp(-k / eps * np.clip(t[:, None] - t_r, 0.0, None)))
     np.testing.assert_allclose(S, S_exact, atol=1e-6 * s0.max())
     # error from the surface dynamics driven by the analytic S
+    def surface(tt, y, i):
+        s_i = s0[i] - k * tt if tt < t_r[i] else eps * np.exp(-k / eps * (tt - t_r[i]))
+        return [y[1], s_i - 2 * zeta * w * y[1] - w**2 * y[0]]
+
     for i in range(n):
-        Si = lambda tt, i=i: (s0[i] - k * tt if tt < t_r[i]  # noqa: E731
-                              else eps * np.exp(-k / eps * (tt - t_r[i])))
-        ref = solve_ivp(lambda tt, y: [y[1], Si(tt) - 2 * zeta * w * y[1] - w**2 * y[0]],
-                        (0.0, 2.5), [0.0, e0[i]], t_eval=t, rtol=1e-11, atol=1e-13,
-                        max_step=1e-3)
+        ref = solve_ivp(surface, (0.0, 2.5), [0.0, e0[i]], t_eval=t, args=(i,), rtol=1e-11,
+                        atol=1e-13, max_step=1e-3)
         np.testing.assert_allclose(e[:, i], ref.y[1], atol=1e-5 * e0[i])
     # and the error decays: below 2 % of e0 at 2.5 s
     assert np.all(np.abs(e[-1]) < 0.02 * e0)

@@ -19,6 +19,7 @@ from __future__ import annotations
 from typing import Literal
 
 import numpy as np
+
 from flexarm.control.stabilizer import (
     StabilizedJointController,
     design_stabilizer,
