@@ -56,10 +56,12 @@ def test_transversal_error_under_tcp_force_is_the_inertial_coupling(runs):
 
 def test_path_invariance_under_tangential_channel_disturbance(runs):
     res, _, m = runs["PFC wrench"]
-    assert m["max_xi_during"] < 2e-4
-    assert m["max_xi_during"] < 0.1 * runs["PFC"][2]["max_xi_during"]
-    # the force did act: the robot lags its tangential reference
-    assert m["max_tangential_lag"] > 2e-3
+    # same tangential slow-down as the TCP force (by construction of the disturbance) ...
+    assert m["max_tangential_lag"] == pytest.approx(runs["PFC"][2]["max_tangential_lag"], rel=0.15)
+    # ... but without its cross-coupling: the transversal error stays below 1 mm and a fifth of
+    # the TCP-force case (what remains comes from the elastic plant, not the slow-model design)
+    assert m["max_xi_during"] < 1e-3
+    assert m["max_xi_during"] < 0.25 * runs["PFC"][2]["max_xi_during"]
     t = res.t
     assert np.any((t >= FORCE_WINDOW[0]) & (t < FORCE_WINDOW[1]))
 

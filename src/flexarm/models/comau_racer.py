@@ -81,10 +81,11 @@ class PathFrameForceRobot(ElasticJointRobot):
     * ``"tcp_force"``: a pure force f = w_1 e_par + w_2 e_perp + w_3 e_fork at the TCP,
       entering the links as J_v^T f (spec (1a')); it also accelerates the TCP across
       the path and turns the tool, through the off-diagonal terms of J (D + D_m)^-1 J^T;
-    * ``"tangential_wrench"``: the wrench that decelerates the slow model (15) along
-      e_par only: link torque -c (D + D_m) J^-1 [e_par; 0], with c set so that its force
-      component along e_par is w_1 (w_2 = w_3 = 0 required). This is the disturbance
-      "that slows the robot down in the tangential direction" and nothing else.
+    * ``"tangential_wrench"``: the tangential channel of that force only: the wrench that
+      gives the slow model (15) the same tangential TCP deceleration as the force w_1 e_par,
+      a_par = w_1 e_par^T J_v (D + D_m)^-1 J_v^T e_par, and no other acceleration:
+      link torque a_par (D + D_m) J^-1 [e_par; 0] (w_2 = w_3 = 0 required). This is the
+      disturbance "that slows the robot down in the tangential direction" and nothing else.
 
     The path belongs to the experiment, not to the robot: attach it with
     :meth:`attach_path`; a nonzero disturbance without it raises
@@ -126,9 +127,10 @@ class PathFrameForceRobot(ElasticJointRobot):
             raise ParameterError(
                 "force_model='tangential_wrench': only the tangential component w_1 may be nonzero")
         inertia = self.rigid.mass_matrix(q) + np.diag(self.J)
-        tau = inertia @ np.linalg.solve(J, np.concatenate([basis[:, 0], np.zeros(3)]))
-        force = np.linalg.solve(J.T, tau)[:3]  # the wrench's force part, N per unit c
-        return w[0] / (force @ basis[:, 0]) * tau
+        e = basis[:, 0]
+        # tangential TCP acceleration the pure force w_1 e_par would cause on the slow model
+        accel = w[0] * (e @ J[:3] @ np.linalg.solve(inertia, J[:3].T @ e))
+        return accel * (inertia @ np.linalg.solve(J, np.concatenate([e, np.zeros(3)])))
 
     def dynamics(self, t, x, u, w):
         if not np.any(w):
