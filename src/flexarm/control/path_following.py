@@ -48,7 +48,8 @@ TABLE2_GAINS = {"a_eta": (361.0, 38.0), "a_xi": (729.0, 54.0), "a_zeta": (625.0,
 EPS_DB_RACER = (22e-3, 22e-3, 8.8e-3, 2.4e-3, 4.4e-3, 2.2e-3)
 
 
-def _gain_pair(name, value):
+def gain_pair(name, value):
+    """Validated (a_1 1/s^2, a_2 1/s) pair of positive gains."""
     a = np.asarray(value, float)
     if a.shape != (2,) or np.any(a <= 0):
         raise ParameterError(f"{name}: expected two positive gains (a_1 1/s^2, a_2 1/s), got {value}")
@@ -230,7 +231,7 @@ class SingularPerturbationPathFollowing(Controller):
                  a_zeta=TABLE2_GAINS["a_zeta"], eps_db=EPS_DB_RACER):
         super().__init__(period_s)
         self.law = CompositeElasticJointLaw(nominal, eps_db)
-        self.a_eta, self.a_xi, self.a_zeta = (_gain_pair(k, v) for k, v in
+        self.a_eta, self.a_xi, self.a_zeta = (gain_pair(k, v) for k, v in
                                               (("a_eta", a_eta), ("a_xi", a_xi), ("a_zeta", a_zeta)))
         self.layout = None
         self._lam = None

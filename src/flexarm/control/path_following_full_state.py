@@ -98,7 +98,7 @@ class PlanarChainJets:
             mass.append(inertia.mass)
             com.append(inertia.lever[:2].copy())
             izz.append(inertia.inertia[2, 2])
-        frame = model.frames[arm._fid]
+        frame = model.frames[model.getFrameId(arm.ee_frame)]
         P = frame.placement
         if frame.parentJoint != model.njoints - 1 or not np.allclose(P.rotation[2], [0, 0, 1]):
             raise ParameterError("end-effector frame must sit on the last joint, rotated about z only")
@@ -288,8 +288,8 @@ class FullStatePathFollowing(Controller):
         e_zeta = y_hat[:ORDER, 2] - zeta_ref[:ORDER]
         e_zeta[0] = wrap_angle(e_zeta[0])
         # sigma_r(lam*)^(4) at tau = 0 plus its tau-dependent part sigma_r' lam*^(4)
-        dsig_r = ref.path.evaluate(lam[0], 1)[1, 2]
-        speed = np.linalg.norm(ref.path.evaluate(lam[0], 1)[1, :2])
+        d1 = ref.path.evaluate(lam[0], 1)[1]
+        dsig_r, speed = d1[2], np.linalg.norm(d1[:2])
         zeta_ref4 = zeta_ref[ORDER] + dsig_r * (v_par - b[0]) / speed
         v_zeta = zeta_ref4 - c_zeta @ e_zeta
         v_e = np.array([v_par, v_perp, v_zeta])

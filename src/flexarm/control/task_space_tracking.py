@@ -26,7 +26,7 @@ from flexarm.control.path_following import (
     TABLE2_GAINS,
     CompositeElasticJointLaw,
     TaskLayout,
-    _gain_pair,
+    gain_pair,
     orientation_acceleration,
     planar_angle,
     wrap_angle,
@@ -66,7 +66,7 @@ class TaskSpaceComputedTorque(Controller):
                  a_zeta=TABLE2_GAINS["a_zeta"], eps_db=EPS_DB_RACER, isotropic=False):
         super().__init__(period_s)
         self.law = CompositeElasticJointLaw(nominal, eps_db)
-        self.a_eta, self.a_xi, self.a_zeta = (_gain_pair(k, v) for k, v in
+        self.a_eta, self.a_xi, self.a_zeta = (gain_pair(k, v) for k, v in
                                               (("a_eta", a_eta), ("a_xi", a_xi), ("a_zeta", a_zeta)))
         self.isotropic = bool(isotropic)
         self.layout = None
