@@ -151,10 +151,16 @@ def test_divergence_names_time_and_state_and_keeps_partial():
 
     plant = DoubleIntegrator()
     with pytest.raises(DivergenceError, match=r"diverged at t = [0-9.]+ s: state") as info:
-        simulate(plant, Unstable(0.01), Constant([0.0]), 10.0, np.zeros(2), max_state=1e6)
+        simulate(plant, Unstable(0.01), Constant([0.0]), 10.0, np.zeros(2), max_state=1e6,
+                 tracked_output="p")
     err = info.value
     assert 0 < err.t < 10.0
-    assert err.partial is not None and not err.partial.success and len(err.partial.t) > 10
+    part = err.partial
+    assert part is not None and not part.success and len(part.t) > 10
+    assert part.message.startswith("simulation diverged")
+    for name in ("x", "u", "ref", "e", "y.p", "p"):
+        assert len(part[name]) == len(part.t)
+    assert part.t[-1] == pytest.approx(err.t - 0.01)
     assert np.all(np.isfinite(err.state))
 
 

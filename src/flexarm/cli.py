@@ -251,6 +251,8 @@ def reproduce_cmd(
         (ctx.out_dir / "report.json").write_text(json.dumps(jsonable(report.as_dict()), indent=2))
         if not as_json:
             out.print(_records_table(report))
+            for note in report.notes:
+                out.print(f"  note: {note}")
             for c in report.claims:
                 mark = "[green]holds[/]" if c["holds"] else "[red]does not hold[/]"
                 out.print(f"  {mark}: {c['claim']}" + (f" ({c['why']})" if c["why"] else ""))

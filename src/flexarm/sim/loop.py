@@ -64,7 +64,8 @@ def simulate(plant, controller, reference, duration_s, x0, *, sensors=None, actu
     Raises
     ------
     DivergenceError
-        On a non-finite state or ``max |x| > max_state``; carries the partial Result.
+        On a non-finite state or ``max |x| > max_state`` (or a non-finite controller output);
+        carries the partial Result with every signal of the samples computed before.
     """
     period = controller.period_s
     if not (np.isfinite(duration_s) and duration_s > 0):
@@ -101,15 +102,9 @@ def simulate(plant, controller, reference, duration_s, x0, *, sensors=None, actu
     wall0 = time.perf_counter()
     ctrl_time = 0.0
 
-    def partial_result(k, message):
-        sl = slice(0, k)
-        sig = {name: arr[sl] for name, arr in logs.items()}
-        sig.update({name: arr[sl] for name, arr in out_logs.items()})
-        return Result(np.arange(k) * period, sig, meta=dict(meta or {}), success=False,
-                      message=message)
-
     x_prev = x
     t = 0.0
+    failure = None
     y = sensors.read(outputs0, period)
     controller.reset(0.0, y, reference)
     sensors.reset()
@@ -121,9 +116,9 @@ def simulate(plant, controller, reference, duration_s, x0, *, sensors=None, actu
         u_cmd = np.asarray(controller.step(t, y, reference), float)
         ctrl_time += time.perf_counter() - c0
         if u_cmd.shape != (nu,) or not np.all(np.isfinite(u_cmd)):
-            raise DivergenceError(
-                f"controller returned {u_cmd!r} at t = {t:.6g} s (expected {nu} finite values)",
-                t=t, state=x.copy(), partial=partial_result(k, "controller output invalid"))
+            failure = (f"controller returned {u_cmd!r} at t = {t:.6g} s (expected {nu} finite values)",
+                       t, x.copy(), k)
+            break
         u = actuators.apply(u_cmd)
         if delay_steps:
             pending.append(u)
@@ -147,26 +142,27 @@ def simulate(plant, controller, reference, duration_s, x0, *, sensors=None, actu
         x = stepper.advance(t, x, u_applied, w_seq)
         if not np.all(np.isfinite(x)) or np.max(np.abs(x)) > max_state:
             t_bad = (k + 1) * period
-            raise DivergenceError(
-                f"simulation diverged at t = {t_bad:.6g} s: state {np.array2string(x, precision=4)} "
-                f"(last finite state at t = {t:.6g} s: {np.array2string(x_prev, precision=4)})",
-                t=t_bad, state=x_prev.copy(), partial=partial_result(k + 1, "diverged"))
+            failure = (f"simulation diverged at t = {t_bad:.6g} s: state {np.array2string(x, precision=4)} "
+                       f"(last finite state at t = {t:.6g} s: {np.array2string(x_prev, precision=4)})",
+                       t_bad, x_prev.copy(), k + 1)
+            break
         if progress is not None and (k % stride == 0 or k == n_samples - 1):
             progress(k + 1, n_samples)
     wall = time.perf_counter() - wall0
 
-    t_arr = np.arange(n_samples) * period
-    signals = dict(logs)
-    signals.update(out_logs)
-    signals.update({f"y.{k}": v for k, v in y_logs.items()})
-    signals.update({f"ctrl.{k}": np.stack(v) for k, v in ctrl_logs.items()})
+    n_done = n_samples if failure is None else failure[3]
+    t_arr = np.arange(n_done) * period
+    signals = {name: arr[:n_done] for name, arr in logs.items()}
+    signals.update({name: arr[:n_done] for name, arr in out_logs.items()})
+    signals.update({f"y.{k}": v[:n_done] for k, v in y_logs.items()})
+    signals.update({f"ctrl.{k}": np.stack(v[:n_done]) for k, v in ctrl_logs.items() if v[:n_done]})
     units = {"u": "N m", "u_cmd": "N m", "w": "N m"}
     units.update(plant.output_units())
     units.update({f"ctrl.{k}": v for k, v in controller.log_units().items()})
     labels = {"x": list(plant.state_labels), "u": list(plant.input_labels),
               "u_cmd": list(plant.input_labels), "w": list(plant.disturbance_labels)}
     metrics = {}
-    if has_ref:
+    if has_ref and n_done > 0:
         ref_log = reference.sample(t_arr, 2)
         signals["ref"], signals["ref_d1"], signals["ref_d2"] = (
             ref_log[:, 0], ref_log[:, 1], ref_log[:, 2])
@@ -174,17 +170,24 @@ def simulate(plant, controller, reference, duration_s, x0, *, sensors=None, actu
         if tracked_output in signals and signals[tracked_output].shape == signals["ref"].shape:
             signals["e"] = signals["ref"] - signals[tracked_output]
             units["e"] = units["ref"]
-            metrics.update(tracking_metrics(t_arr, signals["e"], signals["u"], adjusting_band))
-    if "tau_elastic" in signals:
+            if n_done > 1:
+                metrics.update(tracking_metrics(t_arr, signals["e"], signals["u"], adjusting_band))
+    if "tau_elastic" in signals and n_done > 0:
         metrics["max_abs_tau_elastic"] = np.max(np.abs(signals["tau_elastic"]), axis=0).tolist()
-    metrics["max_abs_u_cmd"] = np.max(np.abs(signals["u_cmd"]), axis=0).tolist()
+    if n_done > 0:
+        metrics["max_abs_u_cmd"] = np.max(np.abs(signals["u_cmd"]), axis=0).tolist()
     metrics["wall_time"] = wall
-    metrics["real_time_factor"] = duration_s / wall if wall > 0 else float("inf")
-    metrics["controller_us_per_step"] = 1e6 * ctrl_time / n_samples
+    metrics["real_time_factor"] = n_done * period / wall if wall > 0 else float("inf")
+    metrics["controller_us_per_step"] = 1e6 * ctrl_time / max(n_done, 1)
     full_meta = dict(meta or {})
     full_meta.update(tracked_output=tracked_output, period_s=period, duration_s=duration_s,
                      integrator=integrator, substeps=stepper.nsub, substep_s=stepper.h,
                      compiled=stepper.is_compiled, delay_steps=delay_steps,
                      torque_limit=None if actuators.limit is None else actuators.limit.tolist())
     full_meta["x_final"] = x.tolist()
+    if failure is not None:
+        message, t_fail, state, _ = failure
+        partial = Result(t_arr, signals, units, labels, full_meta, metrics, success=False,
+                         message=message)
+        raise DivergenceError(message, t=t_fail, state=state, partial=partial)
     return Result(t_arr, signals, units, labels, full_meta, metrics)
