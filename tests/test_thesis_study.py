@@ -17,7 +17,7 @@ def report(tmp_path_factory):
 
 def test_records_cover_every_case_and_metric(report):
     exps = {r.experiment for r in report.records}
-    assert sum(e.startswith(("V", "U")) for e in exps) == 13  # V0-V6, U0-U5
+    assert sum(e.startswith(("V", "U")) for e in exps) == 15  # V0-V6, U0-U5, V1n, U1n
     metrics = {r.metric.split("[")[0] for r in report.records}
     for m in ("max_abs_dtheta_deg_s", "max_abs_u", "max_abs_e_deg", "max_abs_tip_deflection",
               "elastic_pole_1.im", "rigid_pole_1.re", "closed_elastic_pole_1.re",

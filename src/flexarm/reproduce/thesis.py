@@ -37,12 +37,16 @@ TWO_LINK_CASES = (
     ("thesis/vsc:higher_payload", "fig09_vsc_higher_payload", "V4 VSC, payload +50 %"),
     ("thesis/vsc:terminal_140_70", "fig10a_vsc_140_70", "V5 VSC, theta* = (140, 70) deg"),
     ("thesis/vsc:terminal_80_40", "fig10b_vsc_80_40", "V6 VSC, theta* = (80, 40) deg"),
+    ("thesis/vsc:neighbourhood_switch", "fig05b_vsc_neighbourhood_switch",
+     "V1n VSC, nominal, neighbourhood switching"),
     ("thesis/ubc:open", "fig11_ubc_open", "U0 UBC, stabilizer open"),
     ("thesis/ubc", "fig13_ubc_nominal", "U1 UBC, nominal"),
     ("thesis/ubc:initial_error", "fig14_ubc_initial_error", "U2 UBC, initial error (15, 5) deg"),
     ("thesis/ubc:lower_payload", "fig15a_ubc_lower_payload", "U3 UBC, payload -50 %"),
     ("thesis/ubc:higher_payload", "fig15b_ubc_higher_payload", "U4 UBC, payload +50 %"),
     ("thesis/ubc:terminal_120_40", "fig15c_ubc_120_40", "U5 UBC, theta* = (120, 40) deg"),
+    ("thesis/ubc:neighbourhood_switch", "fig13b_ubc_neighbourhood_switch",
+     "U1n UBC, nominal, neighbourhood switching"),
 )
 DSP_CASES = (("thesis/dsp", "sgn"), ("thesis/dsp:saturation", "sat"),
              ("thesis/dsp:as_printed", "sgn, generator as printed"))
@@ -86,7 +90,7 @@ def oscillation_summary(result, plant, reference, t_switch, settle_s) -> dict[st
     """Elastic oscillation about the plant's static deflection at theta*.
 
     ``peak``: from the time the command is within 1 % of its step to the switching time
-    (or the end); ``at_end``: the last second; ``after_settle``: the second starting
+    (at least one 1 s window; the end if never switched); ``at_end``: the last second; ``after_settle``: the second starting
     ``settle_s`` after switching (the thesis' settling claim); ``after_5s``: the second
     starting 5 s after switching (NaN if outside the run; both absent if never switched).
     """
@@ -99,7 +103,8 @@ def oscillation_summary(result, plant, reference, t_switch, settle_s) -> dict[st
     settled = np.all(np.abs(ref - theta_star) <= SETTLED_FRACTION * np.maximum(step, 1e-12),
                      axis=1)
     t_settled = float(t[np.argmax(settled)]) if np.any(settled) else float(t[-1])
-    t_end_peak = t_switch if t_switch is not None else float(t[-1]) + 1.0
+    t_end_peak = (max(t_switch, t_settled + WINDOW_S) if t_switch is not None
+                  else float(t[-1]) + 1.0)
     d = result["tip_deflection"]
     out = {
         "t_command_settled_s": [t_settled],
