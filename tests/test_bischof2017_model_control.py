@@ -223,3 +223,23 @@ def test_full_state_law_gives_quadruple_pole_chains(planar_setup):
 def test_full_state_rejects_non_planar_arm():
     with pytest.raises(ParameterError, match="not planar|x-y plane|z component"):
         FullStatePathFollowing(comau_racer_elastic(), 1e-3)
+
+
+def test_full_state_law_refuses_a_quintic_spline(planar_setup):
+    """The full-state law needs sigma in C5 (it asks for sigma^(5)); a quintic spline is C4."""
+    from flexarm.errors import TrajectoryError
+    from flexarm.paths.path_reference import path_cruise
+
+    b = planar_setup
+    lam = np.linspace(0, 1, 6)
+    pts = np.column_stack([0.55 + 0.1 * np.sin(2 * np.pi * lam), 0.1 + 0.35 * lam, -0.3 + 0.4 * lam])
+    y = {"q": b.x0[:3], "theta": b.x0[3:6], "dq": b.x0[6:9], "dtheta": b.x0[9:]}
+    for degree, ok in ((5, False), (7, True)):
+        ref = path_cruise(start=0.02, end=0.5, v_max=0.3, ramp_s=0.4, waypoints=pts.tolist(),
+                          n_position=2, spline_degree=degree, blend_degree=7)
+        b.controller.reset()
+        if ok:
+            assert np.all(np.isfinite(b.controller.step(0.0, y, ref)))
+        else:
+            with pytest.raises(TrajectoryError, match="only C4"):
+                b.controller.step(0.0, y, ref)
