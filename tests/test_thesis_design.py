@@ -237,3 +237,15 @@ def test_stabilizer_payload_robustness_by_linearization(law, vsc, ubc):
     assert growth["nominal"] == pytest.approx(shift, abs=1e-4)
     assert growth["higher"] < 0.5 * shift
     assert growth["lower"] > 0.05
+
+
+@pytest.mark.parametrize("name", ["flexarm.models.beam_modes", "flexarm.models.flexible_link",
+                                  "flexarm.paths.command_generator",
+                                  "flexarm.control.stabilizer"])
+def test_docstring_examples(name):
+    import doctest
+    import importlib
+
+    failures, tried = doctest.testmod(importlib.import_module(name),
+                                      optionflags=doctest.NORMALIZE_WHITESPACE)
+    assert tried > 0 and failures == 0

@@ -486,7 +486,7 @@ class StabilizedJointController(Controller):
                 xs = self.stabilizer_state(theta - self._theta_star, dtheta, e, de, self.z,
                                            y["delta"] - self._p_star, y["ddelta"])
                 us = G_inv @ (-self.stabilizer.L @ xs)  # (3.18) / u_s of (4.14)
-        self._log = {"z_s": self.z.copy(), "u_s": us, "stabilizer_closed": float(closed)}
+        self._log = {"z_s": self.z, "u_s": us, "stabilizer_closed": float(closed)}  # z rebound each step
         return u + us
 
     def log(self):

@@ -103,18 +103,17 @@ class ThirdOrderCommandGenerator(Reference):
         return np.real(np.poly(self.poles))[1:]
 
     def _evaluate(self, t, order):
-        out = np.zeros((order + 1, self.n))
-        out[0] = self.theta_initial
         tau = t - self.t0
         if tau <= 0.0:
+            out = np.zeros((order + 1, self.n))
+            out[0] = self.theta_initial
             return out
         e0 = math.exp(self._real_pole * tau)
         e1 = cmath.exp(self._pair * tau)
-        step = self.theta_final - self.theta_initial
-        for k in range(order + 1):
-            c0, c1 = self._c[k]
-            s = (c0 * e0).real + 2.0 * (c1 * e1).real
-            out[k] += step * ((1.0 + s) if k == 0 else s)
+        shape = [(c0 * e0).real + 2.0 * (c1 * e1).real for c0, c1 in self._c[:order + 1]]
+        shape[0] += 1.0
+        out = np.multiply.outer(shape, self.theta_final - self.theta_initial)
+        out[0] += self.theta_initial
         return out
 
 

@@ -90,9 +90,10 @@ def oscillation_summary(result, plant, reference, t_switch, settle_s) -> dict[st
     """Elastic oscillation about the plant's static deflection at theta*.
 
     ``peak``: from the time the command is within 1 % of its step to the switching time
-    (at least one 1 s window; the end if never switched); ``at_end``: the last second; ``after_settle``: the second starting
-    ``settle_s`` after switching (the thesis' settling claim); ``after_5s``: the second
-    starting 5 s after switching (NaN if outside the run; both absent if never switched).
+    (at least one 1 s window; the end if never switched); ``at_end``: the last second;
+    ``after_settle``: the second starting ``settle_s`` after switching (the thesis'
+    settling claim); ``after_5s``: the second starting 5 s after switching (NaN if outside
+    the run; both absent if never switched).
     """
     t = result.t
     theta_star = reference.final_value
