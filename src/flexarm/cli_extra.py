@@ -30,7 +30,7 @@ def _summary_table(title: str, summary: dict) -> Table:
 
 def sweep_cmd(
     scenario: str = typer.Argument(..., help="Shipped scenario (group/name[:variant]) or a TOML file."),
-    vary: list[str] = typer.Option(..., "--vary", help="FIELD=SPEC or FIELD*=SPEC: a list [a, b], "
+    vary: list[str] = typer.Option(..., "--vary", help="FIELD=SPEC or FIELD*=SPEC: a value or a list a,b,c, "
                                    "linspace(a, b, n), geomspace(a, b, n), range(a, b, step), "
                                    "uniform(a, b), normal(mu, sigma), loguniform(a, b)."),
     samples: int | None = typer.Option(None, "--samples", help="Monte Carlo runs per grid point."),
