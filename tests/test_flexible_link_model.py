@@ -1,5 +1,7 @@
 """Physics checks of the assumed-modes flexible-link arm (flexarm.models.flexible_link)."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
@@ -239,6 +241,16 @@ def test_static_deflection_and_thesis_arm_regression():
     np.testing.assert_allclose(arm.tip_deflections(q), [-0.0560, -0.0109], rtol=5e-3)
     np.testing.assert_allclose(arm.clamped_joint_frequencies(theta),
                                [7.75, 35.09, 99.46, 142.76], rtol=5e-3)
+    # The thesis reports (36.58, 37.2, 106.4, 230) rad/s (3.29/4.20): not within 10 % for the
+    # first and last (ours/thesis = 0.21, 0.94, 0.93, 0.62). Explanation recorded in the study
+    # doc (spec S4): the thesis' model cannot be rebuilt from its text; attaching link 2 to the
+    # chord of link 1 (no tip-slope coupling) reproduces its upper two within 3.5 %, not the
+    # lower two; no single reading gives all four.
+    thesis = np.array([36.58, 37.2, 106.4, 230.0])
+    chord = FlexibleLinkArm(replace(arm.params, tip_slope_coupling=False))
+    w_chord = chord.clamped_joint_frequencies(theta)
+    np.testing.assert_allclose(w_chord[2:], thesis[2:], rtol=0.035)
+    np.testing.assert_allclose(w_chord, [14.94, 24.30, 109.81, 231.92], rtol=5e-3)  # spec C4
     # the hessian of a potential is symmetric (checks gradient/energy consistency)
     H = arm.potential_hessian(q)
     np.testing.assert_allclose(H, H.T, atol=1e-6 * np.abs(H).max())
