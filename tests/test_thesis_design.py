@@ -239,6 +239,16 @@ def test_stabilizer_payload_robustness_by_linearization(law, vsc, ubc):
     assert growth["lower"] > 0.05
 
 
+@pytest.mark.parametrize("law", ["vsc", "ubc"])
+def test_alternative_shift_is_robust_by_linearization(law, arm):
+    """The study's alternative configuration: with the elastic poles shifted by -2 the
+    linearized closed loop is stable for plant payloads 2, 3 and 6 kg (and 4 kg: -2)."""
+    ctrl = (thesis_vsc if law == "vsc" else thesis_ubc)(arm, 2e-4, stabilizer_shift=-2.0)
+    for mp, jp in ((2.0, 0.5), (3.0, 0.75), (4.0, 1.0), (6.0, 1.5)):
+        plant = thesis_two_link_flexible(payload_mass_kg=mp, payload_inertia_kgm2=jp)
+        assert np.max(linearized_closed_loop(ctrl, plant, THETA_STAR)[1].real) < -0.5
+
+
 @pytest.mark.parametrize("name", ["flexarm.models.beam_modes", "flexarm.models.flexible_link",
                                   "flexarm.paths.command_generator",
                                   "flexarm.control.stabilizer"])

@@ -48,6 +48,19 @@ TWO_LINK_CASES = (
     ("thesis/ubc:neighbourhood_switch", "fig13b_ubc_neighbourhood_switch",
      "U1n UBC, nominal, neighbourhood switching"),
 )
+#: The alternative configuration (stabilizer shift -2, see the study doc), payload cases.
+ALTERNATIVE_CASES = (
+    ("thesis/vsc:robust_nominal", "alt_vsc_nominal", "V1r VSC, nominal, shift -2 (alternative)"),
+    ("thesis/vsc:robust_lower_payload", "alt_vsc_lower_payload",
+     "V3r VSC, payload -50 %, shift -2 (alternative)"),
+    ("thesis/vsc:robust_higher_payload", "alt_vsc_higher_payload",
+     "V4r VSC, payload +50 %, shift -2 (alternative)"),
+    ("thesis/ubc:robust_nominal", "alt_ubc_nominal", "U1r UBC, nominal, shift -2 (alternative)"),
+    ("thesis/ubc:robust_lower_payload", "alt_ubc_lower_payload",
+     "U3r UBC, payload -50 %, shift -2 (alternative)"),
+    ("thesis/ubc:robust_higher_payload", "alt_ubc_higher_payload",
+     "U4r UBC, payload +50 %, shift -2 (alternative)"),
+)
 DSP_CASES = (("thesis/dsp", "sgn"), ("thesis/dsp:saturation", "sat"),
              ("thesis/dsp:as_printed", "sgn, generator as printed"))
 #: Thesis poles (3.29)-(3.30) and (4.20)-(4.22), rad/s: rigid (one per distinct value) and
@@ -63,6 +76,9 @@ SETTLED_FRACTION = 0.01
 WINDOW_S = 1.0
 #: The thesis' settling claims: VSC "within 2.5 s after switching", UBC "within 3.5 s".
 SETTLE_CLAIM_S = {"thesis_vsc": 2.5, "thesis_ubc": 3.5}
+#: The thesis' stabilizer shifts (3.30), (4.22); the alternative configuration uses -2.
+AS_PRINTED_SHIFT = {"thesis_vsc": -0.5, "thesis_ubc": -1.0}
+ALTERNATIVE_SHIFT = -2.0
 #: Plant payloads of the robustness analysis (kg, kg m^2); the controller stays nominal.
 PAYLOADS = {"nominal": (4.0, 1.0), "-50 %": (2.0, 0.5), "+50 %": (6.0, 1.5)}
 
@@ -267,9 +283,9 @@ def robustness_records(controller_name, controller) -> tuple[list[Record], dict]
         lam = linearized_closed_loop(controller, plant, np.deg2rad([100.0, 50.0]))[1]
         worst = lam[np.argmax(lam.real)]
         growth[label] = float(worst.real)
-        exp = f"linearized closed loop, plant payload {label}"
-        recs.append(Record(STUDY, exp, controller_name, "max_real_pole", "1/s",
-                           controller.stabilizer.shift if label == "nominal" else None,
+        exp = (f"linearized closed loop, shift {controller.stabilizer.shift:g}, "
+               f"plant payload {label}")
+        recs.append(Record(STUDY, exp, controller_name, "max_real_pole", "1/s", None,
                            float(worst.real)))
         recs.append(Record(STUDY, exp, controller_name, "its_frequency", "rad/s", None,
                            float(abs(worst.imag))))
@@ -294,8 +310,9 @@ def reproduce(ctx: StudyContext) -> StudyReport:
     out.mkdir(parents=True, exist_ok=True)
     summaries = {}
     designed = {}
-    with ctx.task("thesis two-link cases (VSC, UBC)", len(TWO_LINK_CASES)) as task:
-        for name, tag, label in TWO_LINK_CASES:
+    cases = TWO_LINK_CASES + ALTERNATIVE_CASES
+    with ctx.task("thesis two-link cases (VSC, UBC)", len(cases)) as task:
+        for name, tag, label in cases:
             sc, b, result = run(name, ctx.quick)
             ctrl = sc.controller.type
             t_sw = switching_time(result)
@@ -313,17 +330,18 @@ def reproduce(ctx: StudyContext) -> StudyReport:
             if t_sw is not None:
                 paper_ts = 5.0 if ctrl == "thesis_vsc" else 3.0
                 report.records.append(Record(STUDY, label, ctrl, "t_switch", "s", paper_ts, t_sw))
-            designed.setdefault(ctrl, b.controller)
+            designed.setdefault((ctrl, b.controller.stabilizer.shift), b.controller)
             if not ctx.quick or not report.figures:  # quick: one two-link figure is enough
                 path = out / f"thesis_{tag}.png"
                 plot_two_link(result, t_sw, f"{label} ({sc.name})", path)
                 report.figures.append(path)
             task.advance()
     robust = {}
-    for ctrl, controller in designed.items():
-        report.records.extend(pole_records(ctrl, controller.stabilizer))
+    for (ctrl, shift), controller in designed.items():
+        if shift == AS_PRINTED_SHIFT[ctrl]:
+            report.records.extend(pole_records(ctrl, controller.stabilizer))
         if not ctx.quick:  # a few seconds of numerical linearization
-            recs, robust[ctrl] = robustness_records(ctrl, controller)
+            recs, robust[ctrl, shift] = robustness_records(ctrl, controller)
             report.records.extend(recs)
     report.records.extend(chord_variant_records())
 
@@ -351,14 +369,14 @@ def reproduce(ctx: StudyContext) -> StudyReport:
 
 def _claims(report, s, designed, robust):
     """The thesis' claims, checked on our runs (criteria written in the study doc)."""
-    closed = [n for n, _, _ in TWO_LINK_CASES if not n.endswith(":open")]
+    closed = [n for n, _, _ in TWO_LINK_CASES if not n.endswith(":open")]  # as printed
     tracking_cases = [n for n in closed if not n.endswith(":initial_error")]
     worst_e = max(max(s[n]["max_abs_e_deg"]) for n in tracking_cases)
     report.claim("Accurate joint tracking (max |e| below 2 deg in every case without initial "
                  "error)", worst_e < 2.0, f"worst max |e| = {worst_e:.2f} deg")
     for law in ("vsc", "ubc"):
         ctrl = f"thesis_{law}"
-        shift = designed[ctrl].stabilizer.shift
+        shift = AS_PRINTED_SHIFT[ctrl]
         open_case = s[f"thesis/{law}:open"]
         persist = min(np.array(open_case["osc_at_end"]) / np.array(open_case["osc_peak"]))
         report.claim(f"{law.upper()}: with the stabilizer open the elastic oscillation persists "
@@ -378,12 +396,21 @@ def _claims(report, s, designed, robust):
                 f"worst {s[worst]['label']}: {ratios[worst]:.3f}; nominal "
                 f"{ratios[f'thesis/{law}']:.3f}; linear design exp({shift} * {delay}) = "
                 f"{np.exp(shift * delay):.3f}")
-        g = robust[ctrl]
-        report.claim(f"{law.upper()}: the stabilizer designed at the nominal payload keeps the "
-                     "closed loop stable for +-50 % payload (linearization at theta*)",
-                     max(g.values()) < 0,
-                     "max real part of the closed-loop poles: " + ", ".join(
-                         f"{k} {v:+.3f}/s" for k, v in g.items()))
+        for sh, which in ((shift, "as printed"), (ALTERNATIVE_SHIFT, "alternative")):
+            g = robust[ctrl, sh]
+            report.claim(f"{law.upper()} ({which}, shift {sh:g}): the stabilizer designed at the "
+                         "nominal payload keeps the closed loop stable for +-50 % payload "
+                         "(linearization at theta*)", max(g.values()) < 0,
+                         "max real part of the closed-loop poles: " + ", ".join(
+                             f"{k} {v:+.3f}/s" for k, v in g.items()))
+        alt = [n for n, _, _ in ALTERNATIVE_CASES if n.startswith(f"thesis/{law}")]
+        ratios = {n: max(np.array(s[n]["osc_after_5s"]) / np.array(s[n]["osc_peak"]))
+                  for n in alt}
+        worst = max(ratios, key=ratios.get)
+        report.claim(f"{law.upper()} (alternative, shift {ALTERNATIVE_SHIFT:g}): the elastic "
+                     "oscillation decays below 5 % of its peak 5 s after switching for nominal, "
+                     "-50 % and +50 % payload", ratios[worst] < 0.05,
+                     f"worst {s[worst]['label']}: {ratios[worst]:.3f}")
     rate_ratio = [s[n]["max_abs_dtheta_deg_s"][0] / {"thesis/vsc": 83.5, "thesis/ubc": 82.2}[n]
                   for n in ("thesis/vsc", "thesis/ubc")]
     report.claim("Peak joint rates equal the thesis' (within 3 %; they are set by the command "
