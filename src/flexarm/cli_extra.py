@@ -133,14 +133,19 @@ def bench_cmd(
             ("ctrl us/step", "controller_us_per_step"), ("sim us/step", "simulator_us_per_step"),
             ("ctrl share of T", "controller_period_share"), ("real-time x", "real_time_factor")]
     for label, _ in cols:
-        table.add_column(label, justify="left" if label in ("scenario", "controller") else "right")
+        text = label in ("scenario", "controller")
+        table.add_column(label, justify="left" if text else "right", overflow="fold" if text else "ellipsis")
     for row in content["rows"]:
         if row.get("error"):
+            kind = row["error"].split(":")[0]
             table.add_row(row["scenario"], row["controller"], _fmt(row["period_us"]),
-                          f"[red]failed: {row['error'][:60]}[/]", "", "", "")
+                          f"[red]{kind}[/]", "", "", "")
         else:
             table.add_row(*[_fmt(row[key]) for _, key in cols])
     out.print(table)
+    for row in content["rows"]:
+        if row.get("error"):
+            console.print(f"[red]{row['scenario']} failed:[/] {row['error'][:200]}")
     for kind, names in content["unbenched"].items():
         if names:
             console.print(f"{kind} used by no scenario (not benched): {', '.join(names)}")

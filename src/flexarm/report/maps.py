@@ -13,6 +13,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.colors import LogNorm, Normalize  # noqa: E402
 from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter  # noqa: E402
 
 from flexarm.errors import ScenarioError  # noqa: E402
@@ -37,14 +38,22 @@ def _log_scale(values) -> bool:
     return bool(x.size and np.all(x > 0) and x.max() / x.min() > 20)
 
 
-def _heatmap(ax, df, x, y, values, cmap, vmin=None, vmax=None):
+def _metric_norm(values):
+    """Colour scale of a metric: logarithmic when it is positive and spans more than 20x."""
+    if not values.size:
+        return Normalize()
+    lo, hi = float(values.min()), float(values.max())
+    return LogNorm(lo, hi) if _log_scale(values) else Normalize(lo, hi)
+
+
+def _heatmap(ax, df, x, y, values, cmap, norm):
     xs, ys = sorted(df[x].unique()), sorted(df[y].unique())
     grid = np.full((len(ys), len(xs)), np.nan)
     for (xv, yv), v in values.items():
         grid[ys.index(yv), xs.index(xv)] = v
     shown = np.ma.masked_invalid(grid)
     cm = plt.get_cmap(cmap).with_extremes(bad="0.8")
-    im = ax.imshow(shown, origin="lower", aspect="auto", cmap=cm, vmin=vmin, vmax=vmax)
+    im = ax.imshow(shown, origin="lower", aspect="auto", cmap=cm, norm=norm)
     ax.set_xticks(range(len(xs)), [_fmt(v) for v in xs], rotation=45 if len(xs) > 6 else 0)
     ax.set_yticks(range(len(ys)), [_fmt(v) for v in ys])
     if len(xs) * len(ys) <= 144:
@@ -55,10 +64,10 @@ def _heatmap(ax, df, x, y, values, cmap, vmin=None, vmax=None):
     return im
 
 
-def _scatter(ax, df, x, y, column, cmap, vmin=None, vmax=None):
+def _scatter(ax, df, x, y, column, cmap, norm):
     ok = df[df["success"]]
     bad = df[~df["success"]]
-    im = ax.scatter(ok[x], ok[y], c=ok[column], cmap=cmap, s=18, vmin=vmin, vmax=vmax, label="run")
+    im = ax.scatter(ok[x], ok[y], c=ok[column], cmap=cmap, s=18, norm=norm, label="run")
     if len(bad):
         ax.scatter(bad[x], bad[y], marker="x", color="red", s=30, label=f"failed ({len(bad)})")
         ax.legend(loc="best", fontsize=7)
@@ -104,23 +113,24 @@ def robustness_maps(df, x: str, y: str, metrics: list[str], out_dir, grid_column
             label = "success rate" if gridded else "success"
             if gridded:
                 rate = df.groupby([x, y])["success"].mean().to_dict()
-                im = _heatmap(ax, df, x, y, rate, "RdYlGn", 0.0, 1.0)
+                im = _heatmap(ax, df, x, y, rate, "RdYlGn", Normalize(0.0, 1.0))
             else:
-                im = _scatter(ax, df.assign(_ok=df["success"].astype(float)), x, y, "_ok", "RdYlGn", 0, 1)
+                im = _scatter(ax, df.assign(_ok=df["success"].astype(float)), x, y, "_ok", "RdYlGn",
+                              Normalize(0.0, 1.0))
             ax.set_title(f"{title}\nsuccess region: {n_ok}/{n_runs} runs succeed", fontsize=9)
         else:
             label = metric + _unit(metric)
             ok = df[df["success"]]
             finite = ok[metric].to_numpy(float)
             finite = finite[np.isfinite(finite)]
-            vmin, vmax = (float(finite.min()), float(finite.max())) if finite.size else (None, None)
+            norm = _metric_norm(finite)
             if gridded:
                 med = ok.groupby([x, y])[metric].median().to_dict()
-                im = _heatmap(ax, df, x, y, med, "viridis", vmin, vmax)
+                im = _heatmap(ax, df, x, y, med, "viridis", norm)
                 ax.set_title(f"{title}\n{metric}: median over the runs of each cell "
                              "(grey: every run failed)", fontsize=9)
             else:
-                im = _scatter(ax, df, x, y, metric, "viridis", vmin, vmax)
+                im = _scatter(ax, df, x, y, metric, "viridis", norm)
                 ax.set_title(f"{title}\n{metric}, one point per run", fontsize=9)
         fig.colorbar(im, ax=ax, label=label)
         ax.set_xlabel(_label(x))
