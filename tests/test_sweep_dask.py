@@ -108,8 +108,10 @@ def test_interrupted_sweep_resumes_without_rerunning(client, reference_table, tm
 
 def test_cli_sweep_with_plot_through_a_scheduler_address(client, reference_table, tmp_path):
     address = client.scheduler.address
+    ok = reference_table.loc[reference_table["success"], "rms_e_total"]
+    threshold = float(ok.median())
     args = ["sweep", SCENARIO, "--seed", "7", "--samples", "1", "--scheduler", address,
-            "--out", str(tmp_path), "--plot", "--json"]
+            "--out", str(tmp_path), "--plot", "--json", "--require", f"rms_e_total<{threshold!r}"]
     for v in VARY:
         args += ["--vary", v]
     for k, v in FIXED.items():
@@ -123,8 +125,8 @@ def test_cli_sweep_with_plot_through_a_scheduler_address(client, reference_table
     names = {Path(f).name for f in content["figures"]}
     assert {"map_success.png", "map_rms_e_total.png"} <= names
     rms = next(m for m in content["summary"]["metrics"] if m["metric"] == "rms_e_total")
-    ok = reference_table.loc[reference_table["success"], "rms_e_total"]
     assert rms["median"] == pytest.approx(ok.median(), rel=1e-12) and rms["n"] == 19
+    assert content["summary"]["n_meeting"] == int((ok < threshold).sum()) == 9
 
 
 def _free_port() -> int:

@@ -1,13 +1,14 @@
 """--vary parsing, sweep plans and validation before any run (no Dask here)."""
 
 import numpy as np
+import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
 from flexarm.cli import app
 from flexarm.errors import ScenarioError
 from flexarm.models.library import GE_P
-from flexarm.sweep import make_plan, validate_plan
+from flexarm.sweep import make_plan, meets_requirements, summarize, validate_plan
 from flexarm.sweep_spec import parse_vary
 
 SCENARIO = "demo/ge_pd_regulation"
@@ -113,3 +114,21 @@ def test_cli_refuses_bad_spec_without_running(tmp_path):
     text = " ".join(res.output.split())  # Rich wraps long lines
     assert "plant.params.stiffness" in text and "must be positive" in text
     assert not out.exists()  # refused before the folder, let alone a run
+
+
+def test_requirements_on_a_hand_made_table():
+    df = pd.DataFrame({"success": [True, True, True, False], "rms_e_total": [0.01, 0.05, 0.2, np.nan],
+                       "max_abs_u[0]": [100.0, 200.0, 50.0, np.nan],
+                       "error": ["", "", "", "DivergenceError: simulation diverged at t = 0.1 s"]})
+    assert list(meets_requirements(df, ["rms_e_total<0.1"])) == [True, True, False, False]
+    both = meets_requirements(df, ["rms_e_total<=0.05", "max_abs_u[0]<150"])
+    assert list(both) == [True, False, False, False]
+    assert list(meets_requirements(df, [])) == [True, True, True, False]  # finished runs
+    summary = summarize(df, ["rms_e_total"], ["rms_e_total<0.1"])
+    assert (summary["n_success"], summary["n_meeting"], summary["meeting_rate"]) == (3, 2, 0.5)
+    assert summary["metrics"][0]["median"] == pytest.approx(0.05)  # over the finished runs
+    assert summary["failures_by_error"] == {"DivergenceError": 1}
+    for bad, word in [("rms_e_total=0.1", "expected METRIC<VALUE"), ("rms_e_totl<1", "not a column"),
+                      ("rms_e_total<abc", "not a number")]:
+        with pytest.raises(ScenarioError, match=word):
+            meets_requirements(df, [bad])

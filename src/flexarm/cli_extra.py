@@ -18,8 +18,12 @@ DEFAULT_OUT = Path("results")
 def _summary_table(title: str, summary: dict) -> Table:
     from flexarm.cli import _fmt
 
-    table = Table(title=f"{title}: {summary['n_success']}/{summary['n_runs']} runs succeed "
-                        f"({100 * summary['success_rate']:.1f} %)", header_style="bold")
+    title = (f"{title}: {summary['n_success']}/{summary['n_runs']} runs finish "
+             f"({100 * summary['success_rate']:.1f} %)")
+    if summary.get("requirements"):
+        title += (f", {summary['n_meeting']} meet {' and '.join(summary['requirements'])} "
+                  f"({100 * summary['meeting_rate']:.1f} %)")
+    table = Table(title=title, header_style="bold")
     for col in ("metric", "n", "min", "q05", "median", "q95", "max"):
         table.add_column(col, justify="left" if col == "metric" else "right")
     for row in summary["metrics"]:
@@ -45,6 +49,8 @@ def sweep_cmd(
     axes: str | None = typer.Option(None, "--axes", help="The two varied columns to map, 'X,Y'."),
     metrics: list[str] = typer.Option([], "--metric", help="Metric column to summarize and map "
                                       "(repeatable; default RMS, max |e|, max |u|)."),
+    require: list[str] = typer.Option([], "--require", help="A run succeeds if it finishes and meets "
+                                      "this, e.g. 'rms_e_total<0.05' (repeatable; <, <=, >, >=)."),
     as_json: bool = typer.Option(False, "--json", help="Print JSON on stdout."),
 ):
     """Grid and Monte Carlo sweeps of a scenario on Dask, streamed to one Parquet table."""
@@ -78,12 +84,12 @@ def sweep_cmd(
             _fail(str(exc))
     df = load_results(folder)
     try:
-        summary = summarize(df, metrics or None)
+        summary = summarize(df, metrics or None, require)
         figures = []
         if plot:
             grid = [v.column for v in plan.variations if not v.is_random]
             figures = robustness_maps(df, x, y, [m["metric"] for m in summary["metrics"]], folder,
-                                      grid, title=plan.scenario)
+                                      grid, title=plan.scenario, requirements=require)
     except FlexarmError as exc:
         _fail(str(exc))
     summary.update(scenario=plan.scenario, vary=[v.text for v in plan.variations], seed=seed,

@@ -38,7 +38,9 @@ import itertools
 import json
 import logging
 import math
+import operator
 import os
+import re
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -471,8 +473,38 @@ def default_metrics(df) -> list[str]:
     return [c for c in df.columns if c.startswith(wanted)]
 
 
-def summarize(df, metrics: list[str] | None = None) -> dict:
-    """Success rate and quantiles (over successful runs) of the chosen metrics."""
+_REQUIREMENT = re.compile(r"^\s*(?P<col>[A-Za-z_][\w.]*(?:\[\d+\])?)\s*(?P<op><=|>=|<|>)\s*(?P<val>\S+)\s*$")
+_OPS = {"<": operator.lt, "<=": operator.le, ">": operator.gt, ">=": operator.ge}
+
+
+def meets_requirements(df, requirements=()):
+    """Boolean Series: the run finished and every ``METRIC<VALUE`` holds (NaN never does).
+
+    Requirements are ``<``, ``<=``, ``>`` or ``>=`` between a column and a number, e.g.
+    ``rms_e_total<0.05`` or ``max_abs_u[0]<=150``.
+    """
+    mask = df["success"].astype(bool).copy()
+    for text in requirements:
+        match = _REQUIREMENT.match(text)
+        if not match:
+            raise ScenarioError(f"--require '{text}': expected METRIC<VALUE (or <=, >, >=), "
+                                "e.g. rms_e_total<0.05")
+        try:
+            value = float(match["val"])
+        except ValueError:
+            raise ScenarioError(f"--require '{text}': '{match['val']}' is not a number") from None
+        if match["col"] not in df.columns:
+            raise ScenarioError(f"--require '{text}': '{match['col']}' is not a column of the table "
+                                f"(metrics: {', '.join(default_metrics(df)) or 'none'}, ...)")
+        mask &= _OPS[match["op"]](df[match["col"]].astype(float), value)
+    return mask
+
+
+def summarize(df, metrics: list[str] | None = None, requirements=()) -> dict:
+    """Success rate and quantiles (over successful runs) of the chosen metrics.
+
+    With ``requirements`` (see :func:`meets_requirements`) also the share of runs meeting them.
+    """
     ok = df[df["success"]] if len(df) else df
     metrics = metrics or default_metrics(df)
     unknown = [m for m in metrics if m not in df.columns]
@@ -487,10 +519,15 @@ def summarize(df, metrics: list[str] | None = None) -> dict:
         rows.append({"metric": m, "n": int(x.size), "min": q[0], "q05": q[1], "median": q[2],
                      "q95": q[3], "max": q[4]})
     errors = df.loc[~df["success"], "error"].str.split(":").str[0].value_counts().to_dict() if len(df) else {}
-    return {"n_runs": int(len(df)), "n_success": int(df["success"].sum()) if len(df) else 0,
-            "success_rate": float(df["success"].mean()) if len(df) else math.nan,
-            "failures_by_error": {str(k): int(v) for k, v in errors.items()}, "metrics": rows}
+    out = {"n_runs": int(len(df)), "n_success": int(df["success"].sum()) if len(df) else 0,
+           "success_rate": float(df["success"].mean()) if len(df) else math.nan,
+           "failures_by_error": {str(k): int(v) for k, v in errors.items()}, "metrics": rows}
+    if requirements:
+        meeting = meets_requirements(df, requirements)
+        out.update(requirements=list(requirements), n_meeting=int(meeting.sum()),
+                   meeting_rate=float(meeting.mean()) if len(df) else math.nan)
+    return out
 
 
 __all__ = ["SweepOutcome", "SweepPlan", "TIMING_COLUMNS", "dask_client", "deterministic", "execute",
-           "load_results", "make_plan", "run_row", "summarize", "validate_plan"]
+           "load_results", "make_plan", "meets_requirements", "run_row", "summarize", "validate_plan"]

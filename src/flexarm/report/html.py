@@ -126,12 +126,16 @@ def sweep_section(folder: Path, root: Path) -> tuple[str, str]:
 
     plan = json.loads((folder / "plan.json").read_text())
     df = load_results(folder)
-    summary = summarize(df)
+    saved = folder / "summary.json"
+    requirements = json.loads(saved.read_text()).get("requirements", []) if saved.is_file() else []
+    summary = summarize(df, None, requirements)
     name = folder.relative_to(root).as_posix()
     done = f"{len(df)}/{plan['n_runs']} runs done"
     parts = [f"<h3>{_e(name)}</h3>",
              f"<p>scenario <code>{_e(plan['scenario'])}</code>, seed {plan['seed']}, {done}, "
-             f"{summary['n_success']} succeed ({_num(100 * summary['success_rate'])} %); varied: "
+             f"{summary['n_success']} finish ({_num(100 * summary['success_rate'])} %)"
+             + (f", {summary['n_meeting']} meet {_e(' and '.join(requirements))}" if requirements else "")
+             + "; varied: "
              + ", ".join(f"<code>{_e(v)}</code>" for v in plan["vary"]) + "</p>",
              table(["metric", "n", "min", "q05", "median", "q95", "max"], summary["metrics"],
                    text_columns=("metric",))]

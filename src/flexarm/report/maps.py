@@ -83,7 +83,7 @@ def _scatter(ax, df, x, y, column, cmap, norm):
 
 
 def robustness_maps(df, x: str, y: str, metrics: list[str], out_dir, grid_columns=(),
-                    title: str = "") -> list[Path]:
+                    title: str = "", requirements=()) -> list[Path]:
     """Write ``map_success.png`` and one ``map_<metric>.png`` per metric; return the paths.
 
     Parameters
@@ -96,7 +96,12 @@ def robustness_maps(df, x: str, y: str, metrics: list[str], out_dir, grid_column
         Metric columns to map.
     grid_columns : sequence of str
         The varied columns that are grids (heatmaps need x and y both on the grid).
+    requirements : sequence of str
+        ``METRIC<VALUE`` conditions a run must meet, besides finishing, to count in the
+        success region (:func:`flexarm.sweep.meets_requirements`).
     """
+    from flexarm.sweep import meets_requirements
+
     for name in [x, y, *metrics]:
         if name not in df.columns:
             raise ScenarioError(f"--plot: '{name}' is not a column of the sweep table "
@@ -105,19 +110,21 @@ def robustness_maps(df, x: str, y: str, metrics: list[str], out_dir, grid_column
     out.mkdir(parents=True, exist_ok=True)
     gridded = x in grid_columns and y in grid_columns
     paths = []
-    n_runs, n_ok = len(df), int(df["success"].sum())
+    good = meets_requirements(df, requirements)
+    n_runs, n_ok = len(df), int(good.sum())
+    region = "finished" + "".join(f", {r}" for r in requirements)
     panels = [("success", None)] + [(m, m) for m in metrics]
     for name, metric in panels:
         fig, ax = plt.subplots(figsize=(6.4, 4.8))
         if metric is None:
             label = "success rate" if gridded else "success"
             if gridded:
-                rate = df.groupby([x, y])["success"].mean().to_dict()
+                rate = df.assign(_ok=good).groupby([x, y])["_ok"].mean().to_dict()
                 im = _heatmap(ax, df, x, y, rate, "RdYlGn", Normalize(0.0, 1.0))
             else:
-                im = _scatter(ax, df.assign(_ok=df["success"].astype(float)), x, y, "_ok", "RdYlGn",
+                im = _scatter(ax, df.assign(_ok=good.astype(float)), x, y, "_ok", "RdYlGn",
                               Normalize(0.0, 1.0))
-            ax.set_title(f"{title}\nsuccess region: {n_ok}/{n_runs} runs succeed", fontsize=9)
+            ax.set_title(f"{title}\nsuccess region ({region}): {n_ok}/{n_runs} runs", fontsize=9)
         else:
             label = metric + _unit(metric)
             ok = df[df["success"]]
