@@ -47,7 +47,7 @@ COMPARISON = {"BA-OFT+CC": "liu2018/strong_ba_oft_cc", "BA-OFT+FC": "liu2018/str
               "TA-OFT+FC": "liu2018/strong_ta_oft_fc"}
 TORQUE_LIMITS_NM = np.array([200.0, 100.0])  # tau_1M, tau_2M (section 6)
 STEADY_WINDOW_S = 0.5  # "steady state": the last 0.5 s of a run
-QUICK_DURATION_S = 0.05
+QUICK_DURATION_S = 0.02
 LINEARIZATION_POINT_RAD = np.array([np.pi / 6, np.pi / 6])  # centre of the offset sinusoid
 K_ETA_DOT_GRID = (1e-3, 3e-3, 1e-2, 3e-2, 1e-1)
 COLORS = {"BA-OFT": "tab:green", "TA-OFT": "tab:red", "TA-OFT+SF": "tab:blue",
@@ -258,9 +258,10 @@ def _band(ax):
 def figure_errors(runs: dict[str, Run], title: str, path):
     fig, axes = plt.subplots(2, 1, figsize=(7.5, 6), sharex=True)
     for j, ax in enumerate(axes):
-        for label, r in runs.items():
+        for z, (label, r) in enumerate(runs.items()):
             tag = f" (diverged {r.diverged_at:.2f} s)" if r.diverged_at is not None else ""
-            ax.plot(r.t, r.e[:, j], lw=1.0, color=COLORS.get(label), label=label + tag)
+            ax.plot(r.t, r.e[:, j], lw=1.0, color=COLORS.get(label), label=label + tag,
+                    zorder=len(runs) - z)  # the study's controller (listed first) on top
         _band(ax)
         ax.set_ylabel(f"$e_{j + 1}$ (rad)")
         ax.set_title(f"({'ab'[j]}) link {j + 1}", loc="left", fontsize=9)
@@ -280,8 +281,9 @@ def figure_torques(runs: dict[str, Run], title: str, path):
     fig, axes = plt.subplots(2, 1, figsize=(7.5, 6), sharex=True)
     for j, ax in enumerate(axes):
         big = False
-        for label, r in runs.items():
-            ax.plot(r.t, r.u[:, j], lw=1.0, color=COLORS.get(label), label=label)
+        for z, (label, r) in enumerate(runs.items()):
+            ax.plot(r.t, r.u[:, j], lw=1.0, color=COLORS.get(label), label=label,
+                    zorder=len(runs) - z)
             big |= bool(np.nanmax(np.abs(r.u[:, j])) > 20 * TORQUE_LIMITS_NM[j])
         for s in (-1, 1):
             ax.axhline(s * TORQUE_LIMITS_NM[j], color="k", lw=0.8, ls="--")
