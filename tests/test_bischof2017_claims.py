@@ -22,6 +22,7 @@ from flexarm.reproduce.bischof2017 import (
     run,
 )
 from flexarm.reproduce.study import StudyContext
+from flexarm.scenario import list_scenarios, run_scenario
 
 CUT = {"simulation.duration_s": 2.05}
 
@@ -74,3 +75,9 @@ def test_quick_reproduction_smoke(tmp_path):
     keys = {(r.experiment, r.controller, r.metric) for r in report.records}
     assert ("E1 as-printed", "PFC", "controller cost per step") in keys
     assert any(r.experiment.startswith("E5") for r in report.records)
+
+
+@pytest.mark.parametrize("name", [n for n in list_scenarios() if n.startswith("bischof2017/")])
+def test_every_bischof2017_scenario_runs(name):
+    result = run_scenario(name, {"simulation.duration_s": 0.002})
+    assert result.success and np.all(np.isfinite(result["u"]))
