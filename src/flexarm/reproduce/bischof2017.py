@@ -79,6 +79,12 @@ def orientation_error_to_path(result, path) -> np.ndarray:
     return out
 
 
+def _curvature(reference, lam) -> float:
+    """Curvature of sigma_t at lam, 1/m."""
+    f = reference.coordinates.frame.at(float(lam))
+    return float(np.linalg.norm(f.dtangent) / f.speed)
+
+
 def path_metrics(result, reference, window=FORCE_WINDOW, settled_s=SETTLED_S) -> dict:
     """Transversal, tangential and orientation statistics of a run, in and outside ``window``.
 
@@ -89,6 +95,7 @@ def path_metrics(result, reference, window=FORCE_WINDOW, settled_s=SETTLED_S) ->
     ``max_orientation_during``/``_outside`` (rad, angle to sigma_r(lam*)),
     ``max_tangential_lag`` (m, max eta_1,d - eta_1 during the window),
     ``xi_settling_s`` (first time after which |xi| < 1 mm until the window),
+    ``max_curvature_during`` (1/m, path curvature at lam* during the window),
     ``orientation_progress`` (progress of the controller's orientation reference during the
     window over that of the time-parametrized reference sigma_r(lam_d(t)), first angle).
     """
@@ -107,6 +114,8 @@ def path_metrics(result, reference, window=FORCE_WINDOW, settled_s=SETTLED_S) ->
         "max_orientation_during": float(np.max(orient[during])) if during.any() else float("nan"),
         "max_orientation_outside": float(np.max(orient[outside])) if outside.any() else float("nan"),
         "max_tangential_lag": float(np.max(lag[during])) if during.any() else float("nan"),
+        "max_curvature_during": max((_curvature(reference, lam) for lam in result["ctrl.lam"][during]),
+                                    default=float("nan")),
         "xi_settling_s": settle,
         "max_abs_tau": np.max(np.abs(result["u"]), axis=0).tolist(),
     }
@@ -283,6 +292,7 @@ def _records(report, experiment, controller, metrics):
              "max_orientation_outside": ("max orientation error outside force and recovery", "rad", 1.0),
              "max_tangential_lag": ("max eta_1,d - eta_1 during force", "mm", 1e3),
              "xi_settling_s": ("settling of |xi| to 1 mm", "s", 1.0),
+             "max_curvature_during": ("max path curvature at lam* during force", "1/m", 1.0),
              "orientation_progress": ("orientation reference progress during force / time-based", "-", 1.0)}
     for key, (label, unit, scale) in units.items():
         if key in metrics:
