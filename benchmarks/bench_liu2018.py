@@ -1,10 +1,13 @@
 """Computing cycle per control step of the six Liu & Huang 2018 controllers.
 
 Run: ``python benchmarks/bench_liu2018.py [--steps N]``. Prints, per controller, the mean
-cost of ``controller.step`` (microseconds, best of 3 repeats of N steps along a recorded
-closed-loop trajectory, so the estimators see realistic inputs), the study's computing
-cycle (Table 1, Celeron 1007U; not comparable across platforms) and the ratio, then the
-compiled BA-OFT against the Python reference and the whole closed-loop cost per step.
+cost of ``controller.step`` (microseconds of process CPU time, so that other processes on a
+shared machine do not count; best of 3 repeats of N steps along a recorded closed-loop
+trajectory, so the estimators see realistic inputs), the study's computing cycle (Table 1,
+Celeron 1007U; not comparable across platforms) and the ratio, then the compiled BA-OFT
+against the Python reference, and the whole closed loop per step: the simulator with either
+controller, and the fully compiled loop (``simulate_compiled``) with the projected cost of a
+1000-run Monte Carlo of the 10 s weak scenario.
 Targets (issue 3): BA-OFT <= 50 us in plain Python, compiled <= 5 us.
 """
 
@@ -17,6 +20,7 @@ import time
 import numpy as np
 
 from flexarm.control.bounded_adaptive_compiled import CompiledBoundedAdaptiveOFT
+from flexarm.reproduce.liu2018 import simulate_compiled
 from flexarm.scenario import build, load_scenario
 from flexarm.sim import simulate
 
@@ -44,10 +48,10 @@ def time_steps(ctrl, ref, ys, repeats=3) -> float:
     period = ctrl.period_s
     for _ in range(repeats):
         ctrl.reset()
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         for k, y in enumerate(ys):
             ctrl.step(k * period, y, ref)
-        best = min(best, (time.perf_counter() - t0) / len(ys))
+        best = min(best, (time.process_time() - t0) / len(ys))
     return best
 
 
@@ -63,22 +67,29 @@ def main(steps: int) -> None:
         ratio = f"{paper_ms * 1e3 / us:11.0f}" if paper_ms else f"{'-':>11}"
         print(f"{label:<12} {us:9.1f} {paper_ms or '-':>9} {ratio}")
 
-    sc = load_scenario("liu2018/weak_ba_oft:alternative",
-                       {"controller.gains.torque_reference": "inverse_dynamics"})
-    b = build(sc)
-    gains = {k: v for k, v in sc.controller.gains.items() if k != "torque_reference"}
-    fast = CompiledBoundedAdaptiveOFT(b.plant, sc.controller.period_s, **gains)
-    ys = measurements(b, steps)
-    t_py = time_steps(b.controller, b.reference, ys)
-    t_nb = time_steps(fast, b.reference, ys)
-    print(f"\nBA-OFT (Z_d = Y_1 P_hat) Python {1e6 * t_py:.1f} us/step, compiled {1e6 * t_nb:.2f} "
-          f"us/step, speed-up {t_py / t_nb:.0f}x  (targets 50 us / 5 us)")
+    print()
+    for reading in ("inverse_dynamics", "slow_manifold"):
+        sc = load_scenario("liu2018/weak_ba_oft:alternative",
+                           {"controller.gains.torque_reference": reading})
+        b = build(sc)
+        fast = CompiledBoundedAdaptiveOFT(b.plant, sc.controller.period_s, **sc.controller.gains)
+        ys = measurements(b, steps)
+        t_py = time_steps(b.controller, b.reference, ys)
+        t_nb = time_steps(fast, b.reference, ys)
+        print(f"BA-OFT (Z_d: {reading}) Python {1e6 * t_py:.1f} us/step, compiled "
+              f"{1e6 * t_nb:.2f} us/step, speed-up {t_py / t_nb:.0f}x  (targets 50 us / 5 us)")
     for label, ctrl in (("Python", b.controller), ("compiled", fast)):
+        t0 = time.process_time()
         res = simulate(b.plant, ctrl, b.reference, 1.0, b.x0)
-        n = len(res.t)
-        print(f"closed loop 1 s (10 000 steps, compiled plant) with {label} BA-OFT: "
-              f"{1e6 * res.metrics['wall_time'] / n:.1f} us/step, real-time factor "
-              f"{res.metrics['real_time_factor']:.2f}")
+        cpu = (time.process_time() - t0) / len(res.t)
+        print(f"simulate, 1 s (10 000 steps, compiled plant), {label} BA-OFT: "
+              f"{1e6 * cpu:.1f} us CPU/step")
+    simulate_compiled(b.plant, fast, b.reference, 0.01, b.x0)  # compile
+    t0 = time.process_time()
+    out = simulate_compiled(b.plant, fast, b.reference, 1.0, b.x0)
+    cpu = (time.process_time() - t0) / len(out["t"])
+    print(f"simulate_compiled, 1 s: {1e6 * cpu:.2f} us CPU/step; 1000 runs x 10 s on 2 workers "
+          f"~ {1000 * 1e5 * cpu / 2:.0f} s (target of the sweep issue: 120 s)")
 
 
 if __name__ == "__main__":

@@ -63,7 +63,7 @@ def test_ta_oft_law_and_adaptation():
     g = load_scenario("liu2018/weak_ta_oft").controller.gains
     lam, ks = np.array(g["lam"]), np.array(g["ks"])
     runs = _drive(ctrl)
-    for (t, y, u, log), nxt in zip(runs[:-1], runs[1:]):
+    for (t, y, u, log), nxt in zip(runs[:-1], runs[1:], strict=True):
         qd, dqd, ddqd = REF.evaluate(t, 2)
         q, xi, p_hat = y["q"], log["xi"], log["p_hat"]
         e = qd - q

@@ -91,7 +91,7 @@ def test_observer_is_exact_for_piecewise_linear_inputs():
     obs.reset(samples[0])
     obs.update(samples[0])
     z = np.concatenate([samples[0], np.zeros(2)])
-    for u0, u1 in zip(samples[:-1], samples[1:]):
+    for u0, u1 in zip(samples[:-1], samples[1:], strict=True):
         obs.update(u1)
 
         def rhs(s, zz, u0=u0, u1=u1):
@@ -115,7 +115,7 @@ def test_elastic_torque_rate_is_kbar2_times_x2():
     rate = est.update(e, e_m)
     x2 = est.observer.x2_hat
     np.testing.assert_allclose(rate, k * (x2[2:] - x2[:2]))
-    assert np.all(np.sign(rate) == np.sign(k * ((e_m - e))))  # moving towards the ramp slope
+    assert np.all(np.sign(rate) == np.sign(k * (e_m - e)))  # moving towards the ramp slope
 
 
 def test_bad_gains_are_rejected():

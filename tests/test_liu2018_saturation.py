@@ -42,7 +42,7 @@ def test_derivative_and_integral_against_numerics(kind):
         h = 1e-6
         fd = (sat(x + h, sigma) - sat(x - h, sigma)) / (2 * h)
         np.testing.assert_allclose(sat.derivative(x, sigma), fd, rtol=1e-6, atol=1e-8)
-        quadrature = [quad(lambda s: float(sat(s, sigma)), 0.0, xi)[0] for xi in x]
+        quadrature = [quad(lambda s, c=sigma: float(sat(s, c)), 0.0, xi)[0] for xi in x]
         np.testing.assert_allclose(sat.integral(x, sigma), quadrature, rtol=1e-9, atol=1e-12)
 
 

@@ -7,9 +7,11 @@ slow and fast laws, observer and projected adaptation. The readable Python class
 the reference; ``tests/test_liu2018_compiled.py`` holds the two equal sample by sample.
 
 Supported: the Ge two-link arm (``GeTwoLinkArm``, n = 2, r = 5), without the corrective
-term, ``torque_reference="inverse_dynamics"``, either regressor mode, every saturation
-kind. A :class:`~flexarm.paths.references.Sinusoid` reference is evaluated inside the
-kernel; any other reference is evaluated in Python and passed in.
+term; both torque references, both regressor modes, every saturation kind. A
+:class:`~flexarm.paths.references.Sinusoid` reference is evaluated inside the kernel
+(:func:`ba_oft_sinusoid_step`, also the step of the fully compiled closed loop
+:func:`flexarm.reproduce.liu2018.simulate_compiled`); any other reference is evaluated in
+Python and passed in.
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ import numpy as np
 from flexarm.control.bounded_adaptive import BoundedAdaptiveOFT
 from flexarm.control.saturation import KINDS
 from flexarm.errors import ParameterError
-from flexarm.models.planar2r import GeTwoLinkArm, ge_regressor
+from flexarm.models.planar2r import GeTwoLinkArm, ge_bias, ge_mass_matrix, ge_regressor
 from flexarm.paths.references import Sinusoid
 from flexarm.registry import register_controller
 
@@ -48,6 +50,7 @@ def _ba_oft_kernel(qd, dqd, ddqd, q, theta, g, s, w, log):
     kind = int(g[0])
     measured = g[1] > 0.5
     adapt = g[2] > 0.5
+    slow_manifold = g[86] > 0.5
     eps = g[3]
     period = g[4]
     grav = g[5]
@@ -70,6 +73,7 @@ def _ba_oft_kernel(qd, dqd, ddqd, q, theta, g, s, w, log):
         y1 = ge_regressor(qd, dqd, dqd, ddqd, grav)
     u = np.empty(2)
     x1 = np.empty(4)
+    z_d = np.empty(2)
     for i in range(2):
         ff = 0.0
         bnd = 0.0
@@ -78,14 +82,28 @@ def _ba_oft_kernel(qd, dqd, ddqd, q, theta, g, s, w, log):
             bnd += abs(y1[i, j]) * g[66 + j]
         sat_e = _sat(kind, e[i], g[14 + i])
         us = ff + g[24 + i] * ddqd[i] + g[6 + i] * sat_e + g[8 + i] * _sat(kind, xi[i], g[16 + i])
-        x1[i] = e[i]
-        x1[2 + i] = qd[i] + ff / g[22 + i] - theta[i]
         log[i] = xi[i]
-        log[2 + i] = ff - g[22 + i] * (theta[i] - q[i])  # eta = Z_d - Z
         log[6 + i] = us
-        log[10 + i] = ff
         log[12 + i] = bnd
         w[i] = sat_e
+        z_d[i] = ff
+    if slow_manifold:  # h_0 = J (M + J)^-1 (C dq + G + M J^-1 u_s), Eq. (18), at P_hat
+        p6 = np.empty(6)
+        p6[:5] = s[_P:_P + 5]
+        p6[5] = grav
+        m = ge_mass_matrix(q, p6)
+        rhs = ge_bias(q, dqd - xi, p6)
+        for i in range(2):
+            rhs[i] += m[i, 0] * log[6] / g[24] + m[i, 1] * log[7] / g[25]
+        a00, a01, a10, a11 = m[0, 0] + g[24], m[0, 1], m[1, 0], m[1, 1] + g[25]
+        det = a00 * a11 - a01 * a10
+        z_d[0] = g[24] * (a11 * rhs[0] - a01 * rhs[1]) / det
+        z_d[1] = g[25] * (a00 * rhs[1] - a10 * rhs[0]) / det
+    for i in range(2):
+        x1[i] = e[i]
+        x1[2 + i] = qd[i] + z_d[i] / g[22 + i] - theta[i]
+        log[2 + i] = z_d[i] - g[22 + i] * (theta[i] - q[i])  # eta = Z_d - Z
+        log[10 + i] = z_d[i]
     # observer (73) on x1 = [e, e_m], first-order hold
     if s[_ST] < 0.5:
         for i in range(4):
@@ -123,7 +141,7 @@ def _ba_oft_kernel(qd, dqd, ddqd, q, theta, g, s, w, log):
 
 
 @numba.njit(cache=True)
-def _ba_oft_sinusoid(t, ref, q, theta, g, s, w, log):
+def ba_oft_sinusoid_step(t, ref, q, theta, g, s, w, log):
     """The kernel with a Sinusoid reference ``ref = [amplitude(2), omega(2), phase(2), offset(2)]``."""
     qd = np.empty(2)
     dqd = np.empty(2)
@@ -149,9 +167,9 @@ class CompiledBoundedAdaptiveOFT(BoundedAdaptiveOFT):
         if not isinstance(self.rigid, GeTwoLinkArm):
             raise ParameterError("compiled BA-OFT: the nominal arm must be a GeTwoLinkArm "
                                  f"(got {type(self.rigid).__name__}); use 'ba_oft'")
-        if self.corrective or self.torque_reference != "inverse_dynamics":
-            raise ParameterError("compiled BA-OFT: corrective control and "
-                                 "torque_reference='slow_manifold' are not compiled; use 'ba_oft'")
+        if self.corrective:
+            raise ParameterError("compiled BA-OFT: the corrective control is not compiled; "
+                                 "use 'ba_oft_cc'")
         self._gains = self._pack()
         self._work = np.zeros(2)
         self._log_buf = np.zeros(_N_LOG)
@@ -172,6 +190,7 @@ class CompiledBoundedAdaptiveOFT(BoundedAdaptiveOFT):
             obs._g0[0], obs._g0[1], obs._g1[0], obs._g1[1],                  # 50..65
             self.p_abs_max, 1.0 / self.adaptation.gamma,                     # 66..75
             self.adaptation.lower, self.adaptation.upper,                    # 76..85
+            [self.torque_reference == "slow_manifold"],                      # 86
         ]).astype(float)
 
     def reset(self, t0=0.0, y0=None, ref=None):
@@ -194,7 +213,7 @@ class CompiledBoundedAdaptiveOFT(BoundedAdaptiveOFT):
             if self._ref_cache[0] is not ref:
                 self._ref_cache = (ref, np.concatenate([ref.amplitude, ref.omega, ref.phase,
                                                         ref.offset]))
-            return _ba_oft_sinusoid(float(t), self._ref_cache[1], y["q"], y["theta"],
+            return ba_oft_sinusoid_step(float(t), self._ref_cache[1], y["q"], y["theta"],
                                     self._gains, self._state, self._work, self._log_buf)
         qd, dqd, ddqd = ref.evaluate(t, 2)
         return _ba_oft_kernel(qd, dqd, ddqd, y["q"], y["theta"], self._gains, self._state,
@@ -227,7 +246,9 @@ def ba_oft_compiled(nominal, period_s: float, kp: list[float], kd: list[float],
                     y1: float | list[float], y2: float | list[float], p_hat0: list[float],
                     p_lower: list[float], p_upper: list[float], saturation: str = "arctan",
                     regressor: str = "measured", observer_scale: float = 1.0,
-                    adapt: bool = True) -> CompiledBoundedAdaptiveOFT:
+                    adapt: bool = True,
+                    torque_reference: str = "inverse_dynamics") -> CompiledBoundedAdaptiveOFT:
     """Compiled BA-OFT (the fast path for Monte Carlo sweeps of the weak scenario)."""
     args = {k: v for k, v in locals().items() if k not in ("nominal", "period_s")}
     return CompiledBoundedAdaptiveOFT(nominal, period_s, **args)
+
