@@ -404,13 +404,15 @@ def _claims(report, s, designed, robust):
                          "max real part of the closed-loop poles: " + ", ".join(
                              f"{k} {v:+.3f}/s" for k, v in g.items()))
         alt = [n for n, _, _ in ALTERNATIVE_CASES if n.startswith(f"thesis/{law}")]
-        ratios = {n: max(np.array(s[n]["osc_after_5s"]) / np.array(s[n]["osc_peak"]))
-                  for n in alt}
-        worst = max(ratios, key=ratios.get)
-        report.claim(f"{law.upper()} (alternative, shift {ALTERNATIVE_SHIFT:g}): the elastic "
-                     "oscillation decays below 5 % of its peak 5 s after switching for nominal, "
-                     "-50 % and +50 % payload", ratios[worst] < 0.05,
-                     f"worst {s[worst]['label']}: {ratios[worst]:.3f}")
+        for key, text in (("osc_after_settle", f"settles within {SETTLE_CLAIM_S[ctrl]} s after "
+                           "switching (thesis)"),
+                          ("osc_after_5s", "decays below 5 % of its peak 5 s after switching")):
+            ratios = {n: max(np.array(s[n][key]) / np.array(s[n]["osc_peak"])) for n in alt}
+            worst = max(ratios, key=ratios.get)
+            report.claim(f"{law.upper()} (alternative, shift {ALTERNATIVE_SHIFT:g}): the elastic "
+                         f"oscillation {text}, for nominal, -50 % and +50 % payload (amplitude "
+                         "below 5 % of its peak)", ratios[worst] < 0.05,
+                         f"worst {s[worst]['label']}: {ratios[worst]:.3f}")
     rate_ratio = [s[n]["max_abs_dtheta_deg_s"][0] / {"thesis/vsc": 83.5, "thesis/ubc": 82.2}[n]
                   for n in ("thesis/vsc", "thesis/ubc")]
     report.claim("Peak joint rates equal the thesis' (within 3 %; they are set by the command "
