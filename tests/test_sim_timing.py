@@ -182,3 +182,20 @@ def test_reference_logged_and_error_defined():
     np.testing.assert_allclose(res["ref"][:, 0], 0.5 * np.sin(2.0 * res.t))
     np.testing.assert_allclose(res["e"], res["ref"] - res["p"])
     assert res.metrics["rms_e"][0] < 0.02 and res.metrics["adjusting_time"][0] < 2.0
+
+
+def test_rough_reference_logs_what_exists():
+    """A C0 reference (e.g. a discrete command generator) is logged without derivatives."""
+    from flexarm.paths.references import Reference
+
+    class Staircase(Reference):
+        n = 1
+        smoothness = 0
+
+        def _evaluate(self, t, order):
+            return np.array([[np.floor(10 * t) / 10]])
+
+    plant = DoubleIntegrator()
+    res = simulate(plant, Recorder(0.1), Staircase(), 0.3, np.zeros(2), tracked_output="p")
+    np.testing.assert_allclose(res["ref"][:, 0], [0.0, 0.1, 0.2])
+    assert np.all(np.isnan(res["ref_d1"])) and np.all(np.isnan(res["ref_d2"]))

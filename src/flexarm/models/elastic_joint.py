@@ -227,8 +227,10 @@ def _compiled_elastic_rhs(mass_fn, bias_fn, n):
             dth = x[3 * n + i]
             out[i] = x[2 * n + i]
             out[n + i] = dth
-            out[3 * n + i] = (u[i] - tau_j - p[3 * n + i] * dth
-                              - p[4 * n + i] * np.tanh(dth / vc)) / p[n + i]
+            friction = p[3 * n + i] * dth
+            if p[4 * n + i] != 0.0:
+                friction += p[4 * n + i] * np.tanh(dth / vc)
+            out[3 * n + i] = (u[i] - tau_j - friction) / p[n + i]
         ddq = solve_small_inplace(mass_fn(q, rp), rhs_link)
         for i in range(n):
             out[2 * n + i] = ddq[i]

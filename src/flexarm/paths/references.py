@@ -18,6 +18,10 @@ import numpy as np
 from flexarm.errors import ParameterError, TrajectoryError
 
 
+#: Derivative orders as a column, for broadcasting.
+_ORDERS = np.arange(32, dtype=float)[:, None]
+
+
 class Reference(ABC):
     """A time reference of dimension ``n``."""
 
@@ -80,7 +84,10 @@ class Sinusoid(Reference):
         self.n = n
 
     def _evaluate(self, t, order):
-        return self.sample(np.array([t]), order)[0]
+        k = _ORDERS[: order + 1]
+        out = self.amplitude * self.omega**k * np.sin((self.omega * t + self.phase) + k * (np.pi / 2))
+        out[0] += self.offset
+        return out
 
     def sample(self, t, order=0):
         k = np.arange(order + 1)[None, :, None]

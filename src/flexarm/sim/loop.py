@@ -140,7 +140,7 @@ def simulate(plant, controller, reference, duration_s, x0, *, sensors=None, actu
             ctrl_logs.setdefault(name, []).append(np.array(v, float))
         x_prev = x
         x = stepper.advance(t, x, u_applied, w_seq)
-        if not np.all(np.isfinite(x)) or np.max(np.abs(x)) > max_state:
+        if not np.abs(x).max() <= max_state:  # also catches NaN
             t_bad = (k + 1) * period
             failure = (f"simulation diverged at t = {t_bad:.6g} s: state {np.array2string(x, precision=4)} "
                        f"(last finite state at t = {t:.6g} s: {np.array2string(x_prev, precision=4)})",
@@ -163,7 +163,10 @@ def simulate(plant, controller, reference, duration_s, x0, *, sensors=None, actu
               "u_cmd": list(plant.input_labels), "w": list(plant.disturbance_labels)}
     metrics = {}
     if has_ref and n_done > 0:
-        ref_log = reference.sample(t_arr, 2)
+        ref_order = int(min(2, reference.smoothness))
+        ref_log = reference.sample(t_arr, ref_order)
+        if ref_order < 2:  # a C0/C1 reference: the missing derivatives are not logged
+            ref_log = np.concatenate([ref_log, np.full((n_done, 2 - ref_order, reference.n), np.nan)], axis=1)
         signals["ref"], signals["ref_d1"], signals["ref_d2"] = (
             ref_log[:, 0], ref_log[:, 1], ref_log[:, 2])
         units["ref"] = units.get(tracked_output, "")

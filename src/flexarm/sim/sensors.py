@@ -43,12 +43,10 @@ class SensorSuite:
                     raise SensorError(f"sensors.{what}.{name}: must be finite and >= 0, got {value}")
         self.reset()
 
-    @property
-    def sources(self) -> tuple[str, ...]:
-        """Plant outputs read directly."""
         direct = [s for s in self.signals if s not in self.differentiate]
         extra = [src for s, src in self.differentiate.items() if s in self.signals and src not in direct]
-        return tuple(direct + extra)
+        #: Plant outputs read directly.
+        self.sources = tuple(direct + extra)
 
     def check(self, plant_outputs: dict, controller_needs) -> None:
         """Raise :class:`SensorError` if a needed signal is missing."""
