@@ -171,3 +171,17 @@ def test_external_scheduler_gives_the_same_table(reference_table, tmp_path):
                 p.kill()
                 p.wait(timeout=5)
         log.close()
+
+
+def test_compare_robustness_columns_come_from_its_sweeps(client, tmp_path):
+    from flexarm.compare import ROBUST_RMS_RAD, run_comparison
+
+    content = run_comparison(tmp_path, quick=True, samples=2, seed=3, scheduler=client.scheduler.address)
+    for r in content["rows"]:
+        (folder,) = (tmp_path / "robustness").glob(f"{r['controller']}-*")
+        df = pd.read_parquet(folder / "results.parquet")
+        assert len(df) == r["n_sweep"] == 2
+        assert list(df.columns[1:3]) == ["plant.params.stiffness*", "plant.params.p*"]
+        robust = (df["success"] & (df["rms_e_total"] < ROBUST_RMS_RAD)).mean()
+        assert r["robust_rate"] == pytest.approx(robust)
+    assert (tmp_path / "compare_robustness.png").stat().st_size > 10_000

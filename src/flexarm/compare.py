@@ -132,7 +132,7 @@ def run_comparison(out_dir, *, quick: bool = False, samples: int = 0, seed: int 
     robust_rms_rad : float
         RMS error under which a finished sweep run counts as robust, rad.
     """
-    from flexarm.sweep import execute, load_results, make_plan, validate_plan
+    from flexarm.sweep import dask_client, execute, load_results, make_plan, validate_plan
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -155,14 +155,16 @@ def run_comparison(out_dir, *, quick: bool = False, samples: int = 0, seed: int 
     rows = rank(rows)
     sweeps = {}
     if samples > 0:
-        for r in rows:
-            plan = make_plan(r["scenario"], list(ROBUSTNESS_VARY), samples=samples, seed=seed,
-                             overrides=overrides)
+        plans = [make_plan(r["scenario"], list(ROBUSTNESS_VARY), samples=samples, seed=seed,
+                           overrides=overrides) for r in rows]
+        for plan in plans:
             validate_plan(plan)
-            folder = out / "robustness" / f"{r['controller']}-{plan.fingerprint[:8]}"
-            execute(plan, folder, scheduler=scheduler, n_workers=n_workers)
-            sweeps[r["controller"]] = load_results(folder)
-            r.update(robustness_columns(sweeps[r["controller"]], r["rms_e_total"], robust_rms_rad))
+        with dask_client(scheduler, n_workers) as client:  # one cluster for every sweep
+            for r, plan in zip(rows, plans, strict=True):
+                folder = out / "robustness" / f"{r['controller']}-{plan.fingerprint[:8]}"
+                execute(plan, folder, client=client)
+                sweeps[r["controller"]] = load_results(folder)
+                r.update(robustness_columns(sweeps[r["controller"]], r["rms_e_total"], robust_rms_rad))
     figures = [_plot_ranking(rows, out / "compare_ranking.png"),
                _plot_errors(rows, results, out / "compare_errors.png")]
     if sweeps:
