@@ -57,9 +57,19 @@ def sweep_cmd(
     from flexarm.cli import _emit_json, _fail, _parse_set, console, out, progress_task
     from flexarm.errors import FlexarmError
     from flexarm.report.maps import pick_axes, robustness_maps
-    from flexarm.sweep import execute, load_results, make_plan, prepare_out, summarize, validate_plan
+    from flexarm.sim.result import jsonable
+    from flexarm.sweep import (
+        execute,
+        load_results,
+        make_plan,
+        parse_requirements,
+        prepare_out,
+        summarize,
+        validate_plan,
+    )
 
     try:
+        parse_requirements(require)
         plan = make_plan(scenario, vary, samples, seed, _parse_set(sets))
         validate_plan(plan)
         if plot:
@@ -94,7 +104,7 @@ def sweep_cmd(
         _fail(str(exc))
     summary.update(scenario=plan.scenario, vary=[v.text for v in plan.variations], seed=seed,
                    figures=[p.name for p in figures])
-    (folder / "summary.json").write_text(json.dumps(summary, indent=2, default=str))
+    (folder / "summary.json").write_text(json.dumps(jsonable(summary), indent=2))
     content = {"out": str(folder), "table": str(outcome.table), "n_runs_now": outcome.n_runs,
                "n_skipped": outcome.n_skipped, "n_failed": outcome.n_failed,
                "wall_s": outcome.wall_s, "summary": summary, "figures": [str(p) for p in figures]}

@@ -477,13 +477,9 @@ _REQUIREMENT = re.compile(r"^\s*(?P<col>[A-Za-z_][\w.]*(?:\[\d+\])?)\s*(?P<op><=
 _OPS = {"<": operator.lt, "<=": operator.le, ">": operator.gt, ">=": operator.ge}
 
 
-def meets_requirements(df, requirements=()):
-    """Boolean Series: the run finished and every ``METRIC<VALUE`` holds (NaN never does).
-
-    Requirements are ``<``, ``<=``, ``>`` or ``>=`` between a column and a number, e.g.
-    ``rms_e_total<0.05`` or ``max_abs_u[0]<=150``.
-    """
-    mask = df["success"].astype(bool).copy()
+def parse_requirements(requirements) -> list[tuple[str, str, float, str]]:
+    """``(column, operator, value, text)`` of each ``METRIC<VALUE`` text (checked before runs)."""
+    parsed = []
     for text in requirements:
         match = _REQUIREMENT.match(text)
         if not match:
@@ -493,10 +489,22 @@ def meets_requirements(df, requirements=()):
             value = float(match["val"])
         except ValueError:
             raise ScenarioError(f"--require '{text}': '{match['val']}' is not a number") from None
-        if match["col"] not in df.columns:
-            raise ScenarioError(f"--require '{text}': '{match['col']}' is not a column of the table "
+        parsed.append((match["col"], match["op"], value, text))
+    return parsed
+
+
+def meets_requirements(df, requirements=()):
+    """Boolean Series: the run finished and every ``METRIC<VALUE`` holds (NaN never does).
+
+    Requirements are ``<``, ``<=``, ``>`` or ``>=`` between a column and a number, e.g.
+    ``rms_e_total<0.05`` or ``max_abs_u[0]<=150``.
+    """
+    mask = df["success"].astype(bool).copy()
+    for column, op, value, text in parse_requirements(requirements):
+        if column not in df.columns:
+            raise ScenarioError(f"--require '{text}': '{column}' is not a column of the table "
                                 f"(metrics: {', '.join(default_metrics(df)) or 'none'}, ...)")
-        mask &= _OPS[match["op"]](df[match["col"]].astype(float), value)
+        mask &= _OPS[op](df[column].astype(float), value)
     return mask
 
 
@@ -530,4 +538,5 @@ def summarize(df, metrics: list[str] | None = None, requirements=()) -> dict:
 
 
 __all__ = ["SweepOutcome", "SweepPlan", "TIMING_COLUMNS", "dask_client", "deterministic", "execute",
-           "load_results", "make_plan", "meets_requirements", "run_row", "summarize", "validate_plan"]
+           "load_results", "make_plan", "meets_requirements", "parse_requirements", "run_row", "summarize",
+           "validate_plan"]
