@@ -158,6 +158,7 @@ class DynamicLinearizationLaw:
         n = self.n = nominal.n
         self.order = 2 * n + 2
         self.kappa = error_dynamics_gains(pole_rad_s, self.order, n)
+        self.pole_rad_s = self.kappa[:, -1] / self.order  # (s + lambda)^r: kappa_{r-1} = r lambda
         # chains 0..n-2: zeta of joints 2..N; chains n-1..2n-3: chi of joints 1..N-1
         self.chains = IntegratorChains([2 * a for a in range(1, n)]
                                        + [2 * (n - 1 - a) for a in range(n - 1)])

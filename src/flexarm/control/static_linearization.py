@@ -47,6 +47,7 @@ class StaticLinearizationLaw:
         self.n = nominal.n
         self.order = 4
         self.kappa = error_dynamics_gains(pole_rad_s, self.order, self.n)
+        self.pole_rad_s = self.kappa[:, -1] / self.order  # (s + lambda)^r: kappa_{r-1} = r lambda
         self.chains = IntegratorChains([])
         self.n_compensator = 0
 

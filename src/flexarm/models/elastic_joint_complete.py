@@ -240,6 +240,8 @@ def _complete_rhs_kernel(x, u, w, stiffness, reflected, coupling, damping, visco
     rhs = np.empty(2 * n)
     rhs[:n] = tau_j - h0 + w
     rhs[n:] = u - tau_j - viscous * dtheta - coulomb * np.tanh(dtheta / coulomb_velocity)
+    if not (np.all(np.isfinite(big)) and np.all(np.isfinite(rhs))):
+        return np.full(4 * n, np.nan)  # overflowed state: let the simulator report divergence
     acc = np.linalg.solve(big, rhs)
     out = np.empty(4 * n)
     out[0:n] = dq

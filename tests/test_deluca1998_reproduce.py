@@ -1,0 +1,41 @@
+"""Smoke test of ``flexarm reproduce deluca1998`` (quick runs) and of every shipped scenario."""
+
+import json
+
+import numpy as np
+import pytest
+
+from flexarm.registry import STUDIES
+from flexarm.reproduce.study import StudyContext
+from flexarm.scenario import list_scenarios, run_scenario
+
+SCENARIOS = [s for s in list_scenarios() if s.startswith("deluca1998/")]
+
+
+def test_all_four_scenarios_are_shipped():
+    assert sorted(SCENARIOS) == ["deluca1998/planar2r_periodic", "deluca1998/planar2r_rest_to_rest",
+                                 "deluca1998/planar3r_periodic", "deluca1998/planar3r_rest_to_rest"]
+
+
+@pytest.mark.parametrize("name", ["deluca1998/planar2r_rest_to_rest:initial_error",
+                                  "deluca1998/planar3r_periodic:singular_perturbation",
+                                  "deluca1998/planar2r_periodic:horizontal"])
+def test_scenario_variants_run(name):
+    res = run_scenario(name, {"simulation.duration_s": 0.05})
+    assert res.success and len(res.t) == 50 and np.all(np.isfinite(res["x"]))
+
+
+def test_reproduce_quick(tmp_path):
+    report = STUDIES.get("deluca1998").factory(StudyContext(tmp_path, quick=True))
+    records = [r.as_dict() for r in report.records]
+    json.dumps(records)  # the --json payload is serializable
+    assert {"study", "experiment", "controller", "metric", "unit", "paper", "ours", "ratio"} <= set(records[0])
+    controllers = {r["controller"] for r in records}
+    assert controllers == {"dynamic_linearization", "static_linearization", "singular_perturbation"}
+    exact = [r for r in records if r["metric"] == "max |e - e_designed|"]
+    assert len(exact) == 2 and all(r["ours"] < 1e-6 for r in exact)
+    for fig in report.figures:
+        assert fig.exists() and fig.stat().st_size > 10_000
+    by_claim = {c["claim"][:40]: c["holds"] for c in report.claims}
+    assert by_claim["DL-E1: on the exact model the closed-loop"]
+    assert all(c["holds"] for c in report.claims if "10x" in c["claim"])
