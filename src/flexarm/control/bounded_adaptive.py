@@ -18,7 +18,8 @@ adaptation, Eqs. (48)-(49): ``P_hat' = proj(Gamma^-1 Y_1^T (xi + eps Sat(e, K_e)
 Here ``e = q_d - q``; ``xi`` is the approximate derivative of ``e`` (filter (63));
 ``Y_1 = Y(q, dq_hat, dq_d, ddq_d)`` with ``dq_hat = dq_d - xi`` (spec O6/O7), so
 ``Y_1 P_hat = M_hat ddq_d + C_hat(q, dq_hat) dq_d + G_hat`` (Eq. (47)); ``J`` is known
-(spec O11); ``eta = Z_d - Z`` with ``Z_d = Y_1 P_hat`` and ``Z = K (theta - q)``;
+(spec O11); ``eta = Z_d - Z`` with ``Z_d = Y_1 P_hat`` (or the slow-manifold torque of
+Eq. (18), option ``torque_reference``) and ``Z = K (theta - q)``;
 ``eta'_hat`` comes from the high-gain observer (73)-(75); ``mu = 1/k`` and
 ``h_0 = Y_d P_hat`` along the desired motion (spec O8). The only measurements are the
 link and motor positions ``q`` and ``theta``.
