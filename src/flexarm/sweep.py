@@ -362,8 +362,10 @@ def dask_client(scheduler: str | None = None, n_workers: int = 2, timeout_s: flo
         finally:
             client.close()
         return
+    # No dashboard; the scheduler's small HTTP server (health routes) on a free port, not 8787.
     with LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
-                      dashboard_address=None, silence_logs=logging.ERROR) as cluster, \
+                      dashboard_address=None, scheduler_kwargs={"dashboard_address": ":0"},
+                      silence_logs=logging.ERROR) as cluster, \
             Client(cluster) as client:
         yield client
 
