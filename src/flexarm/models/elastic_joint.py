@@ -211,7 +211,7 @@ def solve_small_inplace(m, x):
 def _compiled_elastic_rhs(mass_fn, bias_fn, n):
     """Numba right-hand side of the reduced elastic-joint model on a closed-form arm."""
 
-    @numba.njit
+    @numba.njit(cache=True)
     def rhs(x, u, w, p):
         # Element-wise loops: no temporaries besides M(q), the bias and the solve.
         q = x[0:n]

@@ -32,7 +32,7 @@ def compiled_rk4_hold(f):
     dispatcher type resolution.
     """
 
-    @numba.njit
+    @numba.njit(cache=True)
     def rk4_hold_compiled(x, u, w_seq, p, h):
         m = x.shape[0]
         x = x.copy()
