@@ -67,7 +67,7 @@ def test_linearizing_identity_at_random_states(data, rng):
         v = rng.normal(size=n) * np.abs(now[-1]).max()
         field = closed_loop_field(plant, law, np.concatenate([x, xi]), v)
 
-        def rate(h):
+        def rate(h, x=x, xi=xi, field=field):
             plus = law.link_derivatives(x + h * field[:4 * n], xi + h * field[4 * n:])[0]
             minus = law.link_derivatives(x - h * field[:4 * n], xi - h * field[4 * n:])[0]
             return (plus - minus) / (2 * h)
@@ -161,7 +161,8 @@ def test_reference_must_be_smooth_enough():
         dynamic_linearization(CompleteElasticJointRobot(ARM_3R), 1e-3).reset(
             0.0, None, PolynomialRestToRest([0, 0, 0], [1, 1, 1], 1.0, rest_order=7))
     # the static law needs only C^4
-    static_linearization(plant, 1e-3).reset(0.0, None, PolynomialRestToRest([0, 0], [1, 1], 1.0, rest_order=4))
+    smooth4 = PolynomialRestToRest([0, 0], [1, 1], 1.0, rest_order=4)
+    static_linearization(plant, 1e-3).reset(0.0, None, smooth4)
     with pytest.raises(TrajectoryError, match=r"C\^4"):
         static_linearization(plant, 1e-3).reset(0.0, None, rough)
 

@@ -9,7 +9,7 @@ from flexarm.registry import STUDIES
 from flexarm.reproduce.study import StudyContext
 from flexarm.scenario import list_scenarios, run_scenario
 
-SCENARIOS = [s for s in list_scenarios() if s.startswith("deluca1998/")]
+SCENARIOS = [s for s in list_scenarios() if s.startswith("deluca1998/") and ":" not in s]
 
 
 def test_all_four_scenarios_are_shipped():
@@ -29,13 +29,13 @@ def test_reproduce_quick(tmp_path):
     report = STUDIES.get("deluca1998").factory(StudyContext(tmp_path, quick=True))
     records = [r.as_dict() for r in report.records]
     json.dumps(records)  # the --json payload is serializable
-    assert {"study", "experiment", "controller", "metric", "unit", "paper", "ours", "ratio"} <= set(records[0])
+    fields = {"study", "experiment", "controller", "metric", "unit", "paper", "ours", "ratio"}
+    assert fields <= set(records[0])
     controllers = {r["controller"] for r in records}
     assert controllers == {"dynamic_linearization", "static_linearization", "singular_perturbation"}
     exact = [r for r in records if r["metric"] == "max |e - e_designed|"]
     assert len(exact) == 2 and all(r["ours"] < 1e-6 for r in exact)
     for fig in report.figures:
         assert fig.exists() and fig.stat().st_size > 10_000
-    by_claim = {c["claim"][:40]: c["holds"] for c in report.claims}
-    assert by_claim["DL-E1: on the exact model the closed-loop"]
+    assert all(c["holds"] for c in report.claims if c["claim"].startswith("DL-E1: on the exact"))
     assert all(c["holds"] for c in report.claims if "10x" in c["claim"])

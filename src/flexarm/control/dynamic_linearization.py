@@ -314,7 +314,7 @@ def simulate_continuous(plant, law, reference, x0, t_eval, xi0=None, rtol=1e-9, 
 
     cuts = [t_eval[0]] + sorted(b for b in breakpoints if t_eval[0] < b < t_eval[-1]) + [t_eval[-1]]
     states = [z[None]]
-    for a, b in zip(cuts[:-1], cuts[1:]):
+    for a, b in zip(cuts[:-1], cuts[1:], strict=True):
         inside = t_eval[(t_eval > a) & (t_eval <= b)]
         sol = solve_ivp(rhs, (a, b), z, method="DOP853", t_eval=np.union1d(inside, [b]),
                         rtol=rtol, atol=atol)
@@ -325,7 +325,7 @@ def simulate_continuous(plant, law, reference, x0, t_eval, xi0=None, rtol=1e-9, 
     zs = np.concatenate(states)
     refs = np.stack([reference.evaluate(t, law.order) for t in t_eval])
     taus, qds = [], []
-    for zi, r in zip(zs, refs):
+    for zi, r in zip(zs, refs, strict=True):
         tau, _, qd = law.track(zi[:nx], zi[nx:], r)
         taus.append(tau)
         qds.append(qd)

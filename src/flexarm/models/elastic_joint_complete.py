@@ -366,7 +366,7 @@ class PlanarElasticArmData:
         lengths, masses = (0.5, 0.4, 0.3), (2.0, 1.5, 1.0)
         base = dict(link_length_m=lengths, link_mass_kg=masses,
                     link_com_m=tuple(0.5 * l for l in lengths),
-                    link_inertia_kgm2=tuple(m * l**2 / 12 for m, l in zip(masses, lengths)),
+                    link_inertia_kgm2=tuple(m * l**2 / 12 for m, l in zip(masses, lengths, strict=True)),
                     rotor_mass_kg=(1.0, 1.0, 0.5), rotor_inertia_kgm2=(0.005, 0.005, 0.003),
                     gear_ratio=(10.0, 10.0, 10.0), stiffness_Nm_rad=(200.0, 200.0, 150.0),
                     gravity_m_s2=9.81)

@@ -163,7 +163,7 @@ def figure_transients(path, out, ideal, sampled, title):
 def figure_comparison(path, panels):
     """|e| (norm over joints) of the three controllers, one panel per experiment."""
     fig, axes = plt.subplots(len(panels), 1, figsize=(7.5, 3.0 * len(panels)), squeeze=False)
-    for ax, (title, curves) in zip(axes[:, 0], panels):
+    for ax, (title, curves) in zip(axes[:, 0], panels, strict=True):
         for label, (t, e) in curves.items():
             ax.semilogy(t, np.maximum(np.linalg.norm(e, axis=1), 1e-14), label=label)
         ax.set_ylabel("||q_d - q|| (rad)")
