@@ -54,9 +54,9 @@ class RigidDynamics(ABC):
     def compiled(self):
         """Numba-compiled closed form, or None.
 
-        Returns ``(mass_matrix_fn, bias_fn, params)`` where ``mass_matrix_fn(q, params)``
-        and ``bias_fn(q, dq, params)`` are ``numba.njit`` functions and ``params`` a float
-        array. Plants built on this arm then integrate entirely in compiled code.
+        Returns ``(forward_dynamics_fn, params)`` where ``forward_dynamics_fn(q, dq, tau, params)``
+        is a ``numba.njit`` function returning ``ddq = M(q)^-1 (tau - C(q, dq) dq - g(q))`` and
+        ``params`` a float array. Plants built on this arm then integrate entirely in compiled code.
         """
         return None
 

@@ -165,73 +165,37 @@ class ElasticJointRobot(Plant):
         comp = self.rigid.compiled()
         if comp is None or self.disturbance != "joint_torque":
             return None
-        mass_fn, bias_fn, rigid_params = comp
+        forward_fn, rigid_params = comp
         n = self.n
         params = np.concatenate([self.K, self.J, self.D, self.Bv, self.Fc,
                                  [self.coulomb_velocity], rigid_params])
-        return _compiled_elastic_rhs(mass_fn, bias_fn, n), params
-
-
-@numba.njit(cache=True)
-def solve_small(a, b):
-    """Solve a x = b for a small dense a by Gaussian elimination with partial pivoting.
-
-    For n <= 6 this is several times faster inside numba than a LAPACK call.
-    """
-    return solve_small_inplace(a.copy(), b.copy())
-
-
-@numba.njit(cache=True)
-def solve_small_inplace(m, x):
-    """:func:`solve_small` overwriting ``m`` (with its elimination) and ``x`` (with the solution)."""
-    n = x.shape[0]
-    for k in range(n):
-        piv = k
-        for i in range(k + 1, n):
-            if abs(m[i, k]) > abs(m[piv, k]):
-                piv = i
-        if piv != k:
-            for j in range(n):
-                m[k, j], m[piv, j] = m[piv, j], m[k, j]
-            x[k], x[piv] = x[piv], x[k]
-        for i in range(k + 1, n):
-            f = m[i, k] / m[k, k]
-            for j in range(k, n):
-                m[i, j] -= f * m[k, j]
-            x[i] -= f * x[k]
-    for k in range(n - 1, -1, -1):
-        acc = x[k]
-        for j in range(k + 1, n):
-            acc -= m[k, j] * x[j]
-        x[k] = acc / m[k, k]
-    return x
+        return _compiled_elastic_rhs(forward_fn, n), params
 
 
 @functools.cache
-def _compiled_elastic_rhs(mass_fn, bias_fn, n):
+def _compiled_elastic_rhs(forward_fn, n):
     """Numba right-hand side of the reduced elastic-joint model on a closed-form arm."""
 
     @numba.njit(cache=True)
     def rhs(x, u, w, p):
-        # Element-wise loops: no temporaries besides M(q), the bias and the solve.
+        # Element-wise loops: no temporaries besides the link torque and ddq.
         q = x[0:n]
         dq = x[2 * n:3 * n]
         rp = p[5 * n + 1:]
         vc = p[5 * n]
         out = np.empty(4 * n)
-        rhs_link = bias_fn(q, dq, rp)
+        tau_link = np.empty(n)
         for i in range(n):
-            rhs_link[i] = -rhs_link[i]
             tau_j = p[i] * (x[n + i] - x[i]) + p[2 * n + i] * (x[3 * n + i] - x[2 * n + i])
-            rhs_link[i] += tau_j + w[i]
+            tau_link[i] = tau_j + w[i]
             dth = x[3 * n + i]
-            out[i] = x[2 * n + i]
-            out[n + i] = dth
             friction = p[3 * n + i] * dth
             if p[4 * n + i] != 0.0:
                 friction += p[4 * n + i] * np.tanh(dth / vc)
+            out[i] = x[2 * n + i]
+            out[n + i] = dth
             out[3 * n + i] = (u[i] - tau_j - friction) / p[n + i]
-        ddq = solve_small_inplace(mass_fn(q, rp), rhs_link)
+        ddq = forward_fn(q, dq, tau_link, rp)
         for i in range(n):
             out[2 * n + i] = ddq[i]
         return out

@@ -67,6 +67,24 @@ def ge_bias(q, dq, p):
 
 
 @numba.njit(cache=True)
+def ge_forward_dynamics(q, dq, tau, p):
+    """ddq = M(q)^-1 (tau - C(q, dq) dq - g(q)) with the closed-form 2x2 inverse."""
+    c2, s2 = np.cos(q[1]), np.sin(q[1])
+    h = p[2] * s2
+    g12 = p[4] * p[5] * np.cos(q[0] + q[1])
+    r1 = tau[0] - (p[3] * p[5] * np.cos(q[0]) + g12 - h * dq[1] * dq[0] - h * (dq[0] + dq[1]) * dq[1])
+    r2 = tau[1] - (g12 + h * dq[0] * dq[0])
+    m11 = p[0] + p[1] + 2.0 * p[2] * c2
+    m12 = p[1] + p[2] * c2
+    m22 = p[1]
+    det = m11 * m22 - m12 * m12
+    out = np.empty(2)
+    out[0] = (m22 * r1 - m12 * r2) / det
+    out[1] = (m11 * r2 - m12 * r1) / det
+    return out
+
+
+@numba.njit(cache=True)
 def ge_regressor(q, dq, v, a, g):
     """Y(q, dq, v, a) with M(q) a + C(q, dq) v + g(q) = Y P (Liu 2018 §10.2), shape (2, 5)."""
     c2, s2 = np.cos(q[1]), np.sin(q[1])
@@ -193,7 +211,7 @@ class GeTwoLinkArm(RigidDynamics):
         return float(self.g * (self.p[3] * np.sin(q[0]) + self.p[4] * np.sin(q[0] + q[1])))
 
     def compiled(self):
-        return ge_mass_matrix, ge_bias, self._params
+        return ge_forward_dynamics, self._params
 
     def with_parameters(self, p) -> GeTwoLinkArm:
         """The same arm with other parameters (e.g. a controller's estimate)."""
