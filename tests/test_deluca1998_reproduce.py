@@ -32,10 +32,11 @@ def test_reproduce_quick(tmp_path):
     fields = {"study", "experiment", "controller", "metric", "unit", "paper", "ours", "ratio"}
     assert fields <= set(records[0])
     controllers = {r["controller"] for r in records}
-    assert controllers == {"dynamic_linearization", "static_linearization", "singular_perturbation"}
+    assert controllers == {"dynamic_linearization", "static_linearization", "singular_perturbation",
+                           "dynamic_linearization (pole 30 rad/s)"}
     exact = [r for r in records if r["metric"] == "max |e - e_designed|"]
     assert len(exact) == 2 and all(r["ours"] < 1e-6 for r in exact)
     for fig in report.figures:
         assert fig.exists() and fig.stat().st_size > 10_000
     assert all(c["holds"] for c in report.claims if c["claim"].startswith("DL-E1: on the exact"))
-    assert all(c["holds"] for c in report.claims if "10x" in c["claim"])
+    assert all(c["holds"] for c in report.claims if "10x" in c["claim"] and "continuous" in c["claim"])

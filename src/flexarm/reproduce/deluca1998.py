@@ -43,6 +43,8 @@ TITLE = ("Dynamic feedback linearization of elastic-joint robots with motor-link
 GROUP = "deluca1998"
 CONTROLLERS = {"dynamic_linearization": "", "static_linearization": ":static",
                "singular_perturbation": ":singular_perturbation"}
+#: Alternative pole of the dynamic law (scenario variant ``:fast_poles``), rad/s.
+FAST = "dynamic_linearization (pole 30 rad/s)"
 #: Spec DL-E1 prototype (informative, not the paper's): max |e| (rad), max |tau| (N m).
 PROTOTYPE_MAX_E = (0.154, 0.332)
 PROTOTYPE_MAX_TAU = (15.9, 5.3)
@@ -128,9 +130,10 @@ def sampled_run(report, exp, ctrl, name, overrides):
 
 def sampled_runs(report, name, exp, duration_s):
     """The scenario with each controller in the 1 kHz sampled loop: {controller: (t, e, div)}."""
+    runs = {**CONTROLLERS, FAST: ":fast_poles"}
     return {ctrl: sampled_run(report, exp, ctrl, f"{GROUP}/{name}{variant}",
                               {"simulation.duration_s": duration_s})
-            for ctrl, variant in CONTROLLERS.items()}
+            for ctrl, variant in runs.items()}
 
 
 def figure_transients(path, out, ideal, sampled, title):
@@ -295,6 +298,12 @@ def reproduce(ctx: StudyContext) -> StudyReport:
         name = f"planar{label.lower()}_rest_to_rest"
         e_s = {c: (np.inf if div is not None else float(np.abs(e).max()))
                for c, (_, e, div) in sampled[name].items()}
+        report.claim(f"{label} at 1 kHz with the alternative pole 30 rad/s: the dynamic law stays "
+                     f"bounded and beats the static law designed for S = 0 by >= 10x",
+                     e_s[FAST] * RATIO_BAND <= e_s["static_linearization"],
+                     f"max |e|: {e_s[FAST]:.3e} rad (pole 30) vs static "
+                     f"{e_s['static_linearization']:.3e} rad")
+        e_s.pop(FAST)
         report.claim(f"{label} at 1 kHz: dynamic linearization has the smallest max link error of "
                      f"the three controllers on the rest-to-rest motion",
                      e_s["dynamic_linearization"] < min(e_s["static_linearization"],
