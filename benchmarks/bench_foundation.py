@@ -5,6 +5,9 @@ real-time factor, per-step controller cost, and the cost of the simulator's subs
 against a plain compiled RK4 loop of the same dynamics (hand-written, all in numba).
 
 Targets: >= 50x faster than real time; substep loop within 3x of the plain loop.
+Both the fully compiled closed loop (flexarm.sim.compiled_loop, used automatically for
+compiled plants and controllers) and the readable Python loop are timed; in the compiled
+loop the controller is not timed apart (NaN).
 Run: .venv/bin/python benchmarks/bench_foundation.py
 """
 
@@ -73,23 +76,28 @@ def main():
     x0 = robot.initial_state()
     print(f"Ge elastic-joint arm, k = 1e4 N m/rad, {DURATION:g} s at {1 / PERIOD:g} Hz control, "
           f"RK4 at {1 / SUBSTEP:g} Hz")
-    print(f"{'controller':<24}{'wall [s]':>10}{'real-time x':>14}"
+    print(f"{'controller':<36}{'wall [s]':>10}{'real-time x':>14}"
           f"{'ctrl [us/step]':>16}{'loop [us/step]':>16}")
     controllers = [
         ("pd_gravity", PDGravity(robot, PERIOD, [500, 500], [20, 20])),
         ("singular_perturbation", SingularPerturbation(robot, PERIOD, [100, 100], [20, 20], [20, 20])),
     ]
     for name, ctrl in controllers:
-        simulate(robot, ctrl, ref, 0.01, x0, substep_s=SUBSTEP)  # compile
-        res = {}
+        for loop in ("compiled", "python"):
+            if loop == "python":  # the readable loop: controller step() in Python
+                ctrl.compiled_kernel = lambda ref: None
+            simulate(robot, ctrl, ref, 0.01, x0, substep_s=SUBSTEP)  # compile
+            res = {}
 
-        def run(res=res, ctrl=ctrl):
-            res["r"] = simulate(robot, ctrl, ref, DURATION, x0, substep_s=SUBSTEP)
+            def run(res=res, ctrl=ctrl):
+                res["r"] = simulate(robot, ctrl, ref, DURATION, x0, substep_s=SUBSTEP)
 
-        wall = best_of(run)
-        n = int(DURATION / PERIOD)
-        print(f"{name:<24}{wall:>10.3f}{DURATION / wall:>14.1f}"
-              f"{res['r'].metrics['controller_us_per_step']:>16.2f}{1e6 * wall / n:>16.2f}")
+            wall = best_of(run)
+            assert res["r"].meta["compiled_loop"] == (loop == "compiled")
+            n = int(DURATION / PERIOD)
+            label = f"{name} ({loop} loop)"
+            print(f"{label:<36}{wall:>10.3f}{DURATION / wall:>14.1f}"
+                  f"{res['r'].metrics['controller_us_per_step']:>16.2f}{1e6 * wall / n:>16.2f}")
 
     # Substep loop of the simulator vs a plain compiled RK4 loop of the same dynamics
     integ = Integrator(robot, PERIOD, substep_s=SUBSTEP)

@@ -45,16 +45,9 @@ def test_unsupported_configurations_are_refused():
         CompiledBoundedAdaptiveOFT(plant, 1e-4, **gains, corrective=True)
 
 
-def test_fully_compiled_closed_loop_equals_the_simulator():
-    """simulate_compiled (controller and plant in one numba loop) == flexarm.sim.simulate."""
-    from flexarm.reproduce.liu2018 import simulate_compiled
-
+def test_sinusoid_runs_the_whole_loop_compiled():
+    """With a Sinusoid the simulator runs plant and compiled controller in one numba loop
+    (flexarm.sim.compiled_loop); test_compiled_equals_python holds it equal to Python."""
     b, fast = _pair()
-    ref_run = simulate(b.plant, fast, b.reference, 0.2, b.x0)
-    out = simulate_compiled(b.plant, fast, b.reference, 0.2, b.x0)
-    assert out["diverged_at"] is None
-    np.testing.assert_allclose(out["x"], ref_run["x"], rtol=0, atol=1e-10)
-    np.testing.assert_allclose(out["u"], ref_run["u"], rtol=0, atol=1e-8)
-    np.testing.assert_allclose(out["x_final"], ref_run.meta["x_final"], rtol=0, atol=1e-10)
-    assert out["metrics"]["rms_e_total"] == pytest.approx(ref_run.metrics["rms_e_total"],
-                                                          rel=1e-10)
+    assert simulate(b.plant, fast, b.reference, 0.01, b.x0).meta["compiled_loop"]
+    assert not simulate(b.plant, b.controller, b.reference, 0.01, b.x0).meta["compiled_loop"]

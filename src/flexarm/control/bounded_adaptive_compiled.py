@@ -9,9 +9,9 @@ the reference; ``tests/test_liu2018_compiled.py`` holds the two equal sample by 
 Supported: the Ge two-link arm (``GeTwoLinkArm``, n = 2, r = 5), without the corrective
 term; both torque references, both regressor modes, every saturation kind. A
 :class:`~flexarm.paths.references.Sinusoid` reference is evaluated inside the kernel
-(:func:`ba_oft_sinusoid_step`, also the step of the fully compiled closed loop
-:func:`flexarm.reproduce.liu2018.simulate_compiled`); any other reference is evaluated in
-Python and passed in.
+(:func:`ba_oft_sinusoid_step`; with it :func:`flexarm.sim.simulate` runs the whole closed loop
+compiled, see :mod:`flexarm.sim.compiled_loop`); any other reference is evaluated in Python
+and passed in.
 """
 
 from __future__ import annotations
@@ -155,6 +155,22 @@ def ba_oft_sinusoid_step(t, ref, q, theta, g, s, w, log):
     return _ba_oft_kernel(qd, dqd, ddqd, q, theta, g, s, w, log)
 
 
+_LOG_NAMES = (("xi", 2), ("eta", 2), ("eta_dot_hat", 2), ("u_s", 2), ("u_f", 2), ("z_d", 2),
+              ("ff_bound", 2), ("p_hat", 5))
+
+
+@numba.njit(cache=True)
+def _ba_oft_loop_kernel(t, y, s, params, log):
+    """:func:`ba_oft_sinusoid_step` in the compiled loop's protocol; ``y = [q, theta]``.
+
+    Logs as :meth:`CompiledBoundedAdaptiveOFT.log`: the kernel's buffer, then the estimate
+    used in this step (before its update).
+    """
+    log[_N_LOG:_N_LOG + 5] = s[_P:_P + 5]
+    return ba_oft_sinusoid_step(t, params[:8], y[0:2], y[2:4], params[8:], s, np.empty(2),
+                                log[:_N_LOG])
+
+
 class CompiledBoundedAdaptiveOFT(BoundedAdaptiveOFT):
     """:class:`BoundedAdaptiveOFT` with its step in one numba kernel (Ge two-link arm).
 
@@ -218,6 +234,13 @@ class CompiledBoundedAdaptiveOFT(BoundedAdaptiveOFT):
         qd, dqd, ddqd = ref.evaluate(t, 2)
         return _ba_oft_kernel(qd, dqd, ddqd, y["q"], y["theta"], self._gains, self._state,
                               self._work, self._log_buf)
+
+    def compiled_kernel(self, ref):
+        """Kernel of the compiled loop (:mod:`flexarm.sim.compiled_loop`) for a Sinusoid reference."""
+        if type(ref) is not Sinusoid:
+            return None
+        params = np.concatenate([ref.packed(), self._gains])
+        return _ba_oft_loop_kernel, self._state, params, list(_LOG_NAMES)
 
     def internal_state(self) -> np.ndarray:
         """``[r, e_prev, x1_hat, x2_hat, x1_prev, p_hat]``, as the Python class."""

@@ -2,9 +2,15 @@
 
 from __future__ import annotations
 
+import functools
+
+import numba
+import numpy as np
+
 from flexarm.control.base import Controller
 from flexarm.control.gains import gain_vector
 from flexarm.models.elastic_joint import ElasticJointRobot
+from flexarm.paths.references import Sinusoid, sinusoid_at
 from flexarm.registry import register_controller
 
 
@@ -43,6 +49,30 @@ class PDGravity(Controller):
         theta_d = qd + g / self.nominal.K
         self._u = g + self.kp * (theta_d - y["theta"]) + self.kd * (dqd - y["dtheta"])
         return self._u
+
+    def compiled_kernel(self, ref):
+        """Kernel of the compiled loop, for a closed-form arm and a :class:`Sinusoid` reference."""
+        terms = self.nominal.rigid.compiled_terms()
+        if terms is None or type(ref) is not Sinusoid:
+            return None
+        n = self.nominal.n
+        params = np.concatenate([self.kp, self.kd, self.nominal.K, ref.packed(), terms[3]])
+        return _pd_kernel(terms[2], n), np.zeros(0), params, []
+
+
+@functools.cache
+def _pd_kernel(gravity_fn, n):
+    @numba.njit(cache=True)
+    def kernel(t, y, state, p, log):
+        r = sinusoid_at(t, p[3 * n:7 * n], n)
+        g = gravity_fn(r[0], p[7 * n:])
+        u = np.empty(n)
+        for i in range(n):  # y = [theta, dtheta]
+            theta_d = r[0, i] + g[i] / p[2 * n + i]
+            u[i] = g[i] + p[i] * (theta_d - y[i]) + p[n + i] * (r[1, i] - y[n + i])
+        return u
+
+    return kernel
 
 
 @register_controller("pd_gravity", "PD on motor positions with gravity compensation (Tomei 1991)")

@@ -32,6 +32,7 @@ class SingularPerturbation(ComputedTorque):
     def __init__(self, nominal, period_s, kp, kd, kf, ki=0.0, integral_limit=float("inf")):
         super().__init__(nominal, period_s, kp, kd, ki, integral_limit)
         self.kf = gain_vector("controller.gains.kf", kf, self.rigid.n, allow_zero=True)
+        self.fast_gain = self.kf
 
     def step(self, t, y, ref):
         u_s = super().step(t, y, ref)

@@ -60,6 +60,11 @@ class RigidDynamics(ABC):
         """
         return None
 
+    def compiled_terms(self):
+        """``(mass_matrix_fn(q, p), bias_fn(q, dq, p), gravity_fn(q, p), p)`` as numba
+        functions, for compiled controllers; None where the arm has no closed form."""
+        return None
+
 
 class Plant(ABC):
     """A continuous-time plant ``dx/dt = f(t, x, u, w)``.
@@ -114,6 +119,20 @@ class Plant(ABC):
         function; the simulator then runs the substep loop in compiled code.
         """
         return None
+
+    def state_indices(self, name: str) -> np.ndarray | None:
+        """Indices into x of an output that is a plain selection of state components, else None.
+
+        Lets the compiled closed loop (:mod:`flexarm.sim.compiled_loop`) read sensors in numba.
+        """
+        return None
+
+    def outputs_batch(self, xs: np.ndarray) -> dict[str, np.ndarray]:
+        """:meth:`outputs` of many states ``xs`` (shape (N, n_states)), stacked by name."""
+        rows = [self.outputs(x) for x in xs]
+        if not rows:
+            return {k: np.empty((0,) + np.shape(v)) for k, v in self.outputs(np.zeros(self.n_states)).items()}
+        return {k: np.stack([r[k] for r in rows]) for k in rows[0]}
 
     def initial_state(self, **spec) -> np.ndarray:
         """Initial state from a scenario's ``plant.initial`` table (default: zero state).

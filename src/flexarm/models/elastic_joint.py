@@ -125,6 +125,19 @@ class ElasticJointRobot(Plant):
             out["ee_position"] = self.rigid.forward_kinematics(q)[0]
         return out
 
+    def state_indices(self, name):
+        n = self.n
+        group = ("q", "theta", "dq", "dtheta")
+        return np.arange(n) + n * group.index(name) if name in group else None
+
+    def outputs_batch(self, xs):
+        if hasattr(self.rigid, "forward_kinematics"):
+            return super().outputs_batch(xs)
+        n = self.n
+        q, theta = xs[:, :n], xs[:, n:2 * n]
+        return {"q": q, "theta": theta, "dq": xs[:, 2 * n:3 * n], "dtheta": xs[:, 3 * n:],
+                "tau_elastic": self.K * (theta - q)}
+
     def output_units(self):
         return {"q": "rad", "theta": "rad", "dq": "rad/s", "dtheta": "rad/s",
                 "tau_elastic": "N m", "ee_position": "m"}

@@ -213,6 +213,11 @@ class GeTwoLinkArm(RigidDynamics):
     def compiled(self):
         return ge_forward_dynamics, self._params
 
+    def compiled_terms(self):
+        """``(mass_matrix_fn(q, p), bias_fn(q, dq, p), gravity_fn(q, p), p)``, numba, for
+        compiled controllers."""
+        return ge_mass_matrix, ge_bias, ge_gravity, self._params
+
     def with_parameters(self, p) -> GeTwoLinkArm:
         """The same arm with other parameters (e.g. a controller's estimate)."""
         return GeTwoLinkArm(p, g=self.g)

@@ -13,6 +13,7 @@ import math
 from abc import ABC, abstractmethod
 from math import comb, factorial
 
+import numba
 import numpy as np
 
 from flexarm.errors import ParameterError, TrajectoryError
@@ -89,6 +90,10 @@ class Sinusoid(Reference):
         out[0] += self.offset
         return out
 
+    def packed(self) -> np.ndarray:
+        """``[amplitude, omega, phase, offset]`` (4n floats) for :func:`sinusoid_at`."""
+        return np.concatenate([self.amplitude, self.omega, self.phase, self.offset])
+
     def sample(self, t, order=0):
         k = np.arange(order + 1)[None, :, None]
         t = np.asarray(t, float)[:, None, None]
@@ -156,3 +161,16 @@ class PolynomialRestToRest(Reference):
         if order > self.smoothness:
             return super().sample(t, order)  # raises the smoothness error
         return self._sample(t, order)
+
+
+@numba.njit(cache=True)
+def sinusoid_at(t, packed, n):
+    """q_d, dq_d, ddq_d of a packed :class:`Sinusoid` (compiled controllers), shape (3, n)."""
+    out = np.empty((3, n))
+    for i in range(n):
+        a, om, ph = packed[i], packed[n + i], packed[2 * n + i]
+        sn, cs = np.sin(om * t + ph), np.cos(om * t + ph)
+        out[0, i] = packed[3 * n + i] + a * sn
+        out[1, i] = a * om * cs
+        out[2, i] = -a * om * om * sn
+    return out

@@ -18,27 +18,21 @@ BA-OFT+FC, TA-OFT+FC; Figs. 5-6 and the missing Table 2). The scenario files are
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass
 
 import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
-import numba  # noqa: E402
 import numpy as np  # noqa: E402
 
 from flexarm import metrics as fm  # noqa: E402
-from flexarm.control.bounded_adaptive_compiled import (  # noqa: E402
-    CompiledBoundedAdaptiveOFT,
-    ba_oft_sinusoid_step,
-)
-from flexarm.errors import DivergenceError, ParameterError  # noqa: E402
-from flexarm.paths.references import Constant, Sinusoid  # noqa: E402
+from flexarm.errors import DivergenceError  # noqa: E402
+from flexarm.paths.references import Constant  # noqa: E402
 from flexarm.registry import register_study  # noqa: E402
 from flexarm.reproduce.study import Record, StudyContext, StudyReport  # noqa: E402
 from flexarm.scenario import build, load_scenario, run_scenario  # noqa: E402
-from flexarm.sim.integrators import Integrator, compiled_rk4_hold  # noqa: E402
+from flexarm.sim.integrators import Integrator  # noqa: E402
 
 STUDY = "liu2018"
 TITLE = "Bounded adaptive output-feedback tracking of flexible-joint arms (Liu & Huang 2018)"
@@ -432,67 +426,3 @@ def reproduce(ctx: StudyContext) -> StudyReport:
             + (" (agree)" if np.isclose(chosen, used) else " (DISAGREE: update the scenario)"))
     return report
 
-
-# ---------------------------------------------------------------------------
-# Fast path: the weak-flexibility closed loop entirely in compiled code
-# ---------------------------------------------------------------------------
-
-@functools.cache
-def _closed_loop(rhs):
-    """Compiled sample loop of a plant ``rhs(x, u, w, p)`` with the compiled BA-OFT."""
-    rk4 = compiled_rk4_hold(rhs)
-
-    @numba.njit
-    def loop(n_steps, period, nsub, x0, plant_params, ref, gains, state, work, log, xs, us):
-        x = x0.copy()
-        w = np.zeros((nsub, 2))
-        h = period / nsub
-        for k in range(n_steps):
-            u = ba_oft_sinusoid_step(k * period, ref, x[0:2].copy(), x[2:4].copy(), gains, state,
-                                 work, log)
-            xs[k] = x
-            us[k] = u
-            x = rk4(x, u, w, plant_params, h)
-            if not (np.all(np.isfinite(x)) and np.max(np.abs(x)) <= 1e8):
-                return k + 1, x
-        return n_steps, x
-
-    return loop
-
-
-def simulate_compiled(plant, controller: CompiledBoundedAdaptiveOFT, reference: Sinusoid,
-                      duration_s: float, x0) -> dict:
-    """The sampled closed loop of :func:`flexarm.sim.simulate`, entirely in compiled code.
-
-    The fast path of Monte Carlo sweeps of the weak-flexibility scenario: same timing (ZOH,
-    first update at t = 0, RK4 substeps chosen as the simulator does), exact ``q`` and
-    ``theta`` sensors, no torque limits, no disturbance, no delay. ``tests/test_liu2018_compiled``
-    holds it equal to ``simulate``.
-
-    Returns
-    -------
-    dict
-        ``t`` (N,), ``x`` (N, 8), ``u`` (N, 2), ``e`` (N, 2), ``x_final`` (8,), ``diverged_at``
-        (s or None) and ``metrics`` (:func:`flexarm.metrics.tracking_metrics`).
-    """
-    compiled = plant.compiled_rhs()
-    if compiled is None or type(reference) is not Sinusoid:
-        raise ParameterError("simulate_compiled: needs a plant with compiled_rhs() and a "
-                             "Sinusoid reference; use flexarm.sim.simulate")
-    rhs, plant_params = compiled
-    period = controller.period_s
-    n_steps = int(round(duration_s / period))
-    nsub = Integrator(plant, period).nsub
-    controller.reset()
-    ref = np.concatenate([reference.amplitude, reference.omega, reference.phase,
-                          reference.offset])
-    xs = np.empty((n_steps, plant.n_states))
-    us = np.empty((n_steps, plant.n_inputs))
-    done, x_final = _closed_loop(rhs)(n_steps, period, nsub, np.asarray(x0, float), plant_params,
-                                      ref, controller._gains, controller._state,
-                                      controller._work, controller._log_buf, xs, us)
-    t = np.arange(done) * period
-    e = reference.sample(t, 0)[:, 0] - xs[:done, :2]
-    return {"t": t, "x": xs[:done], "u": us[:done], "e": e, "x_final": x_final,
-            "diverged_at": None if done == n_steps else done * period,
-            "metrics": fm.tracking_metrics(t, e, us[:done]) if done > 1 else {}}

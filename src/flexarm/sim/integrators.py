@@ -95,6 +95,8 @@ class Integrator:
         self.period_s = period_s
         self.rtol, self.atol = rtol, atol
         self._compiled = plant.compiled_rhs() if (compiled and method == "rk4") else None
+        #: (f, params) of the plant's compiled right-hand side, or None
+        self.rhs = self._compiled
         if self._compiled is not None:
             f, p = self._compiled
             self._compiled = (compiled_rk4_hold(f), p)

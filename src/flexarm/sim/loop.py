@@ -26,6 +26,7 @@ import numpy as np
 from flexarm.errors import DivergenceError, ParameterError
 from flexarm.metrics import tracking_metrics
 from flexarm.sim.actuators import TorqueLimits
+from flexarm.sim.compiled_loop import compiled_loop, sensor_channels
 from flexarm.sim.disturbances import Disturbance
 from flexarm.sim.integrators import Integrator
 from flexarm.sim.result import Result
@@ -86,28 +87,83 @@ def simulate(plant, controller, reference, duration_s, x0, *, sensors=None, actu
     sensors.check(outputs0, controller.measurements)
     sensors.reset()
 
+    y0 = sensors.read(outputs0, period)
+    controller.reset(0.0, y0, reference)
+    sensors.reset()
+    plan = _compiled_plan(plant, controller, reference, sensors, stepper)
+    wall0 = time.perf_counter()
+    if plan is not None:
+        raw = _run_compiled(plan, plant, x, n_samples, period, sensors, actuators, disturbance,
+                            stepper, delay_steps, max_state, progress)
+    else:
+        raw = _run_python(plant, controller, reference, x, n_samples, period, sensors, actuators,
+                          disturbance, stepper, delay_steps, max_state, progress)
+    wall = time.perf_counter() - wall0
+    logs, out_logs, y_logs, ctrl_logs, failure, x, ctrl_time = raw
+
+    n_done = n_samples if failure is None else failure[3]
+    t_arr = np.arange(n_done) * period
+    signals = {name: arr[:n_done] for name, arr in logs.items()}
+    signals.update({name: arr[:n_done] for name, arr in out_logs.items()})
+    signals.update({f"y.{k}": v[:n_done] for k, v in y_logs.items()})
+    signals.update({f"ctrl.{k}": v[:n_done] for k, v in ctrl_logs.items()})
+    units = {"u": "N m", "u_cmd": "N m", "w": "N m"}
+    units.update(plant.output_units())
+    units.update({f"ctrl.{k}": v for k, v in controller.log_units().items()})
+    labels = {"x": list(plant.state_labels), "u": list(plant.input_labels),
+              "u_cmd": list(plant.input_labels), "w": list(plant.disturbance_labels)}
+    metrics = {}
+    if hasattr(reference, "evaluate") and n_done > 0:
+        ref_order = int(min(2, reference.smoothness))
+        ref_log = reference.sample(t_arr, ref_order)
+        if ref_order < 2:  # a C0/C1 reference: the missing derivatives are not logged
+            ref_log = np.concatenate([ref_log, np.full((n_done, 2 - ref_order, reference.n), np.nan)], axis=1)
+        signals["ref"], signals["ref_d1"], signals["ref_d2"] = (
+            ref_log[:, 0], ref_log[:, 1], ref_log[:, 2])
+        units["ref"] = units.get(tracked_output, "")
+        if tracked_output in signals and signals[tracked_output].shape == signals["ref"].shape:
+            signals["e"] = signals["ref"] - signals[tracked_output]
+            units["e"] = units["ref"]
+            if n_done > 1:
+                metrics.update(tracking_metrics(t_arr, signals["e"], signals["u"], adjusting_band))
+    if "tau_elastic" in signals and n_done > 0:
+        metrics["max_abs_tau_elastic"] = np.max(np.abs(signals["tau_elastic"]), axis=0).tolist()
+    if n_done > 0:
+        metrics["max_abs_u_cmd"] = np.max(np.abs(signals["u_cmd"]), axis=0).tolist()
+    metrics["wall_time"] = wall
+    metrics["real_time_factor"] = n_done * period / wall if wall > 0 else float("inf")
+    # in the compiled loop the controller is not timed apart: NaN
+    metrics["controller_us_per_step"] = 1e6 * ctrl_time / max(n_done, 1)
+    full_meta = dict(meta or {})
+    full_meta.update(tracked_output=tracked_output, period_s=period, duration_s=duration_s,
+                     integrator=integrator, substeps=stepper.nsub, substep_s=stepper.h,
+                     compiled=stepper.is_compiled, compiled_loop=plan is not None,
+                     delay_steps=delay_steps,
+                     torque_limit=None if actuators.limit is None else actuators.limit.tolist())
+    full_meta["x_final"] = x.tolist()
+    if failure is not None:
+        message, t_fail, state, _ = failure
+        partial = Result(t_arr, signals, units, labels, full_meta, metrics, success=False,
+                         message=message)
+        raise DivergenceError(message, t=t_fail, state=state, partial=partial)
+    return Result(t_arr, signals, units, labels, full_meta, metrics)
+
+
+def _run_python(plant, controller, reference, x, n_samples, period, sensors, actuators, disturbance,
+                stepper, delay_steps, max_state, progress):
+    """The readable loop (the reference for the compiled one)."""
     nu = plant.n_inputs
     logs = {"x": np.empty((n_samples, plant.n_states)), "u_cmd": np.empty((n_samples, nu)),
             "u": np.empty((n_samples, nu)), "w": np.empty((n_samples, plant.n_disturbances))}
-    out_logs = {k: np.empty((n_samples,) + np.shape(v)) for k, v in outputs0.items()}
+    out_logs = {k: np.empty((n_samples,) + np.shape(v)) for k, v in plant.outputs(x).items()}
     y_logs: dict[str, np.ndarray] = {}
     ctrl_logs: dict[str, list] = {}
-    has_ref = hasattr(reference, "evaluate")
     pending = [np.zeros(nu)] * delay_steps
     sub_offsets = stepper.h * np.arange(stepper.nsub)
-    w_all = None
-    if not disturbance.profiles:
-        w_all = np.zeros((stepper.nsub, plant.n_disturbances))
+    w_all = None if disturbance.profiles else np.zeros((stepper.nsub, plant.n_disturbances))
     stride = max(1, n_samples // 100)
-    wall0 = time.perf_counter()
     ctrl_time = 0.0
-
-    x_prev = x
-    t = 0.0
     failure = None
-    y = sensors.read(outputs0, period)
-    controller.reset(0.0, y, reference)
-    sensors.reset()
     for k in range(n_samples):
         t = k * period
         outputs = plant.outputs(x)
@@ -148,49 +204,58 @@ def simulate(plant, controller, reference, duration_s, x0, *, sensors=None, actu
             break
         if progress is not None and (k % stride == 0 or k == n_samples - 1):
             progress(k + 1, n_samples)
-    wall = time.perf_counter() - wall0
+    ctrl = {name: np.stack(v) for name, v in ctrl_logs.items() if v}
+    return logs, out_logs, y_logs, ctrl, failure, x, ctrl_time
 
-    n_done = n_samples if failure is None else failure[3]
-    t_arr = np.arange(n_done) * period
-    signals = {name: arr[:n_done] for name, arr in logs.items()}
-    signals.update({name: arr[:n_done] for name, arr in out_logs.items()})
-    signals.update({f"y.{k}": v[:n_done] for k, v in y_logs.items()})
-    signals.update({f"ctrl.{k}": np.stack(v[:n_done]) for k, v in ctrl_logs.items() if v[:n_done]})
-    units = {"u": "N m", "u_cmd": "N m", "w": "N m"}
-    units.update(plant.output_units())
-    units.update({f"ctrl.{k}": v for k, v in controller.log_units().items()})
-    labels = {"x": list(plant.state_labels), "u": list(plant.input_labels),
-              "u_cmd": list(plant.input_labels), "w": list(plant.disturbance_labels)}
-    metrics = {}
-    if has_ref and n_done > 0:
-        ref_order = int(min(2, reference.smoothness))
-        ref_log = reference.sample(t_arr, ref_order)
-        if ref_order < 2:  # a C0/C1 reference: the missing derivatives are not logged
-            ref_log = np.concatenate([ref_log, np.full((n_done, 2 - ref_order, reference.n), np.nan)], axis=1)
-        signals["ref"], signals["ref_d1"], signals["ref_d2"] = (
-            ref_log[:, 0], ref_log[:, 1], ref_log[:, 2])
-        units["ref"] = units.get(tracked_output, "")
-        if tracked_output in signals and signals[tracked_output].shape == signals["ref"].shape:
-            signals["e"] = signals["ref"] - signals[tracked_output]
-            units["e"] = units["ref"]
-            if n_done > 1:
-                metrics.update(tracking_metrics(t_arr, signals["e"], signals["u"], adjusting_band))
-    if "tau_elastic" in signals and n_done > 0:
-        metrics["max_abs_tau_elastic"] = np.max(np.abs(signals["tau_elastic"]), axis=0).tolist()
-    if n_done > 0:
-        metrics["max_abs_u_cmd"] = np.max(np.abs(signals["u_cmd"]), axis=0).tolist()
-    metrics["wall_time"] = wall
-    metrics["real_time_factor"] = n_done * period / wall if wall > 0 else float("inf")
-    metrics["controller_us_per_step"] = 1e6 * ctrl_time / max(n_done, 1)
-    full_meta = dict(meta or {})
-    full_meta.update(tracked_output=tracked_output, period_s=period, duration_s=duration_s,
-                     integrator=integrator, substeps=stepper.nsub, substep_s=stepper.h,
-                     compiled=stepper.is_compiled, delay_steps=delay_steps,
-                     torque_limit=None if actuators.limit is None else actuators.limit.tolist())
-    full_meta["x_final"] = x.tolist()
-    if failure is not None:
-        message, t_fail, state, _ = failure
-        partial = Result(t_arr, signals, units, labels, full_meta, metrics, success=False,
-                         message=message)
-        raise DivergenceError(message, t=t_fail, state=state, partial=partial)
-    return Result(t_arr, signals, units, labels, full_meta, metrics)
+
+def _compiled_plan(plant, controller, reference, sensors, stepper):
+    """(sensor channels, controller kernel) when the whole loop can run compiled, else None.
+
+    See :mod:`flexarm.sim.compiled_loop` for the conditions.
+    """
+    if not (stepper.is_compiled and hasattr(controller, "compiled_kernel")):
+        return None
+    channels = sensor_channels(plant, sensors, controller.measurements)
+    if channels is None:
+        return None
+    kernel = controller.compiled_kernel(reference)
+    return None if kernel is None else (channels, kernel)
+
+
+def _run_compiled(plan, plant, x, n_samples, period, sensors, actuators, disturbance, stepper,
+                  delay_steps, max_state, progress):
+    """The same loop in one numba kernel; returns what :func:`_run_python` returns."""
+    (index, res, source, layout), (fn, cstate, cparams, log_names) = plan
+    f, p = stepper.rhs
+    nu, nsub = plant.n_inputs, stepper.nsub
+    if disturbance.profiles:
+        times = (np.arange(n_samples)[:, None] * period + stepper.h * np.arange(nsub)[None, :]).ravel()
+        w_all = disturbance.sample(times)
+    else:
+        w_all = np.zeros((n_samples * nsub, plant.n_disturbances))
+    limits = np.full(nu, np.inf) if actuators.limit is None else np.asarray(actuators.limit, float)
+    n_log = sum(size for _, size in log_names)
+    loop = compiled_loop(f, fn)
+    xs, ys, u_cmds, us, clog, x_end, status, n_done = loop(
+        x, n_samples, period, stepper.h, w_all, index, res, source, limits, int(delay_steps),
+        cstate, cparams, n_log, p, float(max_state))
+    if progress is not None:
+        progress(n_samples, n_samples)
+    logs = {"x": xs, "u_cmd": u_cmds, "u": us, "w": w_all[::nsub]}
+    out_logs = plant.outputs_batch(xs[:n_done])
+    y_logs = {name: ys[:, sl] for name, sl in layout.items() if name in sensors.signals}
+    ctrl, start = {}, 0
+    for name, size in log_names:
+        ctrl[name] = clog[:, start:start + size]
+        start += size
+    failure = None
+    if status == 1:
+        t_bad = n_done * period
+        failure = (f"simulation diverged at t = {t_bad:.6g} s: state {np.array2string(x_end, precision=4)} "
+                   f"(last finite state at t = {t_bad - period:.6g} s: "
+                   f"{np.array2string(xs[n_done - 1], precision=4)})", t_bad, xs[n_done - 1].copy(), n_done)
+    elif status == 2:
+        t_bad = n_done * period
+        failure = (f"controller returned a non-finite output at t = {t_bad:.6g} s", t_bad,
+                   x_end.copy(), n_done)
+    return logs, out_logs, y_logs, ctrl, failure, x_end, float("nan")

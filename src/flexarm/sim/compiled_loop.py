@@ -1,0 +1,131 @@
+"""The closed loop in one numba kernel, for compiled plants and compiled controllers.
+
+:func:`flexarm.sim.simulate` uses it automatically when the plant offers
+``compiled_rhs()``, the controller offers ``compiled_kernel(ref)`` (a kernel for that
+reference) and every measured signal is a noiseless selection of state components
+(``plant.state_indices(name)``), quantized or differenced. The timing is exactly that of
+the Python loop (``sim/loop.py``); ``tests/test_sim_compiled.py`` holds the two equal.
+
+Controller kernel protocol
+--------------------------
+``controller.compiled_kernel(ref)`` returns ``None`` (not supported: the Python loop
+runs) or ``(fn, state, params, log_names)`` where ``fn(t, y, state, params, log) -> u``
+is a ``numba.njit`` function, ``y`` the measurements concatenated in the order of
+``controller.measurements``, ``state`` a float array the kernel updates in place,
+``log`` a float buffer it fills, named by ``log_names`` (a list of ``(name, size)``).
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numba
+import numpy as np
+
+
+@functools.cache
+def compiled_loop(f, ctrl_fn):
+    """The loop kernel for plant right-hand side ``f`` and controller kernel ``ctrl_fn``."""
+
+    @numba.njit(cache=True)
+    def loop(x0, n_samples, period, h, w_all, ch_index, ch_res, ch_src, limits, delay,
+             cstate, cparams, n_log, p, max_state):
+        nx = x0.shape[0]
+        nsub = w_all.shape[0] // n_samples
+        ny = ch_index.shape[0]
+        nu = limits.shape[0]
+        xs = np.empty((n_samples, nx))
+        ys = np.empty((n_samples, ny))
+        u_cmds = np.empty((n_samples, nu))
+        us = np.empty((n_samples, nu))
+        logs = np.empty((n_samples, n_log))
+        y = np.empty(ny)
+        prev = np.empty(ny)
+        log = np.zeros(n_log)
+        pending = np.zeros((delay + 1, nu))
+        x = x0.copy()
+        xt = np.empty(nx)
+        status = 0
+        n_done = n_samples
+        for k in range(n_samples):
+            t = k * period
+            for j in range(ny):  # sensors: quantized state components, then differences
+                if ch_src[j] < 0:
+                    v = x[ch_index[j]]
+                    if ch_res[j] > 0.0:
+                        v = np.rint(v / ch_res[j]) * ch_res[j]
+                    y[j] = v
+            for j in range(ny):
+                s = ch_src[j]
+                if s >= 0:
+                    y[j] = 0.0 if k == 0 else (y[s] - prev[s]) / period
+            for j in range(ny):
+                prev[j] = y[j]
+            u_cmd = ctrl_fn(t, y, cstate, cparams, log)
+            finite = True
+            for i in range(nu):
+                if not np.isfinite(u_cmd[i]):
+                    finite = False
+            if not finite:
+                status = 2
+                n_done = k
+                break
+            for i in range(nu):  # limits, then the delay line
+                pending[delay, i] = min(max(u_cmd[i], -limits[i]), limits[i])
+            u = pending[0].copy()
+            for d in range(delay):
+                pending[d] = pending[d + 1]
+            xs[k] = x
+            ys[k] = y
+            u_cmds[k] = u_cmd
+            us[k] = u
+            logs[k] = log
+            for i in range(nsub):  # RK4, input held, disturbance held per substep
+                w = w_all[k * nsub + i]
+                k1 = f(x, u, w, p)
+                for j in range(nx):
+                    xt[j] = x[j] + 0.5 * h * k1[j]
+                k2 = f(xt, u, w, p)
+                for j in range(nx):
+                    xt[j] = x[j] + 0.5 * h * k2[j]
+                k3 = f(xt, u, w, p)
+                for j in range(nx):
+                    xt[j] = x[j] + h * k3[j]
+                k4 = f(xt, u, w, p)
+                for j in range(nx):
+                    x[j] += (h / 6.0) * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+            if not np.abs(x).max() <= max_state:
+                status = 1
+                n_done = k + 1
+                break
+        return xs, ys, u_cmds, us, logs, x, status, n_done
+
+    return loop
+
+
+def sensor_channels(plant, sensors, measurements):
+    """Channel tables of the compiled loop, or None when the sensors need the Python loop.
+
+    The controller's measurements come first, in its order (the kernel's ``y``), then
+    any other listed signal and the sources of differences. Returns
+    ``(index, resolution, source, layout)``: per channel the state index, the quantization
+    step (0: none) and the channel it is differenced from (-1: read directly); ``layout``
+    maps each signal name to its channel slice.
+    """
+    if any(v > 0 for v in sensors.noise_std.values()):
+        return None
+    names = list(measurements) + [s for s in sensors.signals if s not in measurements]
+    names += [src for s, src in sensors.differentiate.items() if s in names and src not in names]
+    index, res, src_name, layout = [], [], [], {}
+    for name in names:
+        direct = name not in sensors.differentiate
+        idx = plant.state_indices(name if direct else sensors.differentiate[name])
+        if idx is None:
+            return None
+        start = len(index)
+        index.extend(int(i) if direct else 0 for i in idx)
+        res.extend([sensors.resolution.get(name, 0.0) if direct else 0.0] * len(idx))
+        src_name.extend([None if direct else (sensors.differentiate[name], i) for i in range(len(idx))])
+        layout[name] = slice(start, len(index))
+    source = [-1 if s is None else layout[s[0]].start + s[1] for s in src_name]
+    return np.array(index, np.int64), np.array(res, float), np.array(source, np.int64), layout

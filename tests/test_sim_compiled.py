@@ -1,0 +1,69 @@
+"""The compiled closed loop equals the Python loop, sample by sample."""
+
+import numpy as np
+import pytest
+
+from flexarm.errors import DivergenceError
+from flexarm.scenario import build, load_scenario
+from flexarm.sim import simulate
+
+
+def both_loops(name, overrides=None):
+    """Run a scenario through the compiled loop and through the Python loop."""
+    results = []
+    for use_kernel in (True, False):
+        b = build(load_scenario(name, overrides))
+        if not use_kernel:
+            b.controller.compiled_kernel = lambda ref: None  # force the readable loop
+        sc = b.scenario
+        results.append(simulate(b.plant, b.controller, b.reference, sc.simulation.duration_s, b.x0,
+                                sensors=b.sensors, actuators=b.actuators, disturbance=b.disturbance,
+                                substep_s=sc.simulation.substep_s,
+                                delay_steps=sc.simulation.delay_steps))
+    fast, slow = results
+    assert fast.meta["compiled_loop"] and not slow.meta["compiled_loop"]
+    return fast, slow
+
+
+CASES = {
+    # quantized encoders, differenced velocities, torque limits, a disturbance pulse
+    "pd": ("demo/ge_pd_regulation", {"reference.type": "sinusoid", "reference.params": {
+        "amplitude": [0.2, 0.1], "omega_rad_s": 3.0}, "simulation.duration_s": 2.5}),
+    "sp_delay": ("demo/ge_singular_perturbation", {"simulation.delay_steps": 1,
+                                                    "simulation.duration_s": 0.5}),
+    "ct_integral": ("demo/ge_singular_perturbation", {
+        "controller.type": "computed_torque", "sensors.signals": ["q", "dq"],
+        "controller.gains": {"kp": 400.0, "kd": 40.0, "ki": [50.0, 0.0], "integral_limit": 0.01},
+        "plant.params.stiffness": 1e6, "simulation.duration_s": 0.3}),
+}
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_compiled_loop_equals_python_loop(case):
+    fast, slow = both_loops(*CASES[case])
+    for name in ("x", "u", "u_cmd", "w", "q", "tau_elastic", "e"):
+        np.testing.assert_allclose(fast[name], slow[name], rtol=1e-9, atol=1e-9, err_msg=name)
+    for name in slow.signals:
+        if name.startswith(("y.", "ctrl.")):
+            np.testing.assert_allclose(fast[name], slow[name], rtol=1e-9, atol=1e-9, err_msg=name)
+    for key in ("rms_e", "max_abs_u", "adjusting_time"):
+        np.testing.assert_allclose(fast.metrics[key], slow.metrics[key], rtol=1e-9)
+    np.testing.assert_allclose(fast.meta["x_final"], slow.meta["x_final"], rtol=1e-9, atol=1e-9)
+    assert np.ptp(slow["u"]) > 1.0  # the case exercises the loop
+
+
+def test_compiled_loop_reports_divergence_like_the_python_loop():
+    over = {"controller.period_s": 1e-2, "controller.gains.kp": 1e6, "controller.gains.kd": 1e4,
+            "controller.gains.kf": 0.0, "simulation.duration_s": 5.0, "actuators.torque_limit": None}
+    errors = []
+    for use_kernel in (True, False):
+        b = build(load_scenario("demo/ge_singular_perturbation", over))
+        if not use_kernel:
+            b.controller.compiled_kernel = lambda ref: None
+        with pytest.raises(DivergenceError) as info:
+            simulate(b.plant, b.controller, b.reference, 5.0, b.x0, sensors=b.sensors,
+                     substep_s=1e-4)
+        errors.append(info.value)
+    assert errors[0].t == pytest.approx(errors[1].t)
+    assert len(errors[0].partial.t) == len(errors[1].partial.t)
+    np.testing.assert_allclose(errors[0].partial["x"], errors[1].partial["x"], rtol=1e-9)
