@@ -18,7 +18,6 @@ import numpy as np
 
 from flexarm.errors import ParameterError, TrajectoryError
 
-
 #: Derivative orders as a column, for broadcasting.
 _ORDERS = np.arange(32, dtype=float)[:, None]
 
