@@ -242,12 +242,14 @@ def reproduce(ctx: StudyContext) -> StudyReport:
             sampled[name] = sampled_runs(report, name, exp, duration)
             task.advance()
         robust = {}
-        for ctrl in ("dynamic_linearization", "static_linearization"):
+        for ctrl, overrides in (("dynamic_linearization", {}),
+                                ("static_linearization", {"controller.type": "static_linearization"}),
+                                (FAST, {"controller.gains": {"pole_rad_s": 30.0}})):
             # DL-E4: the scenario's model-error nominal with each law
             robust[ctrl] = sampled_run(
                 report, "DL-E4 2R rest-to-rest, model +10 % inertia / -10 % K (1 kHz)", ctrl,
                 f"{GROUP}/planar2r_rest_to_rest:model_error",
-                {"simulation.duration_s": t_rest, "controller.type": ctrl})
+                {"simulation.duration_s": t_rest, **overrides})
         task.advance()
 
     # -- figures ------------------------------------------------------------------------------
@@ -261,13 +263,15 @@ def reproduce(ctx: StudyContext) -> StudyReport:
                       "DL-E1: 3R periodic with initial error, dynamic linearization, (s + 10)^8")
     panels = []
     for label, name in (("2R", "planar2r_rest_to_rest"), ("3R", "planar3r_rest_to_rest")):
-        curves = {"dynamic, continuous": (rest[(label, "dynamic_linearization")]["t"],
+        curves = {"dynamic (pole 10 rad/s), continuous": (rest[(label, "dynamic_linearization")]["t"],
                                            rest[(label, "dynamic_linearization")]["e"]),
                   "static (S = 0), continuous": (rest[(label, "static_linearization")]["t"],
                                                   rest[(label, "static_linearization")]["e"])}
         for ctrl, (t, e, div) in sampled[name].items():
             note = f" (diverged at {div:.2f} s)" if div is not None else ""
-            curves[f"{ctrl.replace('_', ' ')}, 1 kHz{note}"] = (t, e)
+            name_ = "dynamic linearization (pole 10 rad/s)" if ctrl == "dynamic_linearization" \
+                else ctrl.replace("_", " ")
+            curves[f"{name_}, 1 kHz{note}"] = (t, e)
         panels.append((f"{label} rest-to-rest on the complete model (S != 0)", curves))
     figure_comparison(figs[2], panels)
     figure_signals(figs[3], rest[("2R", "dynamic_linearization")], 2)
@@ -312,10 +316,11 @@ def reproduce(ctx: StudyContext) -> StudyReport:
                                for c, v in e_s.items()))
     e_rob = {c: (np.inf if div is not None else float(np.abs(e).max()))
              for c, (_, e, div) in robust.items()}
-    report.claim("DL-E4: with +10 % inertias and -10 % stiffness in the controller model the "
-                 "dynamic law's error stays bounded (no exactness claimed)",
-                 all(np.isfinite(v) for v in e_rob.values()) and e_rob["dynamic_linearization"] < 0.1,
-                 ", ".join(f"{c}: max |e| {v:.3e} rad" for c, v in e_rob.items()))
+    for ctrl in ("dynamic_linearization", FAST):
+        report.claim(f"DL-E4: with +10 % inertias and -10 % stiffness in the controller model the "
+                     f"error of {ctrl} stays bounded (< 0.1 rad; no exactness claimed)",
+                     bool(e_rob[ctrl] < 0.1),
+                     ", ".join(f"{c}: max |e| {v:.3e} rad" for c, v in e_rob.items()))
     report.notes.append("The truncated chapter reports no numbers for Sect. 2: paper = null "
                         "everywhere; DL-E1 is compared with the spec's prototype instead.")
     report.notes.append("Continuous-time runs evaluate the law inside the ODE (DOP853, rtol "
