@@ -25,19 +25,14 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg
 
+from flexarm.control.gains import gain_vector
 from flexarm.errors import ParameterError, ShapeError
 
 
 def positive_vector(name: str, value, size: int | None = None) -> np.ndarray:
-    """``value`` as a 1-D array of positive finite entries (a scalar is broadcast to ``size``)."""
+    """``value`` as a 1-D array of positive finite entries (one entry is broadcast to ``size``)."""
     v = np.atleast_1d(np.asarray(value, float))
-    if size is not None:
-        v = np.broadcast_to(v, (size,)).copy() if v.size == 1 else v
-        if v.shape != (size,):
-            raise ShapeError(f"{name}: expected {size} entries, got {v.shape}")
-    if v.ndim != 1 or not np.all(np.isfinite(v) & (v > 0)):
-        raise ParameterError(f"{name}: must be positive and finite, got {v.tolist()}")
-    return v
+    return gain_vector(name, v[0] if v.size == 1 else v, size)
 
 
 def _check_period(period_s: float) -> float:
