@@ -40,3 +40,14 @@ def test_reproduce_quick(tmp_path):
         assert fig.exists() and fig.stat().st_size > 10_000
     assert all(c["holds"] for c in report.claims if c["claim"].startswith("DL-E1: on the exact"))
     assert all(c["holds"] for c in report.claims if "10x" in c["claim"] and "continuous" in c["claim"])
+
+
+def test_3r_sampled_loop_needs_the_alternative_pole():
+    """Claim 4: at 1 kHz the 3R order-8 law diverges with the spec's pole 10 rad/s (before 1 s)
+    and stays bounded with the alternative 30 rad/s on the same rest-to-rest motion."""
+    from flexarm.errors import DivergenceError
+
+    with pytest.raises(DivergenceError):
+        run_scenario("deluca1998/planar3r_rest_to_rest", {"simulation.duration_s": 1.0})
+    res = run_scenario("deluca1998/planar3r_rest_to_rest:fast_poles", {"simulation.duration_s": 1.0})
+    assert res.success and np.abs(res["e"]).max() < 0.02
