@@ -22,10 +22,14 @@ import functools
 import numba
 import numpy as np
 
+from flexarm.sim.integrators import compiled_rk4_hold
+
 
 @functools.cache
 def compiled_loop(f, ctrl_fn):
     """The loop kernel for plant right-hand side ``f`` and controller kernel ``ctrl_fn``."""
+
+    rk4 = compiled_rk4_hold(f)
 
     @numba.njit(cache=True)
     def loop(x0, n_samples, period, h, w_all, ch_index, ch_res, ch_src, limits, delay,
@@ -44,7 +48,6 @@ def compiled_loop(f, ctrl_fn):
         log = np.zeros(n_log)
         pending = np.zeros((delay + 1, nu))
         x = x0.copy()
-        xt = np.empty(nx)
         status = 0
         n_done = n_samples
         for k in range(n_samples):
@@ -80,20 +83,7 @@ def compiled_loop(f, ctrl_fn):
             u_cmds[k] = u_cmd
             us[k] = u
             logs[k] = log
-            for i in range(nsub):  # RK4, input held, disturbance held per substep
-                w = w_all[k * nsub + i]
-                k1 = f(x, u, w, p)
-                for j in range(nx):
-                    xt[j] = x[j] + 0.5 * h * k1[j]
-                k2 = f(xt, u, w, p)
-                for j in range(nx):
-                    xt[j] = x[j] + 0.5 * h * k2[j]
-                k3 = f(xt, u, w, p)
-                for j in range(nx):
-                    xt[j] = x[j] + h * k3[j]
-                k4 = f(xt, u, w, p)
-                for j in range(nx):
-                    x[j] += (h / 6.0) * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+            x = rk4(x, u, w_all[k * nsub:(k + 1) * nsub], p, h)  # input held, w per substep
             if not np.abs(x).max() <= max_state:
                 status = 1
                 n_done = k + 1
