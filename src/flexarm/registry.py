@@ -7,6 +7,7 @@ no central list needs editing when a study or controller is added.
 
 from __future__ import annotations
 
+import functools
 import importlib
 import inspect
 import pkgutil
@@ -38,11 +39,8 @@ class Entry:
 
         ``where`` names the scenario section (e.g. ``plant.params``) for error messages.
         """
-        validated = pydantic.validate_call(
-            config=pydantic.ConfigDict(arbitrary_types_allowed=True, extra="forbid")
-        )(self.factory)
         try:
-            return validated(**kwargs)
+            return _validated(self.factory)(**kwargs)
         except pydantic.ValidationError as exc:
             problems = []
             for err in exc.errors():
@@ -57,6 +55,13 @@ class Entry:
             raise ScenarioError(
                 f"{self.kind} '{self.name}': " + "; ".join(problems)
             ) from None
+
+
+@functools.cache
+def _validated(factory):
+    """The factory behind pydantic's argument validation (schemas built once per factory)."""
+    return pydantic.validate_call(
+        config=pydantic.ConfigDict(arbitrary_types_allowed=True, extra="forbid"))(factory)
 
 
 class Registry:
