@@ -199,3 +199,17 @@ def test_rough_reference_logs_what_exists():
     res = simulate(plant, Recorder(0.1), Staircase(), 0.3, np.zeros(2), tracked_output="p")
     np.testing.assert_allclose(res["ref"][:, 0], [0.0, 0.1, 0.2])
     assert np.all(np.isnan(res["ref_d1"])) and np.all(np.isnan(res["ref_d2"]))
+
+
+def test_numerical_failure_in_the_plant_is_a_divergence():
+    """A plant whose step raises (singular matrix of a blown-up state) stops as a divergence."""
+
+    class Brittle(DoubleIntegrator):
+        def dynamics(self, t, x, u, w):
+            if abs(x[0]) > 0.5:
+                np.linalg.solve(np.zeros((2, 2)), np.ones(2))  # raises LinAlgError
+            return super().dynamics(t, x, u, w)
+
+    with pytest.raises(DivergenceError, match="LinAlgError") as info:
+        simulate(Brittle(), Recorder(0.1), Constant([0.0]), 5.0, np.zeros(2))
+    assert len(info.value.partial.t) > 1

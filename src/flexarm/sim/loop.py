@@ -92,10 +92,16 @@ def simulate(plant, controller, reference, duration_s, x0, *, sensors=None, actu
     sensors.reset()
     plan = _compiled_plan(plant, controller, reference, sensors, stepper)
     wall0 = time.perf_counter()
+    raw = None
     if plan is not None:
-        raw = _run_compiled(plan, plant, x, n_samples, period, sensors, actuators, disturbance,
-                            stepper, delay_steps, max_state, progress)
-    else:
+        try:
+            raw = _run_compiled(plan, plant, x, n_samples, period, sensors, actuators, disturbance,
+                                stepper, delay_steps, max_state, progress)
+        except NUMERICAL_FAILURES:  # rerun readably to find and report where it failed
+            controller.reset(0.0, y0, reference)
+            sensors.reset()
+            plan = None
+    if raw is None:
         raw = _run_python(plant, controller, reference, x, n_samples, period, sensors, actuators,
                           disturbance, stepper, delay_steps, max_state, progress)
     wall = time.perf_counter() - wall0
@@ -149,6 +155,10 @@ def simulate(plant, controller, reference, duration_s, x0, *, sensors=None, actu
     return Result(t_arr, signals, units, labels, full_meta, metrics)
 
 
+#: Numerical errors of a blown-up integration step, reported as divergence.
+NUMERICAL_FAILURES = (np.linalg.LinAlgError, FloatingPointError, ZeroDivisionError, OverflowError)
+
+
 def _run_python(plant, controller, reference, x, n_samples, period, sensors, actuators, disturbance,
                 stepper, delay_steps, max_state, progress):
     """The readable loop (the reference for the compiled one)."""
@@ -195,11 +205,18 @@ def _run_python(plant, controller, reference, x, n_samples, period, sensors, act
         for name, v in controller.log().items():
             ctrl_logs.setdefault(name, []).append(np.array(v, float))
         x_prev = x
-        x = stepper.advance(t, x, u_applied, w_seq)
+        try:
+            x = stepper.advance(t, x, u_applied, w_seq)
+        except NUMERICAL_FAILURES as exc:  # e.g. a singular mass matrix of a blown-up state
+            x = np.full_like(x_prev, np.nan)
+            integrator_error = f"{type(exc).__name__}: {exc}"
+        else:
+            integrator_error = ""
         if not np.abs(x).max() <= max_state:  # also catches NaN
             t_bad = (k + 1) * period
             failure = (f"simulation diverged at t = {t_bad:.6g} s: state {np.array2string(x, precision=4)} "
-                       f"(last finite state at t = {t:.6g} s: {np.array2string(x_prev, precision=4)})",
+                       f"(last finite state at t = {t:.6g} s: {np.array2string(x_prev, precision=4)})"
+                       + (f"; the integrator raised {integrator_error}" if integrator_error else ""),
                        t_bad, x_prev.copy(), k + 1)
             break
         if progress is not None and (k % stride == 0 or k == n_samples - 1):
