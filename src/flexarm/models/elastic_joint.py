@@ -11,11 +11,12 @@ from flexarm.errors import ParameterError, ShapeError
 from flexarm.models.base import Plant, RigidDynamics
 
 
-def _vector(name, value, n, positive=False, nonnegative=False):
+def per_joint_vector(name, value, n, positive=False, nonnegative=False):
+    """A per-joint parameter as shape (n,) from a scalar or n values, checked finite (and signed)."""
     v = np.asarray(value, float)
     v = np.full(n, float(v)) if v.ndim == 0 else v
     if v.shape != (n,):
-        raise ShapeError(f"{name}: expected a scalar or shape ({n},), got {v.shape}")
+        raise ShapeError(f"{name}: expected a scalar or shape ({n},) (one value per joint), got {v.shape}")
     if not np.all(np.isfinite(v)):
         raise ParameterError(f"{name}: must be finite, got {v}")
     if positive and np.any(v <= 0):
@@ -69,11 +70,11 @@ class ElasticJointRobot(Plant):
         n = rigid.n
         self.rigid = rigid
         self.n = n
-        self.K = _vector("stiffness", stiffness, n, positive=True)
-        self.J = _vector("motor_inertia", motor_inertia, n, positive=True)
-        self.D = _vector("joint_damping", joint_damping, n, nonnegative=True)
-        self.Bv = _vector("motor_viscous", motor_viscous, n, nonnegative=True)
-        self.Fc = _vector("motor_coulomb", motor_coulomb, n, nonnegative=True)
+        self.K = per_joint_vector("stiffness", stiffness, n, positive=True)
+        self.J = per_joint_vector("motor_inertia", motor_inertia, n, positive=True)
+        self.D = per_joint_vector("joint_damping", joint_damping, n, nonnegative=True)
+        self.Bv = per_joint_vector("motor_viscous", motor_viscous, n, nonnegative=True)
+        self.Fc = per_joint_vector("motor_coulomb", motor_coulomb, n, nonnegative=True)
         if coulomb_velocity <= 0:
             raise ParameterError(f"coulomb_velocity: must be positive, got {coulomb_velocity}")
         self.coulomb_velocity = float(coulomb_velocity)
@@ -163,16 +164,7 @@ class ElasticJointRobot(Plant):
 
     def initial_state(self, q=None, dq=None, theta="static", dtheta=None):
         """State from parts; ``theta='static'`` puts the motors at the static twist of q."""
-        n = self.n
-        q = _vector("plant.initial.q", 0.0 if q is None else q, n)
-        dq = _vector("plant.initial.dq", 0.0 if dq is None else dq, n)
-        if isinstance(theta, str):
-            if theta != "static":
-                raise ParameterError(f"plant.initial.theta: expected 'static' or {n} values, got '{theta}'")
-            theta = self.static_motor_position(q)
-        theta = _vector("plant.initial.theta", theta, n)
-        dtheta = _vector("plant.initial.dtheta", dq if dtheta is None else dtheta, n)
-        return np.concatenate([q, theta, dq, dtheta])
+        return elastic_initial_state(self, q, dq, theta, dtheta)
 
     def compiled_rhs(self):
         comp = self.rigid.compiled()
@@ -183,6 +175,24 @@ class ElasticJointRobot(Plant):
         params = np.concatenate([self.K, self.J, self.D, self.Bv, self.Fc,
                                  [self.coulomb_velocity], rigid_params])
         return _compiled_elastic_rhs(forward_fn, n), params
+
+
+def elastic_initial_state(plant, q=None, dq=None, theta="static", dtheta=None):
+    """``[q, theta, dq, dtheta]`` of an elastic-joint plant (``n``, ``static_motor_position``).
+
+    Defaults: at rest at q = 0; ``theta='static'`` puts the motors at the static twist of q;
+    ``dtheta`` defaults to ``dq``.
+    """
+    n = plant.n
+    q = per_joint_vector("plant.initial.q", 0.0 if q is None else q, n)
+    dq = per_joint_vector("plant.initial.dq", 0.0 if dq is None else dq, n)
+    if isinstance(theta, str):
+        if theta != "static":
+            raise ParameterError(f"plant.initial.theta: expected 'static' or {n} values, got '{theta}'")
+        theta = plant.static_motor_position(q)
+    theta = per_joint_vector("plant.initial.theta", theta, n)
+    dtheta = per_joint_vector("plant.initial.dtheta", dq if dtheta is None else dtheta, n)
+    return np.concatenate([q, theta, dq, dtheta])
 
 
 @functools.cache

@@ -30,7 +30,8 @@ import numpy as np
 
 from flexarm.errors import ParameterError, ShapeError
 from flexarm.models.base import Plant, RigidDynamics
-from flexarm.models.elastic_joint import ElasticJointRobot
+from flexarm.models.elastic_joint import ElasticJointRobot, elastic_initial_state
+from flexarm.models.elastic_joint import per_joint_vector as _per_link
 from flexarm.registry import register_robot
 
 # -- Taylor-series (jet) kernels ---------------------------------------------------------------
@@ -251,20 +252,6 @@ def _complete_rhs_kernel(x, u, w, stiffness, reflected, coupling, damping, visco
 
 
 # -- physical data ------------------------------------------------------------------------------
-
-
-def _per_link(name, value, n, *, positive=False, nonnegative=False):
-    v = np.broadcast_to(np.asarray(value, float), (n,)).copy() if np.ndim(value) == 0 \
-        else np.asarray(value, float)
-    if v.shape != (n,):
-        raise ShapeError(f"{name}: expected a scalar or shape ({n},) (one value per joint), got {v.shape}")
-    if not np.all(np.isfinite(v)):
-        raise ParameterError(f"{name}: must be finite, got {v}")
-    if positive and np.any(v <= 0):
-        raise ParameterError(f"{name}: must be positive, got {v}")
-    if nonnegative and np.any(v < 0):
-        raise ParameterError(f"{name}: must be >= 0, got {v}")
-    return v
 
 
 @dataclass(frozen=True)
@@ -623,16 +610,7 @@ class CompleteElasticJointRobot(Plant):
 
     def initial_state(self, q=None, dq=None, theta="static", dtheta=None):
         """State from parts; ``theta='static'`` puts the motors at the static twist of q."""
-        n = self.n
-        q = _per_link("plant.initial.q", 0.0 if q is None else q, n)
-        dq = _per_link("plant.initial.dq", 0.0 if dq is None else dq, n)
-        if isinstance(theta, str):
-            if theta != "static":
-                raise ParameterError(f"plant.initial.theta: expected 'static' or {n} values, got '{theta}'")
-            theta = self.static_motor_position(q)
-        theta = _per_link("plant.initial.theta", theta, n)
-        dtheta = _per_link("plant.initial.dtheta", dq if dtheta is None else dtheta, n)
-        return np.concatenate([q, theta, dq, dtheta])
+        return elastic_initial_state(self, q, dq, theta, dtheta)
 
     def compiled_rhs(self):
         args = self._kernel_args()
