@@ -147,7 +147,8 @@ def bench_cmd(
     table = Table(title=f"per-step costs ({duration_s:g} s simulated per scenario)", header_style="bold")
     cols = [("scenario", "scenario"), ("controller", "controller"), ("period us", "period_us"),
             ("ctrl us/step", "controller_us_per_step"), ("sim us/step", "simulator_us_per_step"),
-            ("ctrl share of T", "controller_period_share"), ("real-time x", "real_time_factor")]
+            ("ctrl share of T", "controller_period_share"), ("real-time x", "real_time_factor"),
+            ("compiled loop x", "compiled_loop_real_time_factor")]
     for label, _ in cols:
         text = label in ("scenario", "controller")
         table.add_column(label, justify="left" if text else "right", overflow="fold" if text else "ellipsis")
@@ -155,7 +156,7 @@ def bench_cmd(
         if row.get("error"):
             kind = row["error"].split(":")[0]
             table.add_row(row["scenario"], row["controller"], _fmt(row["period_us"]),
-                          f"[red]{kind}[/]", "", "", "")
+                          f"[red]{kind}[/]", "", "", "", "")
         else:
             table.add_row(*[_fmt(row[key]) for _, key in cols])
     out.print(table)

@@ -103,6 +103,7 @@ class SimulationSpec(_Strict):
     substep_s: float | None = Field(default=None, gt=0)
     delay_steps: int = Field(default=0, ge=0)
     compiled: bool = True
+    compiled_loop: bool = True
     seed: int = 0
 
 
@@ -331,7 +332,8 @@ def run_scenario(scenario, overrides=None, progress=None):
         sensors=b.sensors, actuators=b.actuators, disturbance=b.disturbance,
         integrator=sc.simulation.integrator, substep_s=sc.simulation.substep_s,
         delay_steps=sc.simulation.delay_steps, tracked_output=sc.metrics.output,
-        compiled=sc.simulation.compiled, progress=progress, meta=meta,
+        compiled=sc.simulation.compiled, compiled_loop=sc.simulation.compiled_loop,
+        progress=progress, meta=meta,
         adjusting_band=sc.metrics.band)
 
 

@@ -111,7 +111,8 @@ def compare_section(path: Path) -> str:
 def bench_section(path: Path) -> str:
     data = json.loads(path.read_text())
     cols = ["scenario", "controller", "robot", "period_us", "substeps", "controller_us_per_step",
-            "simulator_us_per_step", "controller_period_share", "real_time_factor", "error"]
+            "simulator_us_per_step", "controller_period_share", "real_time_factor",
+            "compiled_loop_real_time_factor", "error"]
     parts = [f"<p>{_e(data.get('note', ''))}; {data.get('duration_s')} s simulated per scenario.</p>",
              table(cols, data["rows"], text_columns=("scenario", "controller", "robot", "error"),
                    bad=lambda r: bool(r.get("error")))]

@@ -35,7 +35,8 @@ from flexarm.sim.sensors import SensorSuite
 
 def simulate(plant, controller, reference, duration_s, x0, *, sensors=None, actuators=None,
              disturbance=None, integrator="rk4", substep_s=None, delay_steps=0,
-             tracked_output="q", compiled=True, max_state=1e8, progress=None, meta=None,
+             tracked_output="q", compiled=True, compiled_loop=True, max_state=1e8, progress=None,
+             meta=None,
              adjusting_band=1e-3) -> Result:
     """Run the closed loop and return a :class:`Result` with metrics.
 
@@ -59,6 +60,9 @@ def simulate(plant, controller, reference, duration_s, x0, *, sensors=None, actu
         RK4 step (default from ``plant.fastest_mode_rad_s``).
     delay_steps : int
         Computation delay in samples (0 or more).
+    compiled, compiled_loop : bool
+        Use the plant's compiled right-hand side; run the whole loop compiled where the
+        controller has a kernel (:mod:`flexarm.sim.compiled_loop`). False: the readable loop.
     progress : callable(k, N), optional
         Called every 1 % of the run.
 
@@ -90,7 +94,7 @@ def simulate(plant, controller, reference, duration_s, x0, *, sensors=None, actu
     y0 = sensors.read(outputs0, period)
     controller.reset(0.0, y0, reference)
     sensors.reset()
-    plan = _compiled_plan(plant, controller, reference, sensors, stepper)
+    plan = _compiled_plan(plant, controller, reference, sensors, stepper) if compiled_loop else None
     wall0 = time.perf_counter()
     raw = None
     if plan is not None:
