@@ -38,15 +38,11 @@ import numpy as np
 from flexarm.control.adaptation import ProjectionAdaptation
 from flexarm.control.base import Controller
 from flexarm.control.estimators import (
-    ApproximateDifferentiator,
-    ElasticTorqueRateObserver,
     PositionFeedbackStateMixin,
     positive_vector,
 )
 from flexarm.control.flexibility_compensation import FlexibilityCompensation
 from flexarm.control.motor_reference import (
-    DesiredMotorTrajectory,
-    elastic_joint_parts,
     slow_manifold_torque,
 )
 from flexarm.control.saturation import SmoothSaturation
@@ -110,8 +106,8 @@ class BoundedAdaptiveOFT(PositionFeedbackStateMixin, Controller):
                  corrective=False, saturation="arctan", regressor="measured",
                  observer_scale=1.0, adapt=True, torque_reference="inverse_dynamics"):
         super().__init__(period_s)
-        self.rigid, self.K, self.J = elastic_joint_parts(nominal)
-        n = self.n = self.rigid.n
+        self._build_estimators(nominal, period_s, upsilon, y1, y2, observer_scale)
+        n = self.n
         self.kp = positive_vector("kp", kp, n)
         self.kd = positive_vector("kd", kd, n)
         self.kp_fast = positive_vector("kp_fast", kp_fast, n)
@@ -140,30 +136,16 @@ class BoundedAdaptiveOFT(PositionFeedbackStateMixin, Controller):
         self.p_hat0 = self.adaptation.check_inside("p_hat0", p_hat0)
         #: |p_hat_j| <= p_abs_max_j inside the box: the ||P^+|| of bounds (50), (59).
         self.p_abs_max = np.maximum(np.abs(self.adaptation.lower), np.abs(self.adaptation.upper))
-        self.filter = ApproximateDifferentiator(positive_vector("upsilon", upsilon, n), period_s)
-        omega = float(observer_scale)
-        if not (np.isfinite(omega) and omega > 0):
-            raise ParameterError(f"observer_scale: must be positive, got {observer_scale}")
-        self.observer = ElasticTorqueRateObserver(
-            self.K, np.asarray(y1, float) / omega, np.asarray(y2, float) / omega**2, period_s)
-        self.motor_reference = DesiredMotorTrajectory(self.rigid, self.K)
         self.mu_J = self.J / self.K  # mu J with mu = 1/k (K = k I in the study)
         self.reset()
 
     # -- Controller interface -------------------------------------------------
-    def reset(self, t0=0.0, y0=None, ref=None):
-        self.p_hat = self.p_hat0.copy()
-        self._started = False
-        self._log = {}
-
     def step(self, t, y, ref):
         qd, dqd, ddqd = ref.evaluate(t, 2)
         q = y["q"]
         theta = y["theta"]
         e = qd - q
-        if not self._started:
-            self.filter.reset(e)
-        xi = self.filter.update(e)
+        xi = self._filtered_rate(e)
         sat, p_hat = self.sat.with_slope, self.p_hat
         if self.regressor_mode == "measured":
             y_1 = self.rigid.regressor(q, dqd - xi, dqd, ddqd)
@@ -181,11 +163,8 @@ class BoundedAdaptiveOFT(PositionFeedbackStateMixin, Controller):
             z_d = slow_manifold_torque(self.rigid, q, dqd - xi, p_hat, self.J, u_s)
         # Fast law (77)/(79): eta = Z_d - Z from positions, eta' from the observer (75).
         e_m = qd + z_d / self.K - theta
-        if not self._started:
-            self.observer.reset(e, e_m)
-            self._started = True
         eta = z_d - self.K * (theta - q)
-        eta_dot = self.observer.update(e, e_m)
+        eta_dot = self._observed_rate(e, e_m)
         u_f = self.kp_fast * sat(eta, self._c_eta) + self.kd_fast * sat(eta_dot, self._c_eta_dot)
         if self.adapt:
             self.p_hat = self.adaptation.step(
@@ -195,9 +174,6 @@ class BoundedAdaptiveOFT(PositionFeedbackStateMixin, Controller):
         if self.corrective:
             self._log["ddh0_bound"] = np.abs(ddy_d) @ self.p_abs_max
         return u_s + u_f
-
-    def log(self):
-        return self._log
 
     def log_units(self):
         return {"p_hat": "SI", "xi": "rad/s", "eta": "N m", "eta_dot_hat": "N m/s",

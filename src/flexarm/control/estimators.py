@@ -243,14 +243,51 @@ class ElasticTorqueRateObserver:
 
 
 class PositionFeedbackStateMixin:
-    """Internal state of a controller built on the study's estimators, as one vector.
+    """The estimators a position-only controller of the study shares, and their state.
 
-    For controllers with ``filter`` (:class:`ApproximateDifferentiator`), ``observer``
-    (:class:`ElasticTorqueRateObserver`) and ``p_hat``; the vector is
+    :meth:`_build_estimators` sets ``rigid, K, J, n`` from the nominal model, the
+    differential ``filter`` (:class:`ApproximateDifferentiator`, (63)-(65)), the
+    ``observer`` (:class:`ElasticTorqueRateObserver`, (73)-(75)) with gains
+    ``y1/omega``, ``y2/omega^2`` (83) and the ``motor_reference`` (67)-(69); the
+    controller keeps ``p_hat``. The internal state as one vector is
     ``[r, e_prev, x1_hat, x2_hat, x1_prev, p_hat]`` (the previous inputs are states of the
-    first-order-hold discretization). Used to linearize a sampled closed loop and to
+    first-order-hold discretization), used to linearize a sampled closed loop and to
     restart a controller from a saved state.
     """
+
+    def _build_estimators(self, nominal, period_s, upsilon, y1, y2, observer_scale):
+        from flexarm.control.motor_reference import DesiredMotorTrajectory, elastic_joint_parts
+
+        self.rigid, self.K, self.J = elastic_joint_parts(nominal)
+        n = self.n = self.rigid.n
+        self.filter = ApproximateDifferentiator(positive_vector("upsilon", upsilon, n), period_s)
+        omega = float(observer_scale)
+        if not (np.isfinite(omega) and omega > 0):
+            raise ParameterError(f"observer_scale: must be positive, got {observer_scale}")
+        self.observer = ElasticTorqueRateObserver(
+            self.K, np.asarray(y1, float) / omega, np.asarray(y2, float) / omega**2, period_s)
+        self.motor_reference = DesiredMotorTrajectory(self.rigid, self.K)
+
+    def reset(self, t0=0.0, y0=None, ref=None):
+        self.p_hat = self.p_hat0.copy()
+        self._started = False
+        self._log = {}
+
+    def _filtered_rate(self, e):
+        """xi, the filtered link-error rate (63); the filter starts at the first error (O18)."""
+        if not self._started:
+            self.filter.reset(e)
+        return self.filter.update(e)
+
+    def _observed_rate(self, e, e_m):
+        """The observer's elastic-torque-rate estimate (75); it starts at the first errors."""
+        if not self._started:
+            self.observer.reset(e, e_m)
+            self._started = True
+        return self.observer.update(e, e_m)
+
+    def log(self):
+        return self._log
 
     def internal_state(self) -> np.ndarray:
         f, obs = self.filter, self.observer.observer

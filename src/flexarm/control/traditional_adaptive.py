@@ -21,15 +21,12 @@ import numpy as np
 
 from flexarm.control.base import Controller
 from flexarm.control.estimators import (
-    ApproximateDifferentiator,
-    ElasticTorqueRateObserver,
     PositionFeedbackStateMixin,
     positive_vector,
 )
 from flexarm.control.flexibility_compensation import FlexibilityCompensation
-from flexarm.control.motor_reference import DesiredMotorTrajectory, elastic_joint_parts
 from flexarm.control.saturation import SmoothSaturation
-from flexarm.errors import ParameterError, ShapeError
+from flexarm.errors import ShapeError
 from flexarm.registry import register_controller
 
 
@@ -70,8 +67,8 @@ class TraditionalAdaptiveOFT(PositionFeedbackStateMixin, Controller):
                  saturate_s=False, saturation="arctan", motor_inertia_feedforward=False,
                  observer_scale=1.0):
         super().__init__(period_s)
-        self.rigid, self.K, self.J = elastic_joint_parts(nominal)
-        n = self.n = self.rigid.n
+        self._build_estimators(nominal, period_s, upsilon, y1, y2, observer_scale)
+        n = self.n
         self.ks = positive_vector("ks", ks, n)
         self.lam = positive_vector("lam", lam, n)
         self.kd_fast = positive_vector("kd_fast", kd_fast, n)
@@ -84,28 +81,14 @@ class TraditionalAdaptiveOFT(PositionFeedbackStateMixin, Controller):
         self.sat = SmoothSaturation(saturation)
         self._unit = np.ones(n)
         self.j_ff = self.J if motor_inertia_feedforward else np.zeros(n)
-        omega = float(observer_scale)
-        if not (np.isfinite(omega) and omega > 0):
-            raise ParameterError(f"observer_scale: must be positive, got {observer_scale}")
-        self.filter = ApproximateDifferentiator(positive_vector("upsilon", upsilon, n), period_s)
-        self.observer = ElasticTorqueRateObserver(
-            self.K, np.asarray(y1, float) / omega, np.asarray(y2, float) / omega**2, period_s)
-        self.motor_reference = DesiredMotorTrajectory(self.rigid, self.K)
         self.reset()
-
-    def reset(self, t0=0.0, y0=None, ref=None):
-        self.p_hat = self.p_hat0.copy()
-        self._started = False
-        self._log = {}
 
     def step(self, t, y, ref):
         qd, dqd, ddqd = ref.evaluate(t, 2)
         q = y["q"]
         theta = y["theta"]
         e = qd - q
-        if not self._started:
-            self.filter.reset(e)
-        xi = self.filter.update(e)
+        xi = self._filtered_rate(e)
         s = xi + self.lam * e
         dq_r = dqd + self.lam * e
         ddq_r = ddqd + self.lam * xi
@@ -116,17 +99,11 @@ class TraditionalAdaptiveOFT(PositionFeedbackStateMixin, Controller):
         # Fast damping (92) on Z' = Z'_d - eta', eta' from the observer on [e, theta_d - theta].
         z_d, dz_d = self.motor_reference.elastic_torque_jet(t, ref, p_hat, order=1)
         e_m = qd + z_d / self.K - theta
-        if not self._started:
-            self.observer.reset(e, e_m)
-            self._started = True
-        dz_hat = dz_d - self.observer.update(e, e_m)
+        dz_hat = dz_d - self._observed_rate(e, e_m)
         u_f = -self.kd_fast * dz_hat
         self.p_hat = p_hat + self.period_s * self.inv_gamma * (y_r.T @ s)
         self._log = {"p_hat": p_hat, "xi": xi, "s": s, "dz_hat": dz_hat, "u_s": u_s, "u_f": u_f}
         return u_s + u_f
-
-    def log(self):
-        return self._log
 
     def log_units(self):
         return {"p_hat": "SI", "xi": "rad/s", "s": "rad/s", "dz_hat": "N m/s",
