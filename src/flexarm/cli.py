@@ -143,7 +143,7 @@ def _fmt(v):
     if isinstance(v, list):
         return ", ".join(_fmt(x) for x in v)
     if isinstance(v, float):
-        return f"{v:.4g}"
+        return f"{v:.4g}" if v == v else "-"  # NaN: never reached / not measured
     return str(v)
 
 
