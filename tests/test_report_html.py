@@ -1,6 +1,7 @@
 """The static HTML report, loaded in headless Chromium: its figures decode, its tables lay out."""
 
 import json
+import os
 import re
 import shutil
 import subprocess
@@ -59,8 +60,11 @@ def test_report_refuses_a_missing_folder(tmp_path):
     assert res.exit_code == 2 and "no such folder" in " ".join(res.output.split())  # Rich wraps lines
 
 
-@pytest.mark.skipif(CHROMIUM is None, reason="chromium not installed (scripts/install_chromium.sh)")
+# Outside CI a missing browser skips; in CI (scripts/test.sh installs it) it fails.
+@pytest.mark.skipif(CHROMIUM is None and not os.environ.get("CI"),
+                    reason="chromium not installed (scripts/install_chromium.sh)")
 def test_report_renders_in_headless_chromium(results, tmp_path):
+    assert CHROMIUM is not None, "CI: chromium missing; scripts/install_chromium.sh should install it"
     root, n_maps = results
     page = write_report(root, tmp_path / "page.html")
     shutil.rmtree(root / "sweeps")  # the page is self-contained: its figures do not need the files
