@@ -116,6 +116,21 @@ def orientation_acceleration(R_e, omega_e, phi_d, dphi_d, ddphi_d, a_zeta):
     return v_r, phi_de
 
 
+def orientation_command(n_orientation, R_e, omega_e, phi_d, dphi_d, ddphi_d, a_zeta):
+    """Commanded orientation acceleration, orientation error and the measured angles.
+
+    Three rotational rows: the Caccavale et al. law of :func:`orientation_acceleration`;
+    one (planar arm): the same law on the wrapped planar angle. Returns ``(v_r, phi_err, phi)``.
+    """
+    if n_orientation == 3:
+        v_r, phi_err = orientation_acceleration(R_e, omega_e, phi_d, dphi_d, ddphi_d, a_zeta)
+        return v_r, phi_err, euler_zyx.euler_angles(R_e)
+    phi = planar_angle(R_e)
+    phi_err = np.array([wrap_angle(phi_d[0] - phi)])
+    v_r = ddphi_d + a_zeta[1] * (dphi_d - omega_e) + a_zeta[0] * phi_err
+    return v_r, phi_err, np.array([phi])
+
+
 def planar_angle(R_e):
     """Rotation angle about the base z axis of a planar end effector, rad."""
     return float(np.arctan2(R_e[1, 0], R_e[0, 0]))
@@ -282,14 +297,8 @@ class SingularPerturbationPathFollowing(Controller):
             ddphi_d = sigma_r[2] * point.lam_dot**2 + sigma_r[1] * lam_ddot
             rows_r = layout.orientation_rows
             omega_e = J[rows_r] @ dq
-            if layout.n_orientation == 3:
-                v_r, phi_err = orientation_acceleration(R_e, omega_e, phi_d, dphi_d, ddphi_d, self.a_zeta)
-                log["phi"] = euler_zyx.euler_angles(R_e)
-            else:
-                phi = planar_angle(R_e)
-                phi_err = np.array([wrap_angle(phi_d[0] - phi)])
-                v_r = ddphi_d + self.a_zeta[1] * (dphi_d - omega_e) + self.a_zeta[0] * phi_err
-                log["phi"] = np.array([phi])
+            v_r, phi_err, log["phi"] = orientation_command(
+                layout.n_orientation, R_e, omega_e, phi_d, dphi_d, ddphi_d, self.a_zeta)
             J_task.append(J[rows_r])
             drift.append(a_rest[rows_r])
             v.append(v_r)

@@ -27,13 +27,10 @@ from flexarm.control.path_following import (
     CompositeElasticJointLaw,
     TaskLayout,
     gain_pair,
-    orientation_acceleration,
-    planar_angle,
-    wrap_angle,
+    orientation_command,
 )
 from flexarm.errors import ParameterError, ShapeError
 from flexarm.models.elastic_joint import ElasticJointRobot
-from flexarm.paths import euler_zyx
 from flexarm.paths.path_reference import PathReference
 from flexarm.registry import register_controller
 
@@ -113,14 +110,8 @@ class TaskSpaceComputedTorque(Controller):
             rows_r = layout.orientation_rows
             omega_e = J[rows_r] @ dq
             phi_d, dphi_d, ddphi_d = sig[0, m_t:], sig[1, m_t:], sig[2, m_t:]
-            if layout.n_orientation == 3:
-                v_r, phi_err = orientation_acceleration(R_e, omega_e, phi_d, dphi_d, ddphi_d, self.a_zeta)
-                log["phi"] = euler_zyx.euler_angles(R_e)
-            else:
-                phi = planar_angle(R_e)
-                phi_err = np.array([wrap_angle(phi_d[0] - phi)])
-                v_r = ddphi_d + self.a_zeta[1] * (dphi_d - omega_e) + self.a_zeta[0] * phi_err
-                log["phi"] = np.array([phi])
+            v_r, phi_err, log["phi"] = orientation_command(
+                layout.n_orientation, R_e, omega_e, phi_d, dphi_d, ddphi_d, self.a_zeta)
             a_cmd.append(v_r)
             # the path's orientation at the actual path progress, as the paper plots it
             log.update(phi_d=phi_d, phi_path=ref.path.evaluate(point.lam)[0, m_t:], phi_err=phi_err)
