@@ -19,7 +19,6 @@ from flexarm.reproduce.bischof2017 import (
     SCENARIOS,
     coupling_prediction,
     path_metrics,
-    run,
 )
 from flexarm.reproduce.study import StudyContext
 from flexarm.scenario import list_scenarios, run_scenario
@@ -32,7 +31,7 @@ def runs():
     out = {}
     for key, name in (("PFC", SCENARIOS["PFC"]), ("CTC", SCENARIOS["CTC"]),
                       ("PFC wrench", SCENARIOS["PFC"] + ":tangential_wrench")):
-        res, built = run(name, CUT)
+        res, built = run_scenario(name, CUT, with_built=True)
         out[key] = (res, built.reference, path_metrics(res, built.reference))
     return out
 

@@ -1,6 +1,7 @@
 """Vivas & Poignet (2005) reproduction: scenarios, sensors, claims on our runs, bad input."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,6 +15,8 @@ from flexarm.reproduce import vivas2005 as study
 from flexarm.reproduce.study import StudyContext
 from flexarm.scenario import list_scenarios
 
+FULL = StudyContext(Path("unused"))  # runs at full length, nothing written
+QUICK = StudyContext(Path("unused"), quick=True)
 EXACT_M0 = {"plant.params.mismatch": "M0", "sensors.encoder_counts_per_rev": {},
             "sensors.differentiate": {}}
 
@@ -39,7 +42,7 @@ def test_every_vivas2005_scenario_is_listed_with_its_controller_variants():
 
 
 def test_encoders_quantize_and_velocities_are_first_order_differences():
-    res, built = study.run_variant("vivas2005/circle_w4", "pid", quick=True)
+    res, built = study.run_variant(QUICK, "vivas2005/circle_w4", "pid", shorten=True)
     step = 2 * np.pi / 2**18
     q = res["y.q"]
     np.testing.assert_allclose(q / step, np.round(q / step), atol=1e-6)
@@ -50,15 +53,13 @@ def test_encoders_quantize_and_velocities_are_first_order_differences():
 @pytest.fixture(scope="module")
 def full_runs():
     """Identification and full-length runs of the four cases the paper ranks PFC first in."""
-    fits = study.identify()
-    overrides = study.pfc_model_overrides(fits)
+    fits = study.identify()  # the fits the PFC variant's build step uses (cached)
     means = {}
     for name in ("circle_w2", "circle_w4", "angle_v012", "angle_v024"):
         spec = study.TRACKING[name]
         means[name] = {}
         for variant in study.COMPARED:
-            res, built = study.run_variant(spec.scenario, variant,
-                                           overrides if variant == "pfc" else None)
+            res, built = study.run_variant(FULL, spec.scenario, variant)
             assert res.success
             means[name][variant] = float(np.mean(study.position_error(res, built.reference,
                                                                       built.reference.t_start)[1]))
@@ -86,7 +87,7 @@ def test_pfc_has_the_smallest_average_tracking_error(full_runs, name):
 def test_computed_torque_is_nearly_exact_on_the_nominal_plant():
     # spec section 11 test 6: M0 with exact sensors, circle 4 rad/s, after the start transient
     # (the slowest root of (42) is -14 rad/s, so 0.7 s after the start it is below 1e-4)
-    res, built = study.run_variant("vivas2005/circle_w4", "ctc", EXACT_M0)
+    res, built = study.run_variant(FULL, "vivas2005/circle_w4", "ctc", EXACT_M0)
     t, err = study.position_error(res, built.reference, built.reference.t_start)
     assert np.max(err[t > 1.2]) < 1e-6
     assert np.max(err) > 1e-4  # the start transient itself is not small
@@ -94,7 +95,7 @@ def test_computed_torque_is_nearly_exact_on_the_nominal_plant():
 
 def test_pid_integral_removes_a_load_it_can_hold():
     # M0, a 1 kg load (the linearized PID loop is stable up to about 3 kg): zero final error
-    res, built = study.run_variant("vivas2005/load_4kg", "pid", {
+    res, built = study.run_variant(FULL, "vivas2005/load_4kg", "pid", {
         **EXACT_M0, "simulation.duration_s": 3.0,
         "disturbances": [{"kind": "step", "amplitude": [1.0, 0, 0, 0, 0], "t_start": 0.6}]})
     q_d = built.plant.kinematics.igm(built.reference(0.0))
@@ -114,12 +115,12 @@ def test_unreachable_path_point_names_the_time_and_point():
     # the circle's start point (held from t = 0 to the path start) is 0.5 m off the centre
     with pytest.raises(WorkspaceError, match=r"path point at t = 0 s, X = \(0\.5, 0, -0\.525, 0\)"
                                              r" is outside the working volume: \|x - x_c\| = 0\.5 m"):
-        study.run_variant("vivas2005/circle_w1", "pid", {"reference.params.radius_m": 0.5})
+        study.run_variant(FULL, "vivas2005/circle_w1", "pid", {"reference.params.radius_m": 0.5})
     # a first leg run out of the cube at 0.1 m/s leaves it (y - y_c = 0.15 m) at t = 0.5 + 1.36 s
     far = [[0.05, 0.014, -0.525, 0.0], [0.05, 0.2, -0.525, 0.0], [0.0, 0.2, -0.525, 0.0]]
     with pytest.raises(WorkspaceError, match=r"path point at t = 1\.86\d* s, X = \(0\.05, 0\.150\d*, "
                                              r"-0\.525, 0\) is outside"):
-        study.run_variant("vivas2005/angle_v024", "pid", {"reference.params.vertices": far,
+        study.run_variant(FULL, "vivas2005/angle_v024", "pid", {"reference.params.vertices": far,
                                                          "reference.params.speed_m_s": 0.1})
     # a controller meeting such a point mid-run names it too
     kin = h4_nominal().kinematics

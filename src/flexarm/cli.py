@@ -182,6 +182,7 @@ def run_cmd(
     published = published_comparison(sc, result) if failure is None else []
     if as_json:
         _emit_json({"scenario": sc.name, "success": failure is None, "error": failure,
+                    "error_type": None if failure is None else "DivergenceError",
                     "metrics": metrics_rows(result.metrics) if failure is None else [],
                     "published": published, "files": written})
     else:

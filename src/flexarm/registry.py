@@ -1,19 +1,28 @@
-"""Name -> factory registries for robots, controllers, references and studies.
+"""Name -> factory registries for robots, controllers, references, build steps and studies.
 
-Modules register their factories at import time with the decorators below;
-:func:`load_all` imports every module of the packages that may register, so
-no central list needs editing when a study or controller is added.
+Modules register their factories at import time with the decorators below; a registry
+imports every module of its own packages on first lookup (robots: ``flexarm.models``,
+controllers: ``flexarm.control``, ...; studies alone import ``flexarm.reproduce``), so no
+central list needs editing when a study or controller is added.
+
+A name of the form ``"module.path:attribute"`` or ``"path/to/file.py:attribute"`` is a
+plugin: the module is imported (a file path relative to the current folder, or absolute)
+and the attribute is the factory, registered or not (see :func:`resolve_plugin`).
 """
 
 from __future__ import annotations
 
 import functools
+import hashlib
 import importlib
+import importlib.util
 import inspect
 import pkgutil
+import sys
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import pydantic
@@ -67,8 +76,9 @@ def _validated(factory):
 class Registry:
     """A named collection of factories of one kind."""
 
-    def __init__(self, kind: str):
+    def __init__(self, kind: str, packages: tuple[str, ...]):
         self.kind = kind
+        self.packages = packages
         self._entries: dict[str, Entry] = {}
 
     def register(self, name: str, description: str = "", **extra):
@@ -82,7 +92,9 @@ class Registry:
         return deco
 
     def get(self, name: str) -> Entry:
-        load_all()
+        if ":" in name:
+            return resolve_plugin(self, name)
+        load_all(self.packages)
         try:
             return self._entries[name]
         except KeyError:
@@ -91,42 +103,94 @@ class Registry:
             raise ScenarioError(f"unknown {self.kind} '{name}' (known: {known}){broken}") from None
 
     def names(self) -> list[str]:
-        load_all()
+        load_all(self.packages)
         return sorted(self._entries)
 
     def entries(self) -> list[Entry]:
-        load_all()
+        load_all(self.packages)
         return [self._entries[k] for k in sorted(self._entries)]
 
 
-ROBOTS = Registry("robot")
-CONTROLLERS = Registry("controller")
-REFERENCES = Registry("reference")
-STUDIES = Registry("study")
+ROBOTS = Registry("robot", ("flexarm.models",))
+CONTROLLERS = Registry("controller", ("flexarm.control",))
+REFERENCES = Registry("reference", ("flexarm.paths",))
+STEPS = Registry("build step", ("flexarm.steps",))
+STUDIES = Registry("study", ("flexarm.reproduce",))
 
 register_robot = ROBOTS.register
 register_controller = CONTROLLERS.register
 register_reference = REFERENCES.register
+register_step = STEPS.register
 register_study = STUDIES.register
 
-_PACKAGES = ("flexarm.models", "flexarm.control", "flexarm.paths", "flexarm.reproduce")
-_loaded = False
+_PACKAGES = ("flexarm.models", "flexarm.control", "flexarm.paths", "flexarm.steps", "flexarm.reproduce")
+_loaded: set[str] = set()
 #: Modules that failed to import in :func:`load_all`, with the error (tested to be empty).
 IMPORT_ERRORS: dict[str, str] = {}
 
 
-def load_all() -> None:
-    """Import every module of the registering packages (once).
+def _import_file(path: str):
+    """Import a Python file as a module named after its absolute path (once per process)."""
+    full = Path(path).expanduser().resolve()
+    if not full.is_file():
+        raise ModuleNotFoundError(f"no file {full}")
+    name = f"flexarm_plugin_{full.stem}_{hashlib.sha1(str(full).encode()).hexdigest()[:8]}"
+    if name not in sys.modules:
+        spec = importlib.util.spec_from_file_location(name, full)
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module
+        try:
+            spec.loader.exec_module(module)
+        except BaseException:
+            del sys.modules[name]
+            raise
+    return sys.modules[name]
+
+
+def resolve_plugin(registry: Registry, name: str) -> Entry:
+    """The factory named ``"module.path:attr"`` or ``"file.py:attr"`` as an :class:`Entry`.
+
+    A dotted module must be importable (installed, or its folder on ``sys.path`` /
+    ``PYTHONPATH``; Dask workers need the same); a ``.py`` path is imported from the file,
+    which also works on workers that can read it. The attribute may be decorated with a
+    ``register_*`` decorator or be a plain function or class.
+    """
+    module_name, _, attr = name.rpartition(":")
+    if not module_name or not attr:
+        raise ScenarioError(f"{registry.kind} '{name}': a plugin is named 'module:attribute'")
+    try:
+        if module_name.endswith(".py"):
+            module = _import_file(module_name)
+        else:
+            module = importlib.import_module(module_name)
+    except ImportError as exc:
+        raise ScenarioError(f"{registry.kind} '{name}': cannot import module '{module_name}' ({exc}); "
+                            "a dotted module must be importable (installed or on PYTHONPATH), "
+                            "a file is named by its path ending in .py") from None
+    factory = getattr(module, attr, None)
+    if not callable(factory):
+        raise ScenarioError(f"{registry.kind} '{name}': module '{module_name}' has no callable "
+                            f"'{attr}'")
+    for entry in registry._entries.values():
+        if entry.factory is factory:
+            return Entry(name, entry.description, factory, registry.kind, entry.extra)
+    doc = (factory.__doc__ or "").strip().split("\n")[0]
+    return Entry(name, doc, factory, registry.kind)
+
+
+def load_all(packages: tuple[str, ...] = _PACKAGES) -> None:
+    """Import every module of the given registering packages (once each).
 
     A module that fails to import does not take the others down: its error is kept in
     :data:`IMPORT_ERRORS`, warned about, and named when one of its entries is asked for.
     """
-    global _loaded
-    if _loaded:
-        return
-    _loaded = True
-    for pkg_name in _PACKAGES:
+    for pkg_name in packages:
+        if pkg_name in _loaded:
+            continue
+        _loaded.add(pkg_name)
         pkg = importlib.import_module(pkg_name)
+        if not hasattr(pkg, "__path__"):
+            continue
         for info in pkgutil.walk_packages(pkg.__path__, prefix=pkg_name + "."):
             try:
                 importlib.import_module(info.name)

@@ -29,11 +29,11 @@ from typing import Any, Literal
 
 import numpy as np
 import pydantic
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from flexarm import __version__
-from flexarm.errors import FlexarmError, ParameterError, ScenarioError
-from flexarm.registry import CONTROLLERS, REFERENCES, ROBOTS
+from flexarm.errors import DivergenceError, FlexarmError, ParameterError, ScenarioError
+from flexarm.registry import CONTROLLERS, REFERENCES, ROBOTS, STEPS
 from flexarm.sim import Disturbance, Profile, SensorSuite, TorqueLimits, simulate
 
 
@@ -123,10 +123,27 @@ class PublishedValue(_Strict):
     tolerance_ratio: float | None = Field(default=None, gt=1)
 
 
+class StepSpec(_Strict):
+    """A build step registered by name (``flexarm list steps``) with its parameters.
+
+    Steps are the study-specific wiring a run needs beyond plant, controller and reference
+    (attaching a path to a force, identifying a model for a controller, ...); they run in
+    the order given, each at its stage (before the objects are built, or after).
+    """
+
+    name: str
+    params: dict[str, Any] = Field(default_factory=dict)
+
+
 class Scenario(_Strict):
     name: str
     description: str = ""
     study: StudySpec | None = None
+    #: Build steps, in order; a bare string is a step without parameters.
+    steps: list[StepSpec] = Field(default_factory=list)
+    #: The error class a full run of this scenario is documented to end with (e.g. the
+    #: causal inversion's ``DivergenceError``); metadata for users and tests, never caught.
+    expected_error: str | None = None
     plant: PlantSpec
     controller: ControllerSpec
     reference: ReferenceSpec
@@ -136,6 +153,13 @@ class Scenario(_Strict):
     simulation: SimulationSpec
     metrics: MetricsSpec = MetricsSpec()
     published: list[PublishedValue] = Field(default_factory=list)
+
+    @field_validator("steps", mode="before")
+    @classmethod
+    def _bare_step_names(cls, value):
+        if isinstance(value, list):
+            return [{"name": v} if isinstance(v, str) else v for v in value]
+        return value
 
 
 # -- finding and loading ------------------------------------------------------------------
@@ -235,7 +259,35 @@ def load_scenario(name_or_path, overrides: dict[str, Any] | None = None) -> Scen
     data.setdefault("name", str(name_or_path))
     if variant is not None and ":" not in data["name"]:
         data["name"] = f"{data['name']}:{variant}"
-    return parse_scenario(apply_overrides(data, overrides), str(path))
+    return parse_scenario(_anchor_plugin_files(apply_overrides(data, overrides), path.parent),
+                          str(path))
+
+
+#: Where a scenario names a factory or step; a plugin there may be a file ``x.py:attr``.
+_NAMED = (("plant", "robot"), ("controller", "type"), ("controller", "nominal", "robot"),
+          ("reference", "type"))
+
+
+def _anchor_plugin_files(data: dict, folder: Path) -> dict:
+    """Plugin files named relative to the scenario file (``my_ctrl.py:factory``) made absolute,
+    so that the scenario runs the same from any folder and on sweep workers."""
+    def anchor(name):
+        if isinstance(name, str) and ":" in name:
+            module, _, attr = name.rpartition(":")
+            if module.endswith(".py") and not Path(module).is_absolute():
+                return f"{(folder / module).resolve()}:{attr}"
+        return name
+
+    for keys in _NAMED:
+        node = data
+        for key in keys[:-1]:
+            node = node.get(key) if isinstance(node, dict) else None
+        if isinstance(node, dict) and keys[-1] in node:
+            node[keys[-1]] = anchor(node[keys[-1]])
+    for step in data.get("steps", []) if isinstance(data.get("steps"), list) else []:
+        if isinstance(step, dict) and "name" in step:
+            step["name"] = anchor(step["name"])
+    return data
 
 
 # -- building ------------------------------------------------------------------------------
@@ -268,9 +320,30 @@ def build_plant(spec: PlantSpec | NominalSpec, where: str):
     return _construct(where, lambda: entry.build(f"{where}.params", **spec.params))
 
 
+def _steps(sc: Scenario, stage: str):
+    """The scenario's build steps of one stage, as (where, entry, params)."""
+    out = []
+    for i, step in enumerate(sc.steps):
+        where = f"steps[{i}]"
+        try:
+            entry = STEPS.get(step.name)
+        except ScenarioError as exc:
+            raise ScenarioError(f"{where}.name: {exc}") from None
+        if entry.extra.get("stage", "built") == stage:
+            out.append((where, entry, step.params))
+    return out
+
+
 def build(scenario: Scenario) -> Built:
-    """Construct plant, controller (with its nominal model), reference, sensors, actuators."""
+    """Construct plant, controller (with its nominal model), reference, sensors, actuators.
+
+    The scenario's build steps run here: ``stage="scenario"`` steps return a changed
+    scenario before anything is built (``Built.scenario`` is the changed one),
+    ``stage="built"`` steps receive and return the :class:`Built` at the end.
+    """
     sc = scenario
+    for where, entry, params in _steps(sc, "scenario"):
+        sc = entry.build(f"{where}.params", scenario=sc, **params)
     plant = build_plant(sc.plant, "plant")
     nominal_spec = sc.controller.nominal
     if nominal_spec is None:
@@ -305,36 +378,65 @@ def build(scenario: Scenario) -> Built:
     disturbance = _construct("disturbances", lambda: Disturbance(plant.n_disturbances, profiles))
     # Sensors against the plant and controller, before any run.
     _construct("sensors", lambda: sensors.check(plant.outputs(x0), controller.measurements))
-    return Built(sc, plant, controller, reference, x0, sensors, actuators, disturbance)
+    b = Built(sc, plant, controller, reference, x0, sensors, actuators, disturbance)
+    for where, entry, params in _steps(sc, "built"):
+        b = entry.build(f"{where}.params", built=b, **params)
+    return b
 
 
 def code_version() -> str:
-    """flexarm's version, with the git commit when run from a checkout."""
-    import subprocess
+    """The installed distribution's version (package metadata), with the VCS commit when the
+    installer recorded one (``pip install git+...``); ``__version__`` when not installed.
+
+    Never asks ``git`` in any folder: a wheel used inside someone's repository records its
+    own version, not their commit.
+    """
+    from importlib import metadata
 
     try:
-        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
-                                cwd=Path(__file__).parent, timeout=5).stdout.strip()
-    except (OSError, subprocess.SubprocessError):
+        dist = metadata.distribution("flexarm")
+    except metadata.PackageNotFoundError:
+        return __version__
+    version = dist.version
+    try:
+        direct_url = json.loads(dist.read_text("direct_url.json") or "{}")
+        commit = direct_url.get("vcs_info", {}).get("commit_id", "")
+    except (json.JSONDecodeError, AttributeError):
         commit = ""
-    return f"{__version__}+{commit}" if commit else __version__
+    return f"{version}+{commit[:12]}" if commit else version
 
 
-def run_scenario(scenario, overrides=None, progress=None):
-    """Load (if needed), build and simulate; returns the :class:`~flexarm.sim.Result`."""
+def run_scenario(scenario, overrides=None, progress=None, *, with_built: bool = False,
+                 keep_partial: bool = False):
+    """Load (if needed), build (with the scenario's steps) and simulate.
+
+    The one way anything in flexarm runs a scenario (CLI, studies, sweeps, bench, compare).
+    Returns the :class:`~flexarm.sim.Result`, or ``(result, built)`` with ``with_built``
+    (for analyses that need the plant or reference objects). A divergence raises
+    :class:`~flexarm.errors.DivergenceError`; with ``keep_partial`` its partial Result
+    (``success`` False, ``meta["diverged_at_s"]``) is returned instead.
+    """
     sc = load_scenario(scenario, overrides)
     b = build(sc)
+    sc = b.scenario
     meta = {"scenario": sc.name, "study": sc.study.id if sc.study else None,
             "flexarm_version": _CODE_VERSION, "seed": sc.simulation.seed,
             "scenario_json": json.dumps(sc.model_dump(), default=str)}
-    return simulate(
-        b.plant, b.controller, b.reference, sc.simulation.duration_s, b.x0,
-        sensors=b.sensors, actuators=b.actuators, disturbance=b.disturbance,
-        integrator=sc.simulation.integrator, substep_s=sc.simulation.substep_s,
-        delay_steps=sc.simulation.delay_steps, tracked_output=sc.metrics.output,
-        compiled=sc.simulation.compiled, compiled_loop=sc.simulation.compiled_loop,
-        progress=progress, meta=meta,
-        adjusting_band=sc.metrics.band)
+    try:
+        result = simulate(
+            b.plant, b.controller, b.reference, sc.simulation.duration_s, b.x0,
+            sensors=b.sensors, actuators=b.actuators, disturbance=b.disturbance,
+            integrator=sc.simulation.integrator, substep_s=sc.simulation.substep_s,
+            delay_steps=sc.simulation.delay_steps, tracked_output=sc.metrics.output,
+            compiled=sc.simulation.compiled, compiled_loop=sc.simulation.compiled_loop,
+            progress=progress, meta=meta,
+            adjusting_band=sc.metrics.band)
+    except DivergenceError as exc:
+        if not keep_partial or exc.partial is None:
+            raise
+        result = exc.partial
+        result.meta["diverged_at_s"] = exc.t
+    return (result, b) if with_built else result
 
 
 def published_comparison(scenario: Scenario, result) -> list[dict]:
@@ -356,5 +458,5 @@ def published_comparison(scenario: Scenario, result) -> list[dict]:
 
 _CODE_VERSION = code_version()
 
-__all__ = ["Built", "ParameterError", "Scenario", "build", "list_scenarios", "load_scenario",
+__all__ = ["Built", "ParameterError", "Scenario", "StepSpec", "build", "list_scenarios", "load_scenario",
            "parse_scenario", "published_comparison", "run_scenario"]

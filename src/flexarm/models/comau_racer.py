@@ -113,7 +113,7 @@ class PathFrameForceRobot(ElasticJointRobot):
         if self._coordinates is None:
             raise ParameterError(
                 "plant.params.force_frame='path': the force is given in the path frame but no path "
-                "is attached (the bischof2017 reproduction attaches the reference path)"
+                "is attached (name the build step: steps = [\"attach_path_to_force\"])"
             )
         q = x[: self.n]
         p = self.rigid.forward_kinematics(q)[0]

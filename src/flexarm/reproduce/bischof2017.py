@@ -16,21 +16,17 @@ are checked as ratios between our runs (see ``docs/studies/bischof2017.md``).
 
 from __future__ import annotations
 
-import json
-
 import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from flexarm import __version__  # noqa: E402
 from flexarm.errors import DivergenceError, WorkspaceError  # noqa: E402
 from flexarm.paths import euler_zyx  # noqa: E402
 from flexarm.registry import register_study  # noqa: E402
 from flexarm.reproduce.study import Record, StudyContext, StudyReport  # noqa: E402
-from flexarm.scenario import build, load_scenario  # noqa: E402
-from flexarm.sim import simulate  # noqa: E402
+from flexarm.scenario import load_scenario  # noqa: E402
 
 STUDY = "bischof2017"
 SCENARIOS = {"PFC": "bischof2017/path_following", "CTC": "bischof2017/trajectory_tracking"}
@@ -46,25 +42,6 @@ PLANAR = {"full-state": "bischof2017/planar3r_full_state",
 PLANAR_SCALES = (1.0, 0.3, 0.1, 0.03)
 #: Claim 2 is read as "at least CLAIM_RATIO times larger transversal error during the force".
 CLAIM_RATIO = 5.0
-
-
-def run(name: str, overrides: dict | None = None, progress=None):
-    """Build and simulate one scenario, attaching the reference path to the plant's force.
-
-    Returns ``(result, built)``.
-    """
-    sc = load_scenario(name, overrides)
-    b = build(sc)
-    if hasattr(b.plant, "attach_path"):
-        b.plant.attach_path(b.reference.coordinates)
-    meta = {"scenario": sc.name, "study": STUDY, "flexarm_version": __version__,
-            "seed": sc.simulation.seed, "scenario_json": json.dumps(sc.model_dump(), default=str)}
-    result = simulate(b.plant, b.controller, b.reference, sc.simulation.duration_s, b.x0,
-                      sensors=b.sensors, actuators=b.actuators, disturbance=b.disturbance,
-                      integrator=sc.simulation.integrator, substep_s=sc.simulation.substep_s,
-                      delay_steps=sc.simulation.delay_steps, compiled=sc.simulation.compiled,
-                      progress=progress, meta=meta)
-    return result, b
 
 
 def orientation_error_to_path(result, path) -> np.ndarray:
@@ -228,7 +205,7 @@ def planar_metrics(res, settled_s=SETTLED_S) -> dict:
             "us_per_step": float(res.metrics["controller_us_per_step"])}
 
 
-def run_planar_comparison(scales=PLANAR_SCALES, duration_s=None, progress=None):
+def run_planar_comparison(ctx: StudyContext, scales=PLANAR_SCALES, duration_s=None, progress=None):
     """E5: both planar controllers for each stiffness scale; returns {(controller, scale): Result}.
 
     A run whose output leaves the path's feasible neighbourhood or diverges is kept as the
@@ -244,7 +221,7 @@ def run_planar_comparison(scales=PLANAR_SCALES, duration_s=None, progress=None):
             if duration_s is not None:
                 over["simulation.duration_s"] = duration_s
             try:
-                runs[ctrl, scale], _ = run(name, over)
+                runs[ctrl, scale], _ = ctx.run(name, over)
             except (WorkspaceError, DivergenceError) as exc:
                 runs[ctrl, scale] = exc
             if progress is not None:
@@ -352,7 +329,7 @@ def reproduce(ctx: StudyContext) -> StudyReport:
         for label, variant in configs.items():
             metrics = {}
             for ctrl, name in SCENARIOS.items():
-                res, built = run(name + variant, over)
+                res, built = ctx.run(name + variant, over)
                 reference = built.reference
                 results[label, ctrl] = res
                 metrics[ctrl] = m = path_metrics(res, reference)
@@ -391,7 +368,7 @@ def reproduce(ctx: StudyContext) -> StudyReport:
                 if scale != 1.0:
                     over = {"plant.params.stiffness_scale": scale,
                             "controller.gains.eps_db": (eps_db / np.sqrt(scale)).tolist()}
-                    runs[scale], _ = run(SCENARIOS["PFC"], over)
+                    runs[scale], _ = ctx.run(SCENARIOS["PFC"], over)
                     task.advance()
         for scale, res in sorted(runs.items()):
             m = path_metrics(res, reference)
@@ -405,7 +382,7 @@ def reproduce(ctx: StudyContext) -> StudyReport:
                                                out / "bischof2017_e4_stiffness.png"))
     planar_scales = PLANAR_SCALES[:1] if ctx.quick else PLANAR_SCALES
     with ctx.task("bischof2017 E5 (planar 3R: full-state vs SP)", 2 * len(planar_scales)) as task:
-        planar = run_planar_comparison(planar_scales, 0.05 if ctx.quick else None, task.advance)
+        planar = run_planar_comparison(ctx, planar_scales, 0.05 if ctx.quick else None, task.advance)
     for (ctrl, scale), res in planar.items():
         m = planar_metrics(res, 0.0 if ctx.quick else SETTLED_S)
         exp = f"E5 planar 3R K_c x {scale:g}"

@@ -29,13 +29,11 @@ import numpy as np  # noqa: E402
 from flexarm.control.causal_tip_inversion import CausalTipInversion  # noqa: E402
 from flexarm.control.iterative_learning import IterativeLearningTipController  # noqa: E402
 from flexarm.control.stable_inversion import BoundedInverse, zero_dynamics  # noqa: E402
-from flexarm.errors import DivergenceError  # noqa: E402
 from flexarm.models.flexible_forearm import FlexibleForearm, LinearFlexarm  # noqa: E402
 from flexarm.paths.references import PolynomialRestToRest  # noqa: E402
 from flexarm.registry import register_study  # noqa: E402
 from flexarm.reproduce.study import Record, StudyContext, StudyReport  # noqa: E402
 from flexarm.scenario import build, load_scenario  # noqa: E402
-from flexarm.sim import simulate  # noqa: E402
 
 STUDY = "deluca1998-flexible"
 TITLE = "Tip trajectory tracking of a two-link arm with a flexible forearm (De Luca 1998, Sect. 3)"
@@ -50,28 +48,13 @@ RESIDUAL = "residual tip deflection, last 0.5 s"
 BAND_EXACT, BAND_MISMATCH = 1e-2, 0.2
 
 
-def run(name: str, overrides: dict | None = None):
-    """Build and simulate a scenario; a divergence returns its partial Result and the time.
+def run(ctx: StudyContext, name: str, overrides: dict | None = None):
+    """One scenario through ``ctx.run``; a divergence keeps its partial Result.
 
     Returns ``(result, built, diverged_at_s)``; ``diverged_at_s`` is None for a completed run.
     """
-    sc = load_scenario(name, overrides)
-    b = build(sc)
-    try:
-        res = simulate(
-            b.plant,
-            b.controller,
-            b.reference,
-            sc.simulation.duration_s,
-            b.x0,
-            sensors=b.sensors,
-            actuators=b.actuators,
-            tracked_output=sc.metrics.output,
-            meta={"scenario": sc.name, "study": STUDY},
-        )
-        return res, b, None
-    except DivergenceError as exc:
-        return exc.partial, b, exc.t
+    res, b = ctx.run(name, overrides, keep_partial=True)
+    return res, b, res.meta.get("diverged_at_s")
 
 
 def tip_signals(res, built) -> dict:
@@ -400,7 +383,7 @@ def reproduce(ctx: StudyContext) -> StudyReport:
     sigs, stats = {}, {}
     with ctx.task("deluca1998-flexible E1 (rest-to-rest, 3.5 s each)", len(runs)) as task:
         for name, scen in runs:
-            res, b, t_div = run(scen)
+            res, b, t_div = run(ctx, scen)
             sig = tip_signals(res, b)
             stats[name] = _summary(report, "E1 rest-to-rest", name, sig, t_div)
             if name != "feedforward only":
@@ -434,10 +417,10 @@ def reproduce(ctx: StudyContext) -> StudyReport:
         figure_explosion(tc, dc, lin["traj"], sigma, out / "deluca1998_flexible_explosion.png")
     )
     if not ctx.quick:
-        _residual_frequency(report)
+        _residual_frequency(ctx, report)
         _learning(ctx, report)
         _model_errors(ctx, report)
-        _no_preactuation(report)
+        _no_preactuation(ctx, report)
         _periodic(ctx, report, out)
     report.notes.append(
         "No numbers of the chapter's FLEXARM experiments could be retrieved: 'paper' is empty for "
@@ -456,7 +439,7 @@ def _model_errors(ctx, report):
                 ("regulator", f"{REST}:{variant}"),
                 ("joint PD", f"{REST}:{variant}_joint_pd"),
             ):
-                res, b, t_div = run(scen)
+                res, b, t_div = run(ctx, scen)
                 sig = tip_signals(res, b)
                 rms[ctrl] = _summary(report, exp, ctrl, sig, t_div)
                 if ctrl == "regulator":
@@ -491,8 +474,8 @@ def _model_errors(ctx, report):
                 )
 
 
-def _no_preactuation(report):
-    res, b, _ = run(f"{REST}:no_preactuation")
+def _no_preactuation(ctx, report):
+    res, b, _ = run(ctx, f"{REST}:no_preactuation")
     sig = tip_signals(res, b)
     stats = _summary(report, "E3 no pre-actuation", "regulator", sig, settled=False)
     tail = sig["t"] > sig["t"][-1] - 0.3
@@ -511,7 +494,7 @@ def _periodic(ctx, report, out):
     sigs, stats = {}, {}
     with ctx.task("deluca1998-flexible E4 (periodic, 14 s each)", 2) as task:
         for name, scen in (("regulator (harmonic)", PERIODIC), ("joint PD", f"{PERIODIC}:joint_pd")):
-            res, b, t_div = run(scen)
+            res, b, t_div = run(ctx, scen)
             sigs[name] = tip_signals(res, b)
             stats[name] = _summary(
                 report, "E4 periodic go-and-return", name, sigs[name], t_div, settled=False
@@ -604,14 +587,14 @@ def _learning(ctx, report):
             task.advance()
 
 
-def _residual_frequency(report):
+def _residual_frequency(ctx, report):
     """Spec claim 2 (Sect. 3.3): joint-level tracking rings at the first mode (~4.7 Hz) after the motion.
 
     The joint-PD run is extended to 6 s so that the 3.5 s after the motion resolve ~0.05 Hz
     (Hann window, 8x zero padding); the prediction is the slowest pair of the linearised joint-PD
     loop at the final configuration.
     """
-    res, b, _ = run(f"{REST}:joint_pd", {"simulation.duration_s": 6.0})
+    res, b, _ = run(ctx, f"{REST}:joint_pd", {"simulation.duration_s": 6.0})
     after = res.t > MOTION_START_S + MOTION_S
     e = res["e"][after, 1]
     x = (e - e.mean()) * np.hanning(e.size)

@@ -53,6 +53,22 @@ class StudyContext:
     out_dir: Path
     quick: bool = False
     progress: object = None
+    #: Every run made through :meth:`run`: ``{"scenario", "overrides", "metrics"}``, in order.
+    runs: list[dict] = field(default_factory=list)
+
+    def run(self, scenario: str, overrides: dict | None = None, *, keep_partial: bool = False):
+        """Run a scenario through :func:`~flexarm.scenario.run_scenario`; ``(result, built)``.
+
+        The one way a study runs a scenario: ``flexarm run SCENARIO --set K=V`` with the
+        logged overrides gives the same metrics. ``keep_partial`` returns a diverged run's
+        partial Result (``success`` False) instead of raising.
+        """
+        from flexarm.scenario import run_scenario
+
+        result, built = run_scenario(scenario, overrides, with_built=True, keep_partial=keep_partial)
+        self.runs.append({"scenario": str(scenario), "overrides": dict(overrides or {}),
+                          "metrics": result.metrics})
+        return result, built
 
     def task(self, description: str, total: int):
         if self.progress is None:

@@ -17,13 +17,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from flexarm import __version__  # noqa: E402
 from flexarm.control.stabilizer import ElasticLinearization, linearized_closed_loop  # noqa: E402
 from flexarm.models.flexible_link_library import thesis_two_link_flexible  # noqa: E402
 from flexarm.registry import register_study  # noqa: E402
 from flexarm.reproduce.study import Record, StudyContext, StudyReport  # noqa: E402
-from flexarm.scenario import build, load_scenario  # noqa: E402
-from flexarm.sim import simulate  # noqa: E402
 
 STUDY = "thesis-vsc-ubc"
 TITLE = ("Two-link lightweight elastic arm: VSC and UBC with switched pole-placement "
@@ -63,6 +60,8 @@ ALTERNATIVE_CASES = (
 )
 DSP_CASES = (("thesis/dsp", "sgn"), ("thesis/dsp:saturation", "sat"),
              ("thesis/dsp:as_printed", "sgn, generator as printed"))
+#: Quick runs (smoke tests): this much simulated time.
+QUICK = {"simulation.duration_s": 0.1}
 #: Thesis poles (3.29)-(3.30) and (4.20)-(4.22), rad/s: rigid (one per distinct value) and
 #: the imaginary parts of the elastic poles.
 THESIS_POLES = {
@@ -142,21 +141,6 @@ def switching_time(result) -> float | None:
         return None
     closed = np.asarray(result["ctrl.stabilizer_closed"]).ravel() > 0.5
     return float(result.t[np.argmax(closed)]) if np.any(closed) else None
-
-
-def run(name: str, quick: bool = False):
-    """Build and simulate one thesis scenario; returns ``(scenario, built, result)``."""
-    overrides = {"simulation.duration_s": 0.1} if quick else None
-    sc = load_scenario(name, overrides)
-    b = build(sc)
-    meta = {"scenario": sc.name, "study": STUDY, "flexarm_version": __version__,
-            "seed": sc.simulation.seed, "scenario_json": json.dumps(sc.model_dump(), default=str)}
-    result = simulate(b.plant, b.controller, b.reference, sc.simulation.duration_s, b.x0,
-                      sensors=b.sensors, actuators=b.actuators, disturbance=b.disturbance,
-                      integrator=sc.simulation.integrator, substep_s=sc.simulation.substep_s,
-                      delay_steps=sc.simulation.delay_steps, tracked_output=sc.metrics.output,
-                      compiled=sc.simulation.compiled, meta=meta)
-    return sc, b, result
 
 
 # --------------------------------------------------------------------------- figures
@@ -313,7 +297,8 @@ def reproduce(ctx: StudyContext) -> StudyReport:
     cases = TWO_LINK_CASES + ALTERNATIVE_CASES
     with ctx.task("thesis two-link cases (VSC, UBC)", len(cases)) as task:
         for name, tag, label in cases:
-            sc, b, result = run(name, ctx.quick)
+            result, b = ctx.run(name, QUICK if ctx.quick else None)
+            sc = b.scenario
             ctrl = sc.controller.type
             t_sw = switching_time(result)
             metrics = thesis_maxima(result)
@@ -348,7 +333,8 @@ def reproduce(ctx: StudyContext) -> StudyReport:
     dsp_runs = []
     with ctx.task("thesis chapter-5 DSP runs", len(DSP_CASES)) as task:
         for name, label in DSP_CASES:
-            sc, b, result = run(name, ctx.quick)
+            result, b = ctx.run(name, QUICK if ctx.quick else None)
+            sc = b.scenario
             for metric, value in dsp_metrics(result).items():
                 unit = {"max_abs_e_deg": "deg", "terminal_abs_e_deg": "deg",
                         "terminal_rms_u": "N m", "terminal_rms_du": "N m",

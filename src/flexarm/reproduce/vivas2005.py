@@ -26,12 +26,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from flexarm.control.predictive_functional import identify_second_order  # noqa: E402
-from flexarm.errors import DivergenceError  # noqa: E402
 from flexarm.registry import register_study  # noqa: E402
 from flexarm.reproduce.study import Record, StudyContext, StudyReport  # noqa: E402
-from flexarm.scenario import build, load_scenario, run_scenario  # noqa: E402
-from flexarm.sim import simulate  # noqa: E402
+from flexarm.scenario import load_scenario  # noqa: E402
+from flexarm.steps import identified_models  # noqa: E402
 
 STUDY = "vivas2005"
 TITLE = "Predictive functional control of the H4 parallel robot (Vivas & Poignet 2005)"
@@ -45,31 +43,29 @@ COLORS = {"pid": "tab:blue", "ctc": "tab:orange", "pfc": "tab:green", "pfc_paper
 
 @dataclass(frozen=True)
 class Tracking:
-    """One row of Table 2."""
+    """One row of Table 2; the paper's numbers are each variant's ``[[published]]`` value."""
 
     scenario: str
     label: str
     figure: str
-    paper: dict  # controller variant -> average tracking error, m
+
+    @property
+    def paper(self) -> dict:
+        """Controller variant -> the paper's average tracking error (m), from the scenario file."""
+        return {v: published_value(f"{self.scenario}:{v}", "mean_position_error_m") for v in COMPARED}
 
 
 TRACKING = {
-    "circle_w1": Tracking("vivas2005/circle_w1", "circle 1 rad/s", "Fig. 9",
-                          {"pid": 7.6116e-5, "ctc": 1.1498e-4, "pfc": 8.2559e-5}),
-    "circle_w2": Tracking("vivas2005/circle_w2", "circle 2 rad/s", "Fig. 10",
-                          {"pid": 1.4882e-4, "ctc": 1.6047e-4, "pfc": 8.0214e-5}),
-    "circle_w4": Tracking("vivas2005/circle_w4", "circle 4 rad/s", "Fig. 11",
-                          {"pid": 2.7094e-4, "ctc": 2.8236e-4, "pfc": 1.7974e-4}),
-    "angle_v012": Tracking("vivas2005/angle_v012", "angle 0.012 m/s", "Fig. 12",
-                           {"pid": 1.0743e-4, "ctc": 9.2060e-5, "pfc": 5.0723e-5}),
-    "angle_v024": Tracking("vivas2005/angle_v024", "angle 0.024 m/s", "Fig. 13",
-                           {"pid": 8.2959e-5, "ctc": 8.9723e-5, "pfc": 5.8633e-5}),
+    "circle_w1": Tracking("vivas2005/circle_w1", "circle 1 rad/s", "Fig. 9"),
+    "circle_w2": Tracking("vivas2005/circle_w2", "circle 2 rad/s", "Fig. 10"),
+    "circle_w4": Tracking("vivas2005/circle_w4", "circle 4 rad/s", "Fig. 11"),
+    "angle_v012": Tracking("vivas2005/angle_v012", "angle 0.012 m/s", "Fig. 12"),
+    "angle_v024": Tracking("vivas2005/angle_v024", "angle 0.024 m/s", "Fig. 13"),
 }
-
-#: The paper's re-identified compensated process (43): G(s) = 2.7 / (s^2 - 52.6 s + 54.7).
-PAPER_G = {"num": [2.7], "den": [1.0, -52.6, 54.7]}
+IDENTIFICATION = "vivas2005/identification"
 CORNER_WINDOW_S = 0.25  # Figs. 12b/13b show 500 ms around the corner
 QUICK_TRACK_S = 0.3  # quick runs: this long after the path start
+QUICK_IDENTIFICATION_S = 1.0  # quick runs: excitation of the identification
 LOAD_WINDOW_S = 1.0
 
 
@@ -78,49 +74,33 @@ LOAD_WINDOW_S = 1.0
 # ---------------------------------------------------------------------------
 
 
+def published_value(scenario: str, metric: str) -> float:
+    """The paper's number for ``metric`` in the scenario's ``[[published]]`` table."""
+    return next(p.value for p in load_scenario(scenario).published if p.metric == metric)
+
+
 def identify(quick: bool = False):
-    """Re-identify the compensated process on each joint; returns 4 SecondOrderFit."""
-    fits = []
-    for joint in range(4):
-        overrides = {"controller.gains.joint": joint}
-        if quick:
-            overrides.update({"simulation.duration_s": 1.0, "controller.gains.duration_s": 1.0})
-        result = run_scenario("vivas2005/identification", overrides)
-        q = result["y.q"][:, joint] - result["y.q"][0, joint]
-        fits.append(identify_second_order(result["ctrl.w"][:, joint], q, result.meta["period_s"]))
-    return fits
+    """The per-joint fits the PFC's build step uses (one identification run per joint)."""
+    return identified_models(IDENTIFICATION, 4, QUICK_IDENTIFICATION_S if quick else None)
 
 
-def pfc_model_overrides(fits) -> dict:
-    """Scenario overrides that give the PFC the identified per-joint G(s)."""
-    return {"controller.gains.plant_num": [[float(v) for v in f.num] for f in fits],
-            "controller.gains.plant_den": [[float(v) for v in f.den] for f in fits]}
+def run_variant(ctx: StudyContext, scenario: str, variant: str, overrides: dict | None = None,
+                shorten: bool = False):
+    """``scenario:variant`` through ``ctx.run``; a diverged run returns its partial Result.
 
-
-def run_variant(scenario: str, variant: str, overrides: dict | None = None, quick: bool = False):
-    """Build and run ``scenario:variant`` after checking the whole path is reachable.
-
-    Returns (result, built).
+    Quick contexts shorten the identification of the PFC's model and, with ``shorten``,
+    the run to QUICK_TRACK_S after the path start. Returns (result, built).
     """
-    sc = load_scenario(f"{scenario}:{variant}", overrides)
-    built = build(sc)
-    ref = built.reference
-    duration = sc.simulation.duration_s
-    if quick:
-        duration = min(duration, getattr(ref, "t_start", 0.5) + QUICK_TRACK_S)
-    period = sc.controller.period_s
-    built.plant.kinematics.check_path(ref, np.arange(0.0, duration + 0.5 * period, period))
-    try:
-        result = simulate(built.plant, built.controller, ref, duration, built.x0,
-                          sensors=built.sensors, actuators=built.actuators,
-                          disturbance=built.disturbance, substep_s=sc.simulation.substep_s,
-                          tracked_output=sc.metrics.output,
-                          meta={"scenario": sc.name, "study": STUDY})
-    except DivergenceError as exc:
-        if exc.partial is None:
-            raise
-        result = exc.partial  # success = False; the caller reports the divergence
-    return result, built
+    name = f"{scenario}:{variant}"
+    over = dict(overrides or {})
+    if ctx.quick:
+        sc = load_scenario(name, over)
+        over["steps"] = [{"name": st.name, "params": {**st.params, "duration_s": QUICK_IDENTIFICATION_S}}
+                         if st.name == "identified_pfc_model" else st.model_dump() for st in sc.steps]
+        if shorten:
+            t_start = sc.reference.params.get("t_start_s", 0.5)
+            over["simulation.duration_s"] = min(sc.simulation.duration_s, t_start + QUICK_TRACK_S)
+    return ctx.run(name, over, keep_partial=True)
 
 
 def position_error(result, reference, t_start: float):
@@ -265,21 +245,20 @@ def _diverged(report, experiment, controller, result):
                         f"({result.message})")
 
 
-def _tracking(ctx, report, pfc_overrides):
+def _tracking(ctx, report):
     """Table 2 runs; returns {experiment: {variant: mean error}}."""
     means = {}
     with ctx.task("vivas2005 tracking (Table 2)", len(TRACKING) * len(CONTROLLERS)) as task:
         for name, spec in TRACKING.items():
             runs = {}
             for variant in CONTROLLERS:
-                overrides = pfc_overrides if variant == "pfc" else None
-                runs[variant] = run_variant(spec.scenario, variant, overrides, ctx.quick)
+                runs[variant] = run_variant(ctx, spec.scenario, variant, shorten=True)
                 task.advance()
             means[name] = {}
             for variant, (res, built) in runs.items():
                 ref = built.reference
                 t0 = ref.t_start
-                paper = spec.paper["pfc" if variant == "pfc_paper" else variant]
+                paper = published_value(f"{spec.scenario}:{variant}", "mean_position_error_m")
                 label = CONTROLLERS[variant]
                 if not res.success:
                     _diverged(report, name, label, res)
@@ -307,13 +286,12 @@ def _tracking(ctx, report, pfc_overrides):
     return means
 
 
-def _load_test(ctx, report, pfc_overrides):
+def _load_test(ctx, report):
     """Figs. 14-19; returns {variant: (peak, settling time)}."""
     runs = {}
     with ctx.task("vivas2005 load test (Figs. 14-19)", len(CONTROLLERS)) as task:
         for variant in CONTROLLERS:
-            overrides = pfc_overrides if variant == "pfc" else None
-            runs[variant] = run_variant("vivas2005/load_4kg", variant, overrides)
+            runs[variant] = run_variant(ctx, "vivas2005/load_4kg", variant)
             task.advance()
     res0, built0 = runs["pid"]
     t_step = built0.disturbance.profiles[0].t_start
@@ -379,12 +357,11 @@ def pid_linearized_growth_rate(plant, payload_kg: float, kp: float, ki: float, k
 ROBUSTNESS = {"plant.params.mismatch": "M2", "simulation.delay_steps": 1}
 
 
-def _robustness(ctx, report, pfc_overrides):
+def _robustness(ctx, report):
     """Circle at 4 rad/s and the load step on M2 with a one-sample delay (no paper values)."""
     with ctx.task("vivas2005 robustness (M2, 1-sample delay)", 2 * len(CONTROLLERS)) as task:
         for variant, label in CONTROLLERS.items():
-            overrides = {**ROBUSTNESS, **(pfc_overrides if variant == "pfc" else {})}
-            res, built = run_variant("vivas2005/circle_w4", variant, overrides)
+            res, built = run_variant(ctx, "vivas2005/circle_w4", variant, ROBUSTNESS)
             if res.success:
                 err = position_error(res, built.reference, built.reference.t_start)[1]
                 _record(report, "robustness_M2_delay", label,
@@ -392,7 +369,7 @@ def _robustness(ctx, report, pfc_overrides):
             else:
                 _diverged(report, "robustness_M2_delay circle 4 rad/s", label, res)
             task.advance()
-            res, built = run_variant("vivas2005/load_4kg", variant, overrides)
+            res, built = run_variant(ctx, "vivas2005/load_4kg", variant, ROBUSTNESS)
             if res.success:
                 q_d = built.plant.kinematics.igm(built.reference(0.0))
                 t_step = built.disturbance.profiles[0].t_start
@@ -410,25 +387,23 @@ def reproduce(ctx: StudyContext) -> StudyReport:
     with ctx.task("vivas2005 re-identification (43)", 1) as task:
         fits = identify(ctx.quick)
         task.advance()
+    paper = {p.metric: p for p in load_scenario(IDENTIFICATION).published}
     for j, fit in enumerate(fits):
         ctrl = f"joint {j + 1}"
-        den = fit.den
-        _record(report, "identification", ctrl, "G(s) numerator gain b0", "rad/s^2 per unit w",
-                PAPER_G["num"][0], fit.num[-1])
-        _record(report, "identification", ctrl, "G(s) denominator a1 (s coefficient)", "1/s",
-                PAPER_G["den"][1], den[1])
-        _record(report, "identification", ctrl, "G(s) denominator a0", "1/s^2",
-                PAPER_G["den"][2], den[2])
-        report.notes.append(f"identified G(s), joint {j + 1}: {fit.describe()}  "
-                            f"(paper (43): 2.7 / (s^2 - 52.6 s + 54.7))")
-    pfc_overrides = pfc_model_overrides(fits)
-    means = _tracking(ctx, report, pfc_overrides)
-    load = _load_test(ctx, report, pfc_overrides)
+        for key, label, ours in (("G_num_b0", "G(s) numerator gain b0", fit.num[-1]),
+                                 ("G_den_a1", "G(s) denominator a1 (s coefficient)", fit.den[1]),
+                                 ("G_den_a0", "G(s) denominator a0", fit.den[2])):
+            _record(report, "identification", ctrl, label, paper[key].unit, paper[key].value, ours)
+        report.notes.append(f"identified G(s), joint {j + 1}: {fit.describe()}  (paper (43): "
+                            f"{paper['G_num_b0'].value:g} / (s^2 {paper['G_den_a1'].value:+g} s "
+                            f"{paper['G_den_a0'].value:+g}))")
+    means = _tracking(ctx, report)
+    load = _load_test(ctx, report)
     if ctx.quick:
         report.notes.append("quick run: tracking runs shortened to 0.3 s after the path start; "
                             "no robustness runs; claims are not evaluated")
         return report
-    _robustness(ctx, report, pfc_overrides)
+    _robustness(ctx, report)
     _claims(report, fits, means, load)
     return report
 
@@ -452,9 +427,11 @@ def _claims(report, fits, means, load):
             + f"); Table 2: best {CONTROLLERS[paper_best]}")
     circles = ("circle_w1", "circle_w2", "circle_w4")
     adv = [means[c]["pfc"] / min(means[c]["pid"], means[c]["ctc"]) for c in circles]
+    paper_adv = [TRACKING[c].paper["pfc"] / min(TRACKING[c].paper["pid"], TRACKING[c].paper["ctc"])
+                 for c in circles]
     report.claim("PFC's advantage grows with speed (circle 1 -> 4 rad/s)", adv[2] < adv[0],
                  "PFC / best other: " + ", ".join(f"{a:.2f}" for a in adv)
-                 + " (Table 2: 1.08, 0.54, 0.66)")
+                 + " (Table 2: " + ", ".join(f"{a:.2f}" for a in paper_adv) + ")")
     ctc_worse = sum(means[n]["ctc"] > means[n]["pid"] for n in TRACKING)
     report.claim("CTC is worse than PID in 4 of 5 cases (Table 2)", ctc_worse == 4,
                  f"ours: CTC worse than PID in {ctc_worse} of 5")
