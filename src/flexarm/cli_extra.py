@@ -178,6 +178,8 @@ def compare_cmd(
     robust_rms: float | None = typer.Option(None, "--robust-rms", min=0.0, help="RMS error under "
                                                "which a sweep run counts as robust, rad (default 0.1)."),
     quick: bool = typer.Option(False, "--quick", help="0.3 s runs (smoke test)."),
+    extra: list[str] = typer.Option([], "--with", help="Another entrant: a scenario name or TOML file "
+                                    "under the same conditions (e.g. your plugin controller); repeatable."),
     as_json: bool = typer.Option(False, "--json", help="Print JSON on stdout."),
 ):
     """Rank every controller family on the same elastic-joint arm (compare/* scenarios)."""
@@ -187,11 +189,12 @@ def compare_cmd(
     from flexarm.sim.result import jsonable
 
     folder = out_dir / "compare"
-    with progress_task("compare", len(family())) as bar:
+    with progress_task("compare", len(family()) + len(extra)) as bar:
         try:
             content = run_comparison(
                 folder, quick=quick, samples=samples, seed=seed, scheduler=scheduler, n_workers=workers,
-                robust_rms_rad=ROBUST_RMS_RAD if robust_rms is None else robust_rms, progress=bar.advance)
+                robust_rms_rad=ROBUST_RMS_RAD if robust_rms is None else robust_rms, progress=bar.advance,
+                extra=tuple(extra))
         except FlexarmError as exc:
             _fail(str(exc))
     (folder / "compare.json").write_text(json.dumps(jsonable(content), indent=2))

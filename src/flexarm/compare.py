@@ -80,9 +80,15 @@ def not_applicable(present_types) -> list[dict]:
             if not set(ctrls) & set(present_types)]
 
 
+def controller_label(controller_type: str) -> str:
+    """A controller's name in tables: plugins (``path/mod.py:factory``) by ``mod:factory``."""
+    module, sep, attr = controller_type.rpartition(":")
+    return f"{Path(module).stem if module.endswith('.py') else module}:{attr}" if sep else controller_type
+
+
 def _row(sc, result, error: str) -> dict:
     m = result.metrics if result is not None and not error else {}
-    return {"scenario": sc.name, "controller": sc.controller.type, "success": not error,
+    return {"scenario": sc.name, "controller": controller_label(sc.controller.type), "success": not error,
             "error": error, "rms_e_total": m.get("rms_e_total", math.nan),
             "rms_e": m.get("rms_e", [math.nan, math.nan]),
             "max_abs_e": m.get("max_abs_e", [math.nan, math.nan]),
@@ -117,7 +123,8 @@ def robustness_columns(df, nominal_rms: float, robust_rms_rad: float = ROBUST_RM
 
 def run_comparison(out_dir, *, quick: bool = False, samples: int = 0, seed: int = 0,
                    scheduler: str | None = None, n_workers: int = 2,
-                   robust_rms_rad: float = ROBUST_RMS_RAD, progress=None) -> dict:
+                   robust_rms_rad: float = ROBUST_RMS_RAD, progress=None,
+                   extra: tuple = ()) -> dict:
     """Run the family, rank it, optionally sweep each controller; write figures and JSON.
 
     Parameters
@@ -131,32 +138,34 @@ def run_comparison(out_dir, *, quick: bool = False, samples: int = 0, seed: int 
         Monte Carlo runs per controller for the robustness columns (0: none).
     robust_rms_rad : float
         RMS error under which a finished sweep run counts as robust, rad.
+    extra : scenario names or TOML paths
+        More entrants (e.g. a user's plugin controller); each must keep the family's conditions.
     """
     from flexarm.sweep import dask_client, execute, load_results, make_plan, validate_plan
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    names = family()
+    names = family() + [str(e) for e in extra]
     if not names:
         raise ScenarioError(f"no {GROUP}/* scenarios found")
     overrides = {"simulation.duration_s": 0.3} if quick else None
     scenarios = [load_scenario(n, overrides) for n in names]
     check_same_conditions(scenarios)
-    rows, results = [], {}
+    rows, results, by_name = [], {}, {sc.name: sc for sc in scenarios}
     for sc in scenarios:
         try:
             result, error = run_scenario(sc), ""
         except DivergenceError as exc:
             result, error = exc.partial, f"DivergenceError: {exc}"
         rows.append(_row(sc, result, error))
-        results[sc.controller.type] = result
+        results[controller_label(sc.controller.type)] = result
         if progress is not None:
             progress()
     rows = rank(rows)
     sweeps = {}
     if samples > 0:
-        plans = [make_plan(r["scenario"], list(ROBUSTNESS_VARY), samples=samples, seed=seed,
-                           overrides=overrides) for r in rows]
+        plans = [make_plan(by_name[r["scenario"]], list(ROBUSTNESS_VARY), samples=samples, seed=seed)
+                 for r in rows]
         for plan in plans:
             validate_plan(plan)
         with dask_client(scheduler, n_workers) as client:  # one cluster for every sweep

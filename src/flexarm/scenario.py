@@ -315,8 +315,16 @@ def _construct(what: str, build):
         raise ScenarioError(f"{what}: {exc}") from exc
 
 
+def _lookup(registry, name: str, field: str):
+    """A registry entry (or plugin) by name; errors name the scenario field."""
+    try:
+        return registry.get(name)
+    except ScenarioError as exc:
+        raise ScenarioError(f"{field}: {exc}") from None
+
+
 def build_plant(spec: PlantSpec | NominalSpec, where: str):
-    entry = ROBOTS.get(spec.robot)
+    entry = _lookup(ROBOTS, spec.robot, f"{where}.robot")
     return _construct(where, lambda: entry.build(f"{where}.params", **spec.params))
 
 
@@ -325,10 +333,7 @@ def _steps(sc: Scenario, stage: str):
     out = []
     for i, step in enumerate(sc.steps):
         where = f"steps[{i}]"
-        try:
-            entry = STEPS.get(step.name)
-        except ScenarioError as exc:
-            raise ScenarioError(f"{where}.name: {exc}") from None
+        entry = _lookup(STEPS, step.name, f"{where}.name")
         if entry.extra.get("stage", "built") == stage:
             out.append((where, entry, step.params))
     return out
@@ -353,10 +358,10 @@ def build(scenario: Scenario) -> Built:
         nominal = build_plant(merged, "controller.nominal")
     else:
         nominal = build_plant(nominal_spec, "controller.nominal")
-    entry = CONTROLLERS.get(sc.controller.type)
+    entry = _lookup(CONTROLLERS, sc.controller.type, "controller.type")
     controller = _construct("controller", lambda: entry.build(
         "controller.gains", nominal=nominal, period_s=sc.controller.period_s, **sc.controller.gains))
-    ref_entry = REFERENCES.get(sc.reference.type)
+    ref_entry = _lookup(REFERENCES, sc.reference.type, "reference.type")
     reference = _construct("reference", lambda: ref_entry.build("reference.params", **sc.reference.params))
     x0 = _construct("plant.initial", lambda: plant.initial_state(**sc.plant.initial))
 
