@@ -1,4 +1,4 @@
-"""Scenarios and the 'deluca1998-flexible' reproduction (quick mode)."""
+"""Scenarios and the 'deluca1998_flexible' reproduction (quick mode)."""
 
 import doctest
 import json
@@ -45,23 +45,23 @@ def test_go_and_return_doctest_and_periodicity():
 
 
 def test_quick_reproduction_through_the_cli(tmp_path):
-    """'flexarm reproduce deluca1998-flexible --quick --json': records, claims and figures."""
+    """'flexarm reproduce deluca1998_flexible --quick --json': records, claims and figures."""
     from typer.testing import CliRunner
 
-    result = CliRunner().invoke(app, ["reproduce", "deluca1998-flexible", "--quick", "--json",
+    result = CliRunner().invoke(app, ["reproduce", "deluca1998_flexible", "--quick", "--json",
                                       "--out", str(tmp_path)])
     assert result.exit_code == 0, result.output
     out = json.loads(result.output[result.output.index("{"):])
     records = out["records"]
     assert records and all(set(r) == {"study", "experiment", "controller", "metric", "unit", "paper", "ours",
                                       "ratio"} for r in records)
-    assert {r["study"] for r in records} == {"deluca1998-flexible"}
-    assert all(c["holds"] for c in out["claims"]["deluca1998-flexible"])
+    assert {r["study"] for r in records} == {"deluca1998_flexible"}
+    assert all(c["holds"] for c in out["claims"]["deluca1998_flexible"])
     rec = {(r["experiment"], r["controller"], r["metric"]): r for r in records}
     for ctrl in ("regulator", "joint PD", "causal inversion"):
         for metric in ("max tip angle error", "RMS tip angle error", "max |tau_1|", "max tip position error"):
             assert rec[("E1 rest-to-rest", ctrl, metric)]["ours"] is not None
     assert all(r["paper"] is None for r in records)  # the chapter's numbers are lost (spec Sect. 3.3)
     assert rec[("E1 rest-to-rest", "causal inversion", "divergence time")]["ours"] < 2.5
-    figures = sorted((tmp_path / "deluca1998-flexible").glob("*.png"))
+    figures = sorted((tmp_path / "deluca1998_flexible").glob("*.png"))
     assert len(figures) == 4 and all(f.stat().st_size > 10_000 for f in figures)

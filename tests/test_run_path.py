@@ -141,3 +141,14 @@ def test_code_version_comes_from_package_metadata(monkeypatch):
     except metadata.PackageNotFoundError:
         expected = flexarm.__version__
     assert code_version().split("+")[0] == expected
+
+
+def test_study_ids_equal_scenario_groups():
+    groups = {n.split("/")[0] for n in list_scenarios()}
+    assert set(STUDIES.names()) <= groups
+    for name in list_scenarios():
+        sc = load_scenario(name)
+        if sc.study is not None:
+            assert sc.study.id == name.split("/")[0], name
+    with pytest.raises(ScenarioError, match="study 'thesis-vsc-ubc' is now 'thesis'"):
+        STUDIES.get("thesis-vsc-ubc")

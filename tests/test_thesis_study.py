@@ -1,4 +1,4 @@
-"""The thesis-vsc-ubc reproduction in quick mode: records, figures, JSON shape."""
+"""The thesis reproduction in quick mode: records, figures, JSON shape."""
 
 import json
 import math
@@ -12,7 +12,7 @@ from flexarm.reproduce.study import StudyContext
 @pytest.fixture(scope="module")
 def report(tmp_path_factory):
     out = tmp_path_factory.mktemp("thesis")
-    return STUDIES.get("thesis-vsc-ubc").factory(StudyContext(out, quick=True))
+    return STUDIES.get("thesis").factory(StudyContext(out, quick=True))
 
 
 def test_records_cover_every_case_and_metric(report):
@@ -34,7 +34,7 @@ def test_records_as_json(report):
     assert set(rows[0]) == {"study", "experiment", "controller", "metric", "unit", "paper",
                             "ours", "ratio"}
     for row in rows:
-        assert row["study"] == "thesis-vsc-ubc"
+        assert row["study"] == "thesis"
         if row["paper"] not in (None, 0) and row["ours"] is not None:
             assert math.isclose(row["ratio"], row["ours"] / row["paper"])
 

@@ -76,9 +76,11 @@ def _validated(factory):
 class Registry:
     """A named collection of factories of one kind."""
 
-    def __init__(self, kind: str, packages: tuple[str, ...]):
+    def __init__(self, kind: str, packages: tuple[str, ...], renamed: dict[str, str] | None = None):
         self.kind = kind
         self.packages = packages
+        #: Former names -> current names; asking for a former name is an error naming the new one.
+        self.renamed = dict(renamed or {})
         self._entries: dict[str, Entry] = {}
 
     def register(self, name: str, description: str = "", **extra):
@@ -94,6 +96,9 @@ class Registry:
     def get(self, name: str) -> Entry:
         if ":" in name:
             return resolve_plugin(self, name)
+        if name in self.renamed:
+            raise ScenarioError(f"{self.kind} '{name}' is now '{self.renamed[name]}' (the name of its "
+                                "scenario group)")
         load_all(self.packages)
         try:
             return self._entries[name]
@@ -115,7 +120,9 @@ ROBOTS = Registry("robot", ("flexarm.models",))
 CONTROLLERS = Registry("controller", ("flexarm.control",))
 REFERENCES = Registry("reference", ("flexarm.paths",))
 STEPS = Registry("build step", ("flexarm.steps",))
-STUDIES = Registry("study", ("flexarm.reproduce",))
+#: A study's id is its scenario group (scenarios/<id>/); two ids changed to match in 0.1.
+STUDIES = Registry("study", ("flexarm.reproduce",),
+                   renamed={"thesis-vsc-ubc": "thesis", "deluca1998-flexible": "deluca1998_flexible"})
 
 register_robot = ROBOTS.register
 register_controller = CONTROLLERS.register

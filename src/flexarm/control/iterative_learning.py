@@ -11,7 +11,7 @@ exact linear plant the error contracts by ``1 - gamma`` per trial and the torque
 the bounded inverse. On a mismatched plant the fixed point is the plant's own bounded inverse,
 but convergence of these open-loop trials is not guaranteed: on the nonlinear FLEXARM with a
 10 % EI/density error the error does not contract monotonically at ``gamma = 0.5``
-(``docs/studies/deluca1998-flexible.md``).
+(``docs/studies/deluca1998_flexible.md``).
 """
 
 from __future__ import annotations

@@ -45,9 +45,9 @@ CONTROLLERS = {"dynamic_linearization": "", "static_linearization": ":static",
                "singular_perturbation": ":singular_perturbation"}
 #: Alternative pole of the dynamic law (scenario variant ``:fast_poles``), rad/s.
 FAST = "dynamic_linearization (pole 30 rad/s)"
-#: Spec DL-E1 prototype (informative, not the paper's): max |e| (rad), max |tau| (N m).
-PROTOTYPE_MAX_E = (0.154, 0.332)
-PROTOTYPE_MAX_TAU = (15.9, 5.3)
+#: Agreement with the spec's DL-E1 prototype (the [[published]] table of planar2r_rest_to_rest):
+#: absolute bands on max |e| (rad) and max |tau| (N m).
+PROTOTYPE_BAND_E, PROTOTYPE_BAND_TAU = 2e-3, 0.1
 #: Issue 7 acceptance: exactness band (rad) and the static/dynamic error ratio.
 EXACT_BAND_RAD, RATIO_BAND = 1e-6, 10.0
 
@@ -286,10 +286,13 @@ def reproduce(ctx: StudyContext) -> StudyReport:
     if not quick:
         max_e = np.abs(e1["e"]).max(axis=0)
         max_tau = np.abs(e1["tau"]).max(axis=0)
-        report.claim("DL-E1 agrees with the spec's prototype: max |e| ~ (0.154, 0.332) rad, "
-                     "max |tau| ~ (15.9, 5.3) N m",
-                     bool(np.allclose(max_e, PROTOTYPE_MAX_E, atol=2e-3)
-                          and np.allclose(max_tau, PROTOTYPE_MAX_TAU, atol=0.1)),
+        proto = {(p.metric, p.index): p.value for p in load_scenario(f"{GROUP}/planar2r_rest_to_rest").published}
+        proto_e = [proto["max_abs_e", i] for i in range(2)]
+        proto_tau = [proto["max_abs_u", i] for i in range(2)]
+        report.claim(f"DL-E1 agrees with the spec's prototype: max |e| ~ {tuple(proto_e)} rad, "
+                     f"max |tau| ~ {tuple(proto_tau)} N m",
+                     bool(np.allclose(max_e, proto_e, atol=PROTOTYPE_BAND_E)
+                          and np.allclose(max_tau, proto_tau, atol=PROTOTYPE_BAND_TAU)),
                      f"ours: max |e| = {np.round(max_e, 4).tolist()} rad, "
                      f"max |tau| = {np.round(max_tau, 2).tolist()} N m")
     for label in ("2R", "3R"):

@@ -35,7 +35,7 @@ from flexarm.registry import register_study  # noqa: E402
 from flexarm.reproduce.study import Record, StudyContext, StudyReport  # noqa: E402
 from flexarm.scenario import build, load_scenario  # noqa: E402
 
-STUDY = "deluca1998-flexible"
+STUDY = "deluca1998_flexible"
 TITLE = "Tip trajectory tracking of a two-link arm with a flexible forearm (De Luca 1998, Sect. 3)"
 REST = "deluca1998_flexible/rest_to_rest"
 PERIODIC = "deluca1998_flexible/periodic"
@@ -381,7 +381,7 @@ def reproduce(ctx: StudyContext) -> StudyReport:
     if not ctx.quick:
         runs.append(("feedforward only", f"{REST}:feedforward_only"))
     sigs, stats = {}, {}
-    with ctx.task("deluca1998-flexible E1 (rest-to-rest, 3.5 s each)", len(runs)) as task:
+    with ctx.task("deluca1998_flexible E1 (rest-to-rest, 3.5 s each)", len(runs)) as task:
         for name, scen in runs:
             res, b, t_div = run(ctx, scen)
             sig = tip_signals(res, b)
@@ -401,7 +401,7 @@ def reproduce(ctx: StudyContext) -> StudyReport:
         pd[RESIDUAL] > 10 * reg[RESIDUAL] and pd[RESIDUAL] > 1.0,
         f"residual deflection {pd[RESIDUAL]:.2f} mm (regulator {reg[RESIDUAL]:.1e} mm) 0.5-1 s after "
         "the motion; the ringing is at the slow joint-PD pair (~0.4 Hz), not at the 4.7 Hz first "
-        "mode the spec expects (docs/studies/deluca1998-flexible.md)",
+        "mode the spec expects (docs/studies/deluca1998_flexible.md)",
     )
     report.claim(
         f"bounded feedforward + state regulator: tip RMS <= {BAND_EXACT:g} x joint-level (exact model)",
@@ -432,7 +432,7 @@ def reproduce(ctx: StudyContext) -> StudyReport:
 
 def _model_errors(ctx, report):
     pairs = [("E2 payload +10 % of m2", "payload"), ("E2 EI and rho +10 %", "mismatch")]
-    with ctx.task("deluca1998-flexible E2 (model errors)", 4) as task:
+    with ctx.task("deluca1998_flexible E2 (model errors)", 4) as task:
         for exp, variant in pairs:
             rms = {}
             for ctrl, scen in (
@@ -492,7 +492,7 @@ def _no_preactuation(ctx, report):
 
 def _periodic(ctx, report, out):
     sigs, stats = {}, {}
-    with ctx.task("deluca1998-flexible E4 (periodic, 14 s each)", 2) as task:
+    with ctx.task("deluca1998_flexible E4 (periodic, 14 s each)", 2) as task:
         for name, scen in (("regulator (harmonic)", PERIODIC), ("joint PD", f"{PERIODIC}:joint_pd")):
             res, b, t_div = run(ctx, scen)
             sigs[name] = tip_signals(res, b)
@@ -561,7 +561,7 @@ def _learning(ctx, report):
             "model",
         ),
     )
-    with ctx.task("deluca1998-flexible E6 (iterative learning, 6 trials each)", len(cases)) as task:
+    with ctx.task("deluca1998_flexible E6 (iterative learning, 6 trials each)", len(cases)) as task:
         for label, nominal, plant, start in cases:
             ilc = IterativeLearningTipController(nominal, 1e-3, gain=0.5)
             ilc.learn(plant, ref, 2.4, trials=6, start=start)

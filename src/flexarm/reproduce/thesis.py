@@ -4,7 +4,7 @@ Spec ``thesis-flexible-link-vsc-ubc.md``. Runs every scenario of
 ``src/flexarm/scenarios/thesis/`` (sections 3.4 and 4.4 of the thesis, and chapter 5),
 and prints per case the thesis' maxima (joint rate, tracking error, torque, tip
 deflection) beside ours, the stabilizers' poles beside (3.29)-(3.30) and (4.20)-(4.22),
-and writes figures shaped like the thesis' Figures 3-16. See ``docs/studies/thesis-vsc-ubc.md``.
+and writes figures shaped like the thesis' Figures 3-16. See ``docs/studies/thesis.md``.
 """
 
 from __future__ import annotations
@@ -21,8 +21,9 @@ from flexarm.control.stabilizer import ElasticLinearization, linearized_closed_l
 from flexarm.models.flexible_link_library import thesis_two_link_flexible  # noqa: E402
 from flexarm.registry import register_study  # noqa: E402
 from flexarm.reproduce.study import Record, StudyContext, StudyReport  # noqa: E402
+from flexarm.scenario import load_scenario  # noqa: E402
 
-STUDY = "thesis-vsc-ubc"
+STUDY = "thesis"
 TITLE = ("Two-link lightweight elastic arm: VSC and UBC with switched pole-placement "
          "stabilizers; single-link DSP VSC (thesis)")
 #: (scenario, thesis figure file tag, short label), in the thesis' order.
@@ -62,19 +63,29 @@ DSP_CASES = (("thesis/dsp", "sgn"), ("thesis/dsp:saturation", "sat"),
              ("thesis/dsp:as_printed", "sgn, generator as printed"))
 #: Quick runs (smoke tests): this much simulated time.
 QUICK = {"simulation.duration_s": 0.1}
-#: Thesis poles (3.29)-(3.30) and (4.20)-(4.22), rad/s: rigid (one per distinct value) and
-#: the imaginary parts of the elastic poles.
-THESIS_POLES = {
-    "thesis_vsc": {"rigid": (-35.0, complex(-2.5, 2.5)), "elastic": (36.0, 37.0, 106.0, 230.0)},
-    "thesis_ubc": {"rigid": (-6.95, complex(-7.04, 7.05)),
-                   "elastic": (36.58, 37.2, 106.4, 230.0)},
-}
+#: Published values of the design, not of a run (read from the base files' [[published]]).
+DESIGN_METRICS = ("rigid_pole.re", "rigid_pole.im", "elastic_pole.im", "t_switch")
 #: The command is "settled" when within this fraction of its step (for oscillation windows).
 SETTLED_FRACTION = 0.01
 #: Window length over which an oscillation amplitude is measured, s.
 WINDOW_S = 1.0
 #: The thesis' settling claims: VSC "within 2.5 s after switching", UBC "within 3.5 s".
 SETTLE_CLAIM_S = {"thesis_vsc": 2.5, "thesis_ubc": 3.5}
+def design_values(controller_type: str) -> dict[tuple[str, int], float]:
+    """(metric, index) -> the thesis' value, of the design metrics of ``thesis/vsc`` / ``thesis/ubc``."""
+    base = load_scenario(f"thesis/{controller_type.removeprefix('thesis_')}")
+    return {(p.metric, p.index or 0): p.value for p in base.published if p.metric in DESIGN_METRICS}
+
+
+def thesis_poles(controller_type: str) -> dict:
+    """The thesis' rigid poles (complex) and elastic-pole imaginary parts, rad/s."""
+    v = design_values(controller_type)
+    rigid = [complex(v["rigid_pole.re", k], v.get(("rigid_pole.im", k), 0.0))
+             for k in sorted(k for m, k in v if m == "rigid_pole.re")]
+    elastic = [v["elastic_pole.im", k] for k in sorted(k for m, k in v if m == "elastic_pole.im")]
+    return {"rigid": rigid, "elastic": elastic}
+
+
 #: The thesis' stabilizer shifts (3.30), (4.22); the alternative configuration uses -2.
 AS_PRINTED_SHIFT = {"thesis_vsc": -0.5, "thesis_ubc": -1.0}
 ALTERNATIVE_SHIFT = -2.0
@@ -239,7 +250,7 @@ def pole_records(controller_name, stabilizer) -> list[Record]:
     """Thesis poles beside the ones our stabilizer design uses and achieves."""
     recs = []
     exp = f"poles {controller_name}"
-    th = THESIS_POLES[controller_name]
+    th = thesis_poles(controller_name)
     for k, p in enumerate(th["rigid"]):
         ours = _match(stabilizer.rigid_poles, p)
         recs.append(Record(STUDY, exp, controller_name, f"rigid_pole_{k + 1}.re", "1/s",
@@ -283,7 +294,7 @@ def chord_variant_records() -> list[Record]:
     ours = np.sort(np.abs(lin.elastic_poles.imag))[::2]
     return [Record(STUDY, "elastic poles, link 2 on link-1 chord (variant)", "-",
                    f"elastic_pole_{k + 1}.im", "rad/s", w, float(ours[k]))
-            for k, w in enumerate(THESIS_POLES["thesis_ubc"]["elastic"])]
+            for k, w in enumerate(thesis_poles("thesis_ubc")["elastic"])]
 
 
 # --------------------------------------------------------------------------- the study
@@ -306,6 +317,8 @@ def reproduce(ctx: StudyContext) -> StudyReport:
                                                SETTLE_CLAIM_S[ctrl]))
             summaries[name] = {"label": label, "controller": ctrl, "t_switch": t_sw, **metrics}
             for pub in sc.published:
+                if pub.metric in DESIGN_METRICS:
+                    continue
                 ours = metrics[pub.metric][pub.index or 0]
                 report.records.append(Record(STUDY, label, ctrl, f"{pub.metric}[{(pub.index or 0) + 1}]",
                                              pub.unit, pub.value, ours))
@@ -313,7 +326,7 @@ def reproduce(ctx: StudyContext) -> StudyReport:
                 for i, v in enumerate(metrics.get(key, [])):
                     report.records.append(Record(STUDY, label, ctrl, f"{key}[{i + 1}]", "m", None, v))
             if t_sw is not None:
-                paper_ts = 5.0 if ctrl == "thesis_vsc" else 3.0
+                paper_ts = design_values(ctrl)["t_switch", 0]
                 report.records.append(Record(STUDY, label, ctrl, "t_switch", "s", paper_ts, t_sw))
             designed.setdefault((ctrl, b.controller.stabilizer.shift), b.controller)
             if not ctx.quick or not report.figures:  # quick: one two-link figure is enough
@@ -399,8 +412,9 @@ def _claims(report, s, designed, robust):
                          f"oscillation {text}, for nominal, -50 % and +50 % payload (amplitude "
                          "below 5 % of its peak)", ratios[worst] < 0.05,
                          f"worst {s[worst]['label']}: {ratios[worst]:.3f}")
-    rate_ratio = [s[n]["max_abs_dtheta_deg_s"][0] / {"thesis/vsc": 83.5, "thesis/ubc": 82.2}[n]
-                  for n in ("thesis/vsc", "thesis/ubc")]
+    rate_ratio = [s[n]["max_abs_dtheta_deg_s"][0] / next(
+        p.value for p in load_scenario(n).published if (p.metric, p.index) == ("max_abs_dtheta_deg_s", 0))
+        for n in ("thesis/vsc", "thesis/ubc")]
     report.claim("Peak joint rates equal the thesis' (within 3 %; they are set by the command "
                  "generator, spec C1)", all(abs(r - 1) < 0.03 for r in rate_ratio),
                  f"ratios {np.round(rate_ratio, 3).tolist()}")
