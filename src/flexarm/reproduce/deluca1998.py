@@ -286,7 +286,8 @@ def reproduce(ctx: StudyContext) -> StudyReport:
     if not quick:
         max_e = np.abs(e1["e"]).max(axis=0)
         max_tau = np.abs(e1["tau"]).max(axis=0)
-        proto = {(p.metric, p.index): p.value for p in load_scenario(f"{GROUP}/planar2r_rest_to_rest").published}
+        prototype = load_scenario(f"{GROUP}/planar2r_rest_to_rest").published
+        proto = {(p.metric, p.index): p.value for p in prototype}
         proto_e = [proto["max_abs_e", i] for i in range(2)]
         proto_tau = [proto["max_abs_u", i] for i in range(2)]
         report.claim(f"DL-E1 agrees with the spec's prototype: max |e| ~ {tuple(proto_e)} rad, "
