@@ -51,13 +51,14 @@ def _cli_run(name: str, sets: dict):
 @pytest.mark.parametrize("name", list_scenarios())
 def test_every_scenario_runs_past_its_first_event(name):
     sc = load_scenario(name)
-    period = sc.controller.period_s
-    t_end = min(sc.simulation.duration_s, first_event_s(sc) + 3 * period)
-    out = _cli_run(name, {"simulation.duration_s": t_end})
-    if sc.expected_error:
+    if sc.expected_error:  # documented to end with an error: the whole run, up to it
+        out = _cli_run(name, {})
         assert out.exit_code == 1, out.output
         assert json.loads(out.stdout)["error_type"] == sc.expected_error
         return
+    period = sc.controller.period_s
+    t_end = min(sc.simulation.duration_s, first_event_s(sc) + 3 * period)
+    out = _cli_run(name, {"simulation.duration_s": t_end})
     assert out.exit_code == 0, out.output
     metrics = _metrics(out.stdout)
     assert json.loads(out.stdout)["success"] and metrics["wall_time"] > 0
