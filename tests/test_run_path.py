@@ -8,8 +8,11 @@
 """
 
 import json
+import os
 import subprocess
+import sys
 from importlib import metadata
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -153,3 +156,12 @@ def test_study_ids_equal_scenario_groups():
             assert sc.study.id == name.split("/")[0], name
     with pytest.raises(ScenarioError, match="study 'thesis-vsc-ubc' is now 'thesis'"):
         STUDIES.get("thesis-vsc-ubc")
+
+
+def test_robot_and_controller_lookups_do_not_import_the_studies():
+    code = ("import sys\nfrom flexarm.registry import CONTROLLERS, REFERENCES, ROBOTS\n"
+            "ROBOTS.get('ge_elastic_2link'); CONTROLLERS.get('pd_gravity'); REFERENCES.get('sinusoid')\n"
+            "print(sorted(m for m in sys.modules if m.startswith('flexarm.reproduce')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         env={**os.environ, "PYTHONPATH": str(Path(flexarm.__file__).parents[1])})
+    assert out.stdout.strip() == "[]", out.stdout + out.stderr

@@ -19,7 +19,7 @@ from rich.table import Table
 
 from flexarm.errors import DivergenceError, FlexarmError
 from flexarm.metrics import METRIC_UNITS
-from flexarm.registry import CONTROLLERS, REFERENCES, ROBOTS, STUDIES
+from flexarm.registry import CONTROLLERS, REFERENCES, ROBOTS, STEPS, STUDIES
 from flexarm.sim.result import jsonable
 
 app = typer.Typer(add_completion=False, no_args_is_help=True,
@@ -99,13 +99,15 @@ def progress_task(description: str, total: int):
 
 @app.command("list")
 def list_cmd(
-    what: str = typer.Argument("all", help="robots, controllers, references, scenarios, studies or all"),
+    what: str = typer.Argument("all", help="robots, controllers, references, steps, scenarios, studies "
+                               "or all"),
     as_json: bool = typer.Option(False, "--json", help="Print JSON on stdout."),
 ):
-    """List what is available: robots, controllers, references, scenarios, studies."""
+    """List what is available: robots, controllers, references, build steps, scenarios, studies."""
     from flexarm.scenario import list_scenarios
 
-    kinds = {"robots": ROBOTS, "controllers": CONTROLLERS, "references": REFERENCES, "studies": STUDIES}
+    kinds = {"robots": ROBOTS, "controllers": CONTROLLERS, "references": REFERENCES, "steps": STEPS,
+             "studies": STUDIES}
     wanted = list(kinds) + ["scenarios"] if what == "all" else [what]
     content = {}
     for kind in wanted:
