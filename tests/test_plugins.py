@@ -43,7 +43,7 @@ def test_plugin_by_dotted_module_on_the_path(monkeypatch):
 @pytest.mark.parametrize(("field", "value", "message"), [
     ("controller.type", "no_such_pkg.ctrl:factory",
      r"controller\.type: controller 'no_such_pkg\.ctrl:factory': cannot import module 'no_such_pkg\.ctrl'"),
-    ("controller.type", "feedforward_pd.py:nope",
+    ("controller.type", f"{EXAMPLE_DIR / 'feedforward_pd.py'}:nope",
      r"controller\.type: controller '.*feedforward_pd\.py:nope': module '.*' has no callable 'nope'"),
     ("plant.robot", "missing_file.py:arm", r"plant\.robot: robot '.*missing_file\.py:arm': cannot import"),
     ("reference.type", "json:nothing_here", r"reference\.type: reference 'json:nothing_here'.*no callable"),
@@ -51,6 +51,13 @@ def test_plugin_by_dotted_module_on_the_path(monkeypatch):
 def test_missing_plugin_names_the_field(field, value, message):
     with pytest.raises(ScenarioError, match=message):
         run_scenario(EXAMPLE, {**SHORT, field: value})
+
+
+def test_plugin_file_in_an_override_is_relative_to_the_current_folder(monkeypatch):
+    monkeypatch.chdir(EXAMPLE_DIR.parent)
+    sc = load_scenario(EXAMPLE, {"controller.type": "plugin_controller/feedforward_pd.py:feedforward_pd"})
+    assert sc.controller.type == f"{EXAMPLE_DIR / 'feedforward_pd.py'}:feedforward_pd"
+    assert load_scenario(EXAMPLE).controller.type == sc.controller.type  # the file's: beside it
 
 
 def test_plugin_bad_gain_names_the_field():

@@ -259,8 +259,10 @@ def load_scenario(name_or_path, overrides: dict[str, Any] | None = None) -> Scen
     data.setdefault("name", str(name_or_path))
     if variant is not None and ":" not in data["name"]:
         data["name"] = f"{data['name']}:{variant}"
-    return parse_scenario(_anchor_plugin_files(apply_overrides(data, overrides), path.parent),
-                          str(path))
+    # plugin files: the file's own relative to it, an override's relative to the current folder
+    data = _anchor_plugin_files(apply_overrides(_anchor_plugin_files(data, path.parent), overrides),
+                                Path.cwd())
+    return parse_scenario(data, str(path))
 
 
 #: Where a scenario names a factory or step; a plugin there may be a file ``x.py:attr``.
@@ -269,8 +271,8 @@ _NAMED = (("plant", "robot"), ("controller", "type"), ("controller", "nominal", 
 
 
 def _anchor_plugin_files(data: dict, folder: Path) -> dict:
-    """Plugin files named relative to the scenario file (``my_ctrl.py:factory``) made absolute,
-    so that the scenario runs the same from any folder and on sweep workers."""
+    """Plugin files named by a relative path (``my_ctrl.py:factory``) made absolute against
+    ``folder``, so that the scenario runs the same from any folder and on sweep workers."""
     def anchor(name):
         if isinstance(name, str) and ":" in name:
             module, _, attr = name.rpartition(":")
