@@ -15,12 +15,13 @@ from flexarm.reproduce import liu2018 as liu
 from flexarm.reproduce.study import StudyContext
 
 LIMITS = liu.TORQUE_LIMITS_NM
+FULL = StudyContext(Path("unused"))  # full-length runs, nothing written
 
 
 @pytest.fixture(scope="module")
 def weak():
     """The three weak-flexibility runs, full length (2 s, as Table 1)."""
-    return {label: liu.run(liu.scenario_name(base, "alternative"), label)
+    return {label: liu.run(FULL, liu.scenario_name(base, "alternative"), label)
             for label, base in liu.WEAK.items()}
 
 
@@ -86,7 +87,7 @@ def test_linearization_basis_of_the_alternative():
 def test_k50_torque_claims():
     """Holds: TA-OFT+FC (and BA-OFT+FC) exceed the limits by orders of magnitude at the
     start, BA-OFT+CC's torque is far smaller (first 0.1 s; full runs in the docs)."""
-    runs = {label: liu.run(liu.scenario_name(base, "alternative"), label, duration_s=0.1)
+    runs = {label: liu.run(FULL, liu.scenario_name(base, "alternative"), label, duration_s=0.1)
             for label, base in liu.COMPARISON.items()}
     max_u = {k: np.max(np.abs(r.u), axis=0) for k, r in runs.items()}
     assert np.all(max_u["TA-OFT+FC"] > 100 * LIMITS)
@@ -99,7 +100,7 @@ def test_strong_sweep_claim_does_not_hold_at_k10():
     """Does not hold: from e(0) = pi/6 on the 10 rad/s sinusoid, BA-OFT+CC (alternative,
     locally stable) leaves the 1e-3 rad band for good; the saturated motor damping
     (K_eta_dot = 0.03: saturates above ~30 N m/s) limits its region of attraction."""
-    r = liu.run(liu.scenario_name(liu.SWEEP, "alternative", 10), "BA-OFT+CC k=10",
+    r = liu.run(FULL, liu.scenario_name(liu.SWEEP, "alternative", 10), "BA-OFT+CC k=10",
                 duration_s=0.6)
     assert np.max(np.abs(r.e[r.t > 0.5])) > 0.5
 

@@ -32,10 +32,9 @@ from flexarm.control.dynamic_linearization import (  # noqa: E402
     simulate_continuous,
 )
 from flexarm.control.static_linearization import StaticLinearizationLaw  # noqa: E402
-from flexarm.errors import DivergenceError  # noqa: E402
 from flexarm.registry import register_study  # noqa: E402
 from flexarm.reproduce.study import Record, StudyContext, StudyReport  # noqa: E402
-from flexarm.scenario import build, load_scenario, run_scenario  # noqa: E402
+from flexarm.scenario import build, load_scenario  # noqa: E402
 
 STUDY = "deluca1998"
 TITLE = ("Dynamic feedback linearization of elastic-joint robots with motor-link coupling "
@@ -110,28 +109,25 @@ def exactness(report, name, exp, duration_s, rtol, atol):
     return out, ideal, dev
 
 
-def sampled_run(report, exp, ctrl, name, overrides):
+def sampled_run(ctx, report, exp, ctrl, name, overrides):
     """One scenario in the foundation's sampled loop; a divergence is recorded, not raised.
 
     Returns ``(t, e, diverged_at_s)`` (the partial run up to a divergence).
     """
-    sc = load_scenario(name, overrides)
-    try:
-        res = run_scenario(sc)
-    except DivergenceError as exc:
-        part = exc.partial
-        b = build(sc)
-        e = b.reference.sample(part.t, 0)[:, 0] - part["x"][:, :b.plant.n]
-        report.records.append(Record(STUDY, exp, ctrl, "diverged at t", "s", None, float(exc.t)))
-        return part.t, e, float(exc.t)
+    res, b = ctx.run(name, overrides, keep_partial=True)
+    if not res.success:
+        t_div = float(res.meta["diverged_at_s"])
+        e = b.reference.sample(res.t, 0)[:, 0] - res["x"][:, :b.plant.n]
+        report.records.append(Record(STUDY, exp, ctrl, "diverged at t", "s", None, t_div))
+        return res.t, e, t_div
     _error_records(report, exp, ctrl, res["e"], res.t, res["u"])
     return res.t, res["e"], None
 
 
-def sampled_runs(report, name, exp, duration_s):
+def sampled_runs(ctx, report, name, exp, duration_s):
     """The scenario with each controller in the 1 kHz sampled loop: {controller: (t, e, div)}."""
     runs = {**CONTROLLERS, FAST: ":fast_poles"}
-    return {ctrl: sampled_run(report, exp, ctrl, f"{GROUP}/{name}{variant}",
+    return {ctrl: sampled_run(ctx, report, exp, ctrl, f"{GROUP}/{name}{variant}",
                               {"simulation.duration_s": duration_s})
             for ctrl, variant in runs.items()}
 
@@ -239,7 +235,7 @@ def reproduce(ctx: StudyContext) -> StudyReport:
                    ("planar3r_rest_to_rest", "3R rest-to-rest (1 kHz)", t_rest)]
     with ctx.task("deluca1998 sampled comparison (3 controllers)", len(experiments) + 1) as task:
         for name, exp, duration in experiments:
-            sampled[name] = sampled_runs(report, name, exp, duration)
+            sampled[name] = sampled_runs(ctx, report, name, exp, duration)
             task.advance()
         robust = {}
         for ctrl, overrides in (("dynamic_linearization", {}),
@@ -247,7 +243,7 @@ def reproduce(ctx: StudyContext) -> StudyReport:
                                 (FAST, {"controller.gains": {"pole_rad_s": 30.0}})):
             # DL-E4: the scenario's model-error nominal with each law
             robust[ctrl] = sampled_run(
-                report, "DL-E4 2R rest-to-rest, model +10 % inertia / -10 % K (1 kHz)", ctrl,
+                ctx, report, "DL-E4 2R rest-to-rest, model +10 % inertia / -10 % K (1 kHz)", ctrl,
                 f"{GROUP}/planar2r_rest_to_rest:model_error",
                 {"simulation.duration_s": t_rest, **overrides})
         task.advance()

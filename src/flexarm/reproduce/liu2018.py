@@ -27,11 +27,10 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from flexarm import metrics as fm  # noqa: E402
-from flexarm.errors import DivergenceError  # noqa: E402
 from flexarm.paths.references import Constant  # noqa: E402
 from flexarm.registry import register_study  # noqa: E402
 from flexarm.reproduce.study import Record, StudyContext, StudyReport  # noqa: E402
-from flexarm.scenario import build, load_scenario, run_scenario  # noqa: E402
+from flexarm.scenario import build, load_scenario  # noqa: E402
 from flexarm.sim.integrators import Integrator  # noqa: E402
 
 STUDY = "liu2018"
@@ -79,23 +78,20 @@ class Run:
     scenario: object
 
 
-def run(name: str, label: str, quick: bool = False, duration_s: float | None = None) -> Run:
-    """Run a scenario (``duration_s`` overrides its duration); a divergence keeps the
-    samples computed before it."""
-    if quick:
+def run(ctx: StudyContext, name: str, label: str, duration_s: float | None = None) -> Run:
+    """Run a scenario through ``ctx.run`` (``duration_s`` overrides its duration; quick
+    contexts run QUICK_DURATION_S); a divergence keeps the samples computed before it."""
+    if ctx.quick:
         duration_s = QUICK_DURATION_S
     overrides = {"simulation.duration_s": duration_s} if duration_s else None
-    sc = load_scenario(name, overrides)
-    diverged_at = None
-    try:
-        res = run_scenario(sc)
-    except DivergenceError as exc:
-        res, diverged_at = exc.partial, exc.t
+    res, b = ctx.run(name, overrides, keep_partial=True)
+    sc = b.scenario
+    diverged_at = res.meta.get("diverged_at_s")
     t = res.t
     if "e" in res.signals:
         e = res["e"]
     else:  # a partial result carries no reference: evaluate it
-        e = build(sc).reference.sample(t, 0)[:, 0] - res["q"]
+        e = b.reference.sample(t, 0)[:, 0] - res["q"]
     u = res["u"]
     m = {"diverged_at": diverged_at}
     if len(t) > 1:
@@ -365,17 +361,17 @@ def reproduce(ctx: StudyContext) -> StudyReport:
         for config in CONFIGS:
             weak = {}
             for label, base in WEAK.items():
-                weak[label] = run(scenario_name(base, config), label, ctx.quick)
+                weak[label] = run(ctx, scenario_name(base, config), label)
                 task.advance()
             sweep = {}
             for k in SWEEP_K:
-                sweep[k] = run(scenario_name(SWEEP, config, k), f"BA-OFT+CC k={k}", ctx.quick)
+                sweep[k] = run(ctx, scenario_name(SWEEP, config, k), f"BA-OFT+CC k={k}")
                 task.advance()
             comp = {}
             comp["BA-OFT+CC"] = Run(**{**sweep[50].__dict__, "label": "BA-OFT+CC"})
             for label, base in COMPARISON.items():
                 if label != "BA-OFT+CC":
-                    comp[label] = run(scenario_name(base, config), label, ctx.quick)
+                    comp[label] = run(ctx, scenario_name(base, config), label)
                     task.advance()
             all_runs[config] = (weak, sweep, comp)
 
