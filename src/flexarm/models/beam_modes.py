@@ -158,7 +158,8 @@ def modal_integrals(shapes: ModeShapes, mass_kg: float, flexural_rigidity_nm2: f
     flexural_rigidity_nm2 : float
         EI, N m^2.
     n_quad : int
-        Quadrature points (32 integrates the first 6 cantilever modes to round-off).
+        Quadrature points (32 integrates the first 6 cantilever modes to round-off); on
+        each piece when the family has ``breakpoints`` (piecewise shapes: finite elements).
 
     Examples
     --------
@@ -176,13 +177,15 @@ def modal_integrals(shapes: ModeShapes, mass_kg: float, flexural_rigidity_nm2: f
             f"flexural_rigidity_nm2: must be a positive EI in N m^2, got {flexural_rigidity_nm2}")
     rho = mass_kg / L
     xg, wg = np.polynomial.legendre.leggauss(n_quad)
-    x = 0.5 * L * (xg + 1.0)
-    w = 0.5 * L * wg
+    ends = np.asarray(getattr(shapes, "breakpoints", (0.0, L)), float)
+    lo, width = ends[:-1, None], np.diff(ends)[:, None]
+    x = (lo + 0.5 * width * (xg + 1.0)).ravel()
+    w = (0.5 * width * wg).ravel()
     m = shapes.n_modes
     phi = np.asarray(shapes.evaluate(x, 0)).reshape(m, x.size)
     ddphi = np.asarray(shapes.evaluate(x, 2)).reshape(m, x.size)
-    ends = np.array([0.0, L])
-    dphi_ends = np.asarray(shapes.evaluate(ends, 1)).reshape(m, 2)
+    tips = np.array([0.0, L])
+    dphi_ends = np.asarray(shapes.evaluate(tips, 1)).reshape(m, 2)
     return ModalIntegrals(
         length_m=L,
         mass_kg=float(mass_kg),

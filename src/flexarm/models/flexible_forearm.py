@@ -19,116 +19,18 @@ Two parameter sets (spec Sect. 3.1):
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numba import njit
-from scipy.optimize import brentq
 
 from flexarm.errors import ParameterError, ShapeError, WorkspaceError
 from flexarm.models.base import Plant
+from flexarm.models.beam_fe import HermiteElements
 from flexarm.models.beam_modes import ClampedFreeModes
 from flexarm.models.flexible_link import FlexibleArmParameters, FlexibleLink, FlexibleLinkArm, _mass_bias
+from flexarm.models.mode_families import PinnedHubModes
 from flexarm.registry import register_robot
-
-# ----------------------------------------------------------------------------------------
-# Pinned (unconstrained) modes of a uniform beam on a hub with inertia
-# ----------------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class PinnedHubModes:
-    """Flexible eigenfunctions of a uniform beam on a rotating hub of inertia ``J_h`` (free tip).
-
-    The beam is pinned at the hub and the hub rotates with the beam slope at the root, so
-    ``phi(0) = 0``, ``EI phi''(0) + J_h omega^2 phi'(0) = 0``, ``phi''(L) = phi'''(L) = 0``
-    (spec Sect. 1.1, ``mode_type = "pinned"``; Bellezza, Lanari & Ulivi 1990). With
-    ``phi = a sin(bx) + b sinh(bx) + c (cos(bx) - cosh(bx))`` and ``omega^2 = EI b^4 / rho``
-    the boundary conditions give a 3 by 3 homogeneous system whose determinant vanishes at
-    the modal wavenumbers. The shapes are scaled to unit modal mass,
-    ``int rho phi_i^2 dx + J_h phi_i'(0)^2 = 1``, with ``phi_i'(0) > 0``; they are then
-    orthogonal to the rigid rotation, ``int rho x phi_i dx + J_h phi_i'(0) = 0``.
-    This family satisfies the ``ModeShapes`` protocol of :mod:`flexarm.models.beam_modes`.
-
-    Parameters
-    ----------
-    length_m : float
-        Beam length L, m.
-    n_modes : int
-        Number of flexible modes, 0..6.
-    mass_kg : float
-        Beam mass (uniform), kg.
-    flexural_rigidity_nm2 : float
-        EI, N m^2 (only the modal frequencies depend on it, not the shapes).
-    hub_inertia_kgm2 : float
-        Rotor inertia J_h rotating with the beam root, kg m^2.
-    """
-
-    length_m: float
-    n_modes: int
-    mass_kg: float
-    flexural_rigidity_nm2: float
-    hub_inertia_kgm2: float
-    _beta: np.ndarray = field(init=False, repr=False, compare=False)
-    _coef: np.ndarray = field(init=False, repr=False, compare=False)
-
-    def __post_init__(self):
-        for name in ("length_m", "mass_kg", "flexural_rigidity_nm2"):
-            if not np.isfinite(getattr(self, name)) or getattr(self, name) <= 0:
-                raise ParameterError(f"{name}: must be positive, got {getattr(self, name)}")
-        if not np.isfinite(self.hub_inertia_kgm2) or self.hub_inertia_kgm2 < 0:
-            raise ParameterError(f"hub_inertia_kgm2: must be >= 0, got {self.hub_inertia_kgm2}")
-        if not 0 <= self.n_modes <= 6:
-            raise ParameterError(f"n_modes: must be in 0..6, got {self.n_modes}")
-        L, rho, Jh = self.length_m, self.mass_kg / self.length_m, self.hub_inertia_kgm2
-
-        def bc_matrix(bl):
-            # rows: hub moment balance, phi''(L) = 0, phi'''(L) = 0 (the last two over cosh(bL))
-            g = Jh * (bl / L) ** 3 / rho
-            s, c, sh, ch = np.sin(bl), np.cos(bl), np.sinh(bl), np.cosh(bl)
-            return np.array([[g, g, -2.0],
-                             [-s / ch, sh / ch, -(c + ch) / ch],
-                             [-c / ch, 1.0, (s - sh) / ch]])
-
-        def det(bl):
-            return np.linalg.det(bc_matrix(bl))
-
-        roots = []
-        grid = np.linspace(0.5, 3.5 * (self.n_modes + 1), 400 * (self.n_modes + 1))
-        vals = [det(z) for z in grid]
-        for z0, z1, v0, v1 in zip(grid, grid[1:], vals, vals[1:], strict=False):
-            if len(roots) == self.n_modes:
-                break
-            if v0 * v1 < 0:
-                roots.append(brentq(det, z0, z1, xtol=1e-14))
-        if len(roots) < self.n_modes:
-            raise ParameterError(f"PinnedHubModes: found only {len(roots)} of {self.n_modes} modes")
-        object.__setattr__(self, "_beta", np.array(roots) / L)
-        object.__setattr__(self, "_coef", np.array([np.linalg.svd(bc_matrix(z))[2][-1] for z in roots]))
-        xg, wg = np.polynomial.legendre.leggauss(48)
-        x, w = 0.5 * L * (xg + 1), 0.5 * L * wg
-        phi, dphi0 = self.evaluate(x, 0), self.evaluate(np.array([0.0]), 1)[:, 0]
-        scale = np.sign(dphi0) / np.sqrt(rho * (phi**2) @ w + Jh * dphi0**2)
-        object.__setattr__(self, "_coef", self._coef * scale[:, None])
-
-    @property
-    def omega_rad_s(self) -> np.ndarray:
-        """Natural frequencies ``beta^2 sqrt(EI / rho)``, rad/s, shape (n_modes,)."""
-        return self._beta**2 * np.sqrt(self.flexural_rigidity_nm2 * self.length_m / self.mass_kg)
-
-    def evaluate(self, x, derivative: int = 0) -> np.ndarray:
-        """``d^k phi_i / dx^k (x)``, shape (n_modes, len(x)); ``x`` in m, ``k`` in 0..4."""
-        if derivative not in (0, 1, 2, 3, 4):
-            raise ParameterError(f"derivative: must be 0..4, got {derivative}")
-        x = np.atleast_1d(np.asarray(x, float))
-        z = np.outer(self._beta, x)
-        s, c, sh, ch = np.sin(z), np.cos(z), np.sinh(z), np.cosh(z)
-        sin_k = [s, c, -s, -c, s][derivative]
-        cos_k = [c, -s, -c, s, c][derivative]
-        sinh_k, cosh_k = (sh, ch) if derivative % 2 == 0 else (ch, sh)
-        a, b, cc = (self._coef[:, j:j + 1] for j in range(3))
-        return (a * sin_k + b * sinh_k + cc * (cos_k - cosh_k)) * self._beta[:, None] ** derivative
-
 
 # ----------------------------------------------------------------------------------------
 # Published linear model
@@ -480,8 +382,13 @@ class FlexarmBeamParameters:
         Forearm modes m.
     zeta : tuple of float
         Modal damping ratios (on the beam's own modal mass, as in ``flexible_link``).
-    mode_type : {"pinned", "clamped"}
-        Pinned modes with the hub inertia (spec default for the FLEXARM) or clamped-free.
+    mode_type : {"pinned", "clamped", "fe"}
+        Pinned modes with the hub inertia (spec default for the FLEXARM), clamped-free, or
+        the finite-element reference (``n_elements`` Hermite-cubic elements,
+        :mod:`flexarm.models.beam_fe`; ``n_modes`` is then ignored and ``zeta`` are the
+        ratios of the forearm's clamped eigenmodes, the last repeated for the higher ones).
+    n_elements : int
+        Forearm elements of the ``fe`` model.
     output_alpha : float
         Output point: 1 tip, 0 reference line, -1 reflected tip (spec (1.5)).
 
@@ -504,11 +411,17 @@ class FlexarmBeamParameters:
     zeta: tuple = (0.07, 0.03)
     mode_type: str = "pinned"
     output_alpha: float = 1.0
+    n_elements: int = 6
 
     def __post_init__(self):
-        if self.mode_type not in ("pinned", "clamped"):
-            raise ParameterError(f"mode_type: expected 'pinned' or 'clamped', got {self.mode_type!r}")
-        if len(self.zeta) != self.n_modes:
+        if self.mode_type not in ("pinned", "clamped", "fe"):
+            raise ParameterError(
+                f"mode_type: expected 'pinned', 'clamped' or 'fe', got {self.mode_type!r}")
+        if self.mode_type == "fe":
+            object.__setattr__(self, "n_modes", 2 * self.n_elements)
+            if not self.zeta:
+                raise ParameterError("zeta: the fe model needs at least one damping ratio")
+        elif len(self.zeta) != self.n_modes:
             raise ParameterError(f"zeta: expected {self.n_modes} values (one per mode), got {len(self.zeta)}")
         if not -1.0 <= self.output_alpha <= 1.0:
             raise ParameterError(f"output_alpha: must lie in [-1, 1], got {self.output_alpha}")
@@ -556,10 +469,13 @@ class FlexibleForearm(FlexibleArmPlant):
         self.l1, self.l2 = p.l1, p.l2
         if p.mode_type == "pinned":
             modes = PinnedHubModes(p.l2, m, p.m2, p.EI, p.Jh2)
+        elif p.mode_type == "fe":
+            modes = HermiteElements(p.l2, p.n_elements)
         else:
             modes = ClampedFreeModes(p.l2, m)
         links = (FlexibleLink(p.l1, 0.0, 1.0, n_modes=0),
-                 FlexibleLink(p.l2, p.m2, p.EI, n_modes=m, damping_ratios=tuple(p.zeta), modes=modes))
+                 FlexibleLink(p.l2, p.m2, p.EI, n_modes=m, damping_ratios=tuple(p.zeta), modes=modes,
+                              modal_damping="eigenmodes" if p.mode_type == "fe" else "diagonal"))
         self.arm = FlexibleLinkArm(FlexibleArmParameters(
             links=links, hub_inertias_kgm2=(p.J1, p.Jh2), joint_masses_kg=(p.mh2,),
             payload_mass_kg=p.payload_mass, payload_inertia_kgm2=p.payload_inertia, gravity_m_s2=0.0))
@@ -623,3 +539,15 @@ def flexarm_beam(payload_mass: float = 0.0, payload_inertia: float = 0.0, EI: fl
     return FlexibleForearm(FlexarmBeamParameters(
         payload_mass=payload_mass, payload_inertia=payload_inertia, EI=EI, m2=m2, n_modes=n_modes,
         zeta=tuple(zeta), mode_type=mode_type, output_alpha=output_alpha))
+
+
+@register_robot("flexarm_beam_fe", "FLEXARM two-link arm, finite-element reference of the "
+                                   "flexible forearm (Hermite-cubic elements)")
+def flexarm_beam_fe(payload_mass: float = 0.0, payload_inertia: float = 0.0, EI: float = 2.4,
+                    m2: float = 1.868, n_elements: int = 6, zeta: list[float] = (0.07, 0.03),
+                    output_alpha: float = 1.0) -> FlexibleForearm:
+    """``flexarm_beam`` with the forearm cut into ``n_elements`` elements; ``zeta`` damps the
+    forearm's clamped eigenmodes (the last ratio for all higher modes)."""
+    return FlexibleForearm(FlexarmBeamParameters(
+        payload_mass=payload_mass, payload_inertia=payload_inertia, EI=EI, m2=m2,
+        zeta=tuple(zeta), mode_type="fe", output_alpha=output_alpha, n_elements=n_elements))

@@ -64,6 +64,7 @@ import math
 from dataclasses import dataclass, replace
 
 import numpy as np
+import scipy.linalg
 from numba import njit
 
 from flexarm.errors import ParameterError, ShapeError
@@ -90,11 +91,18 @@ class FlexibleLink:
     n_modes : int
         Number of assumed modes m (0: rigid link).
     damping_ratios : tuple of float
-        Modal damping ratio of each mode (empty: undamped). Applied on the link's own
-        modal mass and stiffness: ``D_jj = 2 zeta_j sqrt(K_jj Mbar_jj)``.
+        Modal damping ratios (empty: undamped), applied as ``modal_damping`` says.
     modes : ModeShapes or None
         Mode-shape family (default: :class:`ClampedFreeModes` of this length); its
-        ``length_m`` and ``n_modes`` must match.
+        ``length_m`` and ``n_modes`` must match. See :mod:`flexarm.models.mode_families`
+        and :mod:`flexarm.models.beam_fe`.
+    modal_damping : {"diagonal", "eigenmodes"}
+        ``"diagonal"``: one ratio per shape function, on the link's own modal mass and
+        stiffness, ``D_jj = 2 zeta_j sqrt(K_jj Mbar_jj)`` (for orthogonal families).
+        ``"eigenmodes"``: ratios of the link's clamped eigenmodes ``Mbar v = omega^-2 K v``
+        (any number >= 1, the last one repeated for the higher modes),
+        ``D = Mbar V diag(2 zeta_j omega_j) V^T Mbar`` with ``V^T Mbar V = I``; the two agree
+        for an orthogonal family (for finite elements and polynomials use this one).
     """
 
     length_m: float
@@ -103,6 +111,7 @@ class FlexibleLink:
     n_modes: int = 2
     damping_ratios: tuple[float, ...] = ()
     modes: ModeShapes | None = None
+    modal_damping: str = "diagonal"
 
     def __post_init__(self):
         if not (np.isfinite(self.length_m) and self.length_m > 0):
@@ -115,7 +124,11 @@ class FlexibleLink:
                 f"{self.flexural_rigidity_nm2}")
         if self.n_modes < 0:
             raise ParameterError(f"n_modes: must be >= 0, got {self.n_modes}")
-        if self.damping_ratios and len(self.damping_ratios) != self.n_modes:
+        if self.modal_damping not in ("diagonal", "eigenmodes"):
+            raise ParameterError(f"modal_damping: expected 'diagonal' or 'eigenmodes', got "
+                                 f"{self.modal_damping!r}")
+        if (self.modal_damping == "diagonal" and self.damping_ratios
+                and len(self.damping_ratios) != self.n_modes):
             raise ParameterError(
                 f"damping_ratios: expected {self.n_modes} values (one per mode) or none, got "
                 f"{len(self.damping_ratios)}")
@@ -482,6 +495,18 @@ def _joint_space_terms(x, P):
 
 
 # --------------------------------------------------------------------------- plant
+def _link_damping(link: FlexibleLink, mi: ModalIntegrals) -> np.ndarray:
+    """Modal damping block of one link (see ``FlexibleLink.modal_damping``)."""
+    zeta = np.asarray(link.damping_ratios, float)
+    Mb, Kb = mi.modal_mass, mi.modal_stiffness
+    if link.modal_damping == "diagonal":
+        return np.diag(2.0 * zeta * np.sqrt(np.diag(Kb) * np.diag(Mb)))
+    lam, V = scipy.linalg.eigh(Kb, Mb)  # V^T Mb V = I
+    z = np.r_[zeta, np.full(max(0, lam.size - zeta.size), zeta[-1])][:lam.size]
+    MV = Mb @ V
+    return MV @ np.diag(2.0 * z * np.sqrt(np.abs(lam))) @ MV.T
+
+
 class FlexibleLinkArm(Plant):
     """Planar n-link flexible arm by assumed modes (see the module docstring for the model).
 
@@ -524,9 +549,7 @@ class FlexibleLinkArm(Plant):
             sl = self._modal_slice(k)
             self._K[sl, sl] = mi.modal_stiffness
             if lk.damping_ratios:
-                zeta = np.asarray(lk.damping_ratios, float)
-                self._D[sl, sl] = np.diag(
-                    2.0 * zeta * np.sqrt(np.diag(mi.modal_stiffness) * np.diag(mi.modal_mass)))
+                self._D[sl, sl] = _link_damping(lk, mi)
             self._B[sl, k] = mi.dphi_root
         self._phi_tip = np.zeros((self.n, self.nq))  # q -> tip deflections
         for k, mi in enumerate(self.modal):

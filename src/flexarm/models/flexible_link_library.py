@@ -1,13 +1,29 @@
 """Named flexible-link robots: the thesis' two-link arm (Appendix A) and its chapter-5 link.
 
-Both are registered robots (``flexarm list robots``) built on
-:class:`~flexarm.models.flexible_link.FlexibleLinkArm`.
+All are registered robots (``flexarm list robots``) built on
+:class:`~flexarm.models.flexible_link.FlexibleLinkArm`; ``thesis_two_link_fe`` is the
+finite-element reference of the two-link arm (:mod:`flexarm.models.beam_fe`).
 """
 
 from __future__ import annotations
 
+import numpy as np
+
+from flexarm.models.beam_fe import fe_arm_parameters
 from flexarm.models.flexible_link import FlexibleArmParameters, FlexibleLink, FlexibleLinkArm
+from flexarm.models.mode_families import with_mode_family
 from flexarm.registry import register_robot
+
+
+def _thesis_parameters(payload_mass_kg, payload_inertia_kgm2, n_modes, gravity_m_s2,
+                       damping_ratio, tip_slope_coupling) -> FlexibleArmParameters:
+    link = FlexibleLink(length_m=1.0, mass_kg=5.0, flexural_rigidity_nm2=1000.0,
+                        n_modes=n_modes, damping_ratios=(damping_ratio,) * n_modes
+                        if damping_ratio else ())
+    return FlexibleArmParameters(
+        links=(link, link), hub_inertias_kgm2=(1.0, 0.8), joint_masses_kg=(1.0,),
+        payload_mass_kg=payload_mass_kg, payload_inertia_kgm2=payload_inertia_kgm2,
+        gravity_m_s2=gravity_m_s2, tip_slope_coupling=tip_slope_coupling)
 
 
 @register_robot("thesis_two_link_flexible", "two-link flexible arm of the VSC/UBC thesis "
@@ -15,18 +31,40 @@ from flexarm.registry import register_robot
 def thesis_two_link_flexible(payload_mass_kg: float = 4.0, payload_inertia_kgm2: float = 1.0,
                              n_modes: int = 2, gravity_m_s2: float = 9.81,
                              damping_ratio: float = 0.0,
-                             tip_slope_coupling: bool = True) -> FlexibleLinkArm:
+                             tip_slope_coupling: bool = True,
+                             mode_family: str = "clamped_free",
+                             mode_theta_deg: tuple[float, float] = (0.0, 0.0),
+                             tip_body_first_moment: bool = True) -> FlexibleLinkArm:
     """Thesis Appendix A: m1 = m2 = 5 kg (OCR "bkg", spec R16), EI = 1000 N m^2, L = 1 m,
     joint mass 1 kg at joint 2, hub inertias J0 = 1 and J01 = 0.8 kg m^2, nominal payload
-    4 kg / 1 kg m^2; gravity along OX (down, spec O6: 9.81 m/s^2); clamped-free modes;
-    undamped by default (thesis: frictionless, spec O7)."""
-    link = FlexibleLink(length_m=1.0, mass_kg=5.0, flexural_rigidity_nm2=1000.0,
-                        n_modes=n_modes, damping_ratios=(damping_ratio,) * n_modes
-                        if damping_ratio else ())
-    return FlexibleLinkArm(FlexibleArmParameters(
-        links=(link, link), hub_inertias_kgm2=(1.0, 0.8), joint_masses_kg=(1.0,),
-        payload_mass_kg=payload_mass_kg, payload_inertia_kgm2=payload_inertia_kgm2,
-        gravity_m_s2=gravity_m_s2, tip_slope_coupling=tip_slope_coupling))
+    4 kg / 1 kg m^2; gravity along OX (down, spec O6: 9.81 m/s^2); undamped by default
+    (thesis: frictionless, spec O7).
+
+    ``mode_family`` (:data:`flexarm.models.mode_families.FAMILIES`): the thesis' clamped-free
+    modes by default; ``tip_body`` takes each link's tip body (distal arm locked, rigid) at
+    the joint angles ``mode_theta_deg`` (only joint 2 matters), with or without its first
+    moment."""
+    params = _thesis_parameters(payload_mass_kg, payload_inertia_kgm2, n_modes, gravity_m_s2,
+                                damping_ratio, tip_slope_coupling)
+    if mode_family != "clamped_free":
+        params = with_mode_family(params, mode_family, np.deg2rad(mode_theta_deg),
+                                  tip_body_first_moment)
+    return FlexibleLinkArm(params)
+
+
+@register_robot("thesis_two_link_fe", "finite-element reference of the thesis' two-link "
+                                     "flexible arm (Hermite-cubic elements)")
+def thesis_two_link_fe(payload_mass_kg: float = 4.0, payload_inertia_kgm2: float = 1.0,
+                       n_elements: int = 4, gravity_m_s2: float = 9.81,
+                       damping_ratio: float = 0.0,
+                       tip_slope_coupling: bool = True) -> FlexibleLinkArm:
+    """The arm of ``thesis_two_link_flexible`` with each link cut into ``n_elements``
+    Euler-Bernoulli elements (2 n_elements nodal coordinates per link); ``damping_ratio``
+    applies to every clamped eigenmode of each link."""
+    params = _thesis_parameters(payload_mass_kg, payload_inertia_kgm2, 1, gravity_m_s2, 0.0,
+                                tip_slope_coupling)
+    return FlexibleLinkArm(fe_arm_parameters(params, n_elements,
+                                             (damping_ratio,) if damping_ratio else ()))
 
 
 # Chapter-5 link: the thesis gives only "1 m long, 1 inch wide" on a DC-motor shaft. We take

@@ -1,0 +1,119 @@
+"""Finite-element links: Euler-Bernoulli Hermite-cubic elements as a shape-function family.
+
+A link of length L is cut into ``n_elements`` equal elements; the deflection in the link's
+(root-tangent) frame is ``w(x) = sum_j N_j(x) d_j`` with the nodal coordinates
+``d = [w_1, w_1', w_2, w_2', ..., w_N, w_N']`` (node 0 is the clamped root) and the Hermite
+cubics of each element, ``xi = (x - x_e) / h``:
+
+    N_1 = 1 - 3 xi^2 + 2 xi^3,  N_2 = h (xi - 2 xi^2 + xi^3),
+    N_3 = 3 xi^2 - 2 xi^3,      N_4 = h (xi^3 - xi^2).
+
+:class:`HermiteElements` satisfies the ``ModeShapes`` protocol, so the floating-frame FE
+model of an arm is :class:`~flexarm.models.flexible_link.FlexibleLinkArm` with this family
+(its modal integrals are then the consistent FE mass and stiffness matrices, integrated
+element by element through ``breakpoints``): the same joints, hubs, joint masses, payload,
+gravity and kernels as the assumed-modes model, only the basis differs. The family is not
+orthogonal; ``w_j`` are in m and ``w_j'`` in rad. Frequencies converge to the exact ones
+from above as ``h^4`` (the energy error of cubic elements is O(h^{2(p-1)}) = O(h^4),
+Strang & Fix 1973, Sect. 6.3).
+
+References
+----------
+J. S. Przemieniecki, *Theory of Matrix Structural Analysis*, 1968, Sect. 11.3 (consistent
+mass of the beam element).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from flexarm.errors import ParameterError
+from flexarm.models.flexible_link import FlexibleArmParameters, FlexibleLink
+
+
+@dataclass(frozen=True)
+class HermiteElements:
+    """Nodal Hermite-cubic basis of a clamped link with ``n_elements`` equal elements.
+
+    Parameters
+    ----------
+    length_m : float
+        L, m.
+    n_elements : int
+        1..200; the family has ``n_modes = 2 n_elements`` functions.
+
+    Examples
+    --------
+    >>> fe = HermiteElements(1.0, 2)
+    >>> fe.evaluate([0.5, 1.0]).round(12)   # w_1 and w_2 are nodal values
+    array([[ 1.,  0.],
+           [ 0.,  0.],
+           [ 0.,  1.],
+           [ 0.,  0.]])
+    """
+
+    length_m: float
+    n_elements: int
+
+    def __post_init__(self):
+        if not (np.isfinite(self.length_m) and self.length_m > 0):
+            raise ParameterError(f"length_m: must be a positive length in m, got {self.length_m}")
+        if not 1 <= self.n_elements <= 200:
+            raise ParameterError(f"n_elements: must be in 1..200, got {self.n_elements}")
+
+    @property
+    def n_modes(self) -> int:
+        return 2 * self.n_elements
+
+    @property
+    def breakpoints(self) -> np.ndarray:
+        """Element ends, m (integrals are taken element by element)."""
+        return np.linspace(0.0, self.length_m, self.n_elements + 1)
+
+    def evaluate(self, x, derivative: int = 0) -> np.ndarray:
+        """``d^k N_j / dx^k (x)``, shape (2 n_elements, len(x)); ``x`` in m, ``k`` in 0..3.
+
+        At an element boundary the element to the right is used (the last one at x = L).
+        """
+        if derivative not in (0, 1, 2, 3):
+            raise ParameterError(f"derivative: must be 0..3 for cubic elements, got {derivative}")
+        x = np.atleast_1d(np.asarray(x, float))
+        ne, h = self.n_elements, self.length_m / self.n_elements
+        e = np.clip(np.floor(x / h).astype(int), 0, ne - 1)
+        xi = x / h - e
+        one, zero = np.ones_like(xi), np.zeros_like(xi)
+        local = {
+            0: [1 - 3 * xi**2 + 2 * xi**3, h * (xi - 2 * xi**2 + xi**3), 3 * xi**2 - 2 * xi**3,
+                h * (xi**3 - xi**2)],
+            1: [(-6 * xi + 6 * xi**2) / h, 1 - 4 * xi + 3 * xi**2, (6 * xi - 6 * xi**2) / h,
+                3 * xi**2 - 2 * xi],
+            2: [(-6 + 12 * xi) / h**2, (-4 + 6 * xi) / h, (6 - 12 * xi) / h**2, (6 * xi - 2) / h],
+            3: [12 * one / h**3, 6 * one / h**2, -12 * one / h**3, 6 * one / h**2],
+        }[derivative]
+        out = np.zeros((2 * ne, x.size))
+        cols = np.arange(x.size)
+        for a in range(4):
+            node = e + a // 2  # left node e, right node e + 1; node 0 is clamped
+            row = 2 * (node - 1) + a % 2
+            keep = node >= 1
+            out[row[keep], cols[keep]] = (local[a] + zero)[keep]
+        return out
+
+
+def fe_arm_parameters(params: FlexibleArmParameters, n_elements: int,
+                      damping_ratios: tuple[float, ...] = ()) -> FlexibleArmParameters:
+    """``params`` with every flexible link (n_modes > 0) replaced by ``n_elements`` elements.
+
+    ``damping_ratios`` (optional) are those of the link's own clamped eigenmodes
+    (``modal_damping="eigenmodes"``, the last ratio repeated for the higher modes).
+    Rigid links (0 modes) stay rigid.
+    """
+    links = tuple(
+        lk if lk.n_modes == 0 else FlexibleLink(
+            lk.length_m, lk.mass_kg, lk.flexural_rigidity_nm2, n_modes=2 * n_elements,
+            damping_ratios=tuple(damping_ratios), modes=HermiteElements(lk.length_m, n_elements),
+            modal_damping="eigenmodes")
+        for lk in params.links)
+    return replace(params, links=links)

@@ -1,0 +1,151 @@
+"""Finite-element reference links (flexarm.models.beam_fe): convergence, energy, kinematics."""
+
+import numpy as np
+import pytest
+import scipy.linalg
+
+from flexarm.errors import ParameterError
+from flexarm.models.beam_fe import HermiteElements
+from flexarm.models.beam_modes import clamped_free_roots, modal_integrals
+from flexarm.models.flexible_forearm import flexarm_beam, flexarm_beam_fe
+from flexarm.models.flexible_link_library import thesis_two_link_fe, thesis_two_link_flexible
+from flexarm.registry import ROBOTS
+from flexarm.sim.integrators import compiled_rk4_hold
+
+THETA = np.zeros(2)  # the stretched arm, where the tip bodies are taken
+
+
+def cantilever_errors(n_elements, n=3):
+    mi = modal_integrals(HermiteElements(1.0, n_elements), 1.0, 1.0, n_quad=6)
+    w = np.sqrt(scipy.linalg.eigh(mi.modal_stiffness, mi.modal_mass, eigvals_only=True))[:n]
+    return w / clamped_free_roots(n) ** 2 - 1
+
+
+def test_cantilever_frequencies_converge_from_above_at_order_h4():
+    errors = np.array([cantilever_errors(ne) for ne in (8, 16, 32)])
+    assert np.all(errors > 0)
+    order = np.log2(errors[:-1] / errors[1:])
+    np.testing.assert_allclose(order, 4.0, atol=0.08)  # 3.94..4.00 (asymptotic range)
+    assert np.all(errors[-1] < 3e-6)  # finer meshes reach the eigensolver round-off
+
+
+def test_hermite_basis_interpolates_nodes_and_is_c1():
+    fe = HermiteElements(2.0, 4)
+    nodes = fe.breakpoints[1:]
+    np.testing.assert_allclose(fe.evaluate(nodes)[0::2], np.eye(4), atol=1e-14)
+    np.testing.assert_allclose(fe.evaluate(nodes, 1)[1::2], np.eye(4), atol=1e-14)
+    eps = 1e-9
+    for k in (0, 1):  # value and slope continuous across element ends
+        np.testing.assert_allclose(fe.evaluate(nodes[:-1] - eps, k), fe.evaluate(nodes[:-1] + eps, k),
+                                   atol=1e-7)
+    np.testing.assert_allclose(fe.evaluate([0.0], 0), 0.0)
+    with pytest.raises(ParameterError, match="n_elements"):
+        HermiteElements(1.0, 0)
+
+
+def free_frequencies(arm, n=4):
+    A, _ = arm.linearize(np.zeros(2 * arm.nq), np.zeros(arm.n))
+    w = np.sort(np.abs(np.linalg.eigvals(A).imag))
+    return np.unique(np.round(w[w > 1e-3], 6))[:n]
+
+
+@pytest.fixture(scope="module")
+def fe_reference():
+    fe = thesis_two_link_fe(n_elements=16, gravity_m_s2=0.0)
+    return fe.clamped_joint_frequencies(THETA), free_frequencies(fe)
+
+
+@pytest.mark.parametrize("n_modes,n_free", [(2, 3), (3, 4), (4, 4)])
+def test_tip_body_modes_converge_to_fe_on_the_thesis_arm(fe_reference, n_modes, n_free):
+    """Locked joints: all four flexible frequencies within 1 % from 2 modes per link. Free
+    joints: with 2 modes per link the lowest three (the fourth, the top of a 4-DOF Ritz
+    model, is 28 % high), all four from 3 modes per link."""
+    locked, free = fe_reference
+    am = thesis_two_link_flexible(n_modes=n_modes, gravity_m_s2=0.0, mode_family="tip_body")
+    w_locked = am.clamped_joint_frequencies(THETA)[:4]
+    np.testing.assert_allclose(w_locked, locked[:4], rtol=1e-2)
+    assert np.all(w_locked >= locked[:4] * (1 - 1e-9))  # Ritz: from above
+    np.testing.assert_allclose(free_frequencies(am)[:n_free], free[:n_free], rtol=1e-2)
+
+
+def test_clamped_free_modes_are_not_within_one_percent(fe_reference):
+    """The reason for the tip-body family (issue 15): 2 cantilever modes are 4-45 % high."""
+    locked, _ = fe_reference
+    cf = thesis_two_link_flexible(gravity_m_s2=0.0).clamped_joint_frequencies(THETA)
+    assert np.all(cf / locked[:4] - 1 > 0.04)
+
+
+def brute_force_kinetic_energy(arm, q, dq, n_pts=12):
+    """1/2 int |r_dot|^2 dm from material-point positions alone (central differences in time)."""
+    p = arm.params
+    xg, wg = np.polynomial.legendre.leggauss(n_pts)
+
+    def bodies(q):
+        rot = lambda a: np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])  # noqa: E731
+        out, root, alpha, c0 = [], np.zeros(2), 0.0, arm.n
+        for k, lk in enumerate(p.links):
+            sh = lk.shapes()
+            qk = q[c0:c0 + lk.n_modes]
+            c0 += lk.n_modes
+            alpha += q[k]
+            ends = sh.breakpoints
+            for a, b in zip(ends[:-1], ends[1:], strict=True):  # element by element
+                x = a + 0.5 * (b - a) * (xg + 1)
+                pts = root[:, None] + rot(alpha) @ np.vstack([x, qk @ sh.evaluate(x)])
+                out.append(("line", lk.mass_kg / lk.length_m * 0.5 * (b - a) * wg, pts))
+            out.append(("rot", p.hub_inertias_kgm2[k], alpha))
+            L = lk.length_m
+            tip = root + rot(alpha) @ np.array([L, qk @ sh.evaluate([L])[:, 0]])
+            alpha = alpha + qk @ sh.evaluate([L], 1)[:, 0]
+            out.append(("point", p.joint_masses_kg[k] if k < arm.n - 1 else p.payload_mass_kg, tip))
+            root = tip
+        out.append(("rot", p.payload_inertia_kgm2, alpha))
+        return out
+
+    eps = 1e-6
+    T = 0.0
+    for (kind, m, a), (_, _, b) in zip(bodies(q + eps * dq), bodies(q - eps * dq), strict=True):
+        v = (np.asarray(a) - np.asarray(b)) / (2 * eps)
+        T += 0.5 * (np.sum(m * np.sum(v**2, axis=0)) if kind == "line" else m * np.sum(v**2))
+    return T
+
+
+def test_fe_kinetic_energy_equals_brute_force_integral():
+    fe = thesis_two_link_fe(n_elements=5)
+    rng = np.random.default_rng(4)
+    for _ in range(3):
+        scale = np.r_[np.ones(2), np.full(fe.nq - 2, 0.02)]
+        q, dq = rng.normal(size=fe.nq) * scale, rng.normal(size=fe.nq) * scale
+        assert fe.kinetic_energy(q, dq) == pytest.approx(brute_force_kinetic_energy(fe, q, dq),
+                                                         rel=1e-8)
+
+
+def test_fe_energy_conserved_undamped_unforced_with_gravity():
+    """Relative drift < 1e-7 over 10 s; fixed-step RK4 with omega_max h = 0.05 (2 elements a
+    link: 2300 rad/s), from the static deflection with the joints swinging."""
+    fe = thesis_two_link_fe(n_elements=2)
+    x = fe.initial_state(theta=np.deg2rad([60.0, -30.0]), dtheta=[0.5, -0.5])
+    f, P = fe.compiled_rhs()
+    step = compiled_rk4_hold(f)
+    h = 0.05 / fe.fastest_mode_rad_s()
+    n = int(np.ceil(0.5 / h))
+    E, theta1 = [fe.energy(x)], [x[0]]
+    for _ in range(20):
+        x = step(x, np.zeros(2), np.zeros((n, 2)), P, 0.5 / n)
+        E.append(fe.energy(x))
+        theta1.append(x[0])
+    E = np.array(E)
+    assert np.max(np.abs(E - E[0])) / np.max(np.abs(E)) < 1e-7
+    assert np.ptp(theta1) > 0.5
+
+
+def test_fe_robots_registered_and_forearm_matches_pinned_modes_undamped():
+    assert {"thesis_two_link_fe", "flexarm_beam_fe"} <= set(ROBOTS.names())
+
+    def freqs(plant):
+        w = np.sort(np.abs(np.linalg.eigvals(plant.linearize()[0]).imag))
+        return w[w > 1e-3][::2][:2]
+
+    fe = freqs(flexarm_beam_fe(n_elements=10, zeta=(0.0,)))
+    pinned = freqs(flexarm_beam(n_modes=4, zeta=(0.0,) * 4))
+    np.testing.assert_allclose(pinned, fe, rtol=2e-4)
