@@ -75,48 +75,14 @@ def test_clamped_free_modes_are_not_within_one_percent(fe_reference):
     assert np.all(cf / locked[:4] - 1 > 0.04)
 
 
-def brute_force_kinetic_energy(arm, q, dq, n_pts=12):
-    """1/2 int |r_dot|^2 dm from material-point positions alone (central differences in time)."""
-    p = arm.params
-    xg, wg = np.polynomial.legendre.leggauss(n_pts)
-
-    def bodies(q):
-        rot = lambda a: np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])  # noqa: E731
-        out, root, alpha, c0 = [], np.zeros(2), 0.0, arm.n
-        for k, lk in enumerate(p.links):
-            sh = lk.shapes()
-            qk = q[c0:c0 + lk.n_modes]
-            c0 += lk.n_modes
-            alpha += q[k]
-            ends = sh.breakpoints
-            for a, b in zip(ends[:-1], ends[1:], strict=True):  # element by element
-                x = a + 0.5 * (b - a) * (xg + 1)
-                pts = root[:, None] + rot(alpha) @ np.vstack([x, qk @ sh.evaluate(x)])
-                out.append(("line", lk.mass_kg / lk.length_m * 0.5 * (b - a) * wg, pts))
-            out.append(("rot", p.hub_inertias_kgm2[k], alpha))
-            L = lk.length_m
-            tip = root + rot(alpha) @ np.array([L, qk @ sh.evaluate([L])[:, 0]])
-            alpha = alpha + qk @ sh.evaluate([L], 1)[:, 0]
-            out.append(("point", p.joint_masses_kg[k] if k < arm.n - 1 else p.payload_mass_kg, tip))
-            root = tip
-        out.append(("rot", p.payload_inertia_kgm2, alpha))
-        return out
-
-    eps = 1e-6
-    T = 0.0
-    for (kind, m, a), (_, _, b) in zip(bodies(q + eps * dq), bodies(q - eps * dq), strict=True):
-        v = (np.asarray(a) - np.asarray(b)) / (2 * eps)
-        T += 0.5 * (np.sum(m * np.sum(v**2, axis=0)) if kind == "line" else m * np.sum(v**2))
-    return T
-
-
-def test_fe_kinetic_energy_equals_brute_force_integral():
-    fe = thesis_two_link_fe(n_elements=5)
+@pytest.mark.parametrize("stiffening", [False, True])
+def test_fe_kinetic_energy_equals_brute_force_integral(flexible_kinetic_energy, stiffening):
+    fe = thesis_two_link_fe(n_elements=5, geometric_stiffening=stiffening)
     rng = np.random.default_rng(4)
     for _ in range(3):
         scale = np.r_[np.ones(2), np.full(fe.nq - 2, 0.02)]
         q, dq = rng.normal(size=fe.nq) * scale, rng.normal(size=fe.nq) * scale
-        assert fe.kinetic_energy(q, dq) == pytest.approx(brute_force_kinetic_energy(fe, q, dq),
+        assert fe.kinetic_energy(q, dq) == pytest.approx(flexible_kinetic_energy(fe, q, dq),
                                                          rel=1e-8)
 
 

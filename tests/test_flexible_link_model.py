@@ -12,12 +12,13 @@ from flexarm.models.beam_modes import ClampedFreeModes, clamped_free_roots, moda
 from flexarm.models.flexible_link import FlexibleArmParameters, FlexibleLink, FlexibleLinkArm
 
 
-def two_link(n_modes=(2, 2), gravity=9.81, payload=(4.0, 1.0), damping=()):
+def two_link(n_modes=(2, 2), gravity=9.81, payload=(4.0, 1.0), damping=(), stiffening=True):
     links = tuple(FlexibleLink(1.0, 5.0, 1000.0, m, damping_ratios=damping[:m] if damping else ())
                   for m in n_modes)
     return FlexibleLinkArm(FlexibleArmParameters(
         links=links, hub_inertias_kgm2=(1.0, 0.8), joint_masses_kg=(1.0,),
-        payload_mass_kg=payload[0], payload_inertia_kgm2=payload[1], gravity_m_s2=gravity))
+        payload_mass_kg=payload[0], payload_inertia_kgm2=payload[1], gravity_m_s2=gravity,
+        geometric_stiffening=stiffening))
 
 
 def random_state(arm, rng):
@@ -25,56 +26,15 @@ def random_state(arm, rng):
     return rng.normal(size=arm.nq) * scale, rng.normal(size=arm.nq) * scale
 
 
-# ---------------------------------------------------------------- independent kinematics
-def brute_force_kinetic_energy(arm, q, dq, n_pts=40):
-    """T = 1/2 int |r_dot|^2 dm from the positions alone (central differences in time).
-
-    Independent of the model's recursion: only the planar kinematics of the spec
-    (thesis' tangent frames) and Gauss quadrature of the mass distribution.
-    """
-    xg, wg = np.polynomial.legendre.leggauss(n_pts)
-    p = arm.params
-
-    def bodies(q):
-        rot = lambda a: np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])  # noqa: E731
-        out, root, alpha, c0 = [], np.zeros(2), 0.0, arm.n
-        for k, lk in enumerate(p.links):
-            sh = ClampedFreeModes(lk.length_m, lk.n_modes)
-            qk = q[c0:c0 + lk.n_modes]
-            c0 += lk.n_modes
-            alpha += q[k]
-            x = 0.5 * lk.length_m * (xg + 1)
-            pts = root[:, None] + rot(alpha) @ np.vstack([x, qk @ sh.evaluate(x)])
-            out.append(("line", lk.mass_kg / lk.length_m * 0.5 * lk.length_m * wg, pts))
-            out.append(("rot", p.hub_inertias_kgm2[k], alpha))
-            tip = root + rot(alpha) @ np.array([lk.length_m, qk @ sh.evaluate([lk.length_m])[:, 0]])
-            alpha = alpha + qk @ sh.evaluate([lk.length_m], 1)[:, 0]
-            mass = p.joint_masses_kg[k] if k < arm.n - 1 else p.payload_mass_kg
-            out.append(("point", mass, tip))
-            root = tip
-        out.append(("rot", p.payload_inertia_kgm2, alpha))
-        return out
-
-    eps = 1e-6
-    plus, minus = bodies(q + eps * dq), bodies(q - eps * dq)
-    T = 0.0
-    for (kind, m, a), (_, _, b) in zip(plus, minus, strict=True):
-        v = (np.asarray(a) - np.asarray(b)) / (2 * eps)
-        if kind == "line":
-            T += 0.5 * np.sum(m * np.sum(v**2, axis=0))
-        else:
-            T += 0.5 * m * np.sum(v**2)
-    return T
-
-
+@pytest.mark.parametrize("stiffening", [False, True])
 @pytest.mark.parametrize("modes", [(2, 2), (0, 2), (1, 3)])
-def test_kinetic_energy_matches_brute_force_kinematics(modes):
-    arm = two_link(modes)
+def test_kinetic_energy_matches_brute_force_kinematics(flexible_kinetic_energy, modes, stiffening):
+    arm = two_link(modes, stiffening=stiffening)
     rng = np.random.default_rng(1)
     for _ in range(3):
         q, dq = random_state(arm, rng)
         # central differences in time: error ~ eps^2 |r'''| ~ 1e-11 relative
-        assert arm.kinetic_energy(q, dq) == pytest.approx(brute_force_kinetic_energy(arm, q, dq),
+        assert arm.kinetic_energy(q, dq) == pytest.approx(flexible_kinetic_energy(arm, q, dq),
                                                           rel=1e-8)
 
 
@@ -140,9 +100,11 @@ def test_compiled_kernels_equal_pure_python_reference():
                                rtol=1e-12, atol=1e-12)
 
 
-def test_energy_conserved_undamped_unforced_with_gravity():
-    """Relative energy drift below 1e-7 over 10 s (the issue's requirement)."""
-    arm = two_link()
+@pytest.mark.parametrize("stiffening", [False, True])
+def test_energy_conserved_undamped_unforced_with_gravity(stiffening):
+    """Relative energy drift below 1e-7 over 10 s (the issue's requirement), with and without
+    geometric stiffening."""
+    arm = two_link(stiffening=stiffening)
     q0 = np.r_[np.deg2rad([60.0, -30.0]), 0.01, -0.001, 0.005, 0.0005]
     x0 = np.r_[q0, 0.5, -0.5, 0.0, 0.0, 0.0, 0.0]
     f, P = arm.compiled_rhs()
@@ -233,7 +195,7 @@ def test_zero_modes_is_rigid_two_link_arm():
 
 def test_static_deflection_and_thesis_arm_regression():
     """Regression against the spec's independent reference model (C4, C5: +-0.5 %)."""
-    arm = two_link()
+    arm = two_link(stiffening=False)  # the spec's (and thesis') model has no foreshortening
     theta = np.deg2rad([100.0, 50.0])
     delta, u = arm.equilibrium(theta)
     q = np.r_[theta, delta]

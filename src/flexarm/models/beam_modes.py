@@ -199,3 +199,68 @@ def modal_integrals(shapes: ModeShapes, mass_kg: float, flexural_rigidity_nm2: f
         dphi_tip=dphi_ends[:, 1].copy(),
         dphi_root=dphi_ends[:, 0].copy(),
     )
+
+
+@dataclass(frozen=True)
+class ForeshorteningQuadrature:
+    """Quadrature of the axial foreshortening ``u(x) = -1/2 delta^T S(x) delta`` of a link.
+
+    ``S(x) = int_0^x phi' phi'^T dxi`` (m x m). The geometric-stiffening terms of
+    :mod:`flexarm.models.flexible_link` are integrated over the points ``x`` with weights
+    ``weights`` (m; times the density they give the mass measure); the model stays a
+    Lagrangian system for any such rule, the rule only sets the accuracy.
+
+    Attributes
+    ----------
+    x, weights : ndarray (g,)
+    phi : ndarray (g, m)
+        ``phi_i(x_g)``.
+    S : ndarray (g, m, m)
+        ``S(x_g)``, 1/m.
+    S_tip : ndarray (m, m)
+        ``S(L)``, 1/m.
+    """
+
+    x: np.ndarray
+    weights: np.ndarray
+    phi: np.ndarray
+    S: np.ndarray
+    S_tip: np.ndarray
+
+
+def foreshortening_quadrature(shapes: ModeShapes, n_points: int | None = None,
+                              n_exact: int = 16) -> ForeshorteningQuadrature:
+    """Points, weights, ``phi`` and ``S(x)`` of a family for the stiffening terms.
+
+    ``n_points`` Gauss points per piece (default 16 for a single piece, 6 per finite
+    element, which integrates the polynomial integrands of cubic elements, of degree <= 10,
+    exactly); ``S`` is integrated with ``n_exact`` Gauss points per piece (exact for
+    finite elements, to round-off for the smooth families).
+    """
+    L = float(shapes.length_m)
+    m = shapes.n_modes
+    ends = np.asarray(getattr(shapes, "breakpoints", (0.0, L)), float)
+    if n_points is None:
+        n_points = 16 if ends.size == 2 else 6
+    xg, wg = np.polynomial.legendre.leggauss(n_points)
+    xe, we = np.polynomial.legendre.leggauss(n_exact)
+
+    def s_integral(a, b):
+        x = a + 0.5 * (b - a) * (xe + 1.0)
+        d = np.asarray(shapes.evaluate(x, 1)).reshape(m, x.size)
+        return (d * (0.5 * (b - a) * we)) @ d.T
+
+    s_ends = np.zeros((ends.size, m, m))
+    for i in range(1, ends.size):
+        s_ends[i] = s_ends[i - 1] + s_integral(ends[i - 1], ends[i])
+    xs, ws, S = [], [], []
+    for i in range(ends.size - 1):
+        a, b = ends[i], ends[i + 1]
+        for xi, wi in zip(a + 0.5 * (b - a) * (xg + 1.0), 0.5 * (b - a) * wg, strict=True):
+            xs.append(xi)
+            ws.append(wi)
+            S.append(s_ends[i] + s_integral(a, xi))
+    x = np.array(xs)
+    return ForeshorteningQuadrature(
+        x=x, weights=np.array(ws), phi=np.asarray(shapes.evaluate(x, 0)).reshape(m, x.size).T.copy(),
+        S=np.array(S).reshape(x.size, m, m), S_tip=s_ends[-1].copy())

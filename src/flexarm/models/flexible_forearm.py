@@ -389,6 +389,9 @@ class FlexarmBeamParameters:
         ratios of the forearm's clamped eigenmodes, the last repeated for the higher ones).
     n_elements : int
         Forearm elements of the ``fe`` model.
+    geometric_stiffening : bool
+        Foreshortening of the forearm (see ``FlexibleArmParameters``); off for the published
+        model, on for the ``fe`` reference robot.
     output_alpha : float
         Output point: 1 tip, 0 reference line, -1 reflected tip (spec (1.5)).
 
@@ -412,6 +415,7 @@ class FlexarmBeamParameters:
     mode_type: str = "pinned"
     output_alpha: float = 1.0
     n_elements: int = 6
+    geometric_stiffening: bool = False
 
     def __post_init__(self):
         if self.mode_type not in ("pinned", "clamped", "fe"):
@@ -478,7 +482,8 @@ class FlexibleForearm(FlexibleArmPlant):
                               modal_damping="eigenmodes" if p.mode_type == "fe" else "diagonal"))
         self.arm = FlexibleLinkArm(FlexibleArmParameters(
             links=links, hub_inertias_kgm2=(p.J1, p.Jh2), joint_masses_kg=(p.mh2,),
-            payload_mass_kg=p.payload_mass, payload_inertia_kgm2=p.payload_inertia, gravity_m_s2=0.0))
+            payload_mass_kg=p.payload_mass, payload_inertia_kgm2=p.payload_inertia, gravity_m_s2=0.0,
+            geometric_stiffening=p.geometric_stiffening))
         mi = self.arm.modal[1]
         self.dphi0 = mi.dphi_root if p.mode_type == "pinned" else np.zeros(m)
         self.phi_e = mi.phi_tip
@@ -534,20 +539,24 @@ class FlexibleForearm(FlexibleArmPlant):
 @register_robot("flexarm_beam", "FLEXARM two-link arm with flexible forearm, nonlinear uniform-beam model")
 def flexarm_beam(payload_mass: float = 0.0, payload_inertia: float = 0.0, EI: float = 2.4,
                  m2: float = 1.868, n_modes: int = 2, zeta: list[float] = (0.07, 0.03),
-                 mode_type: str = "pinned", output_alpha: float = 1.0) -> FlexibleForearm:
-    """FLEXARM nonlinear model (set ``flexarm-uniform-beam``, spec Sect. 3.1)."""
+                 mode_type: str = "pinned", output_alpha: float = 1.0,
+                 geometric_stiffening: bool = False) -> FlexibleForearm:
+    """FLEXARM nonlinear model (set ``flexarm-uniform-beam``, spec Sect. 3.1); the published
+    model has no geometric stiffening (off by default)."""
     return FlexibleForearm(FlexarmBeamParameters(
         payload_mass=payload_mass, payload_inertia=payload_inertia, EI=EI, m2=m2, n_modes=n_modes,
-        zeta=tuple(zeta), mode_type=mode_type, output_alpha=output_alpha))
+        zeta=tuple(zeta), mode_type=mode_type, output_alpha=output_alpha,
+        geometric_stiffening=geometric_stiffening))
 
 
 @register_robot("flexarm_beam_fe", "FLEXARM two-link arm, finite-element reference of the "
                                    "flexible forearm (Hermite-cubic elements)")
 def flexarm_beam_fe(payload_mass: float = 0.0, payload_inertia: float = 0.0, EI: float = 2.4,
                     m2: float = 1.868, n_elements: int = 6, zeta: list[float] = (0.07, 0.03),
-                    output_alpha: float = 1.0) -> FlexibleForearm:
+                    output_alpha: float = 1.0, geometric_stiffening: bool = True) -> FlexibleForearm:
     """``flexarm_beam`` with the forearm cut into ``n_elements`` elements; ``zeta`` damps the
     forearm's clamped eigenmodes (the last ratio for all higher modes)."""
     return FlexibleForearm(FlexarmBeamParameters(
         payload_mass=payload_mass, payload_inertia=payload_inertia, EI=EI, m2=m2,
-        zeta=tuple(zeta), mode_type="fe", output_alpha=output_alpha, n_elements=n_elements))
+        zeta=tuple(zeta), mode_type="fe", output_alpha=output_alpha, n_elements=n_elements,
+        geometric_stiffening=geometric_stiffening))

@@ -19,6 +19,14 @@ root tangent of link k (angle ``alpha_k + w_k'(0)``), a point mass at each joint
 k >= 2 (the tip of link k-1), and a payload (point mass and rotary inertia,
 rotating with the tip tangent) at the tip of the last link.
 
+Geometric stiffening (``FlexibleArmParameters.geometric_stiffening``, on by default): the
+points of an inextensible link also shorten axially by the second-order foreshortening
+``u_k(x) = -1/2 int_0^x w_k'^2 dxi = -1/2 delta_k^T S_k(x) delta_k``, so
+``r_k(x) = r_{k-1}(L_{k-1}) + R(alpha_k) [x + u_k(x), w_k(x)]^T`` (Kane, Ryan & Banerjee,
+J. Guidance 10(2), 1987). It enters the kinetic energy and the gravity potential through
+the same kinematics, so centrifugal and gravity axial loads stiffen the bending modes (a
+cantilever spinning at W: ``omega_1^2 = omega_1(0)^2 + 0.193 W^2`` instead of ``- W^2``).
+
 The generalized coordinates are ``q = [theta (n), delta (sum m_k)]`` and the
 plant state is ``x = [theta, delta, dtheta, ddelta]``. Lagrange's equations
 (thesis 2.2-2.3) read
@@ -69,11 +77,19 @@ from numba import njit
 
 from flexarm.errors import ParameterError, ShapeError
 from flexarm.models.base import Plant
-from flexarm.models.beam_modes import ClampedFreeModes, ModalIntegrals, ModeShapes, modal_integrals
+from flexarm.models.beam_modes import (
+    ClampedFreeModes,
+    ModalIntegrals,
+    ModeShapes,
+    foreshortening_quadrature,
+    modal_integrals,
+)
 
 # Header of the flat parameter vector read by the compiled kernels.
 _H_N, _H_NQ, _H_G, _H_SLOPE, _H_MP, _H_JP, _H_K, _H_D, _H_B = range(9)
 _H_LINKS = 9  # followed by one offset per link
+# A link block: L, mass, s1, s2, m, c0, J_hub, m_joint, a, b, Mbar, phi(L), phi'(L), phi'(0),
+# then the foreshortening data: n_g (0: no stiffening), S(L), and per point x, rho w, phi, S.
 
 
 @dataclass(frozen=True)
@@ -172,6 +188,12 @@ class FlexibleArmParameters:
         rotates with the tip tangent of the last link.
     n_quad : int
         Gauss-Legendre points for the modal integrals.
+    geometric_stiffening : bool
+        Include the second-order axial foreshortening of every flexible link,
+        ``u(x) = -1/2 int_0^x w'^2``, in the kinematics (so consistently in the kinetic
+        energy and the gravity potential): the centrifugal and gravity axial loads then
+        stiffen (or, in compression, soften) the bending modes. On by default; the thesis'
+        and De Luca's arms turn it off (their sources' models do not have it).
     """
 
     links: tuple[FlexibleLink, ...]
@@ -183,6 +205,7 @@ class FlexibleArmParameters:
     joint_viscous_nms_rad: tuple[float, ...] = ()
     tip_slope_coupling: bool = True
     n_quad: int = 32
+    geometric_stiffening: bool = True
 
     def __post_init__(self):
         n = len(self.links)
@@ -234,6 +257,110 @@ def _add_point_mass(mass, jr, ar, M, h):
 
 
 @njit(cache=True)
+def _foreshortening_start(o, m):
+    """Index of a link block's foreshortening data (``n_g``), from its offset and mode count."""
+    return o + 8 + 5 * m + m * m
+
+
+@njit(cache=True)
+def _tip_foreshortening(q, dq, P, ig, m, c0, sl):
+    """``u(L), du(L)/dt`` and the bias of ``d2u(L)/dt2``; fills ``sl = S(L) delta``."""
+    ist = ig + 1
+    u = ud = ub = 0.0
+    for r in range(m):
+        sr = 0.0
+        sdr = 0.0
+        for t in range(m):
+            sr += P[ist + r * m + t] * q[c0 + t]
+            sdr += P[ist + r * m + t] * dq[c0 + t]
+        sl[r] = sr
+        u -= 0.5 * q[c0 + r] * sr
+        ud -= sr * dq[c0 + r]
+        ub -= dq[c0 + r] * sdr
+    return u, ud, ub
+
+
+@njit(cache=True)
+def _add_foreshortening(q, dq, P, ig, m, c0, cx, cy, beta, g0x, g0y, dalpha, M, h):
+    """Add the link's distributed-mass terms of the foreshortening ``u(x)`` to M and h.
+
+    With ``p(x) = [x + u(x), w(x)]`` in the link frame, ``u = -1/2 delta^T S(x) delta``
+    (second-order axial shortening of the inextensible beam; Kane, Ryan & Banerjee 1987),
+    the partial velocities gain ``J_B = (-S delta on the link's modes, u beta)`` and the
+    bias acceleration ``a_B = (-dalpha^2 u + u_bias'', 2 dalpha u')``; the generalized inertia
+    forces are completed by ``int (J_A^T J_B + J_B^T J_A + J_B^T J_B) dm`` and
+    ``int (J_A^T a_B + J_B^T (a_A + a_B)) dm`` over the rule's points (any rule keeps the
+    Lagrangian structure: Kane's form is linear in the mass measure).
+    """
+    ng = int(P[ig])
+    nq = M.shape[0]
+    stride = 2 + m + m * m
+    ip = ig + 1 + m * m
+    dal2 = dalpha * dalpha
+    s = np.empty(m)
+    vs = np.zeros(m)
+    vxs = np.zeros(m)
+    vws = np.zeros(m)
+    vax = np.zeros(m)  # int rho s (a_x - g0x + dalpha^2 x) dx
+    vpu = np.zeros(m)
+    vpud = np.zeros(m)
+    mss = np.zeros((m, m))
+    u0 = u1 = uw = uu = ud0 = ud1 = ub0 = ubw = uud = 0.0
+    for g in range(ng):
+        o = ip + g * stride
+        x, wt = P[o], P[o + 1]
+        iph, iS = o + 2, o + 2 + m
+        u = ud = ub = w = wd = 0.0
+        for r in range(m):
+            sr = 0.0
+            sdr = 0.0
+            for t in range(m):
+                sr += P[iS + r * m + t] * q[c0 + t]
+                sdr += P[iS + r * m + t] * dq[c0 + t]
+            s[r] = sr
+            u -= 0.5 * q[c0 + r] * sr
+            ud -= sr * dq[c0 + r]
+            ub -= dq[c0 + r] * sdr
+            w += P[iph + r] * q[c0 + r]
+            wd += P[iph + r] * dq[c0 + r]
+        u0 += wt * u
+        u1 += wt * x * u
+        uw += wt * w * u
+        uu += wt * u * u
+        ud0 += wt * ud
+        ud1 += wt * x * ud
+        ub0 += wt * ub
+        ubw += wt * w * ub
+        uud += wt * u * ud
+        # a_x - g0x + dalpha^2 x = -dalpha^2 u - 2 dalpha w' + u_bias''
+        ax = -dal2 * u - 2.0 * dalpha * wd + ub
+        for r in range(m):
+            vs[r] += wt * s[r]
+            vxs[r] += wt * x * s[r]
+            vws[r] += wt * w * s[r]
+            vax[r] += wt * ax * s[r]
+            vpu[r] += wt * P[iph + r] * u
+            vpud[r] += wt * P[iph + r] * ud
+            for t in range(m):
+                mss[r, t] += wt * s[r] * s[t]
+    for i in range(nq):
+        for j in range(nq):
+            bb = beta[i] * beta[j]
+            M[i, j] += u0 * (cy[i] * beta[j] + beta[i] * cy[j]) + (2.0 * u1 + uu) * bb
+        h[i] += (cx[i] * (-dal2 * u0 + ub0) - beta[i] * (-dal2 * uw + ubw)
+                 + 2.0 * dalpha * (cy[i] * ud0 + beta[i] * ud1)
+                 + beta[i] * (g0y * u0 - dal2 * uw + 2.0 * dalpha * uud))
+    for r in range(m):
+        for i in range(nq):
+            col = -cx[i] * vs[r] + beta[i] * (vws[r] + vpu[r])
+            M[i, c0 + r] += col
+            M[c0 + r, i] += col
+        for t in range(m):
+            M[c0 + r, c0 + t] += mss[r, t]
+        h[c0 + r] += 2.0 * dalpha * vpud[r] - (g0x * vs[r] - dal2 * vxs[r] + vax[r])
+
+
+@njit(cache=True)
 def _mass_bias(q, dq, P, M, h):
     """Fill M(q) and h0(q, dq) + dP_g/dq (no strain, damping or input), in place.
 
@@ -252,6 +379,7 @@ def _mass_bias(q, dq, P, M, h):
     cy = np.empty(nq)
     cs = np.empty(nq)
     ah = np.empty(nq)
+    sl = np.zeros(nq)  # S(L) delta of the current link (first m entries)
     for k in range(n):
         o = int(P[_H_LINKS + k])
         L, mass, s1, s2 = P[o], P[o + 1], P[o + 2], P[o + 3]
@@ -320,17 +448,23 @@ def _mass_bias(q, dq, P, M, h):
             for s in range(m):
                 mq += P[imm + r * m + s] * q[c0 + s]
             h[c0 + r] += g0y * P[ia + r] - dal2 * mq
+        ig = _foreshortening_start(o, m)
+        ul = udl = ubl = 0.0
+        sl[:m] = 0.0
+        if P[ig] > 0:
+            _add_foreshortening(q, dq, P, ig, m, c0, cx, cy, beta, g0x, g0y, dalpha, M, h)
+            ul, udl, ubl = _tip_foreshortening(q, dq, P, ig, m, c0, sl)
         # tip of link k: partials and bias acceleration, back in the world frame
-        atx = g0x - dal2 * L - 2.0 * dalpha * dwl
-        aty = g0y - dal2 * wl
+        atx = g0x - dal2 * (L + ul) - 2.0 * dalpha * dwl + ubl
+        aty = g0y - dal2 * wl + 2.0 * dalpha * udl
         for i in range(nq):
             jtx = cx[i] - wl * beta[i]
-            jty = cy[i] + L * beta[i]
+            jty = cy[i] + (L + ul) * beta[i]
             jr[0, i] = ca * jtx - sa * jty
             jr[1, i] = sa * jtx + ca * jty
         for r in range(m):
-            jr[0, c0 + r] -= sa * P[iphil + r]
-            jr[1, c0 + r] += ca * P[iphil + r]
+            jr[0, c0 + r] -= sa * P[iphil + r] + ca * sl[r]
+            jr[1, c0 + r] += ca * P[iphil + r] - sa * sl[r]
         ar[0], ar[1] = ca * atx - sa * aty, sa * atx + ca * aty
         # tip tangent angle: the payload always rotates with it; the next link only when
         # attached to the tangent (slope = 1) rather than to the chord (slope = 0)
@@ -344,6 +478,28 @@ def _mass_bias(q, dq, P, M, h):
     for i in range(nq):
         for j in range(nq):
             M[i, j] += jp * beta[i] * beta[j]
+
+
+@njit(cache=True)
+def _foreshortening_potential_terms(q, P, ig, m, c0):
+    """``(int rho u dx, u(L))`` of a link over the same rule as the inertia terms."""
+    ng = int(P[ig])
+    stride = 2 + m + m * m
+    ip = ig + 1 + m * m
+    u0 = 0.0
+    for g in range(ng):
+        o = ip + g * stride
+        iS = o + 2 + m
+        u = 0.0
+        for r in range(m):
+            for t in range(m):
+                u -= 0.5 * q[c0 + r] * P[iS + r * m + t] * q[c0 + t]
+        u0 += P[o + 1] * u
+    ul = 0.0
+    for r in range(m):
+        for t in range(m):
+            ul -= 0.5 * q[c0 + r] * P[ig + 1 + r * m + t] * q[c0 + t]
+    return u0, ul
 
 
 @njit(cache=True)
@@ -367,9 +523,13 @@ def _tips_and_gravity_potential(q, P):
         dphil = P[o + 8 + 3 * m + m * m:o + 8 + 4 * m + m * m]
         qk = q[c0:c0 + m]
         ca, sa = math.cos(alpha), math.sin(alpha)
-        pg -= g * (mj * r0x + mass * r0x + ca * s1 - sa * _dot(a, qk))
+        ig = _foreshortening_start(o, m)
+        u0 = ul = 0.0
+        if P[ig] > 0:
+            u0, ul = _foreshortening_potential_terms(q, P, ig, m, c0)
+        pg -= g * (mj * r0x + mass * r0x + ca * (s1 + u0) - sa * _dot(a, qk))
         wl = _dot(phil, qk)
-        r0x, r0y = r0x + ca * L - sa * wl, r0y + sa * L + ca * wl
+        r0x, r0y = r0x + ca * (L + ul) - sa * wl, r0y + sa * (L + ul) + ca * wl
         tips[k, 0], tips[k, 1] = r0x, r0y
         alpha += slope * _dot(dphil, qk)
         if k < n - 1:
@@ -577,7 +737,8 @@ class FlexibleLinkArm(Plant):
             blk = np.concatenate([
                 [mi.length_m, mi.mass_kg, mi.first_moment, mi.second_moment, mi.n_modes,
                  self._offsets[k], p.hub_inertias_kgm2[k], mj],
-                mi.a, mi.b, mi.modal_mass.ravel(), mi.phi_tip, mi.dphi_tip, mi.dphi_root])
+                mi.a, mi.b, mi.modal_mass.ravel(), mi.phi_tip, mi.dphi_tip, mi.dphi_root,
+                self._foreshortening_block(k)])
             blocks.append(blk)
             pos += blk.size
         for idx, mat in ((_H_K, self._K), (_H_D, self._D), (_H_B, self._B)):
@@ -585,6 +746,17 @@ class FlexibleLinkArm(Plant):
             blocks.append(mat.ravel())
             pos += mat.size
         return np.ascontiguousarray(np.concatenate([head] + blocks))
+
+    def _foreshortening_block(self, k: int) -> np.ndarray:
+        """``[n_g, S(L), (x, rho w, phi, S) per point]`` of link k, or ``[0]`` without."""
+        lk = self.params.links[k]
+        if not self.params.geometric_stiffening or lk.n_modes == 0:
+            return np.zeros(1)
+        fq = foreshortening_quadrature(lk.shapes())
+        rho = lk.mass_kg / lk.length_m
+        pts = np.hstack([fq.x[:, None], rho * fq.weights[:, None], fq.phi,
+                         fq.S.reshape(fq.x.size, -1)])
+        return np.concatenate([[fq.x.size], fq.S_tip.ravel(), pts.ravel()])
 
     def with_payload(self, mass_kg: float, inertia_kgm2: float) -> FlexibleLinkArm:
         """The same arm with another tip payload (e.g. a controller's nominal model)."""

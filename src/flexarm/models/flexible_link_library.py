@@ -16,14 +16,16 @@ from flexarm.registry import register_robot
 
 
 def _thesis_parameters(payload_mass_kg, payload_inertia_kgm2, n_modes, gravity_m_s2,
-                       damping_ratio, tip_slope_coupling) -> FlexibleArmParameters:
+                       damping_ratio, tip_slope_coupling,
+                       geometric_stiffening) -> FlexibleArmParameters:
     link = FlexibleLink(length_m=1.0, mass_kg=5.0, flexural_rigidity_nm2=1000.0,
                         n_modes=n_modes, damping_ratios=(damping_ratio,) * n_modes
                         if damping_ratio else ())
     return FlexibleArmParameters(
         links=(link, link), hub_inertias_kgm2=(1.0, 0.8), joint_masses_kg=(1.0,),
         payload_mass_kg=payload_mass_kg, payload_inertia_kgm2=payload_inertia_kgm2,
-        gravity_m_s2=gravity_m_s2, tip_slope_coupling=tip_slope_coupling)
+        gravity_m_s2=gravity_m_s2, tip_slope_coupling=tip_slope_coupling,
+        geometric_stiffening=geometric_stiffening)
 
 
 @register_robot("thesis_two_link_flexible", "two-link flexible arm of the VSC/UBC thesis "
@@ -34,7 +36,8 @@ def thesis_two_link_flexible(payload_mass_kg: float = 4.0, payload_inertia_kgm2:
                              tip_slope_coupling: bool = True,
                              mode_family: str = "clamped_free",
                              mode_theta_deg: tuple[float, float] = (0.0, 0.0),
-                             tip_body_first_moment: bool = True) -> FlexibleLinkArm:
+                             tip_body_first_moment: bool = True,
+                             geometric_stiffening: bool = False) -> FlexibleLinkArm:
     """Thesis Appendix A: m1 = m2 = 5 kg (OCR "bkg", spec R16), EI = 1000 N m^2, L = 1 m,
     joint mass 1 kg at joint 2, hub inertias J0 = 1 and J01 = 0.8 kg m^2, nominal payload
     4 kg / 1 kg m^2; gravity along OX (down, spec O6: 9.81 m/s^2); undamped by default
@@ -43,9 +46,10 @@ def thesis_two_link_flexible(payload_mass_kg: float = 4.0, payload_inertia_kgm2:
     ``mode_family`` (:data:`flexarm.models.mode_families.FAMILIES`): the thesis' clamped-free
     modes by default; ``tip_body`` takes each link's tip body (distal arm locked, rigid) at
     the joint angles ``mode_theta_deg`` (only joint 2 matters), with or without its first
-    moment."""
+    moment. ``geometric_stiffening`` is off by default: the thesis' model (2.1)-(2.3) has no
+    foreshortening."""
     params = _thesis_parameters(payload_mass_kg, payload_inertia_kgm2, n_modes, gravity_m_s2,
-                                damping_ratio, tip_slope_coupling)
+                                damping_ratio, tip_slope_coupling, geometric_stiffening)
     if mode_family != "clamped_free":
         params = with_mode_family(params, mode_family, np.deg2rad(mode_theta_deg),
                                   tip_body_first_moment)
@@ -57,12 +61,14 @@ def thesis_two_link_flexible(payload_mass_kg: float = 4.0, payload_inertia_kgm2:
 def thesis_two_link_fe(payload_mass_kg: float = 4.0, payload_inertia_kgm2: float = 1.0,
                        n_elements: int = 4, gravity_m_s2: float = 9.81,
                        damping_ratio: float = 0.0,
-                       tip_slope_coupling: bool = True) -> FlexibleLinkArm:
+                       tip_slope_coupling: bool = True,
+                       geometric_stiffening: bool = True) -> FlexibleLinkArm:
     """The arm of ``thesis_two_link_flexible`` with each link cut into ``n_elements``
-    Euler-Bernoulli elements (2 n_elements nodal coordinates per link); ``damping_ratio``
-    applies to every clamped eigenmode of each link."""
+    Euler-Bernoulli elements (2 n_elements nodal coordinates per link), with geometric
+    stiffening by default (a reference model); ``damping_ratio`` applies to every clamped
+    eigenmode of each link."""
     params = _thesis_parameters(payload_mass_kg, payload_inertia_kgm2, 1, gravity_m_s2, 0.0,
-                                tip_slope_coupling)
+                                tip_slope_coupling, geometric_stiffening)
     return FlexibleLinkArm(fe_arm_parameters(params, n_elements,
                                              (damping_ratio,) if damping_ratio else ()))
 
@@ -81,9 +87,11 @@ DSP_LINK_YOUNG_PA = 70e9
                                          "(chapter 5; beam data chosen, see docstring)")
 def thesis_dsp_single_link(hub_inertia_kgm2: float = 0.01, hub_viscous_nms_rad: float = 0.05,
                            n_modes: int = 2, damping_ratio: float = 0.01,
-                           payload_mass_kg: float = 0.0) -> FlexibleLinkArm:
+                           payload_mass_kg: float = 0.0,
+                           geometric_stiffening: bool = False) -> FlexibleLinkArm:
     """1 m x 25.4 mm x 3 mm aluminium strip clamped to a DC-motor hub (J_h = 0.01 kg m^2,
-    viscous friction 0.05 N m s/rad), horizontal plane, 1 % modal damping."""
+    viscous friction 0.05 N m s/rad), horizontal plane, 1 % modal damping; no geometric
+    stiffening by default (the thesis' model)."""
     area = DSP_LINK_WIDTH_M * DSP_LINK_THICKNESS_M
     ei = DSP_LINK_YOUNG_PA * DSP_LINK_WIDTH_M * DSP_LINK_THICKNESS_M**3 / 12.0
     link = FlexibleLink(length_m=1.0, mass_kg=DSP_LINK_DENSITY_KG_M3 * area,
@@ -91,4 +99,5 @@ def thesis_dsp_single_link(hub_inertia_kgm2: float = 0.01, hub_viscous_nms_rad: 
                         damping_ratios=(damping_ratio,) * n_modes if damping_ratio else ())
     return FlexibleLinkArm(FlexibleArmParameters(
         links=(link,), hub_inertias_kgm2=(hub_inertia_kgm2,), payload_mass_kg=payload_mass_kg,
-        gravity_m_s2=0.0, joint_viscous_nms_rad=(hub_viscous_nms_rad,)))
+        gravity_m_s2=0.0, joint_viscous_nms_rad=(hub_viscous_nms_rad,),
+        geometric_stiffening=geometric_stiffening))
