@@ -115,3 +115,34 @@ def test_fe_robots_registered_and_forearm_matches_pinned_modes_undamped():
     fe = freqs(flexarm_beam_fe(n_elements=10, zeta=(0.0,)))
     pinned = freqs(flexarm_beam(n_modes=4, zeta=(0.0,) * 4))
     np.testing.assert_allclose(pinned, fe, rtol=2e-4)
+
+
+def test_modal_sensor_recovers_the_nominal_modal_coordinates():
+    """A deflection made of the nominal model's modes, interpolated on the elements, is read
+    back as its modal coordinates (to the interpolation error, O(h^4))."""
+    fe = thesis_two_link_fe(n_elements=16)
+    eta = np.array([0.03, -0.004, 0.01, 0.002])
+    nodes = fe.params.links[0].shapes().breakpoints[1:]
+    d = []
+    for k in range(2):
+        sh = thesis_two_link_flexible().params.links[k].shapes()
+        w, dw = eta[2 * k:2 * k + 2] @ sh.evaluate(nodes), eta[2 * k:2 * k + 2] @ sh.evaluate(nodes, 1)
+        d.append(np.ravel(np.column_stack([w, dw])))
+    x = np.zeros(2 * fe.nq)
+    x[2:fe.nq] = np.concatenate(d)
+    y = fe.outputs(x)
+    np.testing.assert_allclose(y["delta"], eta, rtol=1e-5, atol=1e-9)
+    np.testing.assert_allclose(y["fe_delta"], x[2:fe.nq])
+
+
+def test_forearm_sensor_reads_pinned_coordinates_relative_to_the_hub():
+    fe = flexarm_beam_fe(n_elements=16)
+    pinned = flexarm_beam().arm.params.links[1].shapes()
+    eta = np.array([0.02, -0.005])
+    nodes = np.linspace(0.0, fe.l2, 17)[1:]
+    slope0 = pinned.evaluate([0.0], 1)[:, 0]
+    w = eta @ (pinned.evaluate(nodes) - np.outer(slope0, nodes))  # seen from the hub tangent
+    dw = eta @ (pinned.evaluate(nodes, 1) - slope0[:, None])
+    x = np.zeros(2 * (2 + fe.n_modes))
+    x[2:2 + fe.n_modes] = np.ravel(np.column_stack([w, dw]))
+    np.testing.assert_allclose(fe.outputs(x)["delta"], eta, rtol=1e-4)

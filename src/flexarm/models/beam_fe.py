@@ -28,9 +28,11 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
+import scipy.linalg
 
 from flexarm.errors import ParameterError
-from flexarm.models.flexible_link import FlexibleArmParameters, FlexibleLink
+from flexarm.models.beam_modes import ModeShapes
+from flexarm.models.flexible_link import FlexibleArmParameters, FlexibleLink, FlexibleLinkArm
 
 
 @dataclass(frozen=True)
@@ -117,3 +119,59 @@ def fe_arm_parameters(params: FlexibleArmParameters, n_elements: int,
             modal_damping="eigenmodes")
         for lk in params.links)
     return replace(params, links=links)
+
+
+def modal_projection(basis: ModeShapes, targets: np.ndarray, n_quad: int = 16) -> np.ndarray:
+    """Mass-weighted least-squares projection of a deflection on ``basis`` onto target shapes.
+
+    ``targets(x) -> (k, len(x))`` are k shapes on the same link (clamped at the root, in the
+    basis' frame). Returns ``Pi`` (k, basis.n_modes) with ``eta = Pi d`` minimizing
+    ``int (sum_j N_j d_j - sum_i psi_i eta_i)^2 dx`` (uniform density): an ideal modal
+    filter, as a distributed deflection sensor feeding a modal-state controller would be.
+    """
+    L = basis.length_m
+    ends = np.asarray(getattr(basis, "breakpoints", (0.0, L)), float)
+    xg, wg = np.polynomial.legendre.leggauss(n_quad)
+    x = (ends[:-1, None] + 0.5 * np.diff(ends)[:, None] * (xg + 1)).ravel()
+    w = (0.5 * np.diff(ends)[:, None] * wg).ravel()
+    psi = np.asarray(targets(x))
+    nb = np.asarray(basis.evaluate(x))
+    return np.linalg.solve((psi * w) @ psi.T, (psi * w) @ nb.T)
+
+
+class ModalSensorArm(FlexibleLinkArm):
+    """A :class:`FlexibleLinkArm` whose ``delta``/``ddelta`` outputs are modal coordinates.
+
+    The finite-element arm's state holds nodal coordinates; a controller designed on an
+    assumed-modes model reads its own modal coordinates. This plant reports, as ``delta``
+    and ``ddelta``, the projection (:func:`modal_projection`) of each link's deflection onto
+    the ``sensor_shapes`` of that link (the nominal model's modes), and the nodal
+    coordinates as ``fe_delta``/``fe_ddelta``. Every other output is the true one (the tip
+    deflection is ``w(L)`` of the elements).
+
+    Parameters
+    ----------
+    params : FlexibleArmParameters
+    sensor_shapes : tuple of ModeShapes
+        One family per link (``n_modes = 0`` for a link without modal sensing).
+    """
+
+    def __init__(self, params: FlexibleArmParameters, sensor_shapes: tuple[ModeShapes, ...]):
+        super().__init__(params)
+        if len(sensor_shapes) != self.n:
+            raise ParameterError(f"sensor_shapes: expected {self.n} families (one per link), "
+                                 f"got {len(sensor_shapes)}")
+        blocks = [modal_projection(lk.shapes(), sh.evaluate) if lk.n_modes and sh.n_modes
+                  else np.zeros((sh.n_modes, lk.n_modes))
+                  for lk, sh in zip(params.links, sensor_shapes, strict=True)]
+        self.sensor_matrix = scipy.linalg.block_diag(*blocks)
+
+    def outputs(self, x) -> dict[str, np.ndarray]:
+        y = super().outputs(x)
+        y["fe_delta"], y["fe_ddelta"] = y["delta"], y["ddelta"]
+        y["delta"] = self.sensor_matrix @ y["fe_delta"]
+        y["ddelta"] = self.sensor_matrix @ y["fe_ddelta"]
+        return y
+
+    def output_units(self) -> dict[str, str]:
+        return {**super().output_units(), "fe_delta": "m, rad", "fe_ddelta": "m/s, rad/s"}

@@ -26,7 +26,7 @@ from numba import njit
 
 from flexarm.errors import ParameterError, ShapeError, WorkspaceError
 from flexarm.models.base import Plant
-from flexarm.models.beam_fe import HermiteElements
+from flexarm.models.beam_fe import HermiteElements, modal_projection
 from flexarm.models.beam_modes import ClampedFreeModes
 from flexarm.models.flexible_link import FlexibleArmParameters, FlexibleLink, FlexibleLinkArm, _mass_bias
 from flexarm.models.mode_families import PinnedHubModes
@@ -105,6 +105,8 @@ class FlexibleArmPlant(Plant):
     """
 
     n_joints = 2
+    #: maps the state's deformation coordinates to the ``delta`` output (None: identity)
+    sensor_matrix = None
 
     def _labels(self):
         m = self.n_modes
@@ -214,8 +216,11 @@ class FlexibleArmPlant(Plant):
         n, m = self.n_joints, self.n_modes
         y = self.tip_angles(x)
         dy = x[n + m:2 * n + m] + self.tip_output_matrix() @ x[2 * n + m:]
-        return {"theta": x[:n], "delta": x[n:n + m], "dtheta": x[n + m:2 * n + m],
-                "ddelta": x[2 * n + m:], "q": x[:n], "dq": x[n + m:2 * n + m],
+        delta, ddelta = x[n:n + m], x[2 * n + m:]
+        if self.sensor_matrix is not None:
+            delta, ddelta = self.sensor_matrix @ delta, self.sensor_matrix @ ddelta
+        return {"theta": x[:n], "delta": delta, "dtheta": x[n + m:2 * n + m],
+                "ddelta": ddelta, "q": x[:n], "dq": x[n + m:2 * n + m],
                 "tip": y, "dtip": dy, "tip_position": self.tip_position(y)}
 
     def output_units(self):
@@ -389,6 +394,10 @@ class FlexarmBeamParameters:
         ratios of the forearm's clamped eigenmodes, the last repeated for the higher ones).
     n_elements : int
         Forearm elements of the ``fe`` model.
+    sensor_modes : int
+        ``fe`` model: its ``delta``/``ddelta`` outputs are the coordinates of the forearm
+        deflection on this many pinned modes (those of the published model, relative to the
+        hub tangent), by :func:`flexarm.models.beam_fe.modal_projection`.
     geometric_stiffening : bool
         Foreshortening of the forearm (see ``FlexibleArmParameters``); off for the published
         model, on for the ``fe`` reference robot.
@@ -416,6 +425,7 @@ class FlexarmBeamParameters:
     output_alpha: float = 1.0
     n_elements: int = 6
     geometric_stiffening: bool = False
+    sensor_modes: int = 2
 
     def __post_init__(self):
         if self.mode_type not in ("pinned", "clamped", "fe"):
@@ -495,6 +505,11 @@ class FlexibleForearm(FlexibleArmPlant):
         self._D = self.arm.damping_matrix[2:, 2:]
         self._Jy = np.zeros((2, m))
         self._Jy[1] = p.output_alpha * self.phi_e / p.l2 - self.dphi0
+        if p.mode_type == "fe":
+            pinned = PinnedHubModes(p.l2, p.sensor_modes, p.m2, p.EI, p.Jh2)
+            slope0 = pinned.evaluate(np.array([0.0]), 1)[:, 0]
+            self.sensor_matrix = modal_projection(
+                modes, lambda x: pinned.evaluate(x) - np.outer(slope0, x))
         self._labels()
 
     def with_parameters(self, **changes) -> FlexibleForearm:
@@ -553,10 +568,12 @@ def flexarm_beam(payload_mass: float = 0.0, payload_inertia: float = 0.0, EI: fl
                                    "flexible forearm (Hermite-cubic elements)")
 def flexarm_beam_fe(payload_mass: float = 0.0, payload_inertia: float = 0.0, EI: float = 2.4,
                     m2: float = 1.868, n_elements: int = 6, zeta: list[float] = (0.07, 0.03),
-                    output_alpha: float = 1.0, geometric_stiffening: bool = True) -> FlexibleForearm:
-    """``flexarm_beam`` with the forearm cut into ``n_elements`` elements; ``zeta`` damps the
-    forearm's clamped eigenmodes (the last ratio for all higher modes)."""
+                    output_alpha: float = 1.0, geometric_stiffening: bool = True,
+                    sensor_modes: int = 2) -> FlexibleForearm:
+    """``flexarm_beam`` with the forearm cut into ``n_elements`` elements, with geometric
+    stiffening; ``zeta`` damps the forearm's clamped eigenmodes (the last ratio for all
+    higher modes); ``delta``/``ddelta`` outputs on ``sensor_modes`` pinned modes."""
     return FlexibleForearm(FlexarmBeamParameters(
         payload_mass=payload_mass, payload_inertia=payload_inertia, EI=EI, m2=m2,
         zeta=tuple(zeta), mode_type="fe", output_alpha=output_alpha, n_elements=n_elements,
-        geometric_stiffening=geometric_stiffening))
+        geometric_stiffening=geometric_stiffening, sensor_modes=sensor_modes))

@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from flexarm.models.beam_fe import fe_arm_parameters
+from flexarm.models.beam_fe import ModalSensorArm, fe_arm_parameters
+from flexarm.models.beam_modes import ClampedFreeModes
 from flexarm.models.flexible_link import FlexibleArmParameters, FlexibleLink, FlexibleLinkArm
 from flexarm.models.mode_families import with_mode_family
 from flexarm.registry import register_robot
@@ -62,15 +63,19 @@ def thesis_two_link_fe(payload_mass_kg: float = 4.0, payload_inertia_kgm2: float
                        n_elements: int = 4, gravity_m_s2: float = 9.81,
                        damping_ratio: float = 0.0,
                        tip_slope_coupling: bool = True,
-                       geometric_stiffening: bool = True) -> FlexibleLinkArm:
+                       geometric_stiffening: bool = True,
+                       sensor_modes: int = 2) -> ModalSensorArm:
     """The arm of ``thesis_two_link_flexible`` with each link cut into ``n_elements``
     Euler-Bernoulli elements (2 n_elements nodal coordinates per link), with geometric
     stiffening by default (a reference model); ``damping_ratio`` applies to every clamped
-    eigenmode of each link."""
+    eigenmode of each link. Its ``delta``/``ddelta`` outputs are the coordinates of the
+    deflection on ``sensor_modes`` clamped-free modes per link (the thesis controllers'
+    model), its nodal coordinates are ``fe_delta``/``fe_ddelta``."""
     params = _thesis_parameters(payload_mass_kg, payload_inertia_kgm2, 1, gravity_m_s2, 0.0,
                                 tip_slope_coupling, geometric_stiffening)
-    return FlexibleLinkArm(fe_arm_parameters(params, n_elements,
-                                             (damping_ratio,) if damping_ratio else ()))
+    sensors = tuple(ClampedFreeModes(lk.length_m, sensor_modes) for lk in params.links)
+    return ModalSensorArm(fe_arm_parameters(params, n_elements,
+                                            (damping_ratio,) if damping_ratio else ()), sensors)
 
 
 # Chapter-5 link: the thesis gives only "1 m long, 1 inch wide" on a DC-motor shaft. We take
