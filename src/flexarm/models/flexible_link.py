@@ -263,17 +263,17 @@ def _foreshortening_start(o, m):
 
 
 @njit(cache=True)
-def _tip_foreshortening(q, dq, P, ig, m, c0, sl):
-    """``u(L), du(L)/dt`` and the bias of ``d2u(L)/dt2``; fills ``sl = S(L) delta``."""
-    ist = ig + 1
+def _foreshortening_forms(P, iS, m, q, dq, c0, s):
+    """``u = -1/2 d^T S d``, ``du/dt = -s^T dd`` and the bias ``-dd^T S dd`` of ``d2u/dt2``
+    for the link's ``S`` at ``P[iS:]`` (m x m); fills ``s = S d`` (d: the link's modes)."""
     u = ud = ub = 0.0
     for r in range(m):
         sr = 0.0
         sdr = 0.0
         for t in range(m):
-            sr += P[ist + r * m + t] * q[c0 + t]
-            sdr += P[ist + r * m + t] * dq[c0 + t]
-        sl[r] = sr
+            sr += P[iS + r * m + t] * q[c0 + t]
+            sdr += P[iS + r * m + t] * dq[c0 + t]
+        s[r] = sr
         u -= 0.5 * q[c0 + r] * sr
         ud -= sr * dq[c0 + r]
         ub -= dq[c0 + r] * sdr
@@ -310,17 +310,9 @@ def _add_foreshortening(q, dq, P, ig, m, c0, cx, cy, beta, g0x, g0y, dalpha, M, 
         o = ip + g * stride
         x, wt = P[o], P[o + 1]
         iph, iS = o + 2, o + 2 + m
-        u = ud = ub = w = wd = 0.0
+        u, ud, ub = _foreshortening_forms(P, iS, m, q, dq, c0, s)
+        w = wd = 0.0
         for r in range(m):
-            sr = 0.0
-            sdr = 0.0
-            for t in range(m):
-                sr += P[iS + r * m + t] * q[c0 + t]
-                sdr += P[iS + r * m + t] * dq[c0 + t]
-            s[r] = sr
-            u -= 0.5 * q[c0 + r] * sr
-            ud -= sr * dq[c0 + r]
-            ub -= dq[c0 + r] * sdr
             w += P[iph + r] * q[c0 + r]
             wd += P[iph + r] * dq[c0 + r]
         u0 += wt * u
@@ -453,7 +445,7 @@ def _mass_bias(q, dq, P, M, h):
         sl[:m] = 0.0
         if P[ig] > 0:
             _add_foreshortening(q, dq, P, ig, m, c0, cx, cy, beta, g0x, g0y, dalpha, M, h)
-            ul, udl, ubl = _tip_foreshortening(q, dq, P, ig, m, c0, sl)
+            ul, udl, ubl = _foreshortening_forms(P, ig + 1, m, q, dq, c0, sl)
         # tip of link k: partials and bias acceleration, back in the world frame
         atx = g0x - dal2 * (L + ul) - 2.0 * dalpha * dwl + ubl
         aty = g0y - dal2 * wl + 2.0 * dalpha * udl
@@ -486,20 +478,12 @@ def _foreshortening_potential_terms(q, P, ig, m, c0):
     ng = int(P[ig])
     stride = 2 + m + m * m
     ip = ig + 1 + m * m
+    s = np.empty(m)
     u0 = 0.0
     for g in range(ng):
         o = ip + g * stride
-        iS = o + 2 + m
-        u = 0.0
-        for r in range(m):
-            for t in range(m):
-                u -= 0.5 * q[c0 + r] * P[iS + r * m + t] * q[c0 + t]
-        u0 += P[o + 1] * u
-    ul = 0.0
-    for r in range(m):
-        for t in range(m):
-            ul -= 0.5 * q[c0 + r] * P[ig + 1 + r * m + t] * q[c0 + t]
-    return u0, ul
+        u0 += P[o + 1] * _foreshortening_forms(P, o + 2 + m, m, q, q, c0, s)[0]
+    return u0, _foreshortening_forms(P, ig + 1, m, q, q, c0, s)[0]
 
 
 @njit(cache=True)
