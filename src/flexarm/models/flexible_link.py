@@ -19,6 +19,14 @@ root tangent of link k (angle ``alpha_k + w_k'(0)``), a point mass at each joint
 k >= 2 (the tip of link k-1), and a payload (point mass and rotary inertia,
 rotating with the tip tangent) at the tip of the last link.
 
+Geometric stiffening (``FlexibleArmParameters.geometric_stiffening``, on by default): the
+points of an inextensible link also shorten axially by the second-order foreshortening
+``u_k(x) = -1/2 int_0^x w_k'^2 dxi = -1/2 delta_k^T S_k(x) delta_k``, so
+``r_k(x) = r_{k-1}(L_{k-1}) + R(alpha_k) [x + u_k(x), w_k(x)]^T`` (Kane, Ryan & Banerjee,
+J. Guidance 10(2), 1987). It enters the kinetic energy and the gravity potential through
+the same kinematics, so centrifugal and gravity axial loads stiffen the bending modes (a
+cantilever spinning at W: ``omega_1^2 = omega_1(0)^2 + 0.193 W^2`` instead of ``- W^2``).
+
 The generalized coordinates are ``q = [theta (n), delta (sum m_k)]`` and the
 plant state is ``x = [theta, delta, dtheta, ddelta]``. Lagrange's equations
 (thesis 2.2-2.3) read
@@ -64,15 +72,24 @@ import math
 from dataclasses import dataclass, replace
 
 import numpy as np
+import scipy.linalg
 from numba import njit
 
 from flexarm.errors import ParameterError, ShapeError
 from flexarm.models.base import Plant
-from flexarm.models.beam_modes import ClampedFreeModes, ModalIntegrals, ModeShapes, modal_integrals
+from flexarm.models.beam_modes import (
+    ClampedFreeModes,
+    ModalIntegrals,
+    ModeShapes,
+    foreshortening_quadrature,
+    modal_integrals,
+)
 
 # Header of the flat parameter vector read by the compiled kernels.
 _H_N, _H_NQ, _H_G, _H_SLOPE, _H_MP, _H_JP, _H_K, _H_D, _H_B = range(9)
 _H_LINKS = 9  # followed by one offset per link
+# A link block: L, mass, s1, s2, m, c0, J_hub, m_joint, a, b, Mbar, phi(L), phi'(L), phi'(0),
+# then the foreshortening data: n_g (0: no stiffening), S(L), and per point x, rho w, phi, S.
 
 
 @dataclass(frozen=True)
@@ -90,11 +107,18 @@ class FlexibleLink:
     n_modes : int
         Number of assumed modes m (0: rigid link).
     damping_ratios : tuple of float
-        Modal damping ratio of each mode (empty: undamped). Applied on the link's own
-        modal mass and stiffness: ``D_jj = 2 zeta_j sqrt(K_jj Mbar_jj)``.
+        Modal damping ratios (empty: undamped), applied as ``modal_damping`` says.
     modes : ModeShapes or None
         Mode-shape family (default: :class:`ClampedFreeModes` of this length); its
-        ``length_m`` and ``n_modes`` must match.
+        ``length_m`` and ``n_modes`` must match. See :mod:`flexarm.models.mode_families`
+        and :mod:`flexarm.models.beam_fe`.
+    modal_damping : {"diagonal", "eigenmodes"}
+        ``"diagonal"``: one ratio per shape function, on the link's own modal mass and
+        stiffness, ``D_jj = 2 zeta_j sqrt(K_jj Mbar_jj)`` (for orthogonal families).
+        ``"eigenmodes"``: ratios of the link's clamped eigenmodes ``Mbar v = omega^-2 K v``
+        (any number >= 1, the last one repeated for the higher modes),
+        ``D = Mbar V diag(2 zeta_j omega_j) V^T Mbar`` with ``V^T Mbar V = I``; the two agree
+        for an orthogonal family (for finite elements and polynomials use this one).
     """
 
     length_m: float
@@ -103,6 +127,7 @@ class FlexibleLink:
     n_modes: int = 2
     damping_ratios: tuple[float, ...] = ()
     modes: ModeShapes | None = None
+    modal_damping: str = "diagonal"
 
     def __post_init__(self):
         if not (np.isfinite(self.length_m) and self.length_m > 0):
@@ -115,7 +140,11 @@ class FlexibleLink:
                 f"{self.flexural_rigidity_nm2}")
         if self.n_modes < 0:
             raise ParameterError(f"n_modes: must be >= 0, got {self.n_modes}")
-        if self.damping_ratios and len(self.damping_ratios) != self.n_modes:
+        if self.modal_damping not in ("diagonal", "eigenmodes"):
+            raise ParameterError(f"modal_damping: expected 'diagonal' or 'eigenmodes', got "
+                                 f"{self.modal_damping!r}")
+        if (self.modal_damping == "diagonal" and self.damping_ratios
+                and len(self.damping_ratios) != self.n_modes):
             raise ParameterError(
                 f"damping_ratios: expected {self.n_modes} values (one per mode) or none, got "
                 f"{len(self.damping_ratios)}")
@@ -159,6 +188,12 @@ class FlexibleArmParameters:
         rotates with the tip tangent of the last link.
     n_quad : int
         Gauss-Legendre points for the modal integrals.
+    geometric_stiffening : bool
+        Include the second-order axial foreshortening of every flexible link,
+        ``u(x) = -1/2 int_0^x w'^2``, in the kinematics (so consistently in the kinetic
+        energy and the gravity potential): the centrifugal and gravity axial loads then
+        stiffen (or, in compression, soften) the bending modes. On by default; the thesis'
+        and De Luca's arms turn it off (their sources' models do not have it).
     """
 
     links: tuple[FlexibleLink, ...]
@@ -170,6 +205,7 @@ class FlexibleArmParameters:
     joint_viscous_nms_rad: tuple[float, ...] = ()
     tip_slope_coupling: bool = True
     n_quad: int = 32
+    geometric_stiffening: bool = True
 
     def __post_init__(self):
         n = len(self.links)
@@ -221,6 +257,102 @@ def _add_point_mass(mass, jr, ar, M, h):
 
 
 @njit(cache=True)
+def _foreshortening_start(o, m):
+    """Index of a link block's foreshortening data (``n_g``), from its offset and mode count."""
+    return o + 8 + 5 * m + m * m
+
+
+@njit(cache=True)
+def _foreshortening_forms(P, iS, m, q, dq, c0, s):
+    """``u = -1/2 d^T S d``, ``du/dt = -s^T dd`` and the bias ``-dd^T S dd`` of ``d2u/dt2``
+    for the link's ``S`` at ``P[iS:]`` (m x m); fills ``s = S d`` (d: the link's modes)."""
+    u = ud = ub = 0.0
+    for r in range(m):
+        sr = 0.0
+        sdr = 0.0
+        for t in range(m):
+            sr += P[iS + r * m + t] * q[c0 + t]
+            sdr += P[iS + r * m + t] * dq[c0 + t]
+        s[r] = sr
+        u -= 0.5 * q[c0 + r] * sr
+        ud -= sr * dq[c0 + r]
+        ub -= dq[c0 + r] * sdr
+    return u, ud, ub
+
+
+@njit(cache=True)
+def _add_foreshortening(q, dq, P, ig, m, c0, cx, cy, beta, g0x, g0y, dalpha, M, h):
+    """Add the link's distributed-mass terms of the foreshortening ``u(x)`` to M and h.
+
+    With ``p(x) = [x + u(x), w(x)]`` in the link frame, ``u = -1/2 delta^T S(x) delta``
+    (second-order axial shortening of the inextensible beam; Kane, Ryan & Banerjee 1987),
+    the partial velocities gain ``J_B = (-S delta on the link's modes, u beta)`` and the
+    bias acceleration ``a_B = (-dalpha^2 u + u_bias'', 2 dalpha u')``; the generalized inertia
+    forces are completed by ``int (J_A^T J_B + J_B^T J_A + J_B^T J_B) dm`` and
+    ``int (J_A^T a_B + J_B^T (a_A + a_B)) dm`` over the rule's points (any rule keeps the
+    Lagrangian structure: Kane's form is linear in the mass measure).
+    """
+    ng = int(P[ig])
+    nq = M.shape[0]
+    stride = 2 + m + m * m
+    ip = ig + 1 + m * m
+    dal2 = dalpha * dalpha
+    s = np.empty(m)
+    vs = np.zeros(m)
+    vxs = np.zeros(m)
+    vws = np.zeros(m)
+    vax = np.zeros(m)  # int rho s (a_x - g0x + dalpha^2 x) dx
+    vpu = np.zeros(m)
+    vpud = np.zeros(m)
+    mss = np.zeros((m, m))
+    u0 = u1 = uw = uu = ud0 = ud1 = ub0 = ubw = uud = 0.0
+    for g in range(ng):
+        o = ip + g * stride
+        x, wt = P[o], P[o + 1]
+        iph, iS = o + 2, o + 2 + m
+        u, ud, ub = _foreshortening_forms(P, iS, m, q, dq, c0, s)
+        w = wd = 0.0
+        for r in range(m):
+            w += P[iph + r] * q[c0 + r]
+            wd += P[iph + r] * dq[c0 + r]
+        u0 += wt * u
+        u1 += wt * x * u
+        uw += wt * w * u
+        uu += wt * u * u
+        ud0 += wt * ud
+        ud1 += wt * x * ud
+        ub0 += wt * ub
+        ubw += wt * w * ub
+        uud += wt * u * ud
+        # a_x - g0x + dalpha^2 x = -dalpha^2 u - 2 dalpha w' + u_bias''
+        ax = -dal2 * u - 2.0 * dalpha * wd + ub
+        for r in range(m):
+            vs[r] += wt * s[r]
+            vxs[r] += wt * x * s[r]
+            vws[r] += wt * w * s[r]
+            vax[r] += wt * ax * s[r]
+            vpu[r] += wt * P[iph + r] * u
+            vpud[r] += wt * P[iph + r] * ud
+            for t in range(m):
+                mss[r, t] += wt * s[r] * s[t]
+    for i in range(nq):
+        for j in range(nq):
+            bb = beta[i] * beta[j]
+            M[i, j] += u0 * (cy[i] * beta[j] + beta[i] * cy[j]) + (2.0 * u1 + uu) * bb
+        h[i] += (cx[i] * (-dal2 * u0 + ub0) - beta[i] * (-dal2 * uw + ubw)
+                 + 2.0 * dalpha * (cy[i] * ud0 + beta[i] * ud1)
+                 + beta[i] * (g0y * u0 - dal2 * uw + 2.0 * dalpha * uud))
+    for r in range(m):
+        for i in range(nq):
+            col = -cx[i] * vs[r] + beta[i] * (vws[r] + vpu[r])
+            M[i, c0 + r] += col
+            M[c0 + r, i] += col
+        for t in range(m):
+            M[c0 + r, c0 + t] += mss[r, t]
+        h[c0 + r] += 2.0 * dalpha * vpud[r] - (g0x * vs[r] - dal2 * vxs[r] + vax[r])
+
+
+@njit(cache=True)
 def _mass_bias(q, dq, P, M, h):
     """Fill M(q) and h0(q, dq) + dP_g/dq (no strain, damping or input), in place.
 
@@ -239,6 +371,7 @@ def _mass_bias(q, dq, P, M, h):
     cy = np.empty(nq)
     cs = np.empty(nq)
     ah = np.empty(nq)
+    sl = np.zeros(nq)  # S(L) delta of the current link (first m entries)
     for k in range(n):
         o = int(P[_H_LINKS + k])
         L, mass, s1, s2 = P[o], P[o + 1], P[o + 2], P[o + 3]
@@ -307,17 +440,23 @@ def _mass_bias(q, dq, P, M, h):
             for s in range(m):
                 mq += P[imm + r * m + s] * q[c0 + s]
             h[c0 + r] += g0y * P[ia + r] - dal2 * mq
+        ig = _foreshortening_start(o, m)
+        ul = udl = ubl = 0.0
+        sl[:m] = 0.0
+        if P[ig] > 0:
+            _add_foreshortening(q, dq, P, ig, m, c0, cx, cy, beta, g0x, g0y, dalpha, M, h)
+            ul, udl, ubl = _foreshortening_forms(P, ig + 1, m, q, dq, c0, sl)
         # tip of link k: partials and bias acceleration, back in the world frame
-        atx = g0x - dal2 * L - 2.0 * dalpha * dwl
-        aty = g0y - dal2 * wl
+        atx = g0x - dal2 * (L + ul) - 2.0 * dalpha * dwl + ubl
+        aty = g0y - dal2 * wl + 2.0 * dalpha * udl
         for i in range(nq):
             jtx = cx[i] - wl * beta[i]
-            jty = cy[i] + L * beta[i]
+            jty = cy[i] + (L + ul) * beta[i]
             jr[0, i] = ca * jtx - sa * jty
             jr[1, i] = sa * jtx + ca * jty
         for r in range(m):
-            jr[0, c0 + r] -= sa * P[iphil + r]
-            jr[1, c0 + r] += ca * P[iphil + r]
+            jr[0, c0 + r] -= sa * P[iphil + r] + ca * sl[r]
+            jr[1, c0 + r] += ca * P[iphil + r] - sa * sl[r]
         ar[0], ar[1] = ca * atx - sa * aty, sa * atx + ca * aty
         # tip tangent angle: the payload always rotates with it; the next link only when
         # attached to the tangent (slope = 1) rather than to the chord (slope = 0)
@@ -331,6 +470,20 @@ def _mass_bias(q, dq, P, M, h):
     for i in range(nq):
         for j in range(nq):
             M[i, j] += jp * beta[i] * beta[j]
+
+
+@njit(cache=True)
+def _foreshortening_potential_terms(q, P, ig, m, c0):
+    """``(int rho u dx, u(L))`` of a link over the same rule as the inertia terms."""
+    ng = int(P[ig])
+    stride = 2 + m + m * m
+    ip = ig + 1 + m * m
+    s = np.empty(m)
+    u0 = 0.0
+    for g in range(ng):
+        o = ip + g * stride
+        u0 += P[o + 1] * _foreshortening_forms(P, o + 2 + m, m, q, q, c0, s)[0]
+    return u0, _foreshortening_forms(P, ig + 1, m, q, q, c0, s)[0]
 
 
 @njit(cache=True)
@@ -354,9 +507,13 @@ def _tips_and_gravity_potential(q, P):
         dphil = P[o + 8 + 3 * m + m * m:o + 8 + 4 * m + m * m]
         qk = q[c0:c0 + m]
         ca, sa = math.cos(alpha), math.sin(alpha)
-        pg -= g * (mj * r0x + mass * r0x + ca * s1 - sa * _dot(a, qk))
+        ig = _foreshortening_start(o, m)
+        u0 = ul = 0.0
+        if P[ig] > 0:
+            u0, ul = _foreshortening_potential_terms(q, P, ig, m, c0)
+        pg -= g * (mj * r0x + mass * r0x + ca * (s1 + u0) - sa * _dot(a, qk))
         wl = _dot(phil, qk)
-        r0x, r0y = r0x + ca * L - sa * wl, r0y + sa * L + ca * wl
+        r0x, r0y = r0x + ca * (L + ul) - sa * wl, r0y + sa * (L + ul) + ca * wl
         tips[k, 0], tips[k, 1] = r0x, r0y
         alpha += slope * _dot(dphil, qk)
         if k < n - 1:
@@ -482,6 +639,18 @@ def _joint_space_terms(x, P):
 
 
 # --------------------------------------------------------------------------- plant
+def _link_damping(link: FlexibleLink, mi: ModalIntegrals) -> np.ndarray:
+    """Modal damping block of one link (see ``FlexibleLink.modal_damping``)."""
+    zeta = np.asarray(link.damping_ratios, float)
+    Mb, Kb = mi.modal_mass, mi.modal_stiffness
+    if link.modal_damping == "diagonal":
+        return np.diag(2.0 * zeta * np.sqrt(np.diag(Kb) * np.diag(Mb)))
+    lam, V = scipy.linalg.eigh(Kb, Mb)  # V^T Mb V = I
+    z = np.r_[zeta, np.full(max(0, lam.size - zeta.size), zeta[-1])][:lam.size]
+    MV = Mb @ V
+    return MV @ np.diag(2.0 * z * np.sqrt(np.abs(lam))) @ MV.T
+
+
 class FlexibleLinkArm(Plant):
     """Planar n-link flexible arm by assumed modes (see the module docstring for the model).
 
@@ -524,9 +693,7 @@ class FlexibleLinkArm(Plant):
             sl = self._modal_slice(k)
             self._K[sl, sl] = mi.modal_stiffness
             if lk.damping_ratios:
-                zeta = np.asarray(lk.damping_ratios, float)
-                self._D[sl, sl] = np.diag(
-                    2.0 * zeta * np.sqrt(np.diag(mi.modal_stiffness) * np.diag(mi.modal_mass)))
+                self._D[sl, sl] = _link_damping(lk, mi)
             self._B[sl, k] = mi.dphi_root
         self._phi_tip = np.zeros((self.n, self.nq))  # q -> tip deflections
         for k, mi in enumerate(self.modal):
@@ -554,7 +721,8 @@ class FlexibleLinkArm(Plant):
             blk = np.concatenate([
                 [mi.length_m, mi.mass_kg, mi.first_moment, mi.second_moment, mi.n_modes,
                  self._offsets[k], p.hub_inertias_kgm2[k], mj],
-                mi.a, mi.b, mi.modal_mass.ravel(), mi.phi_tip, mi.dphi_tip, mi.dphi_root])
+                mi.a, mi.b, mi.modal_mass.ravel(), mi.phi_tip, mi.dphi_tip, mi.dphi_root,
+                self._foreshortening_block(k)])
             blocks.append(blk)
             pos += blk.size
         for idx, mat in ((_H_K, self._K), (_H_D, self._D), (_H_B, self._B)):
@@ -562,6 +730,17 @@ class FlexibleLinkArm(Plant):
             blocks.append(mat.ravel())
             pos += mat.size
         return np.ascontiguousarray(np.concatenate([head] + blocks))
+
+    def _foreshortening_block(self, k: int) -> np.ndarray:
+        """``[n_g, S(L), (x, rho w, phi, S) per point]`` of link k, or ``[0]`` without."""
+        lk = self.params.links[k]
+        if not self.params.geometric_stiffening or lk.n_modes == 0:
+            return np.zeros(1)
+        fq = foreshortening_quadrature(lk.shapes())
+        rho = lk.mass_kg / lk.length_m
+        pts = np.hstack([fq.x[:, None], rho * fq.weights[:, None], fq.phi,
+                         fq.S.reshape(fq.x.size, -1)])
+        return np.concatenate([[fq.x.size], fq.S_tip.ravel(), pts.ravel()])
 
     def with_payload(self, mass_kg: float, inertia_kgm2: float) -> FlexibleLinkArm:
         """The same arm with another tip payload (e.g. a controller's nominal model)."""

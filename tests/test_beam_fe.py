@@ -1,0 +1,148 @@
+"""Finite-element reference links (flexarm.models.beam_fe): convergence, energy, kinematics."""
+
+import numpy as np
+import pytest
+import scipy.linalg
+
+from flexarm.errors import ParameterError
+from flexarm.models.beam_fe import HermiteElements
+from flexarm.models.beam_modes import clamped_free_roots, modal_integrals
+from flexarm.models.flexible_forearm import flexarm_beam, flexarm_beam_fe
+from flexarm.models.flexible_link_library import thesis_two_link_fe, thesis_two_link_flexible
+from flexarm.registry import ROBOTS
+from flexarm.sim.integrators import compiled_rk4_hold
+
+THETA = np.zeros(2)  # the stretched arm, where the tip bodies are taken
+
+
+def cantilever_errors(n_elements, n=3):
+    mi = modal_integrals(HermiteElements(1.0, n_elements), 1.0, 1.0, n_quad=6)
+    w = np.sqrt(scipy.linalg.eigh(mi.modal_stiffness, mi.modal_mass, eigvals_only=True))[:n]
+    return w / clamped_free_roots(n) ** 2 - 1
+
+
+def test_cantilever_frequencies_converge_from_above_at_order_h4():
+    errors = np.array([cantilever_errors(ne) for ne in (8, 16, 32)])
+    assert np.all(errors > 0)
+    order = np.log2(errors[:-1] / errors[1:])
+    np.testing.assert_allclose(order, 4.0, atol=0.08)  # 3.94..4.00 (asymptotic range)
+    assert np.all(errors[-1] < 3e-6)  # finer meshes reach the eigensolver round-off
+
+
+def test_hermite_basis_interpolates_nodes_and_is_c1():
+    fe = HermiteElements(2.0, 4)
+    nodes = fe.breakpoints[1:]
+    np.testing.assert_allclose(fe.evaluate(nodes)[0::2], np.eye(4), atol=1e-14)
+    np.testing.assert_allclose(fe.evaluate(nodes, 1)[1::2], np.eye(4), atol=1e-14)
+    eps = 1e-9
+    for k in (0, 1):  # value and slope continuous across element ends
+        np.testing.assert_allclose(fe.evaluate(nodes[:-1] - eps, k), fe.evaluate(nodes[:-1] + eps, k),
+                                   atol=1e-7)
+    np.testing.assert_allclose(fe.evaluate([0.0], 0), 0.0)
+    with pytest.raises(ParameterError, match="n_elements"):
+        HermiteElements(1.0, 0)
+
+
+def free_frequencies(arm, n=4):
+    A, _ = arm.linearize(np.zeros(2 * arm.nq), np.zeros(arm.n))
+    w = np.sort(np.abs(np.linalg.eigvals(A).imag))
+    return np.unique(np.round(w[w > 1e-3], 6))[:n]
+
+
+@pytest.fixture(scope="module")
+def fe_reference():
+    fe = thesis_two_link_fe(n_elements=16, gravity_m_s2=0.0)
+    return fe.clamped_joint_frequencies(THETA), free_frequencies(fe)
+
+
+@pytest.mark.parametrize("n_modes,n_free", [(2, 3), (3, 4), (4, 4)])
+def test_tip_body_modes_converge_to_fe_on_the_thesis_arm(fe_reference, n_modes, n_free):
+    """Locked joints: all four flexible frequencies within 1 % from 2 modes per link. Free
+    joints: with 2 modes per link the lowest three (the fourth, the top of a 4-DOF Ritz
+    model, is 28 % high), all four from 3 modes per link."""
+    locked, free = fe_reference
+    am = thesis_two_link_flexible(n_modes=n_modes, gravity_m_s2=0.0, mode_family="tip_body")
+    w_locked = am.clamped_joint_frequencies(THETA)[:4]
+    np.testing.assert_allclose(w_locked, locked[:4], rtol=1e-2)
+    assert np.all(w_locked >= locked[:4] * (1 - 1e-9))  # Ritz: from above
+    np.testing.assert_allclose(free_frequencies(am)[:n_free], free[:n_free], rtol=1e-2)
+
+
+def test_clamped_free_modes_are_not_within_one_percent(fe_reference):
+    """The reason for the tip-body family (issue 15): 2 cantilever modes are 4-45 % high."""
+    locked, _ = fe_reference
+    cf = thesis_two_link_flexible(gravity_m_s2=0.0).clamped_joint_frequencies(THETA)
+    assert np.all(cf / locked[:4] - 1 > 0.04)
+
+
+@pytest.mark.parametrize("stiffening", [False, True])
+def test_fe_kinetic_energy_equals_brute_force_integral(flexible_kinetic_energy, stiffening):
+    fe = thesis_two_link_fe(n_elements=5, geometric_stiffening=stiffening)
+    rng = np.random.default_rng(4)
+    for _ in range(3):
+        scale = np.r_[np.ones(2), np.full(fe.nq - 2, 0.02)]
+        q, dq = rng.normal(size=fe.nq) * scale, rng.normal(size=fe.nq) * scale
+        assert fe.kinetic_energy(q, dq) == pytest.approx(flexible_kinetic_energy(fe, q, dq),
+                                                         rel=1e-8)
+
+
+def test_fe_energy_conserved_undamped_unforced_with_gravity():
+    """Relative drift < 1e-7 over 10 s; fixed-step RK4 with omega_max h = 0.05 (2 elements a
+    link: 2300 rad/s), from the static deflection with the joints swinging."""
+    fe = thesis_two_link_fe(n_elements=2)
+    x = fe.initial_state(theta=np.deg2rad([60.0, -30.0]), dtheta=[0.5, -0.5])
+    f, P = fe.compiled_rhs()
+    step = compiled_rk4_hold(f)
+    h = 0.05 / fe.fastest_mode_rad_s()
+    n = int(np.ceil(0.5 / h))
+    E, theta1 = [fe.energy(x)], [x[0]]
+    for _ in range(20):
+        x = step(x, np.zeros(2), np.zeros((n, 2)), P, 0.5 / n)
+        E.append(fe.energy(x))
+        theta1.append(x[0])
+    E = np.array(E)
+    assert np.max(np.abs(E - E[0])) / np.max(np.abs(E)) < 1e-7
+    assert np.ptp(theta1) > 0.5
+
+
+def test_fe_robots_registered_and_forearm_matches_pinned_modes_undamped():
+    assert {"thesis_two_link_fe", "flexarm_beam_fe"} <= set(ROBOTS.names())
+
+    def freqs(plant):
+        w = np.sort(np.abs(np.linalg.eigvals(plant.linearize()[0]).imag))
+        return w[w > 1e-3][::2][:2]
+
+    fe = freqs(flexarm_beam_fe(n_elements=10, zeta=(0.0,)))
+    pinned = freqs(flexarm_beam(n_modes=4, zeta=(0.0,) * 4))
+    np.testing.assert_allclose(pinned, fe, rtol=2e-4)
+
+
+def test_modal_sensor_recovers_the_nominal_modal_coordinates():
+    """A deflection made of the nominal model's modes, interpolated on the elements, is read
+    back as its modal coordinates (to the interpolation error, O(h^4))."""
+    fe = thesis_two_link_fe(n_elements=16)
+    eta = np.array([0.03, -0.004, 0.01, 0.002])
+    nodes = fe.params.links[0].shapes().breakpoints[1:]
+    d = []
+    for k in range(2):
+        sh = thesis_two_link_flexible().params.links[k].shapes()
+        w, dw = eta[2 * k:2 * k + 2] @ sh.evaluate(nodes), eta[2 * k:2 * k + 2] @ sh.evaluate(nodes, 1)
+        d.append(np.ravel(np.column_stack([w, dw])))
+    x = np.zeros(2 * fe.nq)
+    x[2:fe.nq] = np.concatenate(d)
+    y = fe.outputs(x)
+    np.testing.assert_allclose(y["delta"], eta, rtol=1e-5, atol=1e-9)
+    np.testing.assert_allclose(y["fe_delta"], x[2:fe.nq])
+
+
+def test_forearm_sensor_reads_pinned_coordinates_relative_to_the_hub():
+    fe = flexarm_beam_fe(n_elements=16)
+    pinned = flexarm_beam().arm.params.links[1].shapes()
+    eta = np.array([0.02, -0.005])
+    nodes = np.linspace(0.0, fe.l2, 17)[1:]
+    slope0 = pinned.evaluate([0.0], 1)[:, 0]
+    w = eta @ (pinned.evaluate(nodes) - np.outer(slope0, nodes))  # seen from the hub tangent
+    dw = eta @ (pinned.evaluate(nodes, 1) - slope0[:, None])
+    x = np.zeros(2 * (2 + fe.n_modes))
+    x[2:2 + fe.n_modes] = np.ravel(np.column_stack([w, dw]))
+    np.testing.assert_allclose(fe.outputs(x)["delta"], eta, rtol=1e-4)
