@@ -9,6 +9,7 @@ import numpy as np
 
 from flexarm.control.base import Controller
 from flexarm.control.gains import gain_vector
+from flexarm.errors import check_shape
 from flexarm.models.elastic_joint import ElasticJointRobot
 from flexarm.paths.references import Sinusoid, sinusoid_at
 from flexarm.registry import register_controller
@@ -49,6 +50,13 @@ class PDGravity(Controller):
         theta_d = qd + g / self.nominal.K
         self._u = g + self.kp * (theta_d - y["theta"]) + self.kd * (dqd - y["dtheta"])
         return self._u
+
+    def internal_state(self) -> np.ndarray:
+        """Empty: the law is static."""
+        return np.zeros(0)
+
+    def set_internal_state(self, z) -> None:
+        check_shape("internal state", np.asarray(z, float), (0,))
 
     def compiled_kernel(self, ref):
         """Kernel of the compiled loop, for a closed-form arm and a :class:`Sinusoid` reference."""

@@ -33,7 +33,7 @@ import numpy as np
 from scipy.linalg import solve_continuous_lyapunov
 
 from flexarm.control.base import Controller
-from flexarm.errors import ParameterError, TrajectoryError
+from flexarm.errors import ParameterError, ShapeError, TrajectoryError
 
 
 @dataclass(frozen=True)
@@ -488,6 +488,19 @@ class StabilizedJointController(Controller):
                 us = G_inv @ (-self.stabilizer.L @ xs)  # (3.18) / u_s of (4.14)
         self._log = {"z_s": self.z, "u_s": us, "stabilizer_closed": float(closed)}  # z rebound each step
         return u + us
+
+    def internal_state(self) -> np.ndarray:
+        """``[z_s, e_prev]`` (the integral and the previous error of its trapezoidal rule)."""
+        e_prev = np.zeros(self.nominal.n) if self._e_prev is None else self._e_prev
+        return np.concatenate([self.z, e_prev])
+
+    def set_internal_state(self, z) -> None:
+        """Load a vector of :meth:`internal_state`; the next step continues from it."""
+        n = self.nominal.n
+        z = np.asarray(z, float)
+        if z.shape != (2 * n,):
+            raise ShapeError(f"internal state: expected shape ({2 * n},), got {z.shape}")
+        self.z, self._e_prev = z[:n].copy(), z[n:].copy()
 
     def log(self):
         return self._log

@@ -6,6 +6,7 @@ import numpy as np
 
 from flexarm.control.base import Controller
 from flexarm.control.gains import gain_vector
+from flexarm.errors import check_shape
 from flexarm.registry import register_controller
 
 
@@ -50,6 +51,14 @@ class TaskSpacePID(Controller):
         self.integral = self.integral + e * self.period_s
         self._e = e
         return tau
+
+    def internal_state(self) -> np.ndarray:
+        """The error integral, rad s."""
+        return self.integral.copy()
+
+    def set_internal_state(self, z) -> None:
+        """Load a vector of :meth:`internal_state`; the next step continues from it."""
+        self.integral = check_shape("internal state", np.asarray(z, float), (4,)).copy()
 
     def log(self):
         return {"e_q": self._e.copy(), "integral": self.integral.copy()}

@@ -51,6 +51,23 @@ class RigidDynamics(ABC):
         """1/2 dq^T M(q) dq, J."""
         return 0.5 * float(dq @ self.mass_matrix(q) @ dq)
 
+    def forward_dynamics_derivatives(self, q, dq, tau):
+        """``(d ddq/dq, d ddq/d dq, M^-1)`` of ``ddq = M(q)^-1 (tau - C(q, dq) dq - g(q))``.
+
+        Central finite differences here (see :mod:`flexarm.models.linearization`);
+        :class:`~flexarm.models.rigid_arm.RigidArm` uses Pinocchio's analytical derivatives.
+        """
+        from flexarm.models.linearization import central_jacobian
+
+        q, dq, tau = (np.asarray(v, float) for v in (q, dq, tau))
+
+        def accel(qq, vv):
+            return np.linalg.solve(self.mass_matrix(qq), tau - self.bias(qq, vv))
+
+        return (central_jacobian(lambda qq: accel(qq, dq), q),
+                central_jacobian(lambda vv: accel(q, vv), dq),
+                np.linalg.inv(self.mass_matrix(q)))
+
     def compiled(self):
         """Numba-compiled closed form, or None.
 
@@ -119,6 +136,25 @@ class Plant(ABC):
         function; the simulator then runs the substep loop in compiled code.
         """
         return None
+
+    def state_jacobians(self, x, u, w=None) -> tuple[np.ndarray, np.ndarray]:
+        """``(A, B) = (df/dx, df/du)`` of :meth:`dynamics` at ``(x, u, w)`` (t = 0).
+
+        Central finite differences here; plants with closed forms override it.
+        """
+        from flexarm.models.linearization import central_jacobian
+
+        w = self.zero_disturbance() if w is None else np.asarray(w, float)
+        x, u = np.asarray(x, float), np.asarray(u, float)
+        return (central_jacobian(lambda xx: self.dynamics(0.0, xx, u, w), x),
+                central_jacobian(lambda uu: self.dynamics(0.0, x, uu, w), u))
+
+    def linearize(self, x, u, w=None):
+        """The continuous-time linear model about ``(x, u, w)`` as a named ``control.StateSpace``
+        (see :func:`flexarm.models.linearization.plant_state_space`)."""
+        from flexarm.models.linearization import plant_state_space
+
+        return plant_state_space(self, x, u, w)
 
     def state_indices(self, name: str) -> np.ndarray | None:
         """Indices into x of an output that is a plain selection of state components, else None.

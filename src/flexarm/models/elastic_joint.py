@@ -118,6 +118,33 @@ class ElasticJointRobot(Plant):
         ddtheta = (u - tau_j - self.motor_friction(dtheta)) / self.J
         return np.concatenate([dq, dtheta, ddq, ddtheta])
 
+    def state_jacobians(self, x, u, w=None):
+        """Closed-form ``(A, B)`` of :meth:`dynamics`, with the rigid arm's forward-dynamics
+        derivatives (Pinocchio's analytical ABA derivatives on a :class:`RigidArm`).
+
+        An end-effector force ``w != 0`` makes ``J(q)^T w`` depend on q: finite differences then.
+        """
+        w = self.zero_disturbance() if w is None else np.asarray(w, float)
+        if self.disturbance == "ee_force" and np.any(w != 0):
+            return super().state_jacobians(x, u, w)
+        x = np.asarray(x, float)
+        n = self.n
+        q, theta, dq, dtheta = self.split(x)
+        tau_j = self.K * (theta - q) + self.D * (dtheta - dq)
+        tau = tau_j + (w if self.disturbance == "joint_torque" else 0.0)
+        d_q, d_dq, m_inv = self.rigid.forward_dynamics_derivatives(q, dq, tau)
+        K, D, I = np.diag(self.K), np.diag(self.D), np.eye(n)
+        sech2 = 1.0 / np.cosh(dtheta / self.coulomb_velocity) ** 2
+        friction = np.diag(self.Bv + self.Fc * sech2 / self.coulomb_velocity)
+        J_inv = np.diag(1.0 / self.J)
+        A = np.zeros((4 * n, 4 * n))
+        A[:n, 2 * n:3 * n] = I
+        A[n:2 * n, 3 * n:] = I
+        A[2 * n:3 * n] = np.hstack([d_q - m_inv @ K, m_inv @ K, d_dq - m_inv @ D, m_inv @ D])
+        A[3 * n:] = J_inv @ np.hstack([K, -K, D, -D - friction])
+        B = np.vstack([np.zeros((3 * n, n)), J_inv])
+        return A, B
+
     def outputs(self, x):
         q, theta, dq, dtheta = self.split(x)
         out = {"q": q, "theta": theta, "dq": dq, "dtheta": dtheta,

@@ -172,6 +172,14 @@ class RigidArm(RigidDynamics):
     def potential_energy(self, q):
         return float(pin.computePotentialEnergy(self.model, self.data, self._check("q", q)))
 
+    def forward_dynamics_derivatives(self, q, dq, tau):
+        """``(d ddq/dq, d ddq/d dq, M^-1)`` by Pinocchio's analytical ABA derivatives
+        (``computeABADerivatives``, Carpentier & Mansard 2018)."""
+        q, dq, tau = self._check("q", q), self._check("dq", dq), self._check("tau", tau)
+        d_q, d_v, m_inv = pin.computeABADerivatives(self.model, self.data, q, dq, tau)
+        m_inv = np.triu(m_inv) + np.triu(m_inv, 1).T  # Pinocchio fills the upper triangle
+        return d_q.copy(), d_v.copy(), m_inv
+
     # -- kinematics ---------------------------------------------------------
     def forward_kinematics(self, q):
         """End-effector position (3,) m and rotation matrix (3, 3) in the world frame."""

@@ -57,6 +57,11 @@ class Constant(Reference):
         self.value = np.atleast_1d(np.asarray(value, float))
         self.n = self.value.size
 
+    @property
+    def final_value(self) -> np.ndarray:
+        """The set point (the terminal command a stabilizer designs for)."""
+        return self.value.copy()
+
     def _evaluate(self, t, order):
         out = np.zeros((order + 1, self.n))
         out[0] = self.value

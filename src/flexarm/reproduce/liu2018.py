@@ -27,12 +27,12 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from flexarm import metrics as fm  # noqa: E402
+from flexarm.analysis.closed_loop import sampled_closed_loop  # noqa: E402
 from flexarm.errors import DivergenceError  # noqa: E402
 from flexarm.paths.references import Constant  # noqa: E402
 from flexarm.registry import register_study  # noqa: E402
 from flexarm.reproduce.study import Record, StudyContext, StudyReport  # noqa: E402
 from flexarm.scenario import build, load_scenario, run_scenario  # noqa: E402
-from flexarm.sim.integrators import Integrator  # noqa: E402
 
 STUDY = "liu2018"
 TITLE = "Bounded adaptive output-feedback tracking of flexible-joint arms (Liu & Huang 2018)"
@@ -111,34 +111,16 @@ def run(name: str, label: str, quick: bool = False, duration_s: float | None = N
 # ---------------------------------------------------------------------------
 
 
-def closed_loop_poles(plant, controller, q_d, h: float = 1e-7) -> np.ndarray:
+def closed_loop_poles(plant, controller, q_d) -> np.ndarray:
     """Continuous-equivalent poles of the sampled closed loop at rest at ``q_d``, rad/s.
 
-    The state is the plant state plus the controller's estimator state (``P_hat`` fixed:
-    build the controller with ``adapt=False`` and the true parameters). The one-period
-    map is differentiated by central differences at the equilibrium ``q = q_d``,
-    ``theta = q_d + K^-1 g(q_d)``, estimators at zero error; its eigenvalues ``z`` give
-    ``s = log(z) / T``.
+    The state is the plant state plus the controller's estimator state (``P_hat`` held: build
+    the controller with ``adapt=False`` and the true parameters), about the equilibrium
+    ``q = q_d``, ``theta = q_d + K^-1 g(q_d)``; see :func:`flexarm.analysis.closed_loop.sampled_closed_loop`.
     """
-    ref = Constant(q_d)
-    integ = Integrator(plant, controller.period_s)
-    w = np.zeros((integ.nsub, plant.n_disturbances))
-    controller.reset()
-    p_hat = getattr(controller, "inner", controller).p_hat.copy()
-    x_eq = plant.initial_state(q=q_d)
-    n_est = controller.internal_state().size - p_hat.size
-    z0 = np.concatenate([x_eq, np.zeros(n_est)])
-    nx = x_eq.size
-
-    def one_period(z):
-        controller.set_internal_state(np.concatenate([z[nx:], p_hat]))
-        u = controller.step(0.0, plant.outputs(z[:nx]), ref)
-        return np.concatenate([integ.advance(0.0, z[:nx], u, w),
-                               controller.internal_state()[:n_est]])
-
-    jac = np.column_stack([(one_period(z0 + d) - one_period(z0 - d)) / (2 * h)
-                           for d in h * np.eye(z0.size)])
-    return np.log(np.linalg.eigvals(jac).astype(complex)) / controller.period_s
+    p_hat = getattr(controller, "inner", controller).p_hat
+    return sampled_closed_loop(plant, controller, Constant(q_d), plant.initial_state(q=q_d),
+                               held_states=p_hat.size).poles
 
 
 def frozen_controller(name: str, **gain_overrides):

@@ -18,6 +18,7 @@ and writes figures shaped like Figs. 9-19. The scenario files are
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import matplotlib
@@ -26,8 +27,12 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from flexarm.analysis.closed_loop import sampled_closed_loop  # noqa: E402
 from flexarm.control.predictive_functional import identify_second_order  # noqa: E402
+from flexarm.control.task_space_pid import TaskSpacePID  # noqa: E402
 from flexarm.errors import DivergenceError  # noqa: E402
+from flexarm.models.parallel_h4 import ParallelH4Robot  # noqa: E402
+from flexarm.paths.references import Constant  # noqa: E402
 from flexarm.registry import register_study  # noqa: E402
 from flexarm.reproduce.study import Record, StudyContext, StudyReport  # noqa: E402
 from flexarm.scenario import build, load_scenario, run_scenario  # noqa: E402
@@ -348,7 +353,7 @@ def _load_test(ctx, report, pfc_overrides):
         _record(report, "load_4kg", "PID", f"linearized growth rate, payload {payload:g} kg", "1/s",
                 None, rate)
     report.notes.append(
-        "PID with the 4 kg load: the continuous linearization at the centre has eigenvalues with "
+        "PID with the 4 kg load: the sampled loop linearized at the centre has eigenvalues with "
         f"real part {pid_linearized_growth_rate(plant, 4.0, 500.0, 5000.0, 6.0):+.2f} 1/s (unstable; "
         "stable up to about 3 kg): the vertical mode's inertia exceeds K_d K_p / K_i = 0.6 kg m^2. "
         "Over the paper's 1 s window the growth looks like a lightly damped oscillation.")
@@ -358,21 +363,23 @@ def _load_test(ctx, report, pfc_overrides):
     return out
 
 
-def pid_linearized_growth_rate(plant, payload_kg: float, kp: float, ki: float, kd: float) -> float:
-    """Largest real part (1/s) of the PID closed loop linearized at the pose of ``plant``'s centre.
+def pid_linearized_growth_rate(plant, payload_kg: float, kp: float, ki: float, kd: float,
+                               period_s: float = 0.0015) -> float:
+    """Largest real part (1/s) of the sampled PID closed loop linearized at ``plant``'s centre.
 
-    Continuous-time, A(q_c) with the payload, viscous friction, gravity a constant:
-    A ddq + (K_d + F_v) dq + K_p q + K_i int q = 0. Positive means unstable.
+    The task-space PID at ``period_s`` on ``plant`` carrying ``payload_kg``, ideal sensors
+    (:func:`flexarm.analysis.closed_loop.sampled_closed_loop`). Positive means unstable.
+    Coulomb friction is left out: its tanh smoothing linearizes to a damping ``F_c / v_c``
+    that holds only for rates below ``v_c`` (0.01 rad/s), not for the oscillation at stake.
     """
+    plant = ParallelH4Robot(plant.geometry, dataclasses.replace(plant.params, coulomb=(0.0,) * 4))
     kin = plant.kinematics
     q = kin.igm(kin.centre)
-    J = kin.jacobian(kin.centre, q)
-    A = plant.dynamics_terms(q, np.zeros(4), J, np.zeros(4), payload_kg=payload_kg)[0]
-    A_inv = np.linalg.inv(A)
-    damping = kd * np.eye(4) + np.diag(plant.params.viscous)
-    z, eye = np.zeros((4, 4)), np.eye(4)
-    closed = np.block([[z, eye, z], [-kp * A_inv, -A_inv @ damping, -ki * A_inv], [eye, z, z]])
-    return float(np.max(np.linalg.eigvals(closed).real))
+    w = np.zeros(plant.n_disturbances)
+    w[0] = payload_kg
+    pid = TaskSpacePID(kin, period_s, kp, ki, kd)
+    return sampled_closed_loop(plant, pid, Constant(kin.centre), np.r_[q, np.zeros(4)],
+                               w=w).max_real_pole
 
 
 #: Harsher plant for the robustness check: mismatch M2 (+15 % inertia) and a one-sample delay.

@@ -1,0 +1,1 @@
+"""Analyses above the simulator: closed-loop linearization and trial drivers."""

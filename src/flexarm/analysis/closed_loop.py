@@ -1,0 +1,273 @@
+"""The sampled closed loop linearized about a rest point: one discrete ``control.StateSpace``.
+
+A plant (continuous, ``dx/dt = f(x, u, w)``) under a sampled controller (``u_k`` computed
+from ``y_k = h(x(t_k))`` and the controller's internal state ``z_k``, held over the period T:
+ZOH, as :mod:`flexarm.sim.loop` runs it). About a closed-loop equilibrium ``(x*, z*)``
+
+    x_{k+1} = Ad x_k + Bd (u_k + v_k),      Ad, Bd: the ZOH discretization of plant.linearize
+    z_{k+1} = Ak z_k + Bk C x_k,             u_k = Ck z_k + Dk C x_k
+
+where ``(Ak, Bk, Ck, Dk)`` is the controller's one-step map differentiated by central
+differences (controllers have no Jacobians) and ``C`` selects the controller's measurements
+from the plant's outputs (ideal sensors, no delay). ``v`` is an input perturbation at the plant
+input: the loop is broken there for the margins.
+
+The equilibrium is solved for by Newton's method on ``f(x, u(z, h(x))) = 0`` and
+``z = z_next(z, h(x))`` over the plant-state components the caller leaves free (e.g. the static
+deflection of a flexible arm under a mismatched payload) and the controller's state.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+
+import control
+import numpy as np
+from scipy.optimize import brentq
+
+from flexarm.errors import ParameterError
+from flexarm.models.linearization import central_jacobian, plant_state_space, signal_names
+
+NEWTON_TOL = 1e-10
+NEWTON_ITERATIONS = 30
+
+
+@dataclass(frozen=True)
+class SampledClosedLoop:
+    """A linearized sampled closed loop.
+
+    Attributes
+    ----------
+    model : control.StateSpace
+        Discrete (``dt`` = the controller period): states ``[plant states, ctrl.z[i]]``, inputs
+        ``v[i]`` (perturbation added to the plant input), outputs the controller's command
+        ``u_ctrl[i]`` then the measurements.
+    plant : control.StateSpace
+        The continuous plant model ``plant.linearize(x*, u*)``.
+    controller : control.StateSpace
+        The controller's one-step map, discrete: inputs the measurements, outputs ``u``.
+    x_eq, z_eq, u_eq : ndarray
+        The closed-loop equilibrium.
+    """
+
+    model: control.StateSpace
+    plant: control.StateSpace
+    controller: control.StateSpace
+    x_eq: np.ndarray
+    z_eq: np.ndarray
+    u_eq: np.ndarray
+
+    @property
+    def period_s(self) -> float:
+        return float(self.model.dt)
+
+    @property
+    def poles_z(self) -> np.ndarray:
+        """Eigenvalues of the one-period map."""
+        return np.linalg.eigvals(self.model.A)
+
+    @property
+    def poles(self) -> np.ndarray:
+        """Continuous-equivalent poles ``s = log(z) / T``, rad/s (a pole at z = 0, e.g. of a
+        stored previous sample, is reported as -inf)."""
+        z = self.poles_z.astype(complex)
+        with np.errstate(divide="ignore"):
+            return np.log(z) / self.period_s
+
+    @property
+    def max_real_pole(self) -> float:
+        """Largest real part of :attr:`poles`, 1/s: the growth (> 0) or decay rate."""
+        return float(np.max(self.poles.real))
+
+    def dominant_pole(self) -> complex:
+        """The continuous-equivalent pole with the largest real part."""
+        p = self.poles
+        return complex(p[np.argmax(p.real)])
+
+    def loop_at_input(self, i: int) -> control.StateSpace:
+        """Loop transfer broken at plant input ``i``, the other inputs' loops closed.
+
+        Input: the signal applied at input ``i``; output: minus the controller's command for
+        it (so the loop is closed by negative unit feedback, python-control's convention).
+        """
+        m = self.u_eq.size
+        if not 0 <= i < m:
+            raise ParameterError(f"input: expected 0..{m - 1}, got {i}")
+        A, B = self.model.A, self.model.B
+        Cu = self.model.C[:m]  # the controller's command u_ctrl = Cu X
+        # channel i open: the plant's input i is the injected signal, not u_ctrl[i] + v[i]
+        A_i = A - B[:, [i]] @ Cu[[i]]
+        B_i = B[:, [i]]
+        C_i = -Cu[[i]]
+        return control.ss(A_i, B_i, C_i, np.zeros((1, 1)), self.model.dt,
+                          inputs=[f"u[{i}]"], outputs=[f"-u_ctrl[{i}]"])
+
+    def margins(self, n_grid: int = 4000) -> list[dict]:
+        """Loop-at-a-time gain and phase margins at each plant input.
+
+        The closed loop (stable nominally) changes stability when a gain factor ``k`` on the
+        loop puts ``-1/k`` on the Nyquist curve ``L(e^{j w T})``, ``0 < w < pi/T``: the critical
+        gains are ``1/|L|`` where ``L`` is real negative. Loops of arms are conditionally stable
+        (a rigid-body mode puts the phase at -180 deg near DC), so the gain margin is an interval:
+        ``gain_margin_upper`` (smallest critical gain above 1, inf if none) and
+        ``gain_margin_lower`` (largest below 1, 0 if none). ``phase_margin_deg`` is
+        ``180 + angle L`` at the gain crossover (``|L| = 1``) of smallest magnitude. Crossings are
+        found on ``n_grid`` log-spaced frequencies from ``1e-3`` rad/s to ``pi/T`` and refined by
+        Brent's method; frequencies in rad/s, nan where there is no crossing.
+        """
+        T = self.period_s
+        omega = np.logspace(-3, np.log10(np.pi / T), n_grid)
+        out = []
+        for i in range(self.u_eq.size):
+            L = self.loop_at_input(i)
+
+            def response(w, L=L):
+                return complex(L(np.exp(1j * w * T)))
+
+            H = L(np.exp(1j * omega * T)).ravel()
+            critical = [(1.0 / abs(response(w)), w) for w in _roots(
+                lambda w: response(w).imag, omega, H.imag, lambda w: response(w).real < 0)]
+            up = [c for c in critical if c[0] > 1]
+            lo = [c for c in critical if c[0] < 1]
+            cross = [(180.0 + np.degrees(np.angle(response(w))), w) for w in _roots(
+                lambda w: abs(response(w)) - 1.0, omega, np.abs(H) - 1.0, lambda w: True)]
+            cross = [((pm + 180.0) % 360.0 - 180.0, w) for pm, w in cross]
+            gm_up = min(up, default=(np.inf, np.nan))
+            gm_lo = max(lo, default=(0.0, np.nan))
+            pm = min(cross, key=lambda c: abs(c[0]), default=(np.inf, np.nan))
+            out.append({"input": self.controller.output_labels[i],
+                        "gain_margin_upper": gm_up[0], "upper_crossover_rad_s": gm_up[1],
+                        "gain_margin_lower": gm_lo[0], "lower_crossover_rad_s": gm_lo[1],
+                        "phase_margin_deg": pm[0], "gain_crossover_rad_s": pm[1]})
+        return out
+
+
+def _roots(f, grid, values, keep):
+    """Roots of ``f`` between the sign changes of ``values`` (= f on ``grid``) where ``keep``."""
+    idx = np.nonzero(np.sign(values[:-1]) * np.sign(values[1:]) < 0)[0]
+    roots = [brentq(f, grid[k], grid[k + 1], xtol=1e-12, rtol=1e-12) for k in idx]
+    return [w for w in roots if keep(w)]
+
+
+def _measurement_vector(plant, controller, x):
+    outs = plant.outputs(x)
+    missing = [name for name in controller.measurements if name not in outs]
+    if missing:
+        raise ParameterError(
+            f"closed-loop linearization: the plant has no output {missing} that "
+            f"{type(controller).__name__} measures (outputs: {sorted(outs)})")
+    return np.concatenate([np.ravel(np.asarray(outs[name], float))
+                           for name in controller.measurements])
+
+
+def _as_dict(controller, y, sizes):
+    parts = np.split(y, np.cumsum(sizes)[:-1])
+    return {name: p.copy() for name, p in zip(controller.measurements, parts)}
+
+
+def sampled_closed_loop(plant, controller, reference, x_eq, *, free_states=(), held_states=0,
+                        w=None, t=0.0, rel_step=1e-7) -> SampledClosedLoop:
+    """Linearize plant + sampled controller (ZOH at ``controller.period_s``) at rest.
+
+    Parameters
+    ----------
+    plant : Plant
+        The simulated plant (may differ from the controller's nominal model).
+    controller : Controller
+        Exposes ``internal_state()`` / ``set_internal_state(z)``; it is copied, not changed.
+    reference : Reference
+        A set point (e.g. :class:`~flexarm.paths.references.Constant`).
+    x_eq : array_like
+        The plant's rest state, or a guess of it where ``free_states`` are solved for.
+    free_states : sequence of int
+        Plant-state indices solved for with the controller's state (others fixed at ``x_eq``).
+    held_states : int
+        Trailing internal-state components held fixed (parameters such as a frozen
+        adaptation estimate); they are not states of the linear model.
+    w : array_like, optional
+        Constant disturbance input of the plant (default zero).
+    t : float
+        Time at which the controller's step is evaluated.
+    rel_step : float
+        Relative step of the central differences of the controller's map and of the
+        equilibrium's Newton iteration (smaller than the width of any smoothed saturation).
+    """
+    ctrl = copy.deepcopy(controller)
+    T = ctrl.period_s
+    w = plant.zero_disturbance() if w is None else np.asarray(w, float)
+    x_eq = np.asarray(x_eq, float).copy()
+    ctrl.reset(ref=reference)
+    sizes = [int(np.size(plant.outputs(x_eq)[name])) for name in ctrl.measurements
+             if name in plant.outputs(x_eq)]
+    y0 = _measurement_vector(plant, ctrl, x_eq)
+    ctrl.step(t, _as_dict(ctrl, y0, sizes), reference)  # starts the controller's estimators
+    z_full = np.asarray(ctrl.internal_state(), float)
+    n_z = z_full.size - held_states
+    if n_z < 0:
+        raise ParameterError(f"held_states: {held_states} exceeds the internal state's size "
+                             f"{z_full.size}")
+    held = z_full[n_z:].copy()
+
+    def controller_map(z, y):
+        ctrl.set_internal_state(np.concatenate([z, held]))
+        u = np.asarray(ctrl.step(t, _as_dict(ctrl, y, sizes), reference), float)
+        return np.asarray(ctrl.internal_state(), float)[:n_z], u
+
+    # -- equilibrium
+    free = np.asarray(free_states, int)
+
+    def unpack(v):
+        x = x_eq.copy()
+        x[free] = v[:free.size]
+        return x, v[free.size:]
+
+    def residual(v):
+        x, z = unpack(v)
+        z_next, u = controller_map(z, _measurement_vector(plant, ctrl, x))
+        return np.concatenate([plant.dynamics(0.0, x, u, w), z_next - z])
+
+    v = np.concatenate([x_eq[free], z_full[:n_z]])
+    for _ in range(NEWTON_ITERATIONS):
+        r = residual(v)
+        if np.max(np.abs(r)) < NEWTON_TOL:
+            break
+        v = v - np.linalg.lstsq(central_jacobian(residual, v, rel_step), r, rcond=None)[0]
+    else:
+        raise ParameterError(
+            f"closed-loop linearization: no equilibrium near x = {np.round(x_eq, 6).tolist()} "
+            f"(residual {np.max(np.abs(r)):.3g} after {NEWTON_ITERATIONS} Newton steps)")
+    x_eq, z_eq = unpack(v)
+    y_eq = _measurement_vector(plant, ctrl, x_eq)
+    u_eq = controller_map(z_eq, y_eq)[1]
+
+    # -- the controller's one-step map and the plant's ZOH model
+    def stacked(zy):
+        z_next, u = controller_map(zy[:n_z], zy[n_z:])
+        return np.concatenate([z_next, u])
+
+    jac = central_jacobian(stacked, np.concatenate([z_eq, y_eq]), rel_step)
+    Ak, Bk = jac[:n_z, :n_z], jac[:n_z, n_z:]
+    Ck, Dk = jac[n_z:, :n_z], jac[n_z:, n_z:]
+    meas_names = [n for name, s in zip(ctrl.measurements, sizes)
+                  for n in signal_names(name, np.zeros(s))]
+    u_names = [f"u_ctrl[{i}]" for i in range(u_eq.size)]
+    z_names = [f"ctrl.z[{i}]" for i in range(n_z)]
+    K = control.ss(Ak, Bk, Ck, Dk, T, states=z_names, inputs=meas_names, outputs=u_names,
+                   name=type(controller).__name__)
+    P = plant_state_space(plant, x_eq, u_eq, w)
+    missing = [n for n in meas_names if n not in P.output_labels]
+    if missing:
+        raise ParameterError(f"closed-loop linearization: plant outputs {missing} not found")
+    C = P.C[[P.output_labels.index(n) for n in meas_names]]
+    Pd = control.c2d(control.ss(P.A, P.B, C, np.zeros((C.shape[0], P.ninputs))), T, "zoh")
+    Ad, Bd = Pd.A, Pd.B
+
+    A = np.block([[Ad + Bd @ Dk @ C, Bd @ Ck], [Bk @ C, Ak]])
+    B = np.vstack([Bd, np.zeros((n_z, Bd.shape[1]))])
+    Cl = np.vstack([np.hstack([Dk @ C, Ck]), np.hstack([C, np.zeros((C.shape[0], n_z))])])
+    D = np.vstack([np.zeros((u_eq.size, Bd.shape[1])), np.zeros((C.shape[0], Bd.shape[1]))])
+    model = control.ss(A, B, Cl, D, T, states=list(P.state_labels) + z_names,
+                       inputs=[f"v[{i}]" for i in range(u_eq.size)],
+                       outputs=u_names + meas_names, name="sampled closed loop")
+    return SampledClosedLoop(model, P, K, x_eq, z_eq, u_eq)
