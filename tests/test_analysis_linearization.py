@@ -75,20 +75,36 @@ def lightly_damped_loop():
     return plant, ctrl, Constant(q_d), plant.initial_state(q=q_d)
 
 
-def test_sampled_loop_poles_predict_the_decay_of_a_perturbation():
-    """Start the simulated loop on the slowest mode's eigenvector (plant part, 1e-6 rad); its
-    modal coordinate w^H (x_k - x*) decays at the rate of the discrete poles within 5 %."""
-    plant, ctrl, ref, x_eq = lightly_damped_loop()
-    loop = sampled_closed_loop(plant, ctrl, ref, x_eq)
+def single_joint_loop(f=1.0):
+    """One elastic joint turning about a vertical axis (no gravity torque) under PD."""
+    link = DHLink(a=0.5, alpha=0.0, d=0.0, mass=2.0, com=(-0.25, 0, 0),
+                  inertia=((0, 0, 0), (0, 0, 0), (0, 0, 0.05)))
+    plant = ElasticJointRobot(RigidArm.from_dh([link], gravity=(0.0, 0.0, -9.81)), 50.0, 0.05,
+                              joint_damping=0.05)
+    ctrl = PDGravity(plant, 0.02, kp=20.0 * f, kd=1.0 * f)
+    return plant, ctrl, Constant([0.2]), plant.initial_state(q=[0.2])
+
+
+@pytest.mark.parametrize("case, delay", [("two-link", 0), ("single joint", 0),
+                                         ("single joint", 1)])
+def test_sampled_loop_poles_predict_the_decay_of_a_perturbation(case, delay):
+    """Perturb the simulated loop by 1e-6 along the slowest mode; that mode's coordinate
+    w^H (X_k - X*) (w its left eigenvector; X holds the delayed command where there is one)
+    grows or decays in the simulation at the rate of the discrete pole within 5 %."""
+    plant, ctrl, ref, x_eq = (lightly_damped_loop if case == "two-link" else single_joint_loop)()
+    loop = sampled_closed_loop(plant, ctrl, ref, x_eq, delay_steps=delay)
     vals, right = np.linalg.eig(loop.model.A)
     k = int(np.argmax(np.abs(vals)))
     left = np.linalg.inv(right)[k]
     rate = np.log(np.abs(vals[k])) / ctrl.period_s
-    assert -5.0 < rate < -0.05  # lightly damped: a rate worth measuring
-    x0 = loop.x_eq + 1e-6 * np.real(right[:, k]) / np.max(np.abs(right[:, k]))
-    res = simulate(plant, ctrl, ref, 3.0, x0, compiled_loop=False)
-    c = (res["x"] - loop.x_eq) @ left
-    # the conjugate pair's coordinate: |c_k| = |c_0| |z|^k when only this pair is excited
+    assert 0.05 < abs(rate) < 5.0  # slow growth or decay: a rate worth measuring
+    nx = plant.n_states
+    x0 = loop.x_eq + 1e-6 * np.real(right[:nx, k]) / np.max(np.abs(right[:nx, k]))
+    res = simulate(plant, ctrl, ref, 3.0, x0, delay_steps=delay, compiled_loop=False)
+    X = res["x"] - loop.x_eq
+    if delay:  # the delayed command the plant received over [t_k, t_k+1)
+        X = np.hstack([X, np.vstack([np.zeros((1, plant.n_inputs)), res["u_cmd"][:-1]])])
+    c = X @ left
     measured = (np.log(np.abs(c[-1])) - np.log(np.abs(c[0]))) / (res.t[-1] - res.t[0])
     assert measured == pytest.approx(rate, rel=0.05)
 
@@ -116,20 +132,13 @@ def test_loop_broken_at_an_input_closes_back_to_the_closed_loop():
 
 
 def test_margins_of_a_single_joint_loop():
-    """One elastic joint in a horizontal plane under PD: the upper gain margin is the factor on
+    """One elastic joint under PD: the upper gain margin is the factor on
     (K_p, K_d) at which the loop's poles reach the unit circle; the phase margin is the angle
     of -K P(z), built independently, at its unit-gain frequency."""
     import control
 
-    link = DHLink(a=0.5, alpha=0.0, d=0.0, mass=2.0, com=(-0.25, 0, 0),
-                  inertia=((0, 0, 0), (0, 0, 0), (0, 0, 0.05)))
-    plant = ElasticJointRobot(RigidArm.from_dh([link], gravity=(0.0, 0.0, -9.81)), 50.0, 0.05,
-                              joint_damping=0.05)
-    ref, x_eq = Constant([0.2]), plant.initial_state(q=[0.2])
-
     def loop_with(f):
-        return sampled_closed_loop(plant, PDGravity(plant, 0.02, kp=20.0 * f, kd=1.0 * f), ref,
-                                   x_eq)
+        return sampled_closed_loop(*single_joint_loop(f))
 
     loop = loop_with(1.0)
     m = loop.margins()[0]

@@ -244,3 +244,6 @@ def register(app: typer.Typer) -> None:
     app.command("bench")(bench_cmd)
     app.command("compare")(compare_cmd)
     app.command("report")(report_cmd)
+    from flexarm.cli_linearize import register as register_linearize
+
+    register_linearize(app)

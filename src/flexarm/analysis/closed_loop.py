@@ -40,9 +40,10 @@ class SampledClosedLoop:
     Attributes
     ----------
     model : control.StateSpace
-        Discrete (``dt`` = the controller period): states ``[plant states, ctrl.z[i]]``, inputs
-        ``v[i]`` (perturbation added to the plant input), outputs the controller's command
-        ``u_ctrl[i]`` then the measurements.
+        Discrete (``dt`` = the controller period): states ``[plant states, ctrl.z[i]]`` (and
+        the delayed commands ``delayJ.u[i]``), inputs ``v[i]`` (perturbation added to the plant
+        input), outputs ``u[i]`` (the controller's command as the plant receives it) then the
+        measurements.
     plant : control.StateSpace
         The continuous plant model ``plant.linearize(x*, u*)``.
     controller : control.StateSpace
@@ -95,8 +96,8 @@ class SampledClosedLoop:
         if not 0 <= i < m:
             raise ParameterError(f"input: expected 0..{m - 1}, got {i}")
         A, B = self.model.A, self.model.B
-        Cu = self.model.C[:m]  # the controller's command u_ctrl = Cu X
-        # channel i open: the plant's input i is the injected signal, not u_ctrl[i] + v[i]
+        Cu = self.model.C[:m]  # the controller's command as the plant receives it, Cu X
+        # channel i open: the plant's input i is the injected signal, not (Cu X)[i] + v[i]
         A_i = A - B[:, [i]] @ Cu[[i]]
         B_i = B[:, [i]]
         C_i = -Cu[[i]]
@@ -136,7 +137,7 @@ class SampledClosedLoop:
             gm_up = min(up, default=(np.inf, np.nan))
             gm_lo = max(lo, default=(0.0, np.nan))
             pm = min(cross, key=lambda c: abs(c[0]), default=(np.inf, np.nan))
-            out.append({"input": self.controller.output_labels[i],
+            out.append({"input": self.plant.input_labels[i],
                         "gain_margin_upper": gm_up[0], "upper_crossover_rad_s": gm_up[1],
                         "gain_margin_lower": gm_lo[0], "lower_crossover_rad_s": gm_lo[1],
                         "phase_margin_deg": pm[0], "gain_crossover_rad_s": pm[1]})
@@ -163,11 +164,11 @@ def _measurement_vector(plant, controller, x):
 
 def _as_dict(controller, y, sizes):
     parts = np.split(y, np.cumsum(sizes)[:-1])
-    return {name: p.copy() for name, p in zip(controller.measurements, parts)}
+    return {name: p.copy() for name, p in zip(controller.measurements, parts, strict=True)}
 
 
 def sampled_closed_loop(plant, controller, reference, x_eq, *, free_states=(), held_states=0,
-                        w=None, t=0.0, rel_step=1e-7) -> SampledClosedLoop:
+                        w=None, t=0.0, delay_steps=0, rel_step=1e-7) -> SampledClosedLoop:
     """Linearize plant + sampled controller (ZOH at ``controller.period_s``) at rest.
 
     Parameters
@@ -189,10 +190,20 @@ def sampled_closed_loop(plant, controller, reference, x_eq, *, free_states=(), h
         Constant disturbance input of the plant (default zero).
     t : float
         Time at which the controller's step is evaluated.
+    delay_steps : int
+        Computation delay in samples: the plant receives ``u_{k - delay_steps}``
+        (:mod:`flexarm.sim.loop`'s convention); adds ``delay_steps * n_u`` states.
     rel_step : float
         Relative step of the central differences of the controller's map and of the
         equilibrium's Newton iteration (smaller than the width of any smoothed saturation).
     """
+    if delay_steps < 0 or int(delay_steps) != delay_steps:
+        raise ParameterError(f"delay_steps: must be a whole number >= 0, got {delay_steps}")
+    delay_steps = int(delay_steps)
+    if not (hasattr(controller, "internal_state") and hasattr(controller, "set_internal_state")):
+        raise ParameterError(
+            f"controller: {type(controller).__name__} exposes no internal_state() / "
+            "set_internal_state(); the sampled closed-loop linearization needs its state")
     ctrl = copy.deepcopy(controller)
     T = ctrl.period_s
     w = plant.zero_disturbance() if w is None else np.asarray(w, float)
@@ -249,7 +260,7 @@ def sampled_closed_loop(plant, controller, reference, x_eq, *, free_states=(), h
     jac = central_jacobian(stacked, np.concatenate([z_eq, y_eq]), rel_step)
     Ak, Bk = jac[:n_z, :n_z], jac[:n_z, n_z:]
     Ck, Dk = jac[n_z:, :n_z], jac[n_z:, n_z:]
-    meas_names = [n for name, s in zip(ctrl.measurements, sizes)
+    meas_names = [n for name, s in zip(ctrl.measurements, sizes, strict=True)
                   for n in signal_names(name, np.zeros(s))]
     u_names = [f"u_ctrl[{i}]" for i in range(u_eq.size)]
     z_names = [f"ctrl.z[{i}]" for i in range(n_z)]
@@ -263,11 +274,30 @@ def sampled_closed_loop(plant, controller, reference, x_eq, *, free_states=(), h
     Pd = control.c2d(control.ss(P.A, P.B, C, np.zeros((C.shape[0], P.ninputs))), T, "zoh")
     Ad, Bd = Pd.A, Pd.B
 
-    A = np.block([[Ad + Bd @ Dk @ C, Bd @ Ck], [Bk @ C, Ak]])
-    B = np.vstack([Bd, np.zeros((n_z, Bd.shape[1]))])
-    Cl = np.vstack([np.hstack([Dk @ C, Ck]), np.hstack([C, np.zeros((C.shape[0], n_z))])])
-    D = np.vstack([np.zeros((u_eq.size, Bd.shape[1])), np.zeros((C.shape[0], Bd.shape[1]))])
-    model = control.ss(A, B, Cl, D, T, states=list(P.state_labels) + z_names,
-                       inputs=[f"v[{i}]" for i in range(u_eq.size)],
-                       outputs=u_names + meas_names, name="sampled closed loop")
+    # closed loop on X = [x, z, d_1..d_n]; the plant receives u_ctrl (n = 0) or d_n
+    nx, m, ny = Ad.shape[0], u_eq.size, C.shape[0]
+    nd = m * delay_steps
+    N = nx + n_z + nd
+    A = np.zeros((N, N))
+    gain = np.hstack([Dk @ C, Ck])  # u_ctrl = gain @ [x, z]
+    A[nx:nx + n_z, :nx], A[nx:nx + n_z, nx:nx + n_z] = Bk @ C, Ak
+    applied = np.zeros((m, N))  # the controller's input as the plant receives it
+    if delay_steps == 0:
+        applied[:, :nx + n_z] = gain
+    else:
+        applied[:, N - m:] = np.eye(m)
+        A[nx + n_z:nx + n_z + m, :nx + n_z] = gain
+        for j in range(1, delay_steps):
+            r = nx + n_z + j * m
+            A[r:r + m, r - m:r] = np.eye(m)
+    A[:nx] += Bd @ applied
+    A[:nx, :nx] += Ad
+    B = np.vstack([Bd, np.zeros((n_z + nd, m))])
+    Cl = np.vstack([applied, np.hstack([C, np.zeros((ny, n_z + nd))])])
+    d_names = [f"delay{j + 1}.u[{i}]" for j in range(delay_steps) for i in range(m)]
+    model = control.ss(A, B, Cl, np.zeros((m + ny, m)), T,
+                       states=list(P.state_labels) + z_names + d_names,
+                       inputs=[f"v[{i}]" for i in range(m)],
+                       outputs=[f"u[{i}]" for i in range(m)] + meas_names,
+                       name="sampled closed loop")
     return SampledClosedLoop(model, P, K, x_eq, z_eq, u_eq)
