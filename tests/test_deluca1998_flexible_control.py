@@ -76,7 +76,7 @@ def test_joint_level_residual_vibration_is_the_slowest_closed_loop_pair(beam, ex
     x = (e - e.mean()) * np.hanning(e.size)
     f = np.fft.rfftfreq(8 * x.size, DT)
     f_peak = f[np.argmax(np.abs(np.fft.rfft(x, 8 * x.size)))]
-    A, B = beam.linearize(np.r_[np.pi / 4, np.pi / 4, 0.0, 0.0])
+    A, B = beam.rest_jacobians(np.r_[np.pi / 4, np.pi / 4, 0.0, 0.0])
     K = np.zeros((2, 8))
     K[:, :2], K[:, 4:6] = np.diag([11.5, 6.0]), np.diag([2.0, 0.8])
     lam = np.linalg.eigvals(A - B @ K)
@@ -131,7 +131,7 @@ def test_without_pre_actuation_tracking_is_asymptotic_not_exact(beam):
 def test_lqr_gain_matches_the_spec_closed_loop_and_rejects_slow_sampling():
     lin = LinearFlexarm()
     K = lqr_gain(lin, np.zeros(4))
-    A, B = lin.linearize()
+    A, B = lin.rest_jacobians()
     re = np.linalg.eigvals(A - B @ K).real
     # spec Sect. 2.7: real parts between -1.87 and -284 rad/s
     assert re.max() == pytest.approx(-1.87, rel=5e-3)

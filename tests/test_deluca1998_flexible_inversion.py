@@ -56,7 +56,7 @@ class _OutputOverride(LinearFlexarm):
 
 def rosenbrock_zeros(plant):
     """Finite transmission zeros of (A, B, C, 0) from the generalized eigenvalues of the pencil."""
-    A, B = plant.linearize()
+    A, B = plant.rest_jacobians()
     n, m = plant.n_joints, plant.n_modes
     C = np.zeros((n, A.shape[0]))
     C[:, :n + m] = np.hstack([np.eye(n), plant.tip_output_matrix()])

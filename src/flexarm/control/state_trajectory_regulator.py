@@ -10,8 +10,8 @@ state trajectory regulator"; spec ``deluca1998-flexible-link-tip-tracking.md`` e
 
 from __future__ import annotations
 
+import control
 import numpy as np
-import scipy.linalg
 
 from flexarm.control.base import Controller
 from flexarm.control.stable_inversion import BoundedInverse, StateTrajectory
@@ -24,8 +24,10 @@ def lqr_gain(plant, q_bar, q_weight: float = 100.0, dq_weight: float = 1.0, r_we
     """Continuous LQR gain of the flexible arm linearised at rest at ``q_bar``.
 
     Weights ``Q = diag(q_weight I, dq_weight I)`` on ``[q, dq]`` and ``R = r_weight I``
-    (spec Sect. 5 default 100, 1, 1). With ``period_s`` the gain is checked on the
-    zero-order-hold discretisation: an unstable sampled loop raises ``ParameterError``.
+    (spec Sect. 5 default 100, 1, 1). The design is continuous as the spec states (python-control's
+    ``lqr``; ``dlqr`` on the ZOH model would be the sampled design). With ``period_s`` the gain
+    is checked on the zero-order-hold discretisation (``c2d``): an unstable sampled loop raises
+    ``ParameterError``.
 
     Returns
     -------
@@ -33,17 +35,14 @@ def lqr_gain(plant, q_bar, q_weight: float = 100.0, dq_weight: float = 1.0, r_we
     """
     if min(q_weight, dq_weight, r_weight) <= 0:
         raise ParameterError(f"LQR weights must be positive, got q={q_weight}, dq={dq_weight}, r={r_weight}")
-    A, B = plant.linearize(q_bar)
+    A, B = plant.rest_jacobians(q_bar)
     N = A.shape[0] // 2
     Q = np.diag(np.r_[np.full(N, q_weight), np.full(N, dq_weight)])
     R = r_weight * np.eye(B.shape[1])
-    P = scipy.linalg.solve_continuous_are(A, B, Q, R)
-    K = np.linalg.solve(R, B.T @ P)
+    K = control.lqr(A, B, Q, R)[0]
     if period_s is not None:
-        n = A.shape[0]
-        E = scipy.linalg.expm(np.block([[A, B], [np.zeros((B.shape[1], n + B.shape[1]))]]) * period_s)
-        Ad, Bd = E[:n, :n], E[:n, n:]
-        rho = np.max(np.abs(np.linalg.eigvals(Ad - Bd @ K)))
+        sampled = control.c2d(control.ss(A, B, np.eye(A.shape[0]), 0), period_s, "zoh")
+        rho = np.max(np.abs(np.linalg.eigvals(sampled.A - sampled.B @ K)))
         if rho >= 1.0:
             raise ParameterError(
                 f"LQR gain destabilises the loop sampled at {period_s} s (spectral radius {rho:.4f}); "

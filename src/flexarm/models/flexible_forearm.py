@@ -343,8 +343,10 @@ class FlexibleArmPlant(Plant):
         Kq[self.n_joints:, self.n_joints:] = self.stiffness_matrix()
         return float(np.sqrt(np.max(np.abs(np.linalg.eigvals(np.linalg.solve(self.mass_matrix(q), Kq))))))
 
-    def linearize(self, q_bar=None):
-        """``(A, B)`` of ``dx = A x + B tau`` at rest at ``q_bar`` (default: zero configuration)."""
+    def rest_jacobians(self, q_bar=None):
+        """``(A, B)`` of ``dx = A x + B tau`` at rest at ``q_bar`` (default: zero configuration),
+        in closed form (at rest the velocity terms vanish to first order); ``linearize(x, u)``
+        gives the named ``control.StateSpace`` at any state."""
         n, N = self.n_joints, self.n_joints + self.n_modes
         q_bar = np.zeros(N) if q_bar is None else np.asarray(q_bar, float)
         Minv = np.linalg.inv(self.mass_matrix(q_bar))
@@ -411,7 +413,7 @@ class LinearFlexarm(FlexibleArmPlant):
         # spec (1.5) with output_alpha: y_2 = theta_2^r + alpha w_e / l_2
         self._Jy[1] = p.output_alpha * np.asarray(p.phi_e) / p.l2 - np.asarray(p.dphi0)
         self._labels()
-        self._A_lin, self._B_lin = self.linearize()
+        self._A_lin, self._B_lin = self.rest_jacobians()
         self._P_lin = np.concatenate([[self._A_lin.shape[0], 2], self._A_lin.ravel(), self._B_lin.ravel()])
 
     def dynamics(self, t, x, u, w):

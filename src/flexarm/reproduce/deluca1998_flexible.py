@@ -617,7 +617,7 @@ def _residual_frequency(report):
     x = (e - e.mean()) * np.hanning(e.size)
     f = np.fft.rfftfreq(8 * x.size, res.t[1] - res.t[0])
     f_peak = float(f[np.argmax(np.abs(np.fft.rfft(x, 8 * x.size)))])
-    A, B = b.plant.linearize(np.r_[b.reference(MOTION_START_S + MOTION_S), 0.0, 0.0])
+    A, B = b.plant.rest_jacobians(np.r_[b.reference(MOTION_START_S + MOTION_S), 0.0, 0.0])
     K = np.zeros((2, A.shape[0]))  # joint PD acts on theta and dtheta only
     K[:, :2], K[:, 4:6] = np.diag(b.controller.kp), np.diag(b.controller.kd)
     lam = np.linalg.eigvals(A - B @ K)
