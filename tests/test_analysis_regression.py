@@ -47,3 +47,75 @@ def test_vivas2005_pid_growth_rates_after_the_move():
     fine = [vivas.pid_linearized_growth_rate(h4_nominal(), p, 500, 5000, 6, period_s=1.5e-4)
             for p in (0.0, 1.0)]
     np.testing.assert_allclose(fine, [-11.038947003323408, -4.705563676873583], atol=0.1)
+
+
+#: The thesis' (max Re, |Im|) of the slowest pole before: the law acting continuously, its
+#: Jacobian by central differences (h = 1e-7) of the whole closed loop (control/stabilizer.py).
+THESIS_BEFORE = {
+    ("vsc", None, 2.0): (0.673294958995363, 40.812706026341125),
+    ("vsc", None, 4.0): (-0.49999999300276876, 99.45836232320235),
+    ("vsc", None, 6.0): (-0.41001552147764286, 135.7348252195675),
+    ("vsc", -2.0, 2.0): (-0.8682873210027247, 40.708580247507044),
+    ("vsc", -2.0, 6.0): (-1.9338236059729175, 6.118487019863101),
+    ("ubc", None, 2.0): (0.10250314153445766, 40.11278321859239),
+    ("ubc", None, 4.0): (-0.9999999860190236, 99.45836232318085),
+    ("ubc", None, 6.0): (-0.6904361291088794, 6.405370205073967),
+    ("ubc", -2.0, 2.0): (-0.9649815371312114, 40.016665971684795),
+    ("ubc", -2.0, 6.0): (-1.2466104182815316, 6.194150832946346),
+}
+
+
+@pytest.fixture(scope="module")
+def thesis_controllers():
+    from flexarm.control.ultimate_boundedness import thesis_ubc
+    from flexarm.control.variable_structure import thesis_vsc
+    from flexarm.models.flexible_link_library import thesis_two_link_flexible
+
+    arm = thesis_two_link_flexible()
+    factories = {"vsc": thesis_vsc, "ubc": thesis_ubc}
+    return {(law, shift): (factories[law](arm, 2e-4) if shift is None else
+                           factories[law](arm, 2e-4, stabilizer_shift=shift))
+            for law, shift, _ in THESIS_BEFORE}
+
+
+@pytest.mark.parametrize("key", THESIS_BEFORE)
+def test_thesis_stabilizer_margins_unchanged_by_the_move(key, thesis_controllers):
+    from flexarm.analysis.closed_loop import terminal_closed_loop
+    from flexarm.models.flexible_link_library import thesis_two_link_flexible
+
+    law, shift, mass = key
+    plant = thesis_two_link_flexible(payload_mass_kg=mass, payload_inertia_kgm2=mass / 4)
+    loop = terminal_closed_loop(thesis_controllers[(law, shift)], plant, np.deg2rad([100, 50]))
+    before = THESIS_BEFORE[key]
+    assert loop.max_real_pole == pytest.approx(before[0], abs=1e-5)
+    # the frequency of that pole (at the nominal payload several poles share the real part)
+    slowest = loop.poles[loop.poles.real > loop.max_real_pole - 1e-4]
+    assert np.min(np.abs(np.abs(slowest.imag) - before[1])) < 1e-6 * before[1]
+
+
+def test_sampled_thesis_loop_tends_to_the_continuous_one_at_first_order():
+    """The thesis' laws run sampled; their sampled loop's slowest pole tends to the
+    continuous analysis' as the period shrinks, the gap falling ~10 times per decade.
+    (At the thesis' 0.2 ms, UBC on the -50 % payload: -0.25 sampled, +0.10 continuous.)"""
+    import copy
+
+    from flexarm.analysis.closed_loop import sampled_closed_loop, terminal_closed_loop
+    from flexarm.control.stabilizer import SwitchingLogic
+    from flexarm.control.ultimate_boundedness import thesis_ubc
+    from flexarm.models.flexible_link_library import thesis_two_link_flexible
+    from flexarm.paths.references import Constant
+
+    arm = thesis_two_link_flexible()
+    plant = thesis_two_link_flexible(payload_mass_kg=2.0, payload_inertia_kgm2=0.5)
+    theta = np.deg2rad([100.0, 50.0])
+    continuous = terminal_closed_loop(thesis_ubc(arm, 2e-4), plant, theta).max_real_pole
+    gaps = []
+    for period in (2e-4, 2e-5, 2e-6):
+        ctrl = copy.copy(thesis_ubc(arm, period))
+        ctrl.switch = SwitchingLogic(at_time_s=0.0)  # stabilizer closed from the first sample
+        x0 = np.r_[theta, plant.equilibrium(theta)[0], np.zeros(plant.nq)]
+        loop = sampled_closed_loop(plant, ctrl, Constant(theta), x0,
+                                   free_states=range(plant.n, plant.nq))
+        gaps.append(loop.max_real_pole - continuous)
+    assert gaps[0] == pytest.approx(-0.35, abs=0.01)
+    assert 7 < gaps[0] / gaps[1] < 13 and 7 < gaps[1] / gaps[2] < 13

@@ -7,11 +7,11 @@ linearization of the continuous-time closed loop (nominal plant + law + stabiliz
 import numpy as np
 import pytest
 
+from flexarm.analysis.closed_loop import terminal_closed_loop
 from flexarm.control.stabilizer import (
     ElasticLinearization,
     PolePlacementStabilizer,
     SwitchingLogic,
-    linearized_closed_loop,
     lyapunov_weights,
 )
 from flexarm.control.ultimate_boundedness import thesis_ubc
@@ -148,7 +148,8 @@ def test_stabilizer_model_matches_linearized_closed_loop(law, with_stabilizer, a
     ctrl = vsc if law == "vsc" else ubc
     st = ctrl.stabilizer
     model = np.linalg.eigvals(st.F - st.E @ st.L if with_stabilizer else st.F)
-    _, numeric, X0 = linearized_closed_loop(ctrl, arm, THETA_STAR, with_stabilizer)
+    loop = terminal_closed_loop(ctrl, arm, THETA_STAR, with_stabilizer)
+    numeric, X0 = loop.poles, np.concatenate([loop.x_eq, loop.z_eq])
     # nominal plant: the equilibrium is q* at rest with z_s = 0, as the thesis' design assumes
     np.testing.assert_allclose(X0[arm.n:arm.nq], arm.equilibrium(THETA_STAR)[0], atol=1e-9)
     np.testing.assert_allclose(X0[2 * arm.nq:], 0.0, atol=1e-9)
@@ -233,7 +234,7 @@ def test_stabilizer_payload_robustness_by_linearization(law, vsc, ubc):
     growth = {}
     for name, (mp, jp) in {"nominal": (4.0, 1.0), "lower": (2.0, 0.5), "higher": (6.0, 1.5)}.items():
         plant = thesis_two_link_flexible(payload_mass_kg=mp, payload_inertia_kgm2=jp)
-        growth[name] = np.max(linearized_closed_loop(ctrl, plant, THETA_STAR)[1].real)
+        growth[name] = terminal_closed_loop(ctrl, plant, THETA_STAR).max_real_pole
     assert growth["nominal"] == pytest.approx(shift, abs=1e-4)
     assert growth["higher"] < 0.5 * shift
     assert growth["lower"] > 0.05
@@ -246,7 +247,7 @@ def test_alternative_shift_is_robust_by_linearization(law, arm):
     ctrl = (thesis_vsc if law == "vsc" else thesis_ubc)(arm, 2e-4, stabilizer_shift=-2.0)
     for mp, jp in ((2.0, 0.5), (3.0, 0.75), (4.0, 1.0), (6.0, 1.5)):
         plant = thesis_two_link_flexible(payload_mass_kg=mp, payload_inertia_kgm2=jp)
-        assert np.max(linearized_closed_loop(ctrl, plant, THETA_STAR)[1].real) < -0.5
+        assert terminal_closed_loop(ctrl, plant, THETA_STAR).max_real_pole < -0.5
 
 
 @pytest.mark.parametrize("name", ["flexarm.models.beam_modes", "flexarm.models.flexible_link",

@@ -1,5 +1,10 @@
-"""The sampled closed loop linearized about a rest point: one discrete ``control.StateSpace``.
+"""Closed loops linearized about a rest point, as python-control ``StateSpace`` models.
 
+:func:`sampled_closed_loop` is the loop the simulator runs; :func:`continuous_closed_loop` is
+the limit of a law acting continuously (the form in which papers derive their poles, e.g. the
+thesis' (3.26)/(4.18)). Both return a :class:`ClosedLoop`.
+
+The sampled closed loop:
 A plant (continuous, ``dx/dt = f(x, u, w)``) under a sampled controller (``u_k`` computed
 from ``y_k = h(x(t_k))`` and the controller's internal state ``z_k``, held over the period T:
 ZOH, as :mod:`flexarm.sim.loop` runs it). About a closed-loop equilibrium ``(x*, z*)``
@@ -13,8 +18,9 @@ from the plant's outputs (ideal sensors, no delay). ``v`` is an input perturbati
 input: the loop is broken there for the margins.
 
 The equilibrium is solved for by Newton's method on ``f(x, u(z, h(x))) = 0`` and
-``z = z_next(z, h(x))`` over the plant-state components the caller leaves free (e.g. the static
-deflection of a flexible arm under a mismatched payload) and the controller's state.
+``z = z_next(z, h(x))`` (continuous: ``dz/dt = 0``) over the plant-state components the caller
+leaves free (e.g. the static deflection of a flexible arm under a mismatched payload) and the
+controller's state.
 """
 
 from __future__ import annotations
@@ -34,20 +40,21 @@ NEWTON_ITERATIONS = 30
 
 
 @dataclass(frozen=True)
-class SampledClosedLoop:
-    """A linearized sampled closed loop.
+class ClosedLoop:
+    """A linearized closed loop.
 
     Attributes
     ----------
     model : control.StateSpace
-        Discrete (``dt`` = the controller period): states ``[plant states, ctrl.z[i]]`` (and
+        Discrete (``dt`` = the controller period) or continuous (``dt = 0``): states ``[plant states, ctrl.z[i]]`` (and
         the delayed commands ``delayJ.u[i]``), inputs ``v[i]`` (perturbation added to the plant
         input), outputs ``u[i]`` (the controller's command as the plant receives it) then the
         measurements.
     plant : control.StateSpace
         The continuous plant model ``plant.linearize(x*, u*)``.
     controller : control.StateSpace
-        The controller's one-step map, discrete: inputs the measurements, outputs ``u``.
+        The controller's linear model (discrete: its one-step map): inputs the measurements
+        (continuous: the plant's states), outputs ``u``.
     x_eq, z_eq, u_eq : ndarray
         The closed-loop equilibrium.
     """
@@ -61,17 +68,22 @@ class SampledClosedLoop:
 
     @property
     def period_s(self) -> float:
+        """The sample period, s (0 for a continuous loop)."""
         return float(self.model.dt)
 
     @property
     def poles_z(self) -> np.ndarray:
-        """Eigenvalues of the one-period map."""
+        """Eigenvalues of the one-period map (sampled loops)."""
+        if not self.period_s:
+            raise ParameterError("poles_z: the loop is continuous; use poles")
         return np.linalg.eigvals(self.model.A)
 
     @property
     def poles(self) -> np.ndarray:
-        """Continuous-equivalent poles ``s = log(z) / T``, rad/s (a pole at z = 0, e.g. of a
-        stored previous sample, is reported as -inf)."""
+        """Poles in s, rad/s: the eigenvalues of a continuous loop, ``s = log(z) / T`` of a
+        sampled one (a pole at z = 0, e.g. of a stored previous sample, is reported as -inf)."""
+        if not self.period_s:
+            return np.linalg.eigvals(self.model.A)
         z = self.poles_z.astype(complex)
         with np.errstate(divide="ignore"):
             return np.log(z) / self.period_s
@@ -114,19 +126,24 @@ class SampledClosedLoop:
         ``gain_margin_upper`` (smallest critical gain above 1, inf if none) and
         ``gain_margin_lower`` (largest below 1, 0 if none). ``phase_margin_deg`` is
         ``180 + angle L`` at the gain crossover (``|L| = 1``) of smallest magnitude. Crossings are
-        found on ``n_grid`` log-spaced frequencies from ``1e-3`` rad/s to ``pi/T`` and refined by
-        Brent's method; frequencies in rad/s, nan where there is no crossing.
+        found on ``n_grid`` log-spaced frequencies from ``1e-3`` rad/s to ``pi/T`` (continuous:
+        1000 times the largest pole) and refined by Brent's method; frequencies in rad/s, nan where there is no crossing.
         """
         T = self.period_s
-        omega = np.logspace(-3, np.log10(np.pi / T), n_grid)
+        top = np.pi / T if T else 1e3 * max(1.0, float(np.max(np.abs(self.poles))))
+        omega = np.logspace(-3, np.log10(top), n_grid)
+
+        def point(w):  # where the frequency w sits in the loop's complex variable
+            return np.exp(1j * w * T) if T else 1j * w
+
         out = []
         for i in range(self.u_eq.size):
             L = self.loop_at_input(i)
 
             def response(w, L=L):
-                return complex(L(np.exp(1j * w * T)))
+                return complex(L(point(w)))
 
-            H = L(np.exp(1j * omega * T)).ravel()
+            H = L(point(omega)).ravel()
             critical = [(1.0 / abs(response(w)), w) for w in _roots(
                 lambda w: response(w).imag, omega, H.imag, lambda w: response(w).real < 0)]
             up = [c for c in critical if c[0] > 1]
@@ -142,6 +159,18 @@ class SampledClosedLoop:
                         "gain_margin_lower": gm_lo[0], "lower_crossover_rad_s": gm_lo[1],
                         "phase_margin_deg": pm[0], "gain_crossover_rad_s": pm[1]})
         return out
+
+
+def _newton(residual, v, x_guess, rel_step):
+    """Newton's method (least squares steps) on ``residual(v) = 0`` from ``v``."""
+    for _ in range(NEWTON_ITERATIONS):
+        r = residual(v)
+        if np.max(np.abs(r)) < NEWTON_TOL:
+            return v
+        v = v - np.linalg.lstsq(central_jacobian(residual, v, rel_step), r, rcond=None)[0]
+    raise ParameterError(
+        f"closed-loop linearization: no equilibrium near x = {np.round(x_guess, 6).tolist()} "
+        f"(residual {np.max(np.abs(r)):.3g} after {NEWTON_ITERATIONS} Newton steps)")
 
 
 def _roots(f, grid, values, keep):
@@ -168,7 +197,7 @@ def _as_dict(controller, y, sizes):
 
 
 def sampled_closed_loop(plant, controller, reference, x_eq, *, free_states=(), held_states=0,
-                        w=None, t=0.0, delay_steps=0, rel_step=1e-7) -> SampledClosedLoop:
+                        w=None, t=0.0, delay_steps=0, rel_step=1e-7) -> ClosedLoop:
     """Linearize plant + sampled controller (ZOH at ``controller.period_s``) at rest.
 
     Parameters
@@ -238,16 +267,7 @@ def sampled_closed_loop(plant, controller, reference, x_eq, *, free_states=(), h
         z_next, u = controller_map(z, _measurement_vector(plant, ctrl, x))
         return np.concatenate([plant.dynamics(0.0, x, u, w), z_next - z])
 
-    v = np.concatenate([x_eq[free], z_full[:n_z]])
-    for _ in range(NEWTON_ITERATIONS):
-        r = residual(v)
-        if np.max(np.abs(r)) < NEWTON_TOL:
-            break
-        v = v - np.linalg.lstsq(central_jacobian(residual, v, rel_step), r, rcond=None)[0]
-    else:
-        raise ParameterError(
-            f"closed-loop linearization: no equilibrium near x = {np.round(x_eq, 6).tolist()} "
-            f"(residual {np.max(np.abs(r)):.3g} after {NEWTON_ITERATIONS} Newton steps)")
+    v = _newton(residual, np.concatenate([x_eq[free], z_full[:n_z]]), x_eq, rel_step)
     x_eq, z_eq = unpack(v)
     y_eq = _measurement_vector(plant, ctrl, x_eq)
     u_eq = controller_map(z_eq, y_eq)[1]
@@ -300,4 +320,69 @@ def sampled_closed_loop(plant, controller, reference, x_eq, *, free_states=(), h
                        inputs=[f"v[{i}]" for i in range(m)],
                        outputs=[f"u[{i}]" for i in range(m)] + meas_names,
                        name="sampled closed loop")
-    return SampledClosedLoop(model, P, K, x_eq, z_eq, u_eq)
+    return ClosedLoop(model, P, K, x_eq, z_eq, u_eq)
+
+
+def continuous_closed_loop(plant, law, x_eq, n_z, *, free_states=(), z0=None, w=None,
+                           rel_step=1e-7) -> ClosedLoop:
+    """Linearize ``plant`` under a law acting continuously, about the rest point near ``x_eq``.
+
+    Parameters
+    ----------
+    plant : Plant
+    law : callable ``(x, z) -> (u, dz/dt)``
+        The control law on the plant's state and the law's own state ``z`` (size ``n_z``).
+    x_eq, free_states, w, rel_step
+        As in :func:`sampled_closed_loop`.
+    z0 : array_like, optional
+        Guess of the law's state at rest (default zero).
+    """
+    w = plant.zero_disturbance() if w is None else np.asarray(w, float)
+    x_eq = np.asarray(x_eq, float).copy()
+    free = np.asarray(free_states, int)
+    z0 = np.zeros(n_z) if z0 is None else np.asarray(z0, float)
+
+    def unpack(v):
+        x = x_eq.copy()
+        x[free] = v[:free.size]
+        return x, v[free.size:]
+
+    def residual(v):
+        x, z = unpack(v)
+        u, dz = law(x, z)
+        return np.concatenate([plant.dynamics(0.0, x, u, w), dz])
+
+    x_eq, z_eq = unpack(_newton(residual, np.concatenate([x_eq[free], z0]), x_eq, rel_step))
+    u_eq = np.asarray(law(x_eq, z_eq)[0], float)
+    nx, m = x_eq.size, u_eq.size
+
+    def stacked(xz):
+        u, dz = law(xz[:nx], xz[nx:])
+        return np.concatenate([u, dz])
+
+    jac = central_jacobian(stacked, np.concatenate([x_eq, z_eq]), rel_step)
+    Kx, Kz, Fx, Fz = jac[:m, :nx], jac[:m, nx:], jac[m:, :nx], jac[m:, nx:]
+    P = plant_state_space(plant, x_eq, u_eq, w)
+    u_names = [f"u[{i}]" for i in range(m)]
+    z_names = [f"law.z[{i}]" for i in range(n_z)]
+    K = control.ss(Fz, Fx, Kz, Kx, states=z_names, inputs=list(P.state_labels),
+                   outputs=u_names, name="continuous law")
+    A = np.block([[P.A + P.B @ Kx, P.B @ Kz], [Fx, Fz]])
+    B = np.vstack([P.B, np.zeros((n_z, m))])
+    C = np.hstack([Kx, Kz])
+    model = control.ss(A, B, C, np.zeros((m, m)), states=list(P.state_labels) + z_names,
+                       inputs=[f"v[{i}]" for i in range(m)], outputs=u_names,
+                       name="continuous closed loop")
+    return ClosedLoop(model, P, K, x_eq, z_eq, u_eq)
+
+
+def terminal_closed_loop(controller, plant, theta_star, stabilizer_closed=True) -> ClosedLoop:
+    """A thesis joint-angle law (:class:`~flexarm.control.stabilizer.StabilizedJointController`,
+    on its nominal model) acting continuously on the flexible-link ``plant`` (which may differ,
+    e.g. another payload), at rest at ``theta*``: the plant's static deflection and the integral
+    state that holds it are solved for. States ``[theta, p, dtheta, dp, z_s]``."""
+    theta_star = np.asarray(theta_star, float)
+    n, nq = plant.n, plant.nq
+    x0 = np.concatenate([theta_star, plant.equilibrium(theta_star)[0], np.zeros(nq)])
+    return continuous_closed_loop(plant, controller.continuous_law(theta_star, stabilizer_closed),
+                                  x0, n, free_states=range(n, nq))

@@ -323,71 +323,6 @@ def lyapunov_weights(k0, k1, k2, Q=None) -> np.ndarray:
     return solve_continuous_lyapunov(E.T, -Q)
 
 
-def linearized_closed_loop(controller, plant, theta_star, stabilizer_closed=True, step=1e-7):
-    """Jacobian of the continuous-time closed loop at rest at ``theta*`` and its eigenvalues.
-
-    The law of ``controller`` (a :class:`StabilizedJointController`, on its nominal model)
-    acts continuously on ``plant`` (which may differ, e.g. another payload) with the command
-    at rest at ``theta*``. State ``[x_plant, z_s]``; the equilibrium (the plant's static
-    deflection and the integral state that holds it) is found by Newton's method, then the
-    Jacobian by central differences. This is the thesis' stabilizer analysis without its
-    simplifications, used to verify (3.26)/(4.18) and to measure payload robustness.
-
-    Returns
-    -------
-    J : ndarray (2 nq + n, 2 nq + n)
-    eigenvalues : ndarray
-    X_eq : ndarray
-        The closed-loop equilibrium.
-    """
-    n, nq = plant.n, plant.nq
-    theta_star = np.asarray(theta_star, float)
-    nominal = controller.nominal
-    p_star_nominal = nominal.equilibrium(theta_star)[0]
-    L = controller.stabilizer.L if controller.stabilizer is not None else None
-    if stabilizer_closed and L is None:
-        raise ParameterError("stabilizer_closed: the controller has no stabilizer")
-
-    def f(X):
-        x, z = X[:2 * nq], X[2 * nq:]
-        theta, p, dtheta, dp = x[:n], x[n:nq], x[nq:nq + n], x[nq + n:]
-        e = theta - theta_star
-        a0, _, G_inv = nominal.joint_space_terms(x)
-        u = controller.joint_law(e, dtheta, z, np.zeros(n), a0, G_inv)
-        if stabilizer_closed:
-            xs = controller.stabilizer_state(e, dtheta, e, dtheta, z, p - p_star_nominal, dp)
-            u = u + G_inv @ (-L @ xs)
-        return np.concatenate([plant.dynamics(0.0, x, u), e])
-
-    # equilibrium: theta = theta*, rates zero; unknowns p and z_s make the accelerations vanish
-    v = np.concatenate([plant.equilibrium(theta_star)[0], np.zeros(n)])
-    m = nq - n
-
-    def residual(v):
-        return f(np.concatenate([theta_star, v[:m], np.zeros(nq), v[m:]]))[nq:2 * nq]
-
-    for _ in range(20):
-        r = residual(v)
-        if np.max(np.abs(r)) < 1e-10:
-            break
-        Jv = np.empty((nq, nq))
-        for i in range(nq):
-            e = np.zeros(nq)
-            e[i] = 1e-7
-            Jv[:, i] = (residual(v + e) - residual(v - e)) / 2e-7
-        v = v - np.linalg.solve(Jv, r)
-    else:
-        raise ParameterError("linearized_closed_loop: no closed-loop equilibrium found")
-    X0 = np.concatenate([theta_star, v[:m], np.zeros(nq), v[m:]])
-    N = X0.size
-    J = np.empty((N, N))
-    for i in range(N):
-        e = np.zeros(N)
-        e[i] = step
-        J[:, i] = (f(X0 + e) - f(X0 - e)) / (2 * step)
-    return J, np.linalg.eigvals(J), X0
-
-
 def make_switch(mode, time_s, angle_tol_deg, rate_tol_deg_s) -> SwitchingLogic:
     """Switching logic from a scenario's ``stabilizer`` mode (``at_time``, ``neighbourhood``,
     ``open``)."""
@@ -488,6 +423,29 @@ class StabilizedJointController(Controller):
                 us = G_inv @ (-self.stabilizer.L @ xs)  # (3.18) / u_s of (4.14)
         self._log = {"z_s": self.z, "u_s": us, "stabilizer_closed": float(closed)}  # z rebound each step
         return u + us
+
+    def continuous_law(self, theta_star, stabilizer_closed=True):
+        """The law acting continuously, at rest at the command ``theta*``: a function
+        ``(x, z_s) -> (u, dz_s/dt)`` of the plant state ``[theta, p, dtheta, dp]``, for
+        :func:`flexarm.analysis.closed_loop.continuous_closed_loop`. This is the thesis'
+        stabilizer analysis (3.26)/(4.18) without its simplifications."""
+        n, nq = self.nominal.n, self.nominal.nq
+        theta_star = np.asarray(theta_star, float)
+        p_star = self.nominal.equilibrium(theta_star)[0]
+        if stabilizer_closed and self.stabilizer is None:
+            raise ParameterError("stabilizer_closed: the controller has no stabilizer")
+
+        def law(x, z):
+            theta, p, dtheta, dp = x[:n], x[n:nq], x[nq:nq + n], x[nq + n:]
+            e = theta - theta_star
+            a0, _, G_inv = self.nominal.joint_space_terms(x)
+            u = self.joint_law(e, dtheta, z, np.zeros(n), a0, G_inv)
+            if stabilizer_closed:
+                xs = self.stabilizer_state(e, dtheta, e, dtheta, z, p - p_star, dp)
+                u = u + G_inv @ (-self.stabilizer.L @ xs)
+            return u, e  # z_s' = e (3.3)
+
+        return law
 
     def internal_state(self) -> np.ndarray:
         """``[z_s, e_prev]`` (the integral and the previous error of its trapezoidal rule)."""

@@ -18,7 +18,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from flexarm import __version__  # noqa: E402
-from flexarm.control.stabilizer import ElasticLinearization, linearized_closed_loop  # noqa: E402
+from flexarm.analysis.closed_loop import terminal_closed_loop  # noqa: E402
+from flexarm.control.stabilizer import ElasticLinearization  # noqa: E402
 from flexarm.models.flexible_link_library import thesis_two_link_flexible  # noqa: E402
 from flexarm.registry import register_study  # noqa: E402
 from flexarm.reproduce.study import Record, StudyContext, StudyReport  # noqa: E402
@@ -280,7 +281,7 @@ def robustness_records(controller_name, controller) -> tuple[list[Record], dict]
     recs, growth = [], {}
     for label, (mp, jp) in PAYLOADS.items():
         plant = thesis_two_link_flexible(payload_mass_kg=mp, payload_inertia_kgm2=jp)
-        lam = linearized_closed_loop(controller, plant, np.deg2rad([100.0, 50.0]))[1]
+        lam = terminal_closed_loop(controller, plant, np.deg2rad([100.0, 50.0])).poles
         worst = lam[np.argmax(lam.real)]
         growth[label] = float(worst.real)
         exp = (f"linearized closed loop, shift {controller.stabilizer.shift:g}, "
