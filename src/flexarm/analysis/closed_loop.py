@@ -46,8 +46,8 @@ class ClosedLoop:
     Attributes
     ----------
     model : control.StateSpace
-        Discrete (``dt`` = the controller period) or continuous (``dt = 0``): states ``[plant states, ctrl.z[i]]`` (and
-        the delayed commands ``delayJ.u[i]``), inputs ``v[i]`` (perturbation added to the plant
+        Discrete (``dt`` = the controller period) or continuous (``dt = 0``): states
+        ``[plant states, ctrl.z[i]]`` (and the delayed commands ``delayJ.u[i]``), inputs ``v[i]`` (perturbation added to the plant
         input), outputs ``u[i]`` (the controller's command as the plant receives it) then the
         measurements.
     plant : control.StateSpace
@@ -127,7 +127,8 @@ class ClosedLoop:
         ``gain_margin_lower`` (largest below 1, 0 if none). ``phase_margin_deg`` is
         ``180 + angle L`` at the gain crossover (``|L| = 1``) of smallest magnitude. Crossings are
         found on ``n_grid`` log-spaced frequencies from ``1e-3`` rad/s to ``pi/T`` (continuous:
-        1000 times the largest pole) and refined by Brent's method; frequencies in rad/s, nan where there is no crossing.
+        1000 times the largest pole) and refined by Brent's method; frequencies in rad/s, nan
+        where there is no crossing.
         """
         T = self.period_s
         top = np.pi / T if T else 1e3 * max(1.0, float(np.max(np.abs(self.poles))))
