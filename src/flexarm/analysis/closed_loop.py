@@ -47,9 +47,9 @@ class ClosedLoop:
     ----------
     model : control.StateSpace
         Discrete (``dt`` = the controller period) or continuous (``dt = 0``): states
-        ``[plant states, ctrl.z[i]]`` (and the delayed commands ``delayJ.u[i]``), inputs ``v[i]`` (perturbation added to the plant
-        input), outputs ``u[i]`` (the controller's command as the plant receives it) then the
-        measurements.
+        ``[plant states, ctrl.z[i]]`` (and the delayed commands ``delayJ.u[i]``), inputs
+        ``v[i]`` (perturbation added to the plant input), outputs ``u[i]`` (the controller's
+        command as the plant receives it) then the measurements (sampled loops).
     plant : control.StateSpace
         The continuous plant model ``plant.linearize(x*, u*)``.
     controller : control.StateSpace
