@@ -6,11 +6,12 @@ import pinocchio as pin
 import pytest
 
 from flexarm import taylor
-from flexarm.control.path_following import ArmTerms, SingularPerturbationPathFollowing
+from flexarm.control.path_following import SingularPerturbationPathFollowing
 from flexarm.control.path_following_full_state import FullStatePathFollowing
 from flexarm.errors import ParameterError
 from flexarm.models.comau_racer import comau_racer_elastic, comau_racer_rigid
 from flexarm.models.planar3r_elastic import planar3r_elastic
+from flexarm.models.rigid_arm import ArmTerms
 from flexarm.paths import euler_zyx
 from flexarm.reproduce.bischof2017 import PLANAR, SCENARIOS
 from flexarm.scenario import build, load_scenario

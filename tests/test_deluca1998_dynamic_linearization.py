@@ -13,13 +13,13 @@ from flexarm.control.dynamic_linearization import (
     IntegratorChains,
     InversionController,
     dynamic_linearization,
-    simulate_continuous,
 )
 from flexarm.control.static_linearization import StaticLinearizationLaw, static_linearization
 from flexarm.errors import ParameterError, TrajectoryError
 from flexarm.models.elastic_joint_complete import CompleteElasticJointRobot, PlanarElasticArmData
 from flexarm.paths.references import PolynomialRestToRest, Reference, Sinusoid
 from flexarm.sim import simulate
+from flexarm.sim.continuous import simulate_continuous
 
 ARM_2R = PlanarElasticArmData.deluca_2r()
 ARM_3R = PlanarElasticArmData.deluca_3r()
@@ -101,8 +101,8 @@ def test_closed_loop_error_follows_designed_linear_dynamics(case):
     x0 = plant.initial_state(q=ref(0.0) + offset)
     t = np.linspace(0.0, duration, 151)
     out = simulate_continuous(plant, law, ref, x0, t, rtol=tol[0], atol=tol[1])
-    e = out["ref"][:, 0] - out["x"][:, :plant.n]
-    e0 = out["ref"][0, :law.order] - out["q_derivs"][0]
+    e = out["ref"] - out["x"][:, :plant.n]
+    e0 = out["ref_derivs"][0, :law.order] - out["ctrl.q_derivs"][0]
     np.testing.assert_allclose(e0[0], -offset, atol=1e-15)
     ideal = designed_error(t, e0, LAMBDA)
     assert np.abs(e - ideal).max() < 1e-6
@@ -118,8 +118,8 @@ def test_dynamic_law_works_when_s_is_zero():
     ref = Sinusoid([0.3, 0.3], 2.0, 0.0, [0.0, 0.5])
     t = np.linspace(0.0, 2.0, 101)
     out = simulate_continuous(plant, law, ref, plant.initial_state(q=ref(0.0) + 0.02), t)
-    e = out["ref"][:, 0] - out["x"][:, :2]
-    ideal = designed_error(t, out["ref"][0, :law.order] - out["q_derivs"][0], LAMBDA)
+    e = out["ref"] - out["x"][:, :2]
+    ideal = designed_error(t, out["ref_derivs"][0, :law.order] - out["ctrl.q_derivs"][0], LAMBDA)
     assert np.abs(e - ideal).max() < 1e-6
 
 
@@ -136,7 +136,7 @@ def test_static_law_exact_on_reduced_but_not_on_complete_model():
 
     def max_error(plant, law):
         out = simulate_continuous(plant, law, ref, x0, t, rtol=1e-8, atol=1e-8, breakpoints=[2.0])
-        return np.abs(out["ref"][:, 0] - out["x"][:, :2]).max()
+        return np.abs(out["ref"] - out["x"][:, :2]).max()
 
     e_static_reduced = max_error(reduced, static)
     e_static = max_error(complete, static)
@@ -213,7 +213,7 @@ def test_sampled_controller_converges_to_the_continuous_law():
     ref = _SpyReference(Sinusoid([0.4, 0.6], [2.0, 3.0], [0.0, 0.5], [-np.pi / 2 + 0.3, 0.2]))
     x0 = plant.initial_state(q=ref(0.0))
     cont = simulate_continuous(plant, DynamicLinearizationLaw(plant), ref, x0, np.linspace(0, 1, 101))
-    transient = np.abs(cont["ref"][:, 0] - cont["x"][:, :2]).max()
+    transient = np.abs(cont["ref"] - cont["x"][:, :2]).max()
     errs = []
     for period in (2e-3, 1e-3):
         ctrl = InversionController(DynamicLinearizationLaw(plant), period)

@@ -142,7 +142,7 @@ def test_lqr_gain_matches_the_spec_closed_loop_and_rejects_slow_sampling():
 
 def test_iterative_learning_contracts_by_one_minus_gain_on_the_exact_linear_arm():
     """Spec T11: with the exact non-causal inverse as Gamma the error contracts by (1 - gamma) per trial."""
-    from flexarm.control.iterative_learning import IterativeLearningTipController
+    from flexarm.analysis.iterative_learning import IterativeLearningTipController
 
     lin = LinearFlexarm()
     ilc = IterativeLearningTipController(lin, DT, gain=0.5)

@@ -9,7 +9,6 @@ import pytest
 
 from flexarm.analysis.closed_loop import terminal_closed_loop
 from flexarm.control.stabilizer import (
-    ElasticLinearization,
     PolePlacementStabilizer,
     SwitchingLogic,
     lyapunov_weights,
@@ -21,6 +20,7 @@ from flexarm.control.variable_structure import (
 )
 from flexarm.errors import ParameterError
 from flexarm.models.flexible_link_library import thesis_two_link_flexible
+from flexarm.models.flexible_link_linearization import ElasticLinearization
 from flexarm.paths.command_generator import DiscreteCommandGenerator, ThirdOrderCommandGenerator
 from flexarm.paths.references import Constant
 

@@ -22,7 +22,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from flexarm.control.base import Controller
 from flexarm.errors import ParameterError, ShapeError, TrajectoryError
@@ -277,60 +276,6 @@ class InversionController(Controller):
 
     def log_units(self):
         return {"xi": "mixed (N m / s^k, rad / s^k)", "q_derivs": "rad/s^k", "e": "rad"}
-
-
-def simulate_continuous(plant, law, reference, x0, t_eval, xi0=None, rtol=1e-9, atol=1e-9,
-                        breakpoints=()):
-    """Continuous-time closed loop of ``plant`` with ``law`` (no sampling), DOP853.
-
-    For exactness checks: the law is evaluated inside the ODE right-hand side, and its
-    compensator is integrated with the plant. The integration restarts at ``breakpoints``
-    (times where the reference's derivative of order ``law.order + 1`` jumps, e.g. the
-    ends of a rest-to-rest motion), so the error control does not stall there.
-
-    Parameters
-    ----------
-    plant : Plant with state [q, theta, dq, dtheta].
-    law : DynamicLinearizationLaw or StaticLinearizationLaw.
-    reference : Reference of dimension n, C^law.order.
-    x0 : (4n,) array; t_eval : (k,) increasing array of output times, s;
-    xi0 : (M,) array or None (zero); rtol, atol : DOP853 tolerances; breakpoints : times, s.
-
-    Returns
-    -------
-    dict with ``t`` (k,), ``x`` (k, 4n), ``xi`` (k, M), ``tau`` (k, n), ``q_derivs``
-    (k, order, n) (the law's link derivatives) and ``ref`` (k, order+1, n).
-    """
-    check_reference(reference, law.n, law.order, law.name)
-    t_eval = np.asarray(t_eval, float)
-    nx = plant.n_states
-    z = np.concatenate([x0, np.zeros(law.chains.size) if xi0 is None else xi0])
-    w0 = plant.zero_disturbance()
-
-    def rhs(t, z):
-        x, xi = z[:nx], z[nx:]
-        tau, inputs, _ = law.track(x, xi, reference.evaluate(t, law.order))
-        return np.concatenate([plant.dynamics(t, x, tau, w0), law.chains.derivative(xi, inputs)])
-
-    cuts = [t_eval[0]] + sorted(b for b in breakpoints if t_eval[0] < b < t_eval[-1]) + [t_eval[-1]]
-    states = [z[None]]
-    for a, b in zip(cuts[:-1], cuts[1:], strict=True):
-        inside = t_eval[(t_eval > a) & (t_eval <= b)]
-        sol = solve_ivp(rhs, (a, b), z, method="DOP853", t_eval=np.union1d(inside, [b]),
-                        rtol=rtol, atol=atol)
-        if not sol.success:
-            raise RuntimeError(f"simulate_continuous: integration failed on [{a}, {b}] s: {sol.message}")
-        z = sol.y[:, -1]
-        states.append(sol.y.T[np.isin(sol.t, inside)])
-    zs = np.concatenate(states)
-    refs = np.stack([reference.evaluate(t, law.order) for t in t_eval])
-    taus, qds = [], []
-    for zi, r in zip(zs, refs, strict=True):
-        tau, _, qd = law.track(zi[:nx], zi[nx:], r)
-        taus.append(tau)
-        qds.append(qd)
-    return {"t": t_eval, "x": zs[:, :nx], "xi": zs[:, nx:], "tau": np.array(taus),
-            "q_derivs": np.array(qds), "ref": refs}
 
 
 @register_controller("dynamic_linearization",

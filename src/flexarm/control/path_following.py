@@ -32,11 +32,11 @@ from __future__ import annotations
 
 import numba
 import numpy as np
-import pinocchio as pin
 
 from flexarm.control.base import Controller
 from flexarm.errors import ParameterError, ShapeError, WorkspaceError
 from flexarm.models.elastic_joint import ElasticJointRobot
+from flexarm.models.rigid_arm import ArmTerms
 from flexarm.paths import euler_zyx
 from flexarm.paths.path_coordinates import PathCoordinates
 from flexarm.paths.path_reference import PathReference
@@ -139,46 +139,6 @@ def planar_angle(R_e):
 def wrap_angle(a):
     """Angle wrapped to (-pi, pi]."""
     return float(np.pi - np.mod(np.pi - a, 2 * np.pi))
-
-
-class ArmTerms:
-    """Everything the composite laws need from the rigid model at (q, dq), in one pass.
-
-    For a Pinocchio :class:`~flexarm.models.rigid_arm.RigidArm` the kinematics,
-    Jacobian, J_dot dq, mass matrix and bias come from one forward pass on the
-    arm's own model (tests hold them equal to the arm's public methods); other
-    rigid models are queried through those methods.
-    """
-
-    def __init__(self, rigid):
-        self.rigid = rigid
-        model = getattr(rigid, "model", None)
-        self._pin = isinstance(model, pin.Model) and hasattr(rigid, "ee_frame")
-        if self._pin:
-            self.model = model
-            self.data = model.createData()
-            self.fid = model.getFrameId(rigid.ee_frame)
-            self._zeros = np.zeros(model.nv)
-            self._lower = np.tril_indices(model.nv, -1)
-
-    def __call__(self, q, dq):
-        """(p (3,) m, R (3, 3), J (6, n), J_dot dq (6,), M (n, n), C dq + g (n,))."""
-        if not self._pin:
-            r = self.rigid
-            p, R = r.forward_kinematics(q)
-            return (p, R, r.jacobian(q), r.jacobian_derivative_times_dq(q, dq), r.mass_matrix(q),
-                    r.bias(q, dq))
-        model, data, fid = self.model, self.data, self.fid
-        pin.forwardKinematics(model, data, q, dq, self._zeros)
-        pose = pin.updateFramePlacement(model, data, fid)
-        pin.computeJointJacobians(model, data)
-        J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
-        acc = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
-        M = pin.crba(model, data, q).copy()
-        M[self._lower] = M.T[self._lower]
-        bias = pin.nonLinearEffects(model, data, q, dq).copy()
-        return (pose.translation.copy(), pose.rotation.copy(), J,
-                np.concatenate([acc.linear, acc.angular]), M, bias)
 
 
 class CompositeElasticJointLaw:

@@ -166,3 +166,18 @@ def comau_racer_elastic(
     if force_model != "tcp_force":
         raise ParameterError("force_model='tangential_wrench' needs force_frame='path'")
     return ElasticJointRobot(comau_racer_rigid(payload_kg), disturbance="ee_force", **kwargs)
+
+
+def force_coupling_offset(q, tangent, normals, force_n=100.0, a_xi1=729.0) -> np.ndarray:
+    """Quasi-static transversal offset (m) that a TCP force ``-F e_par`` causes under (22).
+
+    On the slow model of the Comau Racer (link inertia plus motor inertias) the force enters
+    the virtual-output dynamics as ``J_hat (D + D_m)^-1 J_v^T f``; its rows along the path's
+    ``normals`` (2, 3), divided by ``a_xi,1``, give the offset xi that path-following control
+    cannot remove (the inertial cross-coupling of the arm) at configuration ``q``.
+    """
+    arm = comau_racer_rigid()
+    J = arm.jacobian(np.asarray(q, float))
+    acc = np.linalg.solve(arm.mass_matrix(q) + np.diag(MOTOR_INERTIA),
+                          J[:3].T @ (-force_n * np.asarray(tangent, float)))
+    return (np.asarray(normals, float) @ (J[:3] @ acc)) / a_xi1

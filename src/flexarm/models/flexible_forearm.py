@@ -625,3 +625,34 @@ def flexarm_beam(payload_mass: float = 0.0, payload_inertia: float = 0.0, EI: fl
     return FlexibleForearm(FlexarmBeamParameters(
         payload_mass=payload_mass, payload_inertia=payload_inertia, EI=EI, m2=m2, n_modes=n_modes,
         zeta=tuple(zeta), mode_type=mode_type, output_alpha=output_alpha))
+
+
+class LinearizedArm:
+    """Constant-inertia linearisation of a flexible-arm model at rest at ``q_bar`` (no velocity terms).
+
+    The model the iterative learning's bounded inverse ``Gamma`` is built on.
+    """
+
+    def __init__(self, model, q_bar):
+        self.n_joints, self.n_modes = model.n_joints, model.n_modes
+        self._B = model.mass_matrix(np.asarray(q_bar, float))
+        self._K, self._D = model.stiffness_matrix(), model.damping_matrix()
+        self._Jy = model.tip_output_matrix()
+
+    def mass_matrix(self, q):
+        return self._B
+
+    def nonlinear_terms(self, q, dq):
+        return np.zeros(self.n_joints + self.n_modes)
+
+    def dynamics_terms_batch(self, Q, dQ):
+        return np.broadcast_to(self._B, (len(Q),) + self._B.shape), np.zeros(Q.shape)
+
+    def stiffness_matrix(self):
+        return self._K
+
+    def damping_matrix(self):
+        return self._D
+
+    def tip_output_matrix(self):
+        return self._Jy

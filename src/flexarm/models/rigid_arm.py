@@ -205,6 +205,46 @@ class RigidArm(RigidDynamics):
         return np.concatenate([acc.linear, acc.angular])
 
 
+class ArmTerms:
+    """Everything the composite laws need from the rigid model at (q, dq), in one pass.
+
+    For a Pinocchio :class:`RigidArm` the kinematics,
+    Jacobian, J_dot dq, mass matrix and bias come from one forward pass on the
+    arm's own model (tests hold them equal to the arm's public methods); other
+    rigid models are queried through those methods.
+    """
+
+    def __init__(self, rigid):
+        self.rigid = rigid
+        model = getattr(rigid, "model", None)
+        self._pin = isinstance(model, pin.Model) and hasattr(rigid, "ee_frame")
+        if self._pin:
+            self.model = model
+            self.data = model.createData()
+            self.fid = model.getFrameId(rigid.ee_frame)
+            self._zeros = np.zeros(model.nv)
+            self._lower = np.tril_indices(model.nv, -1)
+
+    def __call__(self, q, dq):
+        """(p (3,) m, R (3, 3), J (6, n), J_dot dq (6,), M (n, n), C dq + g (n,))."""
+        if not self._pin:
+            r = self.rigid
+            p, R = r.forward_kinematics(q)
+            return (p, R, r.jacobian(q), r.jacobian_derivative_times_dq(q, dq), r.mass_matrix(q),
+                    r.bias(q, dq))
+        model, data, fid = self.model, self.data, self.fid
+        pin.forwardKinematics(model, data, q, dq, self._zeros)
+        pose = pin.updateFramePlacement(model, data, fid)
+        pin.computeJointJacobians(model, data)
+        J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+        acc = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+        M = pin.crba(model, data, q).copy()
+        M[self._lower] = M.T[self._lower]
+        bias = pin.nonLinearEffects(model, data, q, dq).copy()
+        return (pose.translation.copy(), pose.rotation.copy(), J,
+                np.concatenate([acc.linear, acc.angular]), M, bias)
+
+
 def _rebuild_dh(links, gravity, tool, base):
     return RigidArm.from_dh(links, gravity=gravity, tool=tool, base=base)
 

@@ -26,6 +26,7 @@ import numpy as np  # noqa: E402
 
 from flexarm import __version__  # noqa: E402
 from flexarm.errors import DivergenceError, WorkspaceError  # noqa: E402
+from flexarm.models.comau_racer import force_coupling_offset  # noqa: E402
 from flexarm.paths import euler_zyx  # noqa: E402
 from flexarm.registry import register_study  # noqa: E402
 from flexarm.reproduce.study import Record, StudyContext, StudyReport  # noqa: E402
@@ -303,21 +304,11 @@ def _records(report, experiment, controller, metrics):
 
 
 def coupling_prediction(result, reference, t_s=1.8, force_n=100.0, a_xi1=729.0) -> np.ndarray:
-    """Quasi-static transversal offset (m) that a TCP force -F e_par causes under (22).
-
-    On the slow model the force enters the virtual-output dynamics as
-    J_hat (D + D_m)^-1 J_v^T f; its transversal rows, divided by a_xi,1, give the offset
-    xi that the PFC cannot remove (the inertial cross-coupling of the arm).
-    """
-    from flexarm.models.comau_racer import MOTOR_INERTIA, comau_racer_rigid
-
+    """The quasi-static transversal offset (m) of :func:`~flexarm.models.comau_racer.
+    force_coupling_offset` at the run's configuration and path frame at ``t_s``."""
     k = int(np.searchsorted(result.t, t_s))
-    q = result["q"][k]
-    arm = comau_racer_rigid()
-    f = reference.coordinates.frame.at(float(result["ctrl.lam"][k]))
-    J = arm.jacobian(q)
-    acc = np.linalg.solve(arm.mass_matrix(q) + np.diag(MOTOR_INERTIA), J[:3].T @ (-force_n * f.tangent))
-    return (f.normals @ (J[:3] @ acc)) / a_xi1
+    frame = reference.coordinates.frame.at(float(result["ctrl.lam"][k]))
+    return force_coupling_offset(result["q"][k], frame.tangent, frame.normals, force_n, a_xi1)
 
 
 def _claims(report, label, pf, tt):

@@ -27,15 +27,13 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from flexarm.control.dynamic_linearization import (  # noqa: E402
-    DynamicLinearizationLaw,
-    simulate_continuous,
-)
+from flexarm.control.dynamic_linearization import DynamicLinearizationLaw  # noqa: E402
 from flexarm.control.static_linearization import StaticLinearizationLaw  # noqa: E402
 from flexarm.errors import DivergenceError  # noqa: E402
 from flexarm.registry import register_study  # noqa: E402
 from flexarm.reproduce.study import Record, StudyContext, StudyReport  # noqa: E402
 from flexarm.scenario import build, load_scenario, run_scenario  # noqa: E402
+from flexarm.sim.continuous import simulate_continuous  # noqa: E402
 
 STUDY = "deluca1998"
 TITLE = ("Dynamic feedback linearization of elastic-joint robots with motor-link coupling "
@@ -76,7 +74,6 @@ def continuous_run(name, law_cls, duration_s, n_points=301, rtol=1e-9, atol=1e-9
     t = np.linspace(0.0, duration_s, n_points)
     out = simulate_continuous(b.plant, law, b.reference, b.x0, t, rtol=rtol, atol=atol,
                               breakpoints=breaks)
-    out["e"] = out["ref"][:, 0] - out["x"][:, :b.plant.n]
     return out, b, law
 
 
@@ -99,10 +96,10 @@ def exactness(report, name, exp, duration_s, rtol, atol):
     """Continuous-time dynamic linearization vs the designed linear error response."""
     out, b, law = continuous_run(name, DynamicLinearizationLaw, duration_s, rtol=rtol, atol=atol)
     lam = float(law.pole_rad_s[0])
-    e0 = out["ref"][0, :law.order] - out["q_derivs"][0]
+    e0 = out["ref_derivs"][0, :law.order] - out["ctrl.q_derivs"][0]
     ideal = designed_error(out["t"], e0, lam)
     dev = float(np.abs(out["e"] - ideal).max())
-    _error_records(report, exp, "dynamic_linearization", out["e"], out["t"], out["tau"])
+    _error_records(report, exp, "dynamic_linearization", out["e"], out["t"], out["u"])
     report.records.append(Record(STUDY, exp, "dynamic_linearization",
                                  "max |e - e_designed|", "rad", None, dev))
     report.records.append(Record(STUDY, exp, "dynamic_linearization", "|e(T)|", "rad", None,
@@ -185,15 +182,15 @@ def figure_signals(path, out, n):
     fig, axes = plt.subplots(3, 1, figsize=(7.5, 7.0), sharex=True)
     x = out["x"]
     for i in range(n):
-        axes[0].plot(out["t"], out["tau"][:, i], label=f"tau{i + 1}")
+        axes[0].plot(out["t"], out["u"][:, i], label=f"tau{i + 1}")
         axes[1].plot(out["t"], x[:, n + i] - x[:, i], label=f"theta{i + 1} - q{i + 1}")
     axes[0].set_ylabel("motor torque (N m)")
     axes[1].set_ylabel("joint twist (rad)")
     names = [f"zeta{a + 1},{j + 1}" for a in range(1, n) for j in range(2 * a)]
     names += [f"chi{a + 1},{j + 1}" for a in range(n - 1) for j in range(2 * (n - 1 - a))]
     for k, label in enumerate(names):
-        scale = np.abs(out["xi"][:, k]).max() or 1.0
-        axes[2].plot(out["t"], out["xi"][:, k] / scale, label=f"{label} / {scale:.3g}")
+        scale = np.abs(out["ctrl.xi"][:, k]).max() or 1.0
+        axes[2].plot(out["t"], out["ctrl.xi"][:, k] / scale, label=f"{label} / {scale:.3g}")
     axes[2].set_ylabel("compensator state (normalized)")
     axes[2].set_xlabel("time (s)")
     for ax in axes:
@@ -229,7 +226,7 @@ def reproduce(ctx: StudyContext) -> StudyReport:
                               ("static_linearization", StaticLinearizationLaw)):
                 out, b, _ = continuous_run(name, cls, t_rest, rtol=tol[0], atol=tol[1])
                 rest[(label, ctrl)] = out
-                _error_records(report, exp, ctrl, out["e"], out["t"], out["tau"])
+                _error_records(report, exp, ctrl, out["e"], out["t"], out["u"])
             task.advance()
 
     sampled = {}

@@ -26,8 +26,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from flexarm.analysis.iterative_learning import IterativeLearningTipController  # noqa: E402
 from flexarm.control.causal_tip_inversion import CausalTipInversion  # noqa: E402
-from flexarm.control.iterative_learning import IterativeLearningTipController  # noqa: E402
 from flexarm.control.stable_inversion import BoundedInverse, zero_dynamics  # noqa: E402
 from flexarm.errors import DivergenceError  # noqa: E402
 from flexarm.models.flexible_forearm import FlexibleForearm, LinearFlexarm  # noqa: E402

@@ -19,8 +19,8 @@ import numpy as np  # noqa: E402
 
 from flexarm import __version__  # noqa: E402
 from flexarm.analysis.closed_loop import terminal_closed_loop  # noqa: E402
-from flexarm.control.stabilizer import ElasticLinearization  # noqa: E402
 from flexarm.models.flexible_link_library import thesis_two_link_flexible  # noqa: E402
+from flexarm.models.flexible_link_linearization import ElasticLinearization  # noqa: E402
 from flexarm.registry import register_study  # noqa: E402
 from flexarm.reproduce.study import Record, StudyContext, StudyReport  # noqa: E402
 from flexarm.scenario import build, load_scenario  # noqa: E402

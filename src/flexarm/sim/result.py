@@ -33,6 +33,8 @@ class Result:
         self.message = message
 
     def __getitem__(self, name) -> np.ndarray:
+        if name == "t":
+            return self.t
         try:
             return self.signals[name]
         except KeyError:

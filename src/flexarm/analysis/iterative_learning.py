@@ -1,5 +1,7 @@
 """Iterative learning of the tip-tracking feedforward, trial by trial (the learning variant of Method B).
 
+A trial driver (it runs the simulator), so it lives above ``sim/``.
+
 Trial k applies ``tau^(k)`` open loop on the window from rest, measures the tip error
 ``e^(k) = y_d - y^(k)`` and updates (spec ``deluca1998-flexible-link-tip-tracking.md`` Sect. 2.4)::
 
@@ -23,35 +25,8 @@ import numpy as np
 from flexarm.control.stable_inversion import BoundedInverse, StateTrajectory, sample_reference
 from flexarm.control.state_trajectory_regulator import StateTrajectoryRegulator
 from flexarm.errors import ParameterError
+from flexarm.models.flexible_forearm import LinearizedArm
 from flexarm.sim import simulate
-
-
-class LinearizedArm:
-    """Constant-inertia linearisation of a flexible-arm model at rest at ``q_bar`` (no velocity terms)."""
-
-    def __init__(self, model, q_bar):
-        self.n_joints, self.n_modes = model.n_joints, model.n_modes
-        self._B = model.mass_matrix(np.asarray(q_bar, float))
-        self._K, self._D = model.stiffness_matrix(), model.damping_matrix()
-        self._Jy = model.tip_output_matrix()
-
-    def mass_matrix(self, q):
-        return self._B
-
-    def nonlinear_terms(self, q, dq):
-        return np.zeros(self.n_joints + self.n_modes)
-
-    def dynamics_terms_batch(self, Q, dQ):
-        return np.broadcast_to(self._B, (len(Q),) + self._B.shape), np.zeros(Q.shape)
-
-    def stiffness_matrix(self):
-        return self._K
-
-    def damping_matrix(self):
-        return self._D
-
-    def tip_output_matrix(self):
-        return self._Jy
 
 
 @dataclass
