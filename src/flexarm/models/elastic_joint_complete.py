@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 import numba
 import numpy as np
 
+from flexarm import taylor_compiled as jet
 from flexarm.errors import ParameterError, ShapeError
 from flexarm.models.base import Plant, RigidDynamics
 from flexarm.models.elastic_joint import ElasticJointRobot, elastic_initial_state
@@ -35,47 +36,8 @@ from flexarm.models.elastic_joint import per_joint_vector as _per_link
 from flexarm.registry import register_robot
 
 # -- Taylor-series (jet) kernels ---------------------------------------------------------------
-# A jet is the array of normalized Taylor coefficients x_k = x^(k)(t0) / k!, k = 0..D.
-
-
-@numba.njit(cache=True)
-def _mul(a, b, deg):
-    """Coefficients 0..deg of the product of two jets (Cauchy product)."""
-    out = np.zeros(deg + 1)
-    for k in range(deg + 1):
-        s = 0.0
-        for j in range(k + 1):
-            s += a[j] * b[k - j]
-        out[k] = s
-    return out
-
-
-@numba.njit(cache=True)
-def _second_derivative(x, deg):
-    """Coefficients 0..deg of the jet of d^2 x / dt^2."""
-    out = np.empty(deg + 1)
-    for k in range(deg + 1):
-        out[k] = (k + 1) * (k + 2) * x[k + 2]
-    return out
-
-
-@numba.njit(cache=True)
-def _sin_cos(phi):
-    """Jets of sin(phi) and cos(phi) (s' = c phi', c' = -s phi')."""
-    d1 = phi.shape[0]
-    s = np.zeros(d1)
-    c = np.zeros(d1)
-    s[0] = np.sin(phi[0])
-    c[0] = np.cos(phi[0])
-    for k in range(1, d1):
-        ss = 0.0
-        cc = 0.0
-        for j in range(1, k + 1):
-            ss += j * phi[j] * c[k - j]
-            cc += j * phi[j] * s[k - j]
-        s[k] = ss / k
-        c[k] = -cc / k
-    return s, c
+# A jet is the array of normalized Taylor coefficients x_k = x^(k)(t0) / k!, k = 0..D; the
+# arithmetic is :mod:`flexarm.taylor_compiled` (jet.mul, jet.differentiate, jet.sin_cos).
 
 
 @numba.njit(cache=True)
@@ -95,7 +57,7 @@ def _chain_points(qc, length, com):
     for i in range(n):
         acc = acc + qc[i]
         phi[i] = acc
-        s, c = _sin_cos(acc)
+        s, c = jet.sin_cos(acc)
         if i > 0:
             joint[i, 0] = joint[i - 1, 0] + length[i - 1] * cprev
             joint[i, 1] = joint[i - 1, 1] + length[i - 1] * sprev
@@ -122,22 +84,22 @@ def _inverse_dynamics_jet(qc, length, com, mass, inertia, rotor_mass, rotor_iner
     moment = np.zeros(deg + 1)  # about the origin
     h = np.zeros((n, deg + 1))
     for i in range(n - 1, -1, -1):
-        ddphi = _second_derivative(phi[i], deg)
-        fx = mass[i] * _second_derivative(centre[i, 0], deg)
-        fy = mass[i] * _second_derivative(centre[i, 1], deg)
+        ddphi = jet.differentiate(jet.differentiate(phi[i]))
+        fx = mass[i] * jet.differentiate(jet.differentiate(centre[i, 0]))
+        fy = mass[i] * jet.differentiate(jet.differentiate(centre[i, 1]))
         fy[0] += mass[i] * g0
-        moment += _mul(centre[i, 0], fy, deg) - _mul(centre[i, 1], fx, deg) + inertia[i] * ddphi
+        moment += jet.mul(centre[i, 0], fy) - jet.mul(centre[i, 1], fx) + inertia[i] * ddphi
         force[0] += fx
         force[1] += fy
         if i + 1 < n:  # rotor i+1 rides on link i, at joint i+1
-            fx = rotor_mass[i + 1] * _second_derivative(joint[i + 1, 0], deg)
-            fy = rotor_mass[i + 1] * _second_derivative(joint[i + 1, 1], deg)
+            fx = rotor_mass[i + 1] * jet.differentiate(jet.differentiate(joint[i + 1, 0]))
+            fy = rotor_mass[i + 1] * jet.differentiate(jet.differentiate(joint[i + 1, 1]))
             fy[0] += rotor_mass[i + 1] * g0
-            moment += (_mul(joint[i + 1, 0], fy, deg) - _mul(joint[i + 1, 1], fx, deg)
+            moment += (jet.mul(joint[i + 1, 0], fy) - jet.mul(joint[i + 1, 1], fx)
                        + rotor_inertia[i + 1] * ddphi)
             force[0] += fx
             force[1] += fy
-        h[i] = moment - (_mul(joint[i, 0], force[1], deg) - _mul(joint[i, 1], force[0], deg))
+        h[i] = moment - (jet.mul(joint[i, 0], force[1]) - jet.mul(joint[i, 1], force[0]))
     return h
 
 
@@ -148,7 +110,6 @@ def _mass_matrix_jet(qc, length, com, mass, inertia, rotor_mass, rotor_inertia):
     B_kl = sum over bodies b on links >= max(k, l) of m_b (p_b - o_k).(p_b - o_l) + I_b.
     """
     n, d1 = qc.shape
-    deg = d1 - 1
     _, joint, centre = _chain_points(qc, length, com)
     out = np.zeros((n, n, d1))
     for b in range(n):
@@ -169,7 +130,7 @@ def _mass_matrix_jet(qc, length, com, mass, inertia, rotor_mass, rotor_inertia):
                     rk1 = p[1] - joint[k, 1]
                     rl0 = p[0] - joint[l, 0]
                     rl1 = p[1] - joint[l, 1]
-                    val = m * (_mul(rk0, rl0, deg) + _mul(rk1, rl1, deg))
+                    val = m * (jet.mul(rk0, rl0) + jet.mul(rk1, rl1))
                     val[0] += rot
                     out[k, l] += val
                     if l != k:
