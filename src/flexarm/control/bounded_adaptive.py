@@ -37,16 +37,13 @@ import numpy as np
 
 from flexarm.control.adaptation import ProjectionAdaptation
 from flexarm.control.base import Controller
-from flexarm.control.estimators import (
-    PositionFeedbackStateMixin,
-    positive_vector,
-)
+from flexarm.control.estimators import PositionFeedbackStateMixin
 from flexarm.control.flexibility_compensation import FlexibilityCompensation
 from flexarm.control.motor_reference import (
     slow_manifold_torque,
 )
 from flexarm.control.saturation import SmoothSaturation
-from flexarm.errors import ParameterError
+from flexarm.errors import ParameterError, per_joint_vector
 from flexarm.registry import register_controller
 
 REGRESSOR_MODES = ("measured", "desired")
@@ -108,14 +105,14 @@ class BoundedAdaptiveOFT(PositionFeedbackStateMixin, Controller):
         super().__init__(period_s)
         self._build_estimators(nominal, period_s, upsilon, y1, y2, observer_scale)
         n = self.n
-        self.kp = positive_vector("kp", kp, n)
-        self.kd = positive_vector("kd", kd, n)
-        self.kp_fast = positive_vector("kp_fast", kp_fast, n)
-        self.kd_fast = positive_vector("kd_fast", kd_fast, n)
-        self.k_e = positive_vector("k_e", k_e, n)
-        self.k_xi = positive_vector("k_xi", k_xi, n)
-        self.k_eta = positive_vector("k_eta", k_eta, n)
-        self.k_eta_dot = positive_vector("k_eta_dot", k_eta_dot, n)
+        self.kp = per_joint_vector("kp", kp, n, positive=True)
+        self.kd = per_joint_vector("kd", kd, n, positive=True)
+        self.kp_fast = per_joint_vector("kp_fast", kp_fast, n, positive=True)
+        self.kd_fast = per_joint_vector("kd_fast", kd_fast, n, positive=True)
+        self.k_e = per_joint_vector("k_e", k_e, n, positive=True)
+        self.k_xi = per_joint_vector("k_xi", k_xi, n, positive=True)
+        self.k_eta = per_joint_vector("k_eta", k_eta, n, positive=True)
+        self.k_eta_dot = per_joint_vector("k_eta_dot", k_eta_dot, n, positive=True)
         if not (np.isfinite(epsilon) and epsilon > 0):
             raise ParameterError(f"epsilon: must be positive, got {epsilon}")
         self.epsilon = float(epsilon)

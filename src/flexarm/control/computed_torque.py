@@ -8,7 +8,7 @@ import numba
 import numpy as np
 
 from flexarm.control.base import Controller
-from flexarm.control.gains import gain_vector
+from flexarm.errors import per_joint_vector
 from flexarm.paths.references import Sinusoid, sinusoid_at
 from flexarm.registry import register_controller
 
@@ -40,9 +40,9 @@ class ComputedTorque(Controller):
         super().__init__(period_s)
         self.rigid, self.motor_inertia = rigid_part(nominal)
         n = self.rigid.n
-        self.kp = gain_vector("controller.gains.kp", kp, n)
-        self.kd = gain_vector("controller.gains.kd", kd, n)
-        self.ki = gain_vector("controller.gains.ki", ki, n, allow_zero=True)
+        self.kp = per_joint_vector("controller.gains.kp", kp, n, positive=True)
+        self.kd = per_joint_vector("controller.gains.kd", kd, n, positive=True)
+        self.ki = per_joint_vector("controller.gains.ki", ki, n, nonnegative=True)
         self.integral_limit = float(integral_limit)
         self.reset()
 

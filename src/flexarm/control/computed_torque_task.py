@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from flexarm.control.base import Controller
-from flexarm.control.gains import gain_vector
+from flexarm.errors import per_joint_vector
 from flexarm.registry import register_controller
 
 
@@ -77,9 +77,9 @@ class TaskSpaceComputedTorque(Controller):
         super().__init__(period_s)
         self.kinematics = nominal.kinematics
         self.linearization = MeasuredInverseDynamics(nominal, period_s)
-        self.kp = gain_vector("controller.gains.kp", kp, 4)
-        self.kv = gain_vector("controller.gains.kv", kv, 4)
-        self.ki = gain_vector("controller.gains.ki", ki, 4, allow_zero=True)
+        self.kp = per_joint_vector("controller.gains.kp", kp, 4, positive=True)
+        self.kv = per_joint_vector("controller.gains.kv", kv, 4, positive=True)
+        self.ki = per_joint_vector("controller.gains.ki", ki, 4, nonnegative=True)
         self.reset()
 
     def reset(self, t0=0.0, y0=None, ref=None):

@@ -25,14 +25,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg
 
-from flexarm.control.gains import gain_vector
-from flexarm.errors import ParameterError, ShapeError
-
-
-def positive_vector(name: str, value, size: int | None = None) -> np.ndarray:
-    """``value`` as a 1-D array of positive finite entries (one entry is broadcast to ``size``)."""
-    v = np.atleast_1d(np.asarray(value, float))
-    return gain_vector(name, v[0] if v.size == 1 else v, size)
+from flexarm.errors import ParameterError, ShapeError, per_joint_vector
 
 
 def _check_period(period_s: float) -> float:
@@ -83,7 +76,7 @@ class ApproximateDifferentiator:
     """
 
     def __init__(self, upsilon, period_s: float):
-        self.upsilon = positive_vector("upsilon", upsilon)
+        self.upsilon = per_joint_vector("upsilon", upsilon, positive=True)
         self.period_s = _check_period(period_s)
         self.n = self.upsilon.size
         # Per channel r' = -u r - u^2 e: scalar A = -u, B = -u^2.
@@ -143,8 +136,8 @@ class HighGainObserver:
     def __init__(self, y1, y2, period_s: float, size: int | None = None):
         y1 = np.atleast_1d(np.asarray(y1, float))
         m = size if size is not None else max(y1.size, np.atleast_1d(y2).size)
-        self.y1 = positive_vector("y1", y1, m)
-        self.y2 = positive_vector("y2", y2, m)
+        self.y1 = per_joint_vector("y1", y1, m, positive=True)
+        self.y2 = per_joint_vector("y2", y2, m, positive=True)
         self.period_s = _check_period(period_s)
         self.size = m
         # Per channel: z' = A z + B x1 with A = [[-y1, 1], [-y2, 0]], B = [y1, y2].
@@ -223,7 +216,7 @@ class ElasticTorqueRateObserver:
     """
 
     def __init__(self, stiffness, y1, y2, period_s: float):
-        self.stiffness = positive_vector("stiffness", stiffness)
+        self.stiffness = per_joint_vector("stiffness", stiffness, positive=True)
         self.n = self.stiffness.size
         self.observer = HighGainObserver(y1, y2, period_s, size=2 * self.n)
         self._x1 = np.zeros(2 * self.n)
@@ -260,7 +253,8 @@ class PositionFeedbackStateMixin:
 
         self.rigid, self.K, self.J = elastic_joint_parts(nominal)
         n = self.n = self.rigid.n
-        self.filter = ApproximateDifferentiator(positive_vector("upsilon", upsilon, n), period_s)
+        upsilon = per_joint_vector("upsilon", upsilon, n, positive=True)
+        self.filter = ApproximateDifferentiator(upsilon, period_s)
         omega = float(observer_scale)
         if not (np.isfinite(omega) and omega > 0):
             raise ParameterError(f"observer_scale: must be positive, got {observer_scale}")

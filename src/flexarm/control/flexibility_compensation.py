@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from flexarm.control.base import Controller
-from flexarm.control.estimators import positive_vector
+from flexarm.errors import per_joint_vector
 
 
 class FlexibilityCompensation(Controller):
@@ -36,8 +36,8 @@ class FlexibilityCompensation(Controller):
         self.inner = inner
         self.K = np.asarray(nominal.K, float)
         n = self.K.size
-        self.k_a = positive_vector("k_a", k_a, n)
-        self.k_tp = positive_vector("k_tp", k_tp, n)
+        self.k_a = per_joint_vector("k_a", k_a, n, positive=True)
+        self.k_tp = per_joint_vector("k_tp", k_tp, n, positive=True)
         self.measurements = tuple(dict.fromkeys(inner.measurements + ("q", "theta")))
         self._u_inner = np.zeros(n)
 

@@ -8,8 +8,7 @@ import numba
 import numpy as np
 
 from flexarm.control.base import Controller
-from flexarm.control.gains import gain_vector
-from flexarm.errors import check_shape
+from flexarm.errors import check_shape, per_joint_vector
 from flexarm.models.elastic_joint import ElasticJointRobot
 from flexarm.paths.references import Sinusoid, sinusoid_at
 from flexarm.registry import register_controller
@@ -38,8 +37,8 @@ class PDGravity(Controller):
         super().__init__(period_s)
         n = nominal.n
         self.nominal = nominal
-        self.kp = gain_vector("controller.gains.kp", kp, n)
-        self.kd = gain_vector("controller.gains.kd", kd, n)
+        self.kp = per_joint_vector("controller.gains.kp", kp, n, positive=True)
+        self.kd = per_joint_vector("controller.gains.kd", kd, n, positive=True)
 
     def reset(self, t0=0.0, y0=None, ref=None):
         self._u = None

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from flexarm.control.computed_torque import ComputedTorque
-from flexarm.control.gains import gain_vector
+from flexarm.errors import per_joint_vector
 from flexarm.registry import register_controller
 
 
@@ -31,7 +31,7 @@ class SingularPerturbation(ComputedTorque):
 
     def __init__(self, nominal, period_s, kp, kd, kf, ki=0.0, integral_limit=float("inf")):
         super().__init__(nominal, period_s, kp, kd, ki, integral_limit)
-        self.kf = gain_vector("controller.gains.kf", kf, self.rigid.n, allow_zero=True)
+        self.kf = per_joint_vector("controller.gains.kf", kf, self.rigid.n, nonnegative=True)
         self.fast_gain = self.kf
 
     def step(self, t, y, ref):

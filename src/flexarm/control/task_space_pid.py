@@ -5,8 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from flexarm.control.base import Controller
-from flexarm.control.gains import gain_vector
-from flexarm.errors import check_shape
+from flexarm.errors import check_shape, per_joint_vector
 from flexarm.registry import register_controller
 
 
@@ -35,9 +34,9 @@ class TaskSpacePID(Controller):
     def __init__(self, kinematics, period_s, kp, ki, kd):
         super().__init__(period_s)
         self.kinematics = kinematics
-        self.kp = gain_vector("controller.gains.kp", kp, 4)
-        self.ki = gain_vector("controller.gains.ki", ki, 4, allow_zero=True)
-        self.kd = gain_vector("controller.gains.kd", kd, 4, allow_zero=True)
+        self.kp = per_joint_vector("controller.gains.kp", kp, 4, positive=True)
+        self.ki = per_joint_vector("controller.gains.ki", ki, 4, nonnegative=True)
+        self.kd = per_joint_vector("controller.gains.kd", kd, 4, nonnegative=True)
         self.reset()
 
     def reset(self, t0=0.0, y0=None, ref=None):

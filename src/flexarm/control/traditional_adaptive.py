@@ -20,13 +20,10 @@ from __future__ import annotations
 import numpy as np
 
 from flexarm.control.base import Controller
-from flexarm.control.estimators import (
-    PositionFeedbackStateMixin,
-    positive_vector,
-)
+from flexarm.control.estimators import PositionFeedbackStateMixin
 from flexarm.control.flexibility_compensation import FlexibilityCompensation
 from flexarm.control.saturation import SmoothSaturation
-from flexarm.errors import ShapeError
+from flexarm.errors import ShapeError, per_joint_vector
 from flexarm.registry import register_controller
 
 
@@ -69,14 +66,14 @@ class TraditionalAdaptiveOFT(PositionFeedbackStateMixin, Controller):
         super().__init__(period_s)
         self._build_estimators(nominal, period_s, upsilon, y1, y2, observer_scale)
         n = self.n
-        self.ks = positive_vector("ks", ks, n)
-        self.lam = positive_vector("lam", lam, n)
-        self.kd_fast = positive_vector("kd_fast", kd_fast, n)
+        self.ks = per_joint_vector("ks", ks, n, positive=True)
+        self.lam = per_joint_vector("lam", lam, n, positive=True)
+        self.kd_fast = per_joint_vector("kd_fast", kd_fast, n, positive=True)
         self.p_hat0 = np.atleast_1d(np.asarray(p_hat0, float))
         r = self.rigid.regressor(np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)).shape[1]
         if self.p_hat0.shape != (r,):
             raise ShapeError(f"p_hat0: expected shape ({r},), got {self.p_hat0.shape}")
-        self.inv_gamma = 1.0 / positive_vector("gamma", gamma, r)
+        self.inv_gamma = 1.0 / per_joint_vector("gamma", gamma, r, positive=True)
         self.saturate_s = bool(saturate_s)
         self.sat = SmoothSaturation(saturation)
         self._unit = np.ones(n)

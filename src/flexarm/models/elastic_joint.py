@@ -7,23 +7,8 @@ import functools
 import numba
 import numpy as np
 
-from flexarm.errors import ParameterError, ShapeError
+from flexarm.errors import ParameterError, per_joint_vector
 from flexarm.models.base import Plant, RigidDynamics
-
-
-def per_joint_vector(name, value, n, positive=False, nonnegative=False):
-    """A per-joint parameter as shape (n,) from a scalar or n values, checked finite (and signed)."""
-    v = np.asarray(value, float)
-    v = np.full(n, float(v)) if v.ndim == 0 else v
-    if v.shape != (n,):
-        raise ShapeError(f"{name}: expected a scalar or shape ({n},) (one value per joint), got {v.shape}")
-    if not np.all(np.isfinite(v)):
-        raise ParameterError(f"{name}: must be finite, got {v}")
-    if positive and np.any(v <= 0):
-        raise ParameterError(f"{name}: must be positive, got {v}")
-    if nonnegative and np.any(v < 0):
-        raise ParameterError(f"{name}: must be >= 0, got {v}")
-    return v
 
 
 class ElasticJointRobot(Plant):

@@ -29,10 +29,9 @@ import numba
 import numpy as np
 
 from flexarm import taylor_compiled as jet
-from flexarm.errors import ParameterError, ShapeError
+from flexarm.errors import ParameterError, ShapeError, per_joint_vector
 from flexarm.models.base import Plant, RigidDynamics
 from flexarm.models.elastic_joint import ElasticJointRobot, elastic_initial_state
-from flexarm.models.elastic_joint import per_joint_vector as _per_link
 from flexarm.registry import register_robot
 
 # -- Taylor-series (jet) kernels ---------------------------------------------------------------
@@ -267,7 +266,7 @@ class PlanarElasticArmData:
             "gear_ratio": dict(positive=True), "stiffness_Nm_rad": dict(positive=True),
         }
         for name, kw in checks.items():
-            v = _per_link(name, getattr(self, name), n, **kw)
+            v = per_joint_vector(name, getattr(self, name), n, **kw)
             object.__setattr__(self, name, tuple(float(e) for e in v))
         about_joint = self.array("link_mass_kg") * self.array("link_com_m") ** 2 \
             + self.array("link_inertia_kgm2")
@@ -485,9 +484,9 @@ class CompleteElasticJointRobot(Plant):
         self.K = data.array("stiffness_Nm_rad")
         self.J = data.reflected_rotor_inertia()
         self.S = data.coupling_matrix() if self.coupling else np.zeros((n, n))
-        self.D = _per_link("joint_damping", joint_damping, n, nonnegative=True)
-        self.Bv = _per_link("motor_viscous", motor_viscous, n, nonnegative=True)
-        self.Fc = _per_link("motor_coulomb", motor_coulomb, n, nonnegative=True)
+        self.D = per_joint_vector("joint_damping", joint_damping, n, nonnegative=True)
+        self.Bv = per_joint_vector("motor_viscous", motor_viscous, n, nonnegative=True)
+        self.Fc = per_joint_vector("motor_coulomb", motor_coulomb, n, nonnegative=True)
         if not coulomb_velocity > 0:
             raise ParameterError(f"coulomb_velocity: must be positive, got {coulomb_velocity}")
         self.coulomb_velocity = float(coulomb_velocity)
