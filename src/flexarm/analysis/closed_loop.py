@@ -162,12 +162,28 @@ class ClosedLoop:
         return out
 
 
-def _newton(residual, v, x_guess, rel_step):
-    """Newton's method (least squares steps) on ``residual(v) = 0`` from ``v``."""
+def _rest_point(plant, law, x_guess, free_states, z0, w, rel_step):
+    """``(x*, z*)`` with ``f(x*, u) = 0`` and ``r = 0`` for ``(u, r) = law(x, z)`` (``r`` the
+    law-state residual), by Newton's method (least-squares steps) over the free plant states
+    and ``z``, from ``x_guess`` and ``z0``."""
+    x_guess = np.asarray(x_guess, float)
+    free = np.asarray(free_states, int)
+
+    def unpack(v):
+        x = x_guess.copy()
+        x[free] = v[:free.size]
+        return x, v[free.size:]
+
+    def residual(v):
+        x, z = unpack(v)
+        u, r = law(x, z)
+        return np.concatenate([plant.dynamics(0.0, x, u, w), r])
+
+    v = np.concatenate([x_guess[free], z0])
     for _ in range(NEWTON_ITERATIONS):
         r = residual(v)
         if np.max(np.abs(r)) < NEWTON_TOL:
-            return v
+            return unpack(v)
         v = v - np.linalg.lstsq(central_jacobian(residual, v, rel_step), r, rcond=None)[0]
     raise ParameterError(
         f"closed-loop linearization: no equilibrium near x = {np.round(x_guess, 6).tolist()} "
@@ -255,21 +271,11 @@ def sampled_closed_loop(plant, controller, reference, x_eq, *, free_states=(), h
         u = np.asarray(ctrl.step(t, _as_dict(ctrl, y, sizes), reference), float)
         return np.asarray(ctrl.internal_state(), float)[:n_z], u
 
-    # -- equilibrium
-    free = np.asarray(free_states, int)
-
-    def unpack(v):
-        x = x_eq.copy()
-        x[free] = v[:free.size]
-        return x, v[free.size:]
-
-    def residual(v):
-        x, z = unpack(v)
+    def rest(x, z):  # the input and the controller-state residual z_next - z
         z_next, u = controller_map(z, _measurement_vector(plant, ctrl, x))
-        return np.concatenate([plant.dynamics(0.0, x, u, w), z_next - z])
+        return u, z_next - z
 
-    v = _newton(residual, np.concatenate([x_eq[free], z_full[:n_z]]), x_eq, rel_step)
-    x_eq, z_eq = unpack(v)
+    x_eq, z_eq = _rest_point(plant, rest, x_eq, free_states, z_full[:n_z], w, rel_step)
     y_eq = _measurement_vector(plant, ctrl, x_eq)
     u_eq = controller_map(z_eq, y_eq)[1]
 
@@ -339,21 +345,8 @@ def continuous_closed_loop(plant, law, x_eq, n_z, *, free_states=(), z0=None, w=
         Guess of the law's state at rest (default zero).
     """
     w = plant.zero_disturbance() if w is None else np.asarray(w, float)
-    x_eq = np.asarray(x_eq, float).copy()
-    free = np.asarray(free_states, int)
     z0 = np.zeros(n_z) if z0 is None else np.asarray(z0, float)
-
-    def unpack(v):
-        x = x_eq.copy()
-        x[free] = v[:free.size]
-        return x, v[free.size:]
-
-    def residual(v):
-        x, z = unpack(v)
-        u, dz = law(x, z)
-        return np.concatenate([plant.dynamics(0.0, x, u, w), dz])
-
-    x_eq, z_eq = unpack(_newton(residual, np.concatenate([x_eq[free], z0]), x_eq, rel_step))
+    x_eq, z_eq = _rest_point(plant, law, x_eq, free_states, z0, w, rel_step)
     u_eq = np.asarray(law(x_eq, z_eq)[0], float)
     nx, m = x_eq.size, u_eq.size
 

@@ -37,8 +37,12 @@ import numpy as np
 
 from flexarm.control.adaptation import ProjectionAdaptation
 from flexarm.control.base import Controller
-from flexarm.control.estimators import PositionFeedbackStateMixin
-from flexarm.control.flexibility_compensation import FlexibilityCompensation
+from flexarm.control.estimators import EstimatorGains, PositionFeedbackStateMixin
+from flexarm.control.flexibility_compensation import (
+    FlexibilityCompensation,
+    FlexibilityCompensationGains,
+)
+from flexarm.control.gain_sets import as_kwargs, gain, gain_factory, gain_set
 from flexarm.control.motor_reference import (
     slow_manifold_torque,
 )
@@ -48,6 +52,35 @@ from flexarm.registry import register_controller
 
 REGRESSOR_MODES = ("measured", "desired")
 TORQUE_REFERENCES = ("inverse_dynamics", "slow_manifold")
+
+
+@gain_set
+class BAOFTGains(EstimatorGains):
+    """The gains of BA-OFT and BA-OFT+CC (Liu & Huang 2018, Eqs. (48)-(49), (76)-(79)) and of
+    their estimators."""
+
+    kp: list[float] = gain("slow-law gain K_P on Sat(e) (N m), one per joint")
+    kd: list[float] = gain("slow-law gain K_D on Sat(xi) (N m)")
+    kp_fast: list[float] = gain("fast-law gain K_P' on Sat(eta) (N m)")
+    kd_fast: list[float] = gain("fast-law gain K_D' on Sat(eta'_hat) (N m)")
+    k_e: list[float] = gain("saturation factor K_e of e (slope at the origin, 1/rad)")
+    k_xi: list[float] = gain("saturation factor K_xi of xi (s/rad)")
+    k_eta: list[float] = gain("saturation factor K_eta of eta (1/(N m))")
+    k_eta_dot: list[float] = gain("saturation factor K_eta' of eta'_hat (s/(N m))")
+    epsilon: float = gain("adaptive weighting coefficient eps of Eq. (49), 1/s")
+    gamma: float | list[float] = gain("diagonal of Gamma (the rate is Gamma^-1 Y^T (...)), "
+                                      "one value or one per parameter")
+    p_hat0: list[float] = gain("initial parameter estimate, inside the box")
+    p_lower: list[float] = gain("lower corner P^- of the projection box")
+    p_upper: list[float] = gain("upper corner P^+ of the projection box")
+    saturation: str = gain("kind of SmoothSaturation (the study's: arctan)", "arctan")
+    regressor: str = gain("arguments of Y_1: 'measured' (q, dq_hat, dq_d, ddq_d), Eq. (45), or "
+                          "'desired' (q_d, dq_d, dq_d, ddq_d), Fig. 1 (spec O6)", "measured")
+    adapt: bool = gain("False freezes P_hat at p_hat0 (the fixed-gain law)", True)
+    torque_reference: str = gain(
+        "the elastic-torque reference Z_d: 'inverse_dynamics' (Y_1 P_hat, Eqs. (45), (67), "
+        "(75), spec R17) or 'slow_manifold' (h_0 of Eq. (18), section 4.6, with the slow "
+        "feedback terms)", "inverse_dynamics")
 
 
 class BoundedAdaptiveOFT(PositionFeedbackStateMixin, Controller):
@@ -60,77 +93,40 @@ class BoundedAdaptiveOFT(PositionFeedbackStateMixin, Controller):
         inertia ``J`` (known). The arm's parameters are not used: ``P`` is estimated.
     period_s : float
         Sample period, s (short: the law is continuous-time in the study).
-    kp, kd : array_like, shape (n,)
-        Slow-law gains ``K_P`` (N m) and ``K_D`` (N m) on ``Sat(e)`` and ``Sat(xi)``.
-    kp_fast, kd_fast : array_like, shape (n,)
-        Fast-law gains ``K_P'``, ``K_D'`` (N m) on ``Sat(eta)`` and ``Sat(eta'_hat)``.
-    k_e, k_xi, k_eta, k_eta_dot : array_like, shape (n,)
-        Saturation factors (slopes at the origin, 1/rad, s/rad, 1/(N m), s/(N m)).
-    upsilon : array_like, shape (n,)
-        Differential-filter bandwidths ``U``, rad/s.
-    epsilon : float
-        Adaptive weighting coefficient ``eps`` of Eq. (49), 1/s.
-    gamma : float or array_like, shape (r,)
-        Diagonal of ``Gamma`` (the rate is ``Gamma^-1 Y^T (...)``).
-    y1, y2 : float or array_like, shape (2n,)
-        High-gain observer gains as printed; the gains used are ``y1/omega``,
-        ``y2/omega^2`` with ``omega = observer_scale`` (Eq. (83)).
-    p_hat0, p_lower, p_upper : array_like, shape (r,)
-        Initial estimate and projection box ``[P^-, P^+]``; ``p_hat0`` must lie inside.
     corrective : bool
         Add the corrective control ``mu J ddh_0`` of Eqs. (56), (78) (BA-OFT+CC).
-    saturation : str
-        Kind of :class:`SmoothSaturation` (default ``"arctan"``, the study's).
-    regressor : {"measured", "desired"}
-        Arguments of ``Y_1``: measured ``(q, dq_hat, dq_d, ddq_d)`` (Eq. (45), default) or
-        desired-only ``(q_d, dq_d, dq_d, ddq_d)`` (Fig. 1's block, spec O6).
-    observer_scale : float
-        ``omega`` of Eq. (83); 1 uses the printed gains unchanged.
-    adapt : bool
-        False freezes ``P_hat`` at ``p_hat0`` (the fixed-gain law).
-    torque_reference : {"inverse_dynamics", "slow_manifold"}
-        The elastic-torque reference ``Z_d`` of ``eta = Z_d - Z``: the rigid inverse
-        dynamics ``Y_1 P_hat`` of Eqs. (45), (67), (75) (default, spec R17), or the
-        slow-manifold torque ``h_0`` of Eq. (18) that section 4.6 says ``Z_d`` equals
-        (:func:`~flexarm.control.motor_reference.slow_manifold_torque`), which includes
-        the slow feedback terms.
+    **gains
+        The fields of :class:`BAOFTGains`; kept as :attr:`gains`.
     """
 
     measurements = ("q", "theta")
 
-    def __init__(self, nominal, period_s, *, kp, kd, kp_fast, kd_fast, k_e, k_xi, k_eta,
-                 k_eta_dot, upsilon, epsilon, gamma, y1, y2, p_hat0, p_lower, p_upper,
-                 corrective=False, saturation="arctan", regressor="measured",
-                 observer_scale=1.0, adapt=True, torque_reference="inverse_dynamics"):
+    def __init__(self, nominal, period_s, *, corrective=False, **gains):
         super().__init__(period_s)
-        self._build_estimators(nominal, period_s, upsilon, y1, y2, observer_scale)
+        g = self.gains = BAOFTGains(**gains)
+        self._build_estimators(nominal, period_s, g.upsilon, g.y1, g.y2, g.observer_scale)
         n = self.n
-        self.kp = per_joint_vector("kp", kp, n, positive=True)
-        self.kd = per_joint_vector("kd", kd, n, positive=True)
-        self.kp_fast = per_joint_vector("kp_fast", kp_fast, n, positive=True)
-        self.kd_fast = per_joint_vector("kd_fast", kd_fast, n, positive=True)
-        self.k_e = per_joint_vector("k_e", k_e, n, positive=True)
-        self.k_xi = per_joint_vector("k_xi", k_xi, n, positive=True)
-        self.k_eta = per_joint_vector("k_eta", k_eta, n, positive=True)
-        self.k_eta_dot = per_joint_vector("k_eta_dot", k_eta_dot, n, positive=True)
-        if not (np.isfinite(epsilon) and epsilon > 0):
-            raise ParameterError(f"epsilon: must be positive, got {epsilon}")
-        self.epsilon = float(epsilon)
-        if regressor not in REGRESSOR_MODES:
-            raise ParameterError(f"regressor: expected one of {REGRESSOR_MODES}, got {regressor!r}")
-        self.regressor_mode = regressor
-        if torque_reference not in TORQUE_REFERENCES:
+        for name in ("kp", "kd", "kp_fast", "kd_fast", "k_e", "k_xi", "k_eta", "k_eta_dot"):
+            setattr(self, name, per_joint_vector(name, getattr(g, name), n, positive=True))
+        if not (np.isfinite(g.epsilon) and g.epsilon > 0):
+            raise ParameterError(f"epsilon: must be positive, got {g.epsilon}")
+        self.epsilon = float(g.epsilon)
+        if g.regressor not in REGRESSOR_MODES:
             raise ParameterError(
-                f"torque_reference: expected one of {TORQUE_REFERENCES}, got {torque_reference!r}")
-        self.torque_reference = torque_reference
+                f"regressor: expected one of {REGRESSOR_MODES}, got {g.regressor!r}")
+        self.regressor_mode = g.regressor
+        if g.torque_reference not in TORQUE_REFERENCES:
+            raise ParameterError(f"torque_reference: expected one of {TORQUE_REFERENCES}, "
+                                 f"got {g.torque_reference!r}")
+        self.torque_reference = g.torque_reference
         self.corrective = bool(corrective)
-        self.adapt = bool(adapt)
-        self.sat = SmoothSaturation(saturation)
+        self.adapt = bool(g.adapt)
+        self.sat = SmoothSaturation(g.saturation)
         slope = self.sat.slope_factor
         self._c_e, self._c_xi = slope(self.k_e), slope(self.k_xi)
         self._c_eta, self._c_eta_dot = slope(self.k_eta), slope(self.k_eta_dot)
-        self.adaptation = ProjectionAdaptation(p_lower, p_upper, gamma)
-        self.p_hat0 = self.adaptation.check_inside("p_hat0", p_hat0)
+        self.adaptation = ProjectionAdaptation(g.p_lower, g.p_upper, g.gamma)
+        self.p_hat0 = self.adaptation.check_inside("p_hat0", g.p_hat0)
         #: |p_hat_j| <= p_abs_max_j inside the box: the ||P^+|| of bounds (50), (59).
         self.p_abs_max = np.maximum(np.abs(self.adaptation.lower), np.abs(self.adaptation.upper))
         self.mu_J = self.J / self.K  # mu J with mu = 1/k (K = k I in the study)
@@ -205,52 +201,25 @@ class BoundedAdaptiveOFT(PositionFeedbackStateMixin, Controller):
         return bound
 
 
-@register_controller("ba_oft", "Bounded adaptive output-feedback tracking, weak flexibility "
-                     "(Liu & Huang 2018, (48), (49), (63), (76), (77))")
-def ba_oft(nominal, period_s: float, kp: list[float], kd: list[float], kp_fast: list[float],
-           kd_fast: list[float], k_e: list[float], k_xi: list[float], k_eta: list[float],
-           k_eta_dot: list[float], upsilon: list[float], epsilon: float,
-           gamma: float | list[float], y1: float | list[float], y2: float | list[float],
-           p_hat0: list[float], p_lower: list[float], p_upper: list[float],
-           saturation: str = "arctan", regressor: str = "measured",
-           observer_scale: float = 1.0, adapt: bool = True,
-           torque_reference: str = "inverse_dynamics") -> BoundedAdaptiveOFT:
-    """BA-OFT: saturated slow PD + feed-forward, saturated fast PD on the elastic torque."""
-    return BoundedAdaptiveOFT(nominal, period_s, **_factory_args(locals()), corrective=False)
+ba_oft = register_controller(
+    "ba_oft", "Bounded adaptive output-feedback tracking, weak flexibility "
+    "(Liu & Huang 2018, (48), (49), (63), (76), (77))")(gain_factory(
+        lambda nominal, period_s, g: BoundedAdaptiveOFT(nominal, period_s, **as_kwargs(g)),
+        BAOFTGains, doc="BA-OFT: saturated slow PD + feed-forward, saturated fast PD on the "
+                        "elastic torque."))
 
+ba_oft_cc = register_controller(
+    "ba_oft_cc", "BA-OFT with corrective control for strong flexibility "
+    "(Liu & Huang 2018, (48), (49), (63), (78), (79))")(gain_factory(
+        lambda nominal, period_s, g: BoundedAdaptiveOFT(nominal, period_s, corrective=True,
+                                                        **as_kwargs(g)),
+        BAOFTGains, doc="BA-OFT+CC: BA-OFT plus the corrective control mu J ddh_0."))
 
-@register_controller("ba_oft_cc", "BA-OFT with corrective control for strong flexibility "
-                     "(Liu & Huang 2018, (48), (49), (63), (78), (79))")
-def ba_oft_cc(nominal, period_s: float, kp: list[float], kd: list[float],
-              kp_fast: list[float], kd_fast: list[float], k_e: list[float], k_xi: list[float],
-              k_eta: list[float], k_eta_dot: list[float], upsilon: list[float], epsilon: float,
-              gamma: float | list[float], y1: float | list[float], y2: float | list[float],
-              p_hat0: list[float], p_lower: list[float], p_upper: list[float],
-              saturation: str = "arctan", regressor: str = "measured",
-              observer_scale: float = 1.0, adapt: bool = True,
-           torque_reference: str = "inverse_dynamics") -> BoundedAdaptiveOFT:
-    """BA-OFT+CC: BA-OFT plus the corrective control mu J ddh_0."""
-    return BoundedAdaptiveOFT(nominal, period_s, **_factory_args(locals()), corrective=True)
-
-
-@register_controller("ba_oft_fc", "BA-OFT+CC with the flexibility compensation of Yu & Chen "
-                     "(2015) (Liu & Huang 2018, (78), (79), (95), (96))")
-def ba_oft_fc(nominal, period_s: float, kp: list[float], kd: list[float],
-              kp_fast: list[float], kd_fast: list[float], k_e: list[float], k_xi: list[float],
-              k_eta: list[float], k_eta_dot: list[float], upsilon: list[float], epsilon: float,
-              gamma: float | list[float], y1: float | list[float], y2: float | list[float],
-              p_hat0: list[float], p_lower: list[float], p_upper: list[float],
-              k_a: list[float], k_tp: list[float], saturation: str = "arctan",
-              regressor: str = "measured", observer_scale: float = 1.0,
-              adapt: bool = True,
-              torque_reference: str = "inverse_dynamics") -> FlexibilityCompensation:
-    """BA-OFT+FC: u' = K_a (u_s' + u_f) - K_tp Z around BA-OFT+CC (spec R21)."""
-    args = _factory_args(locals())
-    k_a, k_tp = args.pop("k_a"), args.pop("k_tp")
-    inner = BoundedAdaptiveOFT(nominal, period_s, **args, corrective=True)
-    return FlexibilityCompensation(inner, nominal, k_a=k_a, k_tp=k_tp)
-
-
-def _factory_args(local_vars: dict) -> dict:
-    """The keyword arguments of a factory, minus ``nominal`` and ``period_s``."""
-    return {k: v for k, v in local_vars.items() if k not in ("nominal", "period_s")}
+ba_oft_fc = register_controller(
+    "ba_oft_fc", "BA-OFT+CC with the flexibility compensation of Yu & Chen "
+    "(2015) (Liu & Huang 2018, (78), (79), (95), (96))")(gain_factory(
+        lambda nominal, period_s, g, fc: FlexibilityCompensation(
+            BoundedAdaptiveOFT(nominal, period_s, corrective=True, **as_kwargs(g)), nominal,
+            **as_kwargs(fc)),
+        BAOFTGains, FlexibilityCompensationGains,
+        doc="BA-OFT+FC: u' = K_a (u_s' + u_f) - K_tp Z around BA-OFT+CC (spec R21)."))

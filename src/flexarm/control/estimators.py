@@ -25,7 +25,19 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg
 
+from flexarm.control.gain_sets import gain, gain_set
 from flexarm.errors import ParameterError, ShapeError, per_joint_vector
+
+
+@gain_set
+class EstimatorGains:
+    """The gains of the position-feedback estimators (Liu & Huang 2018, (63), (73)-(75), (83))."""
+
+    upsilon: list[float] = gain("differential-filter bandwidths U (63), rad/s, one per joint")
+    y1: float | list[float] = gain("high-gain observer gains Y_1 as printed (2n); used as "
+                                   "y1 / omega (Eq. (83))")
+    y2: float | list[float] = gain("observer gains Y_2 as printed (2n); used as y2 / omega^2")
+    observer_scale: float = gain("omega of Eq. (83); 1 uses the printed observer gains", 1.0)
 
 
 def _check_period(period_s: float) -> float:

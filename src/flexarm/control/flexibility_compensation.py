@@ -15,7 +15,16 @@ from __future__ import annotations
 import numpy as np
 
 from flexarm.control.base import Controller
+from flexarm.control.gain_sets import gain, gain_set
 from flexarm.errors import per_joint_vector
+
+
+@gain_set
+class FlexibilityCompensationGains:
+    """The gains of the flexibility compensation (Liu & Huang 2018, Eqs. (95)-(96))."""
+
+    k_a: list[float] = gain("diagonal of K_a (dimensionless, positive), one per joint")
+    k_tp: list[float] = gain("diagonal of K_tp (dimensionless, positive)")
 
 
 class FlexibilityCompensation(Controller):

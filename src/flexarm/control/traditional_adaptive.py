@@ -20,11 +20,34 @@ from __future__ import annotations
 import numpy as np
 
 from flexarm.control.base import Controller
-from flexarm.control.estimators import PositionFeedbackStateMixin
-from flexarm.control.flexibility_compensation import FlexibilityCompensation
+from flexarm.control.estimators import EstimatorGains, PositionFeedbackStateMixin
+from flexarm.control.flexibility_compensation import (
+    FlexibilityCompensation,
+    FlexibilityCompensationGains,
+)
+from flexarm.control.gain_sets import as_kwargs, gain, gain_factory, gain_set
 from flexarm.control.saturation import SmoothSaturation
 from flexarm.errors import ShapeError, per_joint_vector
 from flexarm.registry import register_controller
+
+
+@gain_set
+class TAOFTGains(EstimatorGains):
+    """The gains of TA-OFT (Liu & Huang 2018, Eqs. (90)-(92)) and of the study's estimators."""
+
+    ks: list[float] = gain("K_s on the sliding variable, N m s/rad, one per joint")
+    lam: list[float] = gain("Lambda, 1/s")
+    kd_fast: list[float] = gain("K_D_hat of the fast damping (92), s (N m per N m/s)")
+    gamma: float | list[float] = gain("diagonal of Gamma, one value or one per parameter")
+    p_hat0: list[float] = gain("initial parameter estimate")
+    motor_inertia_feedforward: bool = gain("add J ddq_r to (90) (spec O11 option)", False)
+
+
+@gain_set
+class SlidingSaturation:
+    """The saturation of TA-OFT+SF's sliding term K_s Sat(s, I) (spec O10)."""
+
+    saturation: str = gain("kind of SmoothSaturation", "arctan")
 
 
 class TraditionalAdaptiveOFT(PositionFeedbackStateMixin, Controller):
@@ -36,48 +59,32 @@ class TraditionalAdaptiveOFT(PositionFeedbackStateMixin, Controller):
         Controller model: rigid arm with ``regressor``, stiffness ``K``, motor inertia ``J``.
     period_s : float
         Sample period, s.
-    ks : array_like, shape (n,)
-        ``K_s`` on the sliding variable, N m s/rad.
-    lam : array_like, shape (n,)
-        ``Lambda``, 1/s.
-    kd_fast : array_like, shape (n,)
-        ``K_D_hat`` of the fast damping (92), s (N m per N m/s).
-    upsilon : array_like, shape (n,)
-        Differential-filter bandwidths, rad/s.
-    gamma : float or array_like, shape (r,)
-        Diagonal of ``Gamma``.
-    y1, y2 : float or array_like, shape (2n,)
-        Printed observer gains, used as ``y1/omega``, ``y2/omega^2`` (``observer_scale``).
-    p_hat0 : array_like, shape (r,)
-        Initial estimate.
     saturate_s : bool
         TA-OFT+SF: ``K_s Sat(s, I)`` instead of ``K_s s``.
     saturation : str
         Kind of :class:`SmoothSaturation` used with ``saturate_s``.
-    motor_inertia_feedforward : bool
-        Add ``J ddq_r`` to (90) (spec O11 option); default False, as printed.
+    **gains
+        The fields of :class:`TAOFTGains`; kept as :attr:`gains`.
     """
 
     measurements = ("q", "theta")
 
-    def __init__(self, nominal, period_s, *, ks, lam, kd_fast, upsilon, gamma, y1, y2, p_hat0,
-                 saturate_s=False, saturation="arctan", motor_inertia_feedforward=False,
-                 observer_scale=1.0):
+    def __init__(self, nominal, period_s, *, saturate_s=False, saturation="arctan", **gains):
         super().__init__(period_s)
-        self._build_estimators(nominal, period_s, upsilon, y1, y2, observer_scale)
+        g = self.gains = TAOFTGains(**gains)
+        self._build_estimators(nominal, period_s, g.upsilon, g.y1, g.y2, g.observer_scale)
         n = self.n
-        self.ks = per_joint_vector("ks", ks, n, positive=True)
-        self.lam = per_joint_vector("lam", lam, n, positive=True)
-        self.kd_fast = per_joint_vector("kd_fast", kd_fast, n, positive=True)
-        self.p_hat0 = np.atleast_1d(np.asarray(p_hat0, float))
+        for name in ("ks", "lam", "kd_fast"):
+            setattr(self, name, per_joint_vector(name, getattr(g, name), n, positive=True))
+        self.p_hat0 = np.atleast_1d(np.asarray(g.p_hat0, float))
         r = self.rigid.regressor(np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)).shape[1]
         if self.p_hat0.shape != (r,):
             raise ShapeError(f"p_hat0: expected shape ({r},), got {self.p_hat0.shape}")
-        self.inv_gamma = 1.0 / per_joint_vector("gamma", gamma, r, positive=True)
+        self.inv_gamma = 1.0 / per_joint_vector("gamma", g.gamma, r, positive=True)
         self.saturate_s = bool(saturate_s)
         self.sat = SmoothSaturation(saturation)
         self._unit = np.ones(n)
-        self.j_ff = self.J if motor_inertia_feedforward else np.zeros(n)
+        self.j_ff = self.J if g.motor_inertia_feedforward else np.zeros(n)
         self.reset()
 
     def step(self, t, y, ref):
@@ -107,44 +114,23 @@ class TraditionalAdaptiveOFT(PositionFeedbackStateMixin, Controller):
                 "u_s": "N m", "u_f": "N m"}
 
 
-@register_controller("ta_oft", "Traditional adaptive OFT of Yu & Chen (2015) with the study's "
-                     "estimators (Liu & Huang 2018, (90)-(92))")
-def ta_oft(nominal, period_s: float, ks: list[float], lam: list[float], kd_fast: list[float],
-           upsilon: list[float], gamma: float | list[float], y1: float | list[float],
-           y2: float | list[float], p_hat0: list[float], motor_inertia_feedforward: bool = False,
-           observer_scale: float = 1.0) -> TraditionalAdaptiveOFT:
-    """TA-OFT: Slotine-Li slow law, fast damping on the elastic-torque rate."""
-    return TraditionalAdaptiveOFT(nominal, period_s, ks=ks, lam=lam, kd_fast=kd_fast,
-                                  upsilon=upsilon, gamma=gamma, y1=y1, y2=y2, p_hat0=p_hat0,
-                                  motor_inertia_feedforward=motor_inertia_feedforward,
-                                  observer_scale=observer_scale)
+ta_oft = register_controller(
+    "ta_oft", "Traditional adaptive OFT of Yu & Chen (2015) with the study's "
+    "estimators (Liu & Huang 2018, (90)-(92))")(gain_factory(
+        lambda nominal, period_s, g: TraditionalAdaptiveOFT(nominal, period_s, **as_kwargs(g)),
+        TAOFTGains, doc="TA-OFT: Slotine-Li slow law, fast damping on the elastic-torque rate."))
 
+ta_oft_sf = register_controller(
+    "ta_oft_sf", "TA-OFT with a saturated sliding term K_s Sat(s, I) "
+    "(Liu & Huang 2018, section 6.1; spec O10)")(gain_factory(
+        lambda nominal, period_s, g, sf: TraditionalAdaptiveOFT(
+            nominal, period_s, saturate_s=True, saturation=sf.saturation, **as_kwargs(g)),
+        TAOFTGains, SlidingSaturation, doc="TA-OFT+SF."))
 
-@register_controller("ta_oft_sf", "TA-OFT with a saturated sliding term K_s Sat(s, I) "
-                     "(Liu & Huang 2018, section 6.1; spec O10)")
-def ta_oft_sf(nominal, period_s: float, ks: list[float], lam: list[float],
-              kd_fast: list[float], upsilon: list[float], gamma: float | list[float],
-              y1: float | list[float], y2: float | list[float], p_hat0: list[float],
-              saturation: str = "arctan", motor_inertia_feedforward: bool = False,
-              observer_scale: float = 1.0) -> TraditionalAdaptiveOFT:
-    """TA-OFT+SF."""
-    return TraditionalAdaptiveOFT(nominal, period_s, ks=ks, lam=lam, kd_fast=kd_fast,
-                                  upsilon=upsilon, gamma=gamma, y1=y1, y2=y2, p_hat0=p_hat0,
-                                  saturate_s=True, saturation=saturation,
-                                  motor_inertia_feedforward=motor_inertia_feedforward,
-                                  observer_scale=observer_scale)
-
-
-@register_controller("ta_oft_fc", "TA-OFT with the flexibility compensation of Yu & Chen (2015) "
-                     "(Liu & Huang 2018, (90)-(92), (95), (96))")
-def ta_oft_fc(nominal, period_s: float, ks: list[float], lam: list[float],
-              kd_fast: list[float], upsilon: list[float], gamma: float | list[float],
-              y1: float | list[float], y2: float | list[float], p_hat0: list[float],
-              k_a: list[float], k_tp: list[float], motor_inertia_feedforward: bool = False,
-              observer_scale: float = 1.0) -> FlexibilityCompensation:
-    """TA-OFT+FC: u' = K_a (u_s + u_f) - K_tp Z around TA-OFT."""
-    inner = TraditionalAdaptiveOFT(nominal, period_s, ks=ks, lam=lam, kd_fast=kd_fast,
-                                   upsilon=upsilon, gamma=gamma, y1=y1, y2=y2, p_hat0=p_hat0,
-                                   motor_inertia_feedforward=motor_inertia_feedforward,
-                                   observer_scale=observer_scale)
-    return FlexibilityCompensation(inner, nominal, k_a=k_a, k_tp=k_tp)
+ta_oft_fc = register_controller(
+    "ta_oft_fc", "TA-OFT with the flexibility compensation of Yu & Chen (2015) "
+    "(Liu & Huang 2018, (90)-(92), (95), (96))")(gain_factory(
+        lambda nominal, period_s, g, fc: FlexibilityCompensation(
+            TraditionalAdaptiveOFT(nominal, period_s, **as_kwargs(g)), nominal, **as_kwargs(fc)),
+        TAOFTGains, FlexibilityCompensationGains,
+        doc="TA-OFT+FC: u' = K_a (u_s + u_f) - K_tp Z around TA-OFT."))
