@@ -38,8 +38,9 @@ def test_linearize_prints_the_poles_of_the_sampled_loop_and_draws_the_plots(tmp_
 
 
 def test_linearize_table_and_a_bad_scenario():
-    proc = flexarm("linearize", "demo/ge_pd_regulation", "--at", "2")
+    # the singular-perturbation law (computed torque + fast damping) at the end of its motion
+    proc = flexarm("linearize", "demo/ge_singular_perturbation", "--at", "3")
     assert proc.returncode == 0, proc.stderr
-    assert "stable" in proc.stdout and "margins" in proc.stdout
+    assert ": 8 states" in proc.stdout and "; stable," in proc.stdout and "margins" in proc.stdout
     bad = flexarm("linearize", "demo/no_such_scenario")
     assert bad.returncode == 2 and "no_such_scenario" in bad.stderr

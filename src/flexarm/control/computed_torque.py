@@ -8,7 +8,7 @@ import numba
 import numpy as np
 
 from flexarm.control.base import Controller
-from flexarm.errors import per_joint_vector
+from flexarm.errors import check_shape, per_joint_vector
 from flexarm.paths.references import Sinusoid, sinusoid_at
 from flexarm.registry import register_controller
 
@@ -74,6 +74,17 @@ class ComputedTorque(Controller):
                                  [self.integral_limit, self.period_s], ref.packed(), terms[3]])
         return (_computed_torque_kernel(terms[0], terms[1], n, self.fast_gain is not None),
                 self.integral, params, [("integral", n)])
+
+    def internal_state(self) -> np.ndarray:
+        """The error integral (rad s), empty without integral action."""
+        return self.integral.copy() if np.any(self.ki) else np.zeros(0)
+
+    def set_internal_state(self, z) -> None:
+        """Load a vector of :meth:`internal_state`; the next step continues from it."""
+        n = self.rigid.n if np.any(self.ki) else 0
+        z = check_shape("internal state", np.asarray(z, float), (n,))
+        if n:
+            self.integral = z.copy()
 
     def log(self):
         return {"integral": self.integral.copy()}
