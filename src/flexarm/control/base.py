@@ -21,7 +21,9 @@ class Controller(ABC):
     and the simulator records them.
 
     Each controller carries its own nominal model, which may differ from the
-    simulated plant.
+    simulated plant. Controllers that expose their internal state as a vector,
+    ``internal_state()`` / ``set_internal_state(z)``, can be linearized in closed
+    loop (:func:`flexarm.analysis.closed_loop.sampled_closed_loop`).
     """
 
     #: Names of the signals this controller reads from ``y`` (checked against the sensors).
