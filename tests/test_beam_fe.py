@@ -44,7 +44,7 @@ def test_hermite_basis_interpolates_nodes_and_is_c1():
 
 
 def free_frequencies(arm, n=4):
-    A, _ = arm.linearize(np.zeros(2 * arm.nq), np.zeros(arm.n))
+    A, _ = arm.state_jacobians(np.zeros(2 * arm.nq), np.zeros(arm.n))
     w = np.sort(np.abs(np.linalg.eigvals(A).imag))
     return np.unique(np.round(w[w > 1e-3], 6))[:n]
 
@@ -109,7 +109,7 @@ def test_fe_robots_registered_and_forearm_matches_pinned_modes_undamped():
     assert {"thesis_two_link_fe", "flexarm_beam_fe"} <= set(ROBOTS.names())
 
     def freqs(plant):
-        w = np.sort(np.abs(np.linalg.eigvals(plant.linearize()[0]).imag))
+        w = np.sort(np.abs(np.linalg.eigvals(plant.rest_jacobians()[0]).imag))
         return w[w > 1e-3][::2][:2]
 
     fe = freqs(flexarm_beam_fe(n_elements=10, zeta=(0.0,)))

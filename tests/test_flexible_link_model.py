@@ -149,7 +149,7 @@ def single_link(n_modes, hub=1e8, tip_mass=0.0, L=1.0, mass=5.0, EI=1000.0):
 
 def free_frequencies(arm):
     """Natural frequencies of the free (unforced, horizontal) arm, rad/s, rigid mode dropped."""
-    A, _ = arm.linearize(np.zeros(2 * arm.nq), np.zeros(arm.n))
+    A, _ = arm.state_jacobians(np.zeros(2 * arm.nq), np.zeros(arm.n))
     w = np.sort(np.abs(np.linalg.eigvals(A).imag))
     return np.unique(np.round(w[w > 1e-3], 9))
 
@@ -223,7 +223,7 @@ def test_linearization_predicts_small_motion():
     theta = np.deg2rad([100.0, 50.0])
     delta, u = arm.equilibrium(theta)
     x_eq = arm.initial_state(theta=theta, delta=delta)
-    A, B = arm.linearize(x_eq, u)
+    A, B = arm.state_jacobians(x_eq, u)
     np.testing.assert_allclose(arm.dynamics(0, x_eq, u), 0.0, atol=1e-8)
     dx0 = np.zeros(2 * arm.nq)
     dx0[2] = 1e-5

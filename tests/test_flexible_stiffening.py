@@ -43,7 +43,7 @@ def first_frequency(arm, spin):
     """Lowest flexible frequency of the model linearized about the steady spin (rad/s)."""
     x = np.zeros(2 * arm.nq)
     x[arm.nq] = spin
-    A, _ = arm.linearize(x, np.zeros(1))
+    A, _ = arm.state_jacobians(x, np.zeros(1))
     w = np.sort(np.abs(np.linalg.eigvals(A).imag))
     return w[w > 1e-3][0]
 

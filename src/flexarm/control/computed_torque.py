@@ -8,7 +8,7 @@ import numba
 import numpy as np
 
 from flexarm.control.base import Controller
-from flexarm.control.gains import gain_vector
+from flexarm.errors import check_shape, per_joint_vector
 from flexarm.paths.references import Sinusoid, sinusoid_at
 from flexarm.registry import register_controller
 
@@ -40,9 +40,9 @@ class ComputedTorque(Controller):
         super().__init__(period_s)
         self.rigid, self.motor_inertia = rigid_part(nominal)
         n = self.rigid.n
-        self.kp = gain_vector("controller.gains.kp", kp, n)
-        self.kd = gain_vector("controller.gains.kd", kd, n)
-        self.ki = gain_vector("controller.gains.ki", ki, n, allow_zero=True)
+        self.kp = per_joint_vector("controller.gains.kp", kp, n, positive=True)
+        self.kd = per_joint_vector("controller.gains.kd", kd, n, positive=True)
+        self.ki = per_joint_vector("controller.gains.ki", ki, n, nonnegative=True)
         self.integral_limit = float(integral_limit)
         self.reset()
 
@@ -74,6 +74,17 @@ class ComputedTorque(Controller):
                                  [self.integral_limit, self.period_s], ref.packed(), terms[3]])
         return (_computed_torque_kernel(terms[0], terms[1], n, self.fast_gain is not None),
                 self.integral, params, [("integral", n)])
+
+    def internal_state(self) -> np.ndarray:
+        """The error integral (rad s), empty without integral action."""
+        return self.integral.copy() if np.any(self.ki) else np.zeros(0)
+
+    def set_internal_state(self, z) -> None:
+        """Load a vector of :meth:`internal_state`; the next step continues from it."""
+        n = self.rigid.n if np.any(self.ki) else 0
+        z = check_shape("internal state", np.asarray(z, float), (n,))
+        if n:
+            self.integral = z.copy()
 
     def log(self):
         return {"integral": self.integral.copy()}

@@ -33,65 +33,8 @@ import numpy as np
 from scipy.linalg import solve_continuous_lyapunov
 
 from flexarm.control.base import Controller
-from flexarm.errors import ParameterError, TrajectoryError
-
-
-@dataclass(frozen=True)
-class ElasticLinearization:
-    """Blocks of the plant linearized about ``q* = (theta*, p*)`` at rest (thesis 3.24).
-
-    Attributes
-    ----------
-    theta_star, p_star : ndarray
-        Terminal joint angles (rad) and the static modal coordinates (m).
-    M21, M22 : ndarray
-        Mass-matrix blocks at q*, shapes (m, n) and (m, m).
-    P_ptheta, P_pp : ndarray
-        Potential Hessian blocks at q*, shapes (m, n) and (m, m).
-    """
-
-    theta_star: np.ndarray
-    p_star: np.ndarray
-    M21: np.ndarray
-    M22: np.ndarray
-    P_ptheta: np.ndarray
-    P_pp: np.ndarray
-
-    @classmethod
-    def at(cls, arm, theta_star) -> ElasticLinearization:
-        """Linearize ``arm`` (a :class:`~flexarm.models.flexible_link.FlexibleLinkArm`)."""
-        n = arm.n
-        if np.max(np.abs(arm.input_matrix[n:])) > 0:
-            raise ParameterError(
-                "stabilizer: the thesis' design assumes clamped modes (torques act on the joint "
-                "coordinates only); this arm's modes have a root slope")
-        theta_star = np.asarray(theta_star, float)
-        p_star, _ = arm.equilibrium(theta_star)
-        q = np.concatenate([theta_star, p_star])
-        M = arm.mass_matrix(q)
-        H = arm.potential_hessian(q)
-        return cls(theta_star, p_star, M[n:, :n], M[n:, n:], H[n:, :n], H[n:, n:])
-
-    @property
-    def elastic_poles(self) -> np.ndarray:
-        """Roots of ``det(M22 lam^2 + P_pp) = 0`` (purely imaginary pairs), rad/s."""
-        w2 = np.linalg.eigvals(np.linalg.solve(self.M22, self.P_pp))
-        w = np.sort(np.sqrt(np.abs(w2.real)))
-        return np.concatenate([[1j * x, -1j * x] for x in w])
-
-    def elastic_rows(self, joint_accel, joint_accel_input, theta_cols, p_cols):
-        """Rows of ``dp''`` (3.25 / 4.17) over a stabilizer state of size N.
-
-        Given the joint-law closed loop ``dtheta'' = joint_accel @ x + joint_accel_input @ w``
-        (shapes (n, N), (n, n)) and where ``dtheta`` and ``dp`` sit in x (slices), returns
-        ``(F_rows, E_rows)`` of shapes (m, N), (m, n):
-        ``dp'' = -M22^-1 (M21 dtheta'' + P_ptheta dtheta + P_pp dp)``.
-        """
-        Minv = np.linalg.inv(self.M22)
-        rows = -Minv @ self.M21 @ joint_accel
-        rows[:, theta_cols] += -Minv @ self.P_ptheta
-        rows[:, p_cols] += -Minv @ self.P_pp
-        return rows, -Minv @ self.M21 @ joint_accel_input
+from flexarm.errors import ParameterError, ShapeError, TrajectoryError
+from flexarm.models.flexible_link_linearization import ElasticLinearization
 
 
 @dataclass(frozen=True)
@@ -323,71 +266,6 @@ def lyapunov_weights(k0, k1, k2, Q=None) -> np.ndarray:
     return solve_continuous_lyapunov(E.T, -Q)
 
 
-def linearized_closed_loop(controller, plant, theta_star, stabilizer_closed=True, step=1e-7):
-    """Jacobian of the continuous-time closed loop at rest at ``theta*`` and its eigenvalues.
-
-    The law of ``controller`` (a :class:`StabilizedJointController`, on its nominal model)
-    acts continuously on ``plant`` (which may differ, e.g. another payload) with the command
-    at rest at ``theta*``. State ``[x_plant, z_s]``; the equilibrium (the plant's static
-    deflection and the integral state that holds it) is found by Newton's method, then the
-    Jacobian by central differences. This is the thesis' stabilizer analysis without its
-    simplifications, used to verify (3.26)/(4.18) and to measure payload robustness.
-
-    Returns
-    -------
-    J : ndarray (2 nq + n, 2 nq + n)
-    eigenvalues : ndarray
-    X_eq : ndarray
-        The closed-loop equilibrium.
-    """
-    n, nq = plant.n, plant.nq
-    theta_star = np.asarray(theta_star, float)
-    nominal = controller.nominal
-    p_star_nominal = nominal.equilibrium(theta_star)[0]
-    L = controller.stabilizer.L if controller.stabilizer is not None else None
-    if stabilizer_closed and L is None:
-        raise ParameterError("stabilizer_closed: the controller has no stabilizer")
-
-    def f(X):
-        x, z = X[:2 * nq], X[2 * nq:]
-        theta, p, dtheta, dp = x[:n], x[n:nq], x[nq:nq + n], x[nq + n:]
-        e = theta - theta_star
-        a0, _, G_inv = nominal.joint_space_terms(x)
-        u = controller.joint_law(e, dtheta, z, np.zeros(n), a0, G_inv)
-        if stabilizer_closed:
-            xs = controller.stabilizer_state(e, dtheta, e, dtheta, z, p - p_star_nominal, dp)
-            u = u + G_inv @ (-L @ xs)
-        return np.concatenate([plant.dynamics(0.0, x, u), e])
-
-    # equilibrium: theta = theta*, rates zero; unknowns p and z_s make the accelerations vanish
-    v = np.concatenate([plant.equilibrium(theta_star)[0], np.zeros(n)])
-    m = nq - n
-
-    def residual(v):
-        return f(np.concatenate([theta_star, v[:m], np.zeros(nq), v[m:]]))[nq:2 * nq]
-
-    for _ in range(20):
-        r = residual(v)
-        if np.max(np.abs(r)) < 1e-10:
-            break
-        Jv = np.empty((nq, nq))
-        for i in range(nq):
-            e = np.zeros(nq)
-            e[i] = 1e-7
-            Jv[:, i] = (residual(v + e) - residual(v - e)) / 2e-7
-        v = v - np.linalg.solve(Jv, r)
-    else:
-        raise ParameterError("linearized_closed_loop: no closed-loop equilibrium found")
-    X0 = np.concatenate([theta_star, v[:m], np.zeros(nq), v[m:]])
-    N = X0.size
-    J = np.empty((N, N))
-    for i in range(N):
-        e = np.zeros(N)
-        e[i] = step
-        J[:, i] = (f(X0 + e) - f(X0 - e)) / (2 * step)
-    return J, np.linalg.eigvals(J), X0
-
-
 def make_switch(mode, time_s, angle_tol_deg, rate_tol_deg_s) -> SwitchingLogic:
     """Switching logic from a scenario's ``stabilizer`` mode (``at_time``, ``neighbourhood``,
     ``open``)."""
@@ -488,6 +366,42 @@ class StabilizedJointController(Controller):
                 us = G_inv @ (-self.stabilizer.L @ xs)  # (3.18) / u_s of (4.14)
         self._log = {"z_s": self.z, "u_s": us, "stabilizer_closed": float(closed)}  # z rebound each step
         return u + us
+
+    def continuous_law(self, theta_star, stabilizer_closed=True):
+        """The law acting continuously, at rest at the command ``theta*``: a function
+        ``(x, z_s) -> (u, dz_s/dt)`` of the plant state ``[theta, p, dtheta, dp]``, for
+        :func:`flexarm.analysis.closed_loop.continuous_closed_loop`. This is the thesis'
+        stabilizer analysis (3.26)/(4.18) without its simplifications."""
+        n, nq = self.nominal.n, self.nominal.nq
+        theta_star = np.asarray(theta_star, float)
+        p_star = self.nominal.equilibrium(theta_star)[0]
+        if stabilizer_closed and self.stabilizer is None:
+            raise ParameterError("stabilizer_closed: the controller has no stabilizer")
+
+        def law(x, z):
+            theta, p, dtheta, dp = x[:n], x[n:nq], x[nq:nq + n], x[nq + n:]
+            e = theta - theta_star
+            a0, _, G_inv = self.nominal.joint_space_terms(x)
+            u = self.joint_law(e, dtheta, z, np.zeros(n), a0, G_inv)
+            if stabilizer_closed:
+                xs = self.stabilizer_state(e, dtheta, e, dtheta, z, p - p_star, dp)
+                u = u + G_inv @ (-self.stabilizer.L @ xs)
+            return u, e  # z_s' = e (3.3)
+
+        return law
+
+    def internal_state(self) -> np.ndarray:
+        """``[z_s, e_prev]`` (the integral and the previous error of its trapezoidal rule)."""
+        e_prev = np.zeros(self.nominal.n) if self._e_prev is None else self._e_prev
+        return np.concatenate([self.z, e_prev])
+
+    def set_internal_state(self, z) -> None:
+        """Load a vector of :meth:`internal_state`; the next step continues from it."""
+        n = self.nominal.n
+        z = np.asarray(z, float)
+        if z.shape != (2 * n,):
+            raise ShapeError(f"internal state: expected shape ({2 * n},), got {z.shape}")
+        self.z, self._e_prev = z[:n].copy(), z[n:].copy()
 
     def log(self):
         return self._log

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from flexarm.control.base import Controller
-from flexarm.control.gains import gain_vector
+from flexarm.errors import check_shape, per_joint_vector
 from flexarm.registry import register_controller
 
 
@@ -34,9 +34,9 @@ class TaskSpacePID(Controller):
     def __init__(self, kinematics, period_s, kp, ki, kd):
         super().__init__(period_s)
         self.kinematics = kinematics
-        self.kp = gain_vector("controller.gains.kp", kp, 4)
-        self.ki = gain_vector("controller.gains.ki", ki, 4, allow_zero=True)
-        self.kd = gain_vector("controller.gains.kd", kd, 4, allow_zero=True)
+        self.kp = per_joint_vector("controller.gains.kp", kp, 4, positive=True)
+        self.ki = per_joint_vector("controller.gains.ki", ki, 4, nonnegative=True)
+        self.kd = per_joint_vector("controller.gains.kd", kd, 4, nonnegative=True)
         self.reset()
 
     def reset(self, t0=0.0, y0=None, ref=None):
@@ -50,6 +50,14 @@ class TaskSpacePID(Controller):
         self.integral = self.integral + e * self.period_s
         self._e = e
         return tau
+
+    def internal_state(self) -> np.ndarray:
+        """The error integral, rad s."""
+        return self.integral.copy()
+
+    def set_internal_state(self, z) -> None:
+        """Load a vector of :meth:`internal_state`; the next step continues from it."""
+        self.integral = check_shape("internal state", np.asarray(z, float), (4,)).copy()
 
     def log(self):
         return {"e_q": self._e.copy(), "integral": self.integral.copy()}

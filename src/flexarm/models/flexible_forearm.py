@@ -250,8 +250,10 @@ class FlexibleArmPlant(Plant):
         Kq[self.n_joints:, self.n_joints:] = self.stiffness_matrix()
         return float(np.sqrt(np.max(np.abs(np.linalg.eigvals(np.linalg.solve(self.mass_matrix(q), Kq))))))
 
-    def linearize(self, q_bar=None):
-        """``(A, B)`` of ``dx = A x + B tau`` at rest at ``q_bar`` (default: zero configuration)."""
+    def rest_jacobians(self, q_bar=None):
+        """``(A, B)`` of ``dx = A x + B tau`` at rest at ``q_bar`` (default: zero configuration),
+        in closed form (at rest the velocity terms vanish to first order); ``linearize(x, u)``
+        gives the named ``control.StateSpace`` at any state."""
         n, N = self.n_joints, self.n_joints + self.n_modes
         q_bar = np.zeros(N) if q_bar is None else np.asarray(q_bar, float)
         Minv = np.linalg.inv(self.mass_matrix(q_bar))
@@ -318,7 +320,7 @@ class LinearFlexarm(FlexibleArmPlant):
         # spec (1.5) with output_alpha: y_2 = theta_2^r + alpha w_e / l_2
         self._Jy[1] = p.output_alpha * np.asarray(p.phi_e) / p.l2 - np.asarray(p.dphi0)
         self._labels()
-        self._A_lin, self._B_lin = self.linearize()
+        self._A_lin, self._B_lin = self.rest_jacobians()
         self._P_lin = np.concatenate([[self._A_lin.shape[0], 2], self._A_lin.ravel(), self._B_lin.ravel()])
 
     def dynamics(self, t, x, u, w):
@@ -577,3 +579,34 @@ def flexarm_beam_fe(payload_mass: float = 0.0, payload_inertia: float = 0.0, EI:
         payload_mass=payload_mass, payload_inertia=payload_inertia, EI=EI, m2=m2,
         zeta=tuple(zeta), mode_type="fe", output_alpha=output_alpha, n_elements=n_elements,
         geometric_stiffening=geometric_stiffening, sensor_modes=sensor_modes))
+
+
+class LinearizedArm:
+    """Constant-inertia linearisation of a flexible-arm model at rest at ``q_bar`` (no velocity terms).
+
+    The model the iterative learning's bounded inverse ``Gamma`` is built on.
+    """
+
+    def __init__(self, model, q_bar):
+        self.n_joints, self.n_modes = model.n_joints, model.n_modes
+        self._B = model.mass_matrix(np.asarray(q_bar, float))
+        self._K, self._D = model.stiffness_matrix(), model.damping_matrix()
+        self._Jy = model.tip_output_matrix()
+
+    def mass_matrix(self, q):
+        return self._B
+
+    def nonlinear_terms(self, q, dq):
+        return np.zeros(self.n_joints + self.n_modes)
+
+    def dynamics_terms_batch(self, Q, dQ):
+        return np.broadcast_to(self._B, (len(Q),) + self._B.shape), np.zeros(Q.shape)
+
+    def stiffness_matrix(self):
+        return self._K
+
+    def damping_matrix(self):
+        return self._D
+
+    def tip_output_matrix(self):
+        return self._Jy

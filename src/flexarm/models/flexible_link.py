@@ -55,7 +55,7 @@ Public API (kept stable; used by other studies): :class:`FlexibleLink`,
 ``nonlinear_terms(q, dq)`` (``h``), ``velocity_terms``, ``gravity``,
 ``stiffness_matrix``, ``damping_matrix``, ``input_matrix``, ``dynamics``,
 ``outputs``, ``energy``, ``tip_positions``, ``tip_deflections``,
-``equilibrium(theta)``, ``potential_hessian``, ``linearize(x_eq, u_eq)``,
+``equilibrium(theta)``, ``potential_hessian``, ``state_jacobians(x, u)`` (``linearize(x, u)``: the named StateSpace),
 ``clamped_joint_frequencies``, ``initial_state``, ``with_payload``, ``compiled_rhs``.
 
 References
@@ -911,15 +911,15 @@ class FlexibleLinkArm(Plant):
             H[:, i] = (self.potential_gradient(q + e) - self.potential_gradient(q - e)) / (2 * step)
         return H
 
-    def linearize(self, x_eq, u_eq, step: float = 1e-6):
-        """Jacobians ``(A, B)`` of ``dx/dt = f(x, u)`` at ``(x_eq, u_eq)``.
+    def state_jacobians(self, x_eq, u_eq, w=None, step: float = 1e-6):
+        """Jacobians ``(A, B)`` of ``dx/dt = f(x, u)`` at ``(x_eq, u_eq)`` (disturbance ``w``, default zero).
 
         ``A`` (2 nq, 2 nq) by central differences (relative step ``step``); ``B`` (2 nq, n)
         is exact, ``[0; M^-1 B]``. Valid at any state, not only at equilibria.
         """
         x_eq = self._vec("x_eq", x_eq, 2 * self.nq)
         u_eq = self._vec("u_eq", u_eq, self.n)
-        w0 = np.zeros(self.n)
+        w0 = np.zeros(self.n) if w is None else self._vec("w", w, self.n)
         N = 2 * self.nq
         A = np.empty((N, N))
         for i in range(N):

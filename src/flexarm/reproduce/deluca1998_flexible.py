@@ -26,8 +26,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from flexarm.analysis.iterative_learning import IterativeLearningTipController  # noqa: E402
 from flexarm.control.causal_tip_inversion import CausalTipInversion  # noqa: E402
-from flexarm.control.iterative_learning import IterativeLearningTipController  # noqa: E402
 from flexarm.control.stable_inversion import BoundedInverse, zero_dynamics  # noqa: E402
 from flexarm.models.flexible_forearm import FlexibleForearm, LinearFlexarm  # noqa: E402
 from flexarm.paths.references import PolynomialRestToRest  # noqa: E402
@@ -600,7 +600,7 @@ def _residual_frequency(ctx, report):
     x = (e - e.mean()) * np.hanning(e.size)
     f = np.fft.rfftfreq(8 * x.size, res.t[1] - res.t[0])
     f_peak = float(f[np.argmax(np.abs(np.fft.rfft(x, 8 * x.size)))])
-    A, B = b.plant.linearize(np.r_[b.reference(MOTION_START_S + MOTION_S), 0.0, 0.0])
+    A, B = b.plant.rest_jacobians(np.r_[b.reference(MOTION_START_S + MOTION_S), 0.0, 0.0])
     K = np.zeros((2, A.shape[0]))  # joint PD acts on theta and dtheta only
     K[:, :2], K[:, 4:6] = np.diag(b.controller.kp), np.diag(b.controller.kd)
     lam = np.linalg.eigvals(A - B @ K)
