@@ -63,7 +63,7 @@ def rhs_us(arm, x):
 
 def models():
     yield "2 modes/link", thesis_two_link_flexible(), SUBSTEP_2MODE_S, DURATION_S
-    yield "4 modes/link", thesis_two_link_flexible(n_modes=4), None, DURATION_S
+    yield "4 modes/link", thesis_two_link_flexible(n_modes=4, sensor_modes=2), None, DURATION_S
     for ne in (10, 20, 40):
         fe = thesis_two_link_fe(n_elements=ne, damping_ratio=0.01)
         yield f"FE {ne} el/link", fe, FE_OMEGA_H / fe.fastest_mode_rad_s(), FE_PROBE_S

@@ -146,3 +146,28 @@ def test_forearm_sensor_reads_pinned_coordinates_relative_to_the_hub():
     x = np.zeros(2 * (2 + fe.n_modes))
     x[2:2 + fe.n_modes] = np.ravel(np.column_stack([w, dw]))
     np.testing.assert_allclose(fe.outputs(x)["delta"], eta, rtol=1e-4)
+
+
+@pytest.mark.parametrize("stiffening", [False, True])
+def test_fe_velocity_terms_and_gravity_derive_from_mass_matrix_and_potential(stiffening):
+    """h0 is the Christoffel form of M(q) and dP/dq the gradient of P(q) (central differences)."""
+    fe = thesis_two_link_fe(n_elements=3, geometric_stiffening=stiffening)
+    rng = np.random.default_rng(7)
+    scale = np.r_[np.ones(2), np.full(fe.nq - 2, 0.03)]
+    q, dq = rng.normal(size=fe.nq) * scale, rng.normal(size=fe.nq) * scale
+    eps = 1e-6
+    E = np.eye(fe.nq)
+    dM = np.stack([(fe.mass_matrix(q + eps * e) - fe.mass_matrix(q - eps * e)) / (2 * eps)
+                   for e in E], axis=2)
+    h0 = np.einsum("ijk,j,k->i", dM, dq, dq) - 0.5 * np.einsum("jki,j,k->i", dM, dq, dq)
+    np.testing.assert_allclose(fe.velocity_terms(q, dq), h0, atol=1e-7 * np.abs(h0).max())
+    dP = np.array([(fe.potential_energy(q + eps * e) - fe.potential_energy(q - eps * e)) / (2 * eps)
+                   for e in E])
+    np.testing.assert_allclose(fe.potential_gradient(q), dP, atol=1e-6 * np.abs(dP).max())
+
+
+def test_many_mode_plant_read_on_fewer_orthogonal_modes_is_a_selection():
+    arm = thesis_two_link_flexible(n_modes=4, sensor_modes=2)
+    x = np.zeros(2 * arm.nq)
+    x[2:arm.nq] = np.arange(1, 9) * 1e-3
+    np.testing.assert_allclose(arm.outputs(x)["delta"], [1e-3, 2e-3, 5e-3, 6e-3], atol=1e-12)

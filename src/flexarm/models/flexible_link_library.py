@@ -38,7 +38,8 @@ def thesis_two_link_flexible(payload_mass_kg: float = 4.0, payload_inertia_kgm2:
                              mode_family: str = "clamped_free",
                              mode_theta_deg: tuple[float, float] = (0.0, 0.0),
                              tip_body_first_moment: bool = True,
-                             geometric_stiffening: bool = False) -> FlexibleLinkArm:
+                             geometric_stiffening: bool = False,
+                             sensor_modes: int = 0) -> FlexibleLinkArm:
     """Thesis Appendix A: m1 = m2 = 5 kg (OCR "bkg", spec R16), EI = 1000 N m^2, L = 1 m,
     joint mass 1 kg at joint 2, hub inertias J0 = 1 and J01 = 0.8 kg m^2, nominal payload
     4 kg / 1 kg m^2; gravity along OX (down, spec O6: 9.81 m/s^2); undamped by default
@@ -48,12 +49,17 @@ def thesis_two_link_flexible(payload_mass_kg: float = 4.0, payload_inertia_kgm2:
     modes by default; ``tip_body`` takes each link's tip body (distal arm locked, rigid) at
     the joint angles ``mode_theta_deg`` (only joint 2 matters), with or without its first
     moment. ``geometric_stiffening`` is off by default: the thesis' model (2.1)-(2.3) has no
-    foreshortening."""
+    foreshortening. ``sensor_modes > 0``: the ``delta`` outputs are the deflection's
+    coordinates on that many clamped-free modes per link (a many-mode plant read by a
+    controller designed on fewer modes, as ``thesis_two_link_fe``)."""
     params = _thesis_parameters(payload_mass_kg, payload_inertia_kgm2, n_modes, gravity_m_s2,
                                 damping_ratio, tip_slope_coupling, geometric_stiffening)
     if mode_family != "clamped_free":
         params = with_mode_family(params, mode_family, np.deg2rad(mode_theta_deg),
                                   tip_body_first_moment)
+    if sensor_modes:
+        return ModalSensorArm(params, tuple(ClampedFreeModes(lk.length_m, sensor_modes)
+                                            for lk in params.links))
     return FlexibleLinkArm(params)
 
 
