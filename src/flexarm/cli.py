@@ -8,12 +8,15 @@ from __future__ import annotations
 
 import contextlib
 import json
+import re
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 from rich.table import Table
 
@@ -32,9 +35,35 @@ def _emit_json(obj) -> None:
     sys.stdout.write(json.dumps(jsonable(obj), indent=2) + "\n")
 
 
+_FIELD_PATH = re.compile(r"^[A-Za-z_]\w*(\.\w+)*$")
+_CONTROL = re.compile(r"[\x00-\x08\x0b-\x1f\x7f]")
+
+
+def shown(text) -> str:
+    """Text for the console: markup escaped, control characters and undecodable bytes made visible."""
+    text = str(text).encode("utf-8", "backslashreplace").decode("utf-8")
+    return escape(_CONTROL.sub(lambda m: f"\\x{ord(m.group()):02x}", text))
+
+
 def _fail(message: str, code: int = 2):
-    console.print(f"[bold red]error:[/] {message}")
+    console.print(f"[bold red]error:[/] {shown(message)}")
     raise typer.Exit(code)
+
+
+def check_out_dir(path: Path, option: str = "--out") -> Path:
+    """Create the output folder now and check it takes a file, so no computed result is lost later."""
+    try:
+        str(path).encode("utf-8")  # Parquet and JSON writers take UTF-8 paths only
+        if path.exists() and not path.is_dir():
+            _fail(f"{option} {path}: exists and is not a folder")
+        path.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=path):
+            pass
+    except UnicodeEncodeError:
+        _fail(f"{option} {path}: not a UTF-8 path (undecodable bytes in the name)")
+    except (OSError, ValueError) as exc:
+        _fail(f"{option} {path}: cannot write there ({getattr(exc, 'strerror', None) or exc})")
+    return path
 
 
 def _parse_set(items: list[str]) -> dict:
@@ -44,9 +73,11 @@ def _parse_set(items: list[str]) -> dict:
         if "=" not in item:
             _fail(f"--set '{item}': expected FIELD=VALUE, e.g. plant.params.stiffness=50")
         key, _, raw = item.partition("=")
+        if not _FIELD_PATH.match(key.strip()):
+            _fail(f"--set {item[:80]!r}: FIELD must be a dotted scenario path such as plant.params.stiffness")
         try:
             overrides[key.strip()] = json.loads(raw)
-        except json.JSONDecodeError:
+        except (json.JSONDecodeError, RecursionError):
             overrides[key.strip()] = raw
     return overrides
 
@@ -124,7 +155,7 @@ def list_cmd(
         if rows and "description" in rows[0]:
             table.add_column("description")
         for row in rows:
-            table.add_row(*[str(v) for v in row.values()])
+            table.add_row(*[shown(v) for v in row.values()])
         out.print(table)
 
 
@@ -144,25 +175,31 @@ def _fmt(v):
         return ", ".join(_fmt(x) for x in v)
     if isinstance(v, float):
         return f"{v:.4g}" if v == v else "-"  # NaN: never reached / not measured
-    return str(v)
+    return shown(v)
 
 
 @app.command("run")
 def run_cmd(
     scenario: str = typer.Argument(..., help="Shipped scenario name (group/name[:variant]) or a TOML file."),
-    out_dir: Path | None = typer.Option(None, "--out", help="Write timeseries.parquet, metrics.json, meta.json here."),
-    plot: bool = typer.Option(False, "--plot", help="Also write result.png (needs --out, else ./result.png)."),
+    out_dir: Path | None = typer.Option(None, "--out", help="Write timeseries.parquet, metrics.json, "
+                                        "meta.json here."),
+    plot: bool = typer.Option(False, "--plot", help="Also write result.png (in --out, else ./result.png)."),
     sets: list[str] = typer.Option([], "--set", help="Override a field: --set plant.params.stiffness=50"),
     as_json: bool = typer.Option(False, "--json", help="Print JSON on stdout."),
 ):
     """Run one scenario and print its metrics (and the paper's values where it has them)."""
-    from flexarm.scenario import load_scenario, published_comparison, run_scenario
+    from flexarm.scenario import duration_note, load_scenario, published_comparison, run_scenario
 
     try:
         sc = load_scenario(scenario, _parse_set(sets))
     except FlexarmError as exc:
         _fail(str(exc))
-    bar = LazyProgress(f"running {sc.name}", enabled=not as_json)
+    if out_dir is not None:
+        check_out_dir(out_dir)
+    elif plot:
+        check_out_dir(Path("."), "--plot (writes ./result.png)")
+    notes = [n for n in [duration_note(sc)] if n]
+    bar = LazyProgress(f"running {shown(sc.name)}", enabled=not as_json)
     try:
         result = run_scenario(sc, progress=bar)
         failure = None
@@ -172,25 +209,22 @@ def run_cmd(
         _fail(str(exc))
     finally:
         bar.close()
-    written = {}
-    if out_dir is not None and result is not None:
-        written = {k: str(v) for k, v in result.save(out_dir).items()}
-    if plot and result is not None and len(result.t) > 1:
-        png = (out_dir or Path(".")) / "result.png"
-        result.plot(png)
-        written["plot"] = str(png)
+    written, save_error = _save_run(result, out_dir, plot)
     published = published_comparison(sc, result) if failure is None else []
     if as_json:
         _emit_json({"scenario": sc.name, "success": failure is None, "error": failure,
                     "metrics": metrics_rows(result.metrics) if failure is None else [],
-                    "published": published, "files": written})
+                    "published": published, "files": written, "notes": notes,
+                    "save_error": save_error or None})
     else:
+        for note in notes:
+            console.print(f"[yellow]note:[/] {shown(note)}")
         if failure is None:
-            table = Table(title=f"{sc.name}", header_style="bold")
+            table = Table(title=shown(sc.name), header_style="bold")
             for col in ("metric", "unit", "value"):
                 table.add_column(col)
             for row in metrics_rows(result.metrics):
-                table.add_row(row["metric"], row["unit"], _fmt(row["value"]))
+                table.add_row(shown(row["metric"]), row["unit"], _fmt(row["value"]))
             out.print(table)
             if published:
                 pt = Table(title="paper vs ours", header_style="bold")
@@ -198,25 +232,56 @@ def run_cmd(
                     pt.add_column(col)
                 for row in published:
                     name = row["metric"] + (f"[{row['index']}]" if row["index"] is not None else "")
-                    pt.add_row(name, row["unit"], _fmt(row["paper"]), _fmt(row["ours"]), _fmt(row["ratio"]))
+                    pt.add_row(shown(name), shown(row["unit"]), _fmt(row["paper"]), _fmt(row["ours"]),
+                               _fmt(row["ratio"]))
                 out.print(pt)
         for kind, path in written.items():
-            console.print(f"wrote {kind}: {path}")
+            console.print(f"wrote {kind}: {shown(path)}")
+    if save_error:
+        console.print(f"[bold red]error:[/] {shown(save_error)}")
     if failure is not None:
         if not as_json:
-            console.print(f"[bold red]run failed:[/] {failure}")
+            console.print(f"[bold red]run failed:[/] {shown(failure)}")
         raise typer.Exit(1)
+    if save_error:
+        raise typer.Exit(2)
+
+
+def _save_run(result, out_dir: Path | None, plot: bool) -> tuple[dict, str]:
+    """Write the run's files; when ``out_dir`` fails, into a new temporary folder instead.
+
+    Returns the files written and a message saying what failed and where the run is ('' if
+    nothing failed): a computed run is never lost.
+    """
+    if result is None or (out_dir is None and not plot):
+        return {}, ""
+    target = out_dir or Path(".")
+    try:
+        written = {k: str(v) for k, v in result.save(target).items()} if out_dir is not None else {}
+    except (OSError, ValueError) as exc:
+        rescue = Path(tempfile.mkdtemp(prefix="flexarm-run-"))
+        written = {k: str(v) for k, v in result.save(rescue).items()}
+        reason = getattr(exc, "strerror", None) or exc
+        return written, f"--out {out_dir}: writing failed ({reason}); the run is saved in {rescue}"
+    if plot and len(result.t) > 1:
+        png = target / "result.png"
+        try:
+            result.plot(png)
+        except (OSError, ValueError) as exc:
+            return written, f"--plot: {png} not written ({exc}); the run's data is saved"
+        written["plot"] = str(png)
+    return written, ""
 
 
 # -- reproduce ----------------------------------------------------------------------------
 
 def _records_table(report) -> Table:
-    table = Table(title=f"{report.study}: {report.title}", header_style="bold")
+    table = Table(title=shown(f"{report.study}: {report.title}"), header_style="bold")
     for col in ("experiment", "controller", "metric", "unit", "paper", "ours", "ratio"):
         table.add_column(col, overflow="fold")
     for r in report.records:
-        table.add_row(r.experiment, r.controller, r.metric, r.unit, _fmt(r.paper), _fmt(r.ours),
-                      _fmt(r.ratio))
+        table.add_row(shown(r.experiment), shown(r.controller), shown(r.metric), shown(r.unit),
+                      _fmt(r.paper), _fmt(r.ours), _fmt(r.ratio))
     return table
 
 
@@ -232,7 +297,11 @@ def reproduce_cmd(
 
     ids = STUDIES.names() if study == "all" else [study]
     if study != "all":
-        STUDIES.get(study)  # clear error for an unknown id
+        try:
+            STUDIES.get(study)
+        except FlexarmError as exc:
+            _fail(f"reproduce: {exc}")
+    check_out_dir(out_dir)
     reports, failures = [], {}
     for sid in ids:
         entry = STUDIES.get(sid)
@@ -240,24 +309,24 @@ def reproduce_cmd(
                            progress=None if as_json else progress_task)
         ctx.out_dir.mkdir(parents=True, exist_ok=True)
         if not as_json:
-            console.print(f"[bold]reproducing {sid}[/] -> {ctx.out_dir}")
+            console.print(f"[bold]reproducing {sid}[/] -> {shown(ctx.out_dir)}")
         try:
             report = entry.factory(ctx)
         except Exception as exc:  # one study failing must not lose the others' results
             failures[sid] = f"{type(exc).__name__}: {exc}"
-            console.print(f"[bold red]{sid} failed:[/] {failures[sid]}")
+            console.print(f"[bold red]{sid} failed:[/] {shown(failures[sid])}")
             continue
         reports.append(report)
         (ctx.out_dir / "report.json").write_text(json.dumps(jsonable(report.as_dict()), indent=2))
         if not as_json:
             out.print(_records_table(report))
             for note in report.notes:
-                out.print(f"  note: {note}")
+                out.print(f"  note: {shown(note)}")
             for c in report.claims:
                 mark = "[green]holds[/]" if c["holds"] else "[red]does not hold[/]"
-                out.print(f"  {mark}: {c['claim']}" + (f" ({c['why']})" if c["why"] else ""))
+                out.print(f"  {mark}: {shown(c['claim'])}" + (f" ({shown(c['why'])})" if c["why"] else ""))
             for f in report.figures:
-                console.print(f"  figure: {f}")
+                console.print(f"  figure: {shown(f)}")
     if as_json:
         records = [r.as_dict() for rep in reports for r in rep.records]
         _emit_json({"records": records, "claims": {rep.study: rep.claims for rep in reports},

@@ -12,23 +12,28 @@ from pathlib import Path
 import typer
 from rich.table import Table
 
+from flexarm.atomic import write_text_atomic
+from flexarm.sweep import CONNECT_TIMEOUT_S, WORKER_TIMEOUT_S
+from flexarm.sweep import JOURNAL_FILE as JOURNAL_NAME
+from flexarm.sweep import TABLE_FILE as TABLE_NAME
+
 DEFAULT_OUT = Path("results")
 
 
 def _summary_table(title: str, summary: dict) -> Table:
-    from flexarm.cli import _fmt
+    from flexarm.cli import _fmt, shown
 
     title = (f"{title}: {summary['n_success']}/{summary['n_runs']} runs finish "
              f"({100 * summary['success_rate']:.1f} %)")
     if summary.get("requirements"):
         title += (f", {summary['n_meeting']} meet {' and '.join(summary['requirements'])} "
                   f"({100 * summary['meeting_rate']:.1f} %)")
-    table = Table(title=title, header_style="bold")
+    table = Table(title=shown(title), header_style="bold")
     for col in ("metric", "n", "min", "q05", "median", "q95", "max"):
         table.add_column(col, justify="left" if col == "metric" else "right")
     for row in summary["metrics"]:
         quantiles = [_fmt(row[k]) for k in ("min", "q05", "median", "q95", "max")]
-        table.add_row(row["metric"], str(row["n"]), *quantiles)
+        table.add_row(shown(row["metric"]), str(row["n"]), *quantiles)
     return table
 
 
@@ -38,10 +43,14 @@ def sweep_cmd(
                                    "linspace(a, b, n), geomspace(a, b, n), range(a, b, step), "
                                    "uniform(a, b), normal(mu, sigma), loguniform(a, b)."),
     samples: int | None = typer.Option(None, "--samples", help="Monte Carlo runs per grid point."),
-    seed: int = typer.Option(0, "--seed", help="Seed of the sweep (row i uses (seed, i))."),
-    scheduler: str | None = typer.Option(None, "--scheduler", help="Existing Dask scheduler, "
+    seed: int = typer.Option(0, "--seed", min=0, help="Seed of the sweep (row i uses (seed, i))."),
+    scheduler: str | None = typer.Option(None, "--scheduler", help="Existing, trusted Dask scheduler, "
                                             "tcp://host:port (default: a LocalCluster)."),
-    workers: int = typer.Option(2, "--workers", min=1, help="Processes of the LocalCluster."),
+    workers: int = typer.Option(2, "--workers", min=1, max=256, help="Processes of the LocalCluster."),
+    connect_timeout: float = typer.Option(CONNECT_TIMEOUT_S, "--connect-timeout", min=0.1, max=3600,
+                                          help="Seconds to reach --scheduler and get its handshake."),
+    worker_timeout: float = typer.Option(WORKER_TIMEOUT_S, "--worker-timeout", min=0.1, max=86400,
+                                         help="Seconds the sweep waits with no worker before it stops."),
     out_dir: Path | None = typer.Option(None, "--out", help="Output folder (default "
                                            "results/sweeps/<scenario>-<hash>); rerun to resume."),
     sets: list[str] = typer.Option([], "--set", help="Fixed override, e.g. --set simulation.duration_s=2"),
@@ -54,44 +63,60 @@ def sweep_cmd(
     as_json: bool = typer.Option(False, "--json", help="Print JSON on stdout."),
 ):
     """Grid and Monte Carlo sweeps of a scenario on Dask, streamed to one Parquet table."""
-    from flexarm.cli import _emit_json, _fail, _parse_set, console, out, progress_task
-    from flexarm.errors import FlexarmError
+    from flexarm.cli import _emit_json, _fail, _parse_set, console, out, progress_task, shown
+    from flexarm.errors import ClusterError, FlexarmError
     from flexarm.report.maps import pick_axes, robustness_maps
     from flexarm.sim.result import jsonable
     from flexarm.sweep import (
+        check_address,
+        check_columns,
+        check_numeric,
         execute,
         load_results,
         make_plan,
         parse_requirements,
         prepare_out,
         summarize,
+        sweep_lock,
         validate_plan,
     )
 
     try:
-        parse_requirements(require)
+        requirements = parse_requirements(require)
         plan = make_plan(scenario, vary, samples, seed, _parse_set(sets))
+        check_columns(plan, metrics, "--metric")
+        check_columns(plan, [r[0] for r in requirements], "--require")
+        if scheduler is not None:
+            check_address(scheduler)
         validate_plan(plan)
         if plot:
             x, y = pick_axes(plan.columns, axes)
+            check_numeric(plan, [x, y], "--plot")
     except FlexarmError as exc:
         _fail(str(exc))
     safe = plan.scenario.replace("/", "_").replace(":", "_")
     folder = out_dir or DEFAULT_OUT / "sweeps" / f"{safe}-{plan.fingerprint[:8]}"
     try:
-        n_done = len(prepare_out(plan, folder))
+        with sweep_lock(folder):
+            journal = prepare_out(plan, folder)
+            if not as_json:
+                console.print(f"[bold]sweep {shown(plan.scenario)}[/]: {len(plan.rows)} runs "
+                              f"({len(journal.rows)} already done) -> {shown(folder)}")
+                for problem in journal.problems:
+                    console.print(f"  [yellow]{JOURNAL_NAME}:[/] {shown(problem)}; ignored "
+                                  "(kept in runs.rejected.jsonl)")
+            with progress_task(f"sweep {shown(plan.scenario)}", len(plan.rows)) as bar:
+                bar.advance(len(journal.rows))
+                outcome = execute(plan, folder, scheduler=scheduler, n_workers=workers,
+                                  connect_timeout_s=connect_timeout, worker_timeout_s=worker_timeout,
+                                  on_row=lambda row, done, total: bar.advance())
+    except ClusterError as exc:
+        kept = folder / TABLE_NAME
+        _fail(f"{exc}; the finished runs are in {kept}" if kept.is_file() else str(exc), code=1)
     except FlexarmError as exc:
         _fail(str(exc))
-    if not as_json:
-        console.print(f"[bold]sweep {plan.scenario}[/]: {len(plan.rows)} runs "
-                      f"({n_done} already done) -> {folder}")
-    with progress_task(f"sweep {plan.scenario}", len(plan.rows)) as bar:
-        bar.advance(n_done)
-        try:
-            outcome = execute(plan, folder, scheduler=scheduler, n_workers=workers,
-                              on_row=lambda row, done, total: bar.advance())
-        except FlexarmError as exc:
-            _fail(str(exc))
+    except OSError as exc:
+        _fail(f"--out {folder}: cannot use it ({exc.strerror or exc})")
     df = load_results(folder)
     try:
         summary = summarize(df, metrics or None, require)
@@ -103,21 +128,27 @@ def sweep_cmd(
     except FlexarmError as exc:
         _fail(str(exc))
     summary.update(scenario=plan.scenario, vary=[v.text for v in plan.variations], seed=seed,
+                   n_planned=len(plan.rows), n_missing=len(plan.rows) - len(df),
                    figures=[p.name for p in figures])
-    (folder / "summary.json").write_text(json.dumps(jsonable(summary), indent=2))
+    write_text_atomic(folder / "summary.json", json.dumps(jsonable(summary), indent=2))
+    lost = (f"{len(outcome.lost)} runs lost to the cluster ({next(iter(outcome.lost.values()))}), not "
+            "recorded as failures: start the same sweep again to run them") if outcome.lost else ""
     content = {"out": str(folder), "table": str(outcome.table), "n_runs_now": outcome.n_runs,
                "n_skipped": outcome.n_skipped, "n_failed": outcome.n_failed,
+               "n_lost": len(outcome.lost), "journal_problems": outcome.problems,
                "wall_s": outcome.wall_s, "summary": summary, "figures": [str(p) for p in figures]}
     if as_json:
         _emit_json(content)
-        return
-    out.print(_summary_table(plan.scenario, summary))
-    for kind, count in summary["failures_by_error"].items():
-        console.print(f"  [red]{count} failed[/] with {kind}")
-    console.print(f"ran {outcome.n_runs} (skipped {outcome.n_skipped} done) in {outcome.wall_s:.1f} s; "
-                  f"table: {outcome.table}")
-    for f in figures:
-        console.print(f"  figure: {f}")
+    else:
+        out.print(_summary_table(plan.scenario, summary))
+        for kind, count in summary["failures_by_error"].items():
+            console.print(f"  [red]{count} failed[/] with {shown(kind)}")
+        console.print(f"ran {outcome.n_runs} (skipped {outcome.n_skipped} done) in {outcome.wall_s:.1f} s; "
+                      f"table: {shown(outcome.table)}")
+        for f in figures:
+            console.print(f"  figure: {shown(f)}")
+    if lost:
+        _fail(lost, code=1)
 
 
 def bench_cmd(

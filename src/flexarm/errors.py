@@ -33,6 +33,10 @@ class SensorError(FlexarmError, ValueError):
     """A controller asks for a signal the configured sensors do not provide."""
 
 
+class ClusterError(FlexarmError, RuntimeError):
+    """The Dask cluster cannot run a sweep: unreachable, not a Dask scheduler, no workers."""
+
+
 class DivergenceError(FlexarmError, RuntimeError):
     """The closed loop diverged (NaN or blow-up).
 

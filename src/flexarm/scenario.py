@@ -36,9 +36,13 @@ from flexarm.errors import FlexarmError, ParameterError, ScenarioError
 from flexarm.registry import CONTROLLERS, REFERENCES, ROBOTS
 from flexarm.sim import Disturbance, Profile, SensorSuite, TorqueLimits, simulate
 
+#: Largest scenario file read, bytes (a scenario is a few KB).
+MAX_SCENARIO_BYTES = 1_000_000
+
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    # NaN and inf are refused in every float field (t_end alone may be inf: "never ends").
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class StudySpec(_Strict):
@@ -79,8 +83,15 @@ class DisturbanceSpec(_Strict):
     kind: Literal["step", "pulse", "sine"]
     amplitude: list[float]
     t_start: float = 0.0
-    t_end: float = math.inf
+    t_end: float = Field(default=math.inf, allow_inf_nan=True)
     frequency_hz: float = Field(default=0.0, ge=0)
+
+    @pydantic.field_validator("t_end")
+    @classmethod
+    def _t_end_not_nan(cls, value: float) -> float:
+        if math.isnan(value):
+            raise ValueError("must be a number or inf")
+        return value
 
 
 class SensorSpec(_Strict):
@@ -104,7 +115,7 @@ class SimulationSpec(_Strict):
     delay_steps: int = Field(default=0, ge=0)
     compiled: bool = True
     compiled_loop: bool = True
-    seed: int = 0
+    seed: int = Field(default=0, ge=0)
 
 
 class MetricsSpec(_Strict):
@@ -157,19 +168,48 @@ def list_scenarios() -> list[str]:
     return names
 
 
+def _is_file(path: Path) -> bool:
+    try:
+        return path.is_file()
+    except (OSError, ValueError):  # a name too long, a NUL byte
+        return False
+
+
 def _resolve(name_or_path: str) -> tuple[Path, str | None]:
     text = str(name_or_path)
     base, _, variant = text.partition(":")
     path = Path(base)
     if not path.suffix:
         candidate = Path(str(_scenario_root())) / f"{base}.toml"
-        if candidate.is_file():
+        if _is_file(candidate):
             path = candidate
-    if not path.is_file():
+    if not _is_file(path):
         raise ScenarioError(
-            f"scenario '{text}': no such file or shipped scenario (see 'flexarm list scenarios')"
+            f"scenario {_show(text)}: no such file or shipped scenario (see 'flexarm list scenarios')"
         )
     return path, variant or None
+
+
+def _show(value, limit: int = 80) -> str:
+    """``repr`` of a value for a message, cut to ``limit`` characters."""
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def _read_toml(path: Path) -> dict:
+    """The TOML file as a dict; ScenarioError for a file too large, not UTF-8 or not TOML."""
+    try:
+        size = path.stat().st_size
+        if size > MAX_SCENARIO_BYTES:
+            raise ScenarioError(f"{path}: {size} bytes, over the limit of {MAX_SCENARIO_BYTES} bytes "
+                                "for a scenario file")
+        return tomllib.loads(path.read_bytes().decode("utf-8"))
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(f"{path}: not UTF-8 text (byte {exc.start}: {exc.reason})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
+    except OSError as exc:
+        raise ScenarioError(f"{path}: cannot read it ({exc.strerror or exc})") from None
 
 
 def deep_merge(base: dict, top: dict) -> dict:
@@ -188,6 +228,9 @@ def apply_overrides(data: dict, overrides: dict[str, Any] | None) -> dict:
     data = copy.deepcopy(data)
     for dotted, value in (overrides or {}).items():
         keys = dotted.split(".")
+        if not all(keys):
+            raise ScenarioError(f"override {_show(dotted)}: empty field name (expected e.g. "
+                                "plant.params.stiffness)")
         node = data
         for i, key in enumerate(keys[:-1]):
             nxt = node.get(key) if isinstance(node, dict) else None
@@ -195,7 +238,7 @@ def apply_overrides(data: dict, overrides: dict[str, Any] | None) -> dict:
                 nxt = node[key] = {}
             elif not isinstance(nxt, dict):
                 where = ".".join(keys[: i + 1])
-                raise ScenarioError(f"override '{dotted}': '{where}' is a value, not a table")
+                raise ScenarioError(f"{dotted}: '{where}' is a value, not a table (override {_show(dotted)})")
             node = nxt
         node[keys[-1]] = value
     return data
@@ -209,7 +252,12 @@ def parse_scenario(data: dict, source: str = "<dict>") -> Scenario:
         problems = []
         for err in exc.errors():
             loc = ".".join(str(p) for p in err["loc"]) or "(top level)"
-            msg = "unknown field" if err["type"] == "extra_forbidden" else err["msg"]
+            if err["type"] == "extra_forbidden":
+                msg = "unknown field"
+            elif err["type"] == "missing":
+                msg = "required field missing"
+            else:
+                msg = f"{err['msg']}, got {_show(err['input'])}"
             problems.append(f"{loc}: {msg}")
         raise ScenarioError(f"{source}: " + "; ".join(problems)) from None
 
@@ -220,20 +268,15 @@ def load_scenario(name_or_path, overrides: dict[str, Any] | None = None) -> Scen
         return name_or_path if not overrides else parse_scenario(
             apply_overrides(name_or_path.model_dump(), overrides), name_or_path.name)
     path, variant = _resolve(name_or_path)
-    try:
-        with path.open("rb") as fh:
-            data = tomllib.load(fh)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
+    data = _read_toml(path)
     variants = data.pop("variants", {})
     if variant is not None:
-        if variant not in variants:
-            raise ScenarioError(
-                f"{path}: no variant '{variant}' (variants: {', '.join(sorted(variants)) or 'none'})"
-            )
+        if not isinstance(variants, dict) or not isinstance(variants.get(variant), dict):
+            known = ", ".join(sorted(variants)) if isinstance(variants, dict) else ""
+            raise ScenarioError(f"{path}: no variant {_show(variant)} (variants: {known or 'none'})")
         data = deep_merge(data, variants[variant])
     data.setdefault("name", str(name_or_path))
-    if variant is not None and ":" not in data["name"]:
+    if variant is not None and isinstance(data["name"], str) and ":" not in data["name"]:
         data["name"] = f"{data['name']}:{variant}"
     return parse_scenario(apply_overrides(data, overrides), str(path))
 
@@ -263,8 +306,16 @@ def _construct(what: str, build):
         raise ScenarioError(f"{what}: {exc}") from exc
 
 
+def _entry(registry, name: str, where: str):
+    """The registered factory ``name``; the error names the scenario field that chose it."""
+    try:
+        return registry.get(name)
+    except ScenarioError as exc:
+        raise ScenarioError(f"{where}: {exc}") from None
+
+
 def build_plant(spec: PlantSpec | NominalSpec, where: str):
-    entry = ROBOTS.get(spec.robot)
+    entry = _entry(ROBOTS, spec.robot, f"{where}.robot")
     return _construct(where, lambda: entry.build(f"{where}.params", **spec.params))
 
 
@@ -280,10 +331,10 @@ def build(scenario: Scenario) -> Built:
         nominal = build_plant(merged, "controller.nominal")
     else:
         nominal = build_plant(nominal_spec, "controller.nominal")
-    entry = CONTROLLERS.get(sc.controller.type)
+    entry = _entry(CONTROLLERS, sc.controller.type, "controller.type")
     controller = _construct("controller", lambda: entry.build(
         "controller.gains", nominal=nominal, period_s=sc.controller.period_s, **sc.controller.gains))
-    ref_entry = REFERENCES.get(sc.reference.type)
+    ref_entry = _entry(REFERENCES, sc.reference.type, "reference.type")
     reference = _construct("reference", lambda: ref_entry.build("reference.params", **sc.reference.params))
     x0 = _construct("plant.initial", lambda: plant.initial_state(**sc.plant.initial))
 
@@ -291,6 +342,9 @@ def build(scenario: Scenario) -> Built:
     for name, counts in sc.sensors.encoder_counts_per_rev.items():
         if counts <= 0:
             raise ScenarioError(f"sensors.encoder_counts_per_rev.{name}: must be positive, got {counts}")
+        if name in resolution:
+            raise ScenarioError(f"sensors.resolution.{name}: also set by sensors.encoder_counts_per_rev."
+                                f"{name} (both quantize the signal); give one of them")
         resolution[name] = 2 * math.pi / counts
     signals = sc.sensors.signals if sc.sensors.signals is not None else list(controller.measurements)
     sensors = _construct("sensors", lambda: SensorSuite(
@@ -305,7 +359,33 @@ def build(scenario: Scenario) -> Built:
     disturbance = _construct("disturbances", lambda: Disturbance(plant.n_disturbances, profiles))
     # Sensors against the plant and controller, before any run.
     _construct("sensors", lambda: sensors.check(plant.outputs(x0), controller.measurements))
+    _check_sensor_names(sc.sensors, signals)
     return Built(sc, plant, controller, reference, x0, sensors, actuators, disturbance)
+
+
+def duration_note(sc: Scenario) -> str | None:
+    """What the run does with a duration that is not a whole number of control periods.
+
+    The loop runs ``round(duration / period)`` samples; this says so when it differs from
+    the requested duration (shipped studies use the papers' durations, e.g. 6.5 s at 1.5 ms).
+    """
+    duration, period = sc.simulation.duration_s, sc.controller.period_s
+    periods = duration / period
+    n = round(periods) if math.isfinite(periods) else 0
+    if n < 1 or abs(periods - n) <= 1e-6 * max(1.0, periods):
+        return None
+    return (f"simulation.duration_s = {duration:.12g} s is {periods:.6g} controller periods of "
+            f"{period:.12g} s: simulated {n} periods = {n * period:.12g} s")
+
+
+def _check_sensor_names(spec: SensorSpec, signals: list[str]) -> None:
+    """Every sensor setting applies to a measured signal (none is silently ignored)."""
+    measured = set(signals) | {src for name, src in spec.differentiate.items() if name in signals}
+    for table in ("resolution", "encoder_counts_per_rev", "noise_std"):
+        for name in getattr(spec, table):
+            if name not in measured:
+                raise ScenarioError(f"sensors.{table}.{name}: '{name}' is not measured (sensors.signals: "
+                                    f"{', '.join(signals)}); it would have no effect")
 
 
 def code_version() -> str:
@@ -327,14 +407,17 @@ def run_scenario(scenario, overrides=None, progress=None):
     meta = {"scenario": sc.name, "study": sc.study.id if sc.study else None,
             "flexarm_version": _CODE_VERSION, "seed": sc.simulation.seed,
             "scenario_json": json.dumps(sc.model_dump(), default=str)}
-    return simulate(
-        b.plant, b.controller, b.reference, sc.simulation.duration_s, b.x0,
-        sensors=b.sensors, actuators=b.actuators, disturbance=b.disturbance,
-        integrator=sc.simulation.integrator, substep_s=sc.simulation.substep_s,
-        delay_steps=sc.simulation.delay_steps, tracked_output=sc.metrics.output,
-        compiled=sc.simulation.compiled, compiled_loop=sc.simulation.compiled_loop,
-        progress=progress, meta=meta,
-        adjusting_band=sc.metrics.band)
+    try:
+        return simulate(
+            b.plant, b.controller, b.reference, sc.simulation.duration_s, b.x0,
+            sensors=b.sensors, actuators=b.actuators, disturbance=b.disturbance,
+            integrator=sc.simulation.integrator, substep_s=sc.simulation.substep_s,
+            delay_steps=sc.simulation.delay_steps, tracked_output=sc.metrics.output,
+            compiled=sc.simulation.compiled, compiled_loop=sc.simulation.compiled_loop,
+            progress=progress, meta=meta,
+            adjusting_band=sc.metrics.band)
+    except ParameterError as exc:  # the run's sizes: simulation.duration_s, substep_s, delay_steps
+        raise ScenarioError(f"simulation.{exc}") from None
 
 
 def published_comparison(scenario: Scenario, result) -> list[dict]:

@@ -49,7 +49,9 @@ from typing import Any
 
 import numpy as np
 
-from flexarm.errors import DivergenceError, FlexarmError, ScenarioError
+from flexarm.atomic import write_atomic, write_text_atomic
+from flexarm.errors import ClusterError, DivergenceError, FlexarmError, ScenarioError
+from flexarm.metrics import METRIC_UNITS
 from flexarm.registry import CONTROLLERS, REFERENCES, ROBOTS
 from flexarm.scenario import apply_overrides, build, load_scenario, parse_scenario
 from flexarm.sweep_spec import Variation, check_distinct, get_path, parse_vary
@@ -59,6 +61,8 @@ TIMING_COLUMNS = ("wall_time", "real_time_factor", "controller_us_per_step", "cp
 #: Columns every row has besides the varied values and the metrics.
 ROW_COLUMNS = ("run_id", "seed", "success", "error", "diverged_at_s")
 PLAN_FILE, JOURNAL_FILE, TABLE_FILE = "plan.json", "runs.jsonl", "results.parquet"
+#: Most runs one sweep may plan (its plan.json holds every row).
+MAX_SWEEP_RUNS = 100_000
 
 
 @dataclass(frozen=True)
@@ -198,6 +202,13 @@ def make_plan(scenario, vary: list[str], samples: int | None = None, seed: int =
         samples = 1
     if samples < 1:
         raise ScenarioError(f"--samples: must be at least 1, got {samples}")
+    if seed < 0:
+        raise ScenarioError(f"--seed: must be >= 0, got {seed}")
+    sizes = [v.n_grid for v in variations if not v.is_random]
+    if math.prod(sizes) * samples > MAX_SWEEP_RUNS:
+        grid = " x ".join(map(str, sizes)) or "1"
+        raise ScenarioError(f"sweep: {math.prod(sizes) * samples} runs planned ({grid} grid points x "
+                            f"{samples} samples), over the limit of {MAX_SWEEP_RUNS}")
     sc = load_scenario(scenario, overrides)
     base = sc.model_dump()
     grids = [v for v in variations if not v.is_random]
@@ -238,7 +249,7 @@ def validate_plan(plan: SweepPlan) -> None:
     for v in plan.variations:
         col = v.column
         values = [r["values"][col] for r in plan.rows]
-        numeric = all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in values)
+        numeric = all(_is_number(x) for x in values)
         if numeric:
             picks = {int(np.argmin(values)), int(np.argmax(values))}
             bad = [i for i, x in enumerate(values) if not math.isfinite(x)]
@@ -253,6 +264,28 @@ def validate_plan(plan: SweepPlan) -> None:
             shown = f"{values[i]:.6g}" if numeric else repr(values[i])
             _probe(plan, probe, f"--vary '{v.text}' ({col} = {shown})")
     _probe(plan, plan.rows[0], "sweep")
+
+
+def check_columns(plan: SweepPlan, names, option: str) -> None:
+    """Refuse, before any run, a ``--metric`` or ``--require`` column no row can have."""
+    known = set(METRIC_UNITS) | {"cpu_time_s", "diverged_at_s"}
+    for name in names:
+        if re.sub(r"\[\d+\]$", "", name) not in known and name not in plan.columns:
+            raise ScenarioError(f"{option} {name}: not a metric of a run or a varied column (metrics: "
+                                f"{', '.join(sorted(known))}; a list metric by element, e.g. max_abs_u[0])")
+
+
+def check_numeric(plan: SweepPlan, columns, option: str) -> None:
+    """Refuse, before any run, a map axis whose planned values are not all numbers."""
+    for col in columns:
+        bad = next((r["values"][col] for r in plan.rows if not _is_number(r["values"][col])), None)
+        if bad is not None:
+            raise ScenarioError(f"{option}: the varied column {col} holds {bad!r}, not a number; a map "
+                                "axis must be numeric (vary one element, e.g. FIELD[0]=..., or pick --axes)")
+
+
+def _is_number(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool)
 
 
 # -- run ----------------------------------------------------------------------------------
@@ -296,14 +329,88 @@ def run_row(base: dict, row: dict, scenario_name: str = "sweep") -> dict:
 
 # -- collect ------------------------------------------------------------------------------
 
-def _read_journal(path: Path) -> list[dict]:
-    """Complete lines of the journal (a line cut by an interruption is dropped)."""
-    rows = []
-    if path.is_file():
-        for line in path.read_text().splitlines():
-            with contextlib.suppress(json.JSONDecodeError):
-                rows.append(json.loads(line))
-    return rows
+#: Keys every journal line holds besides the varied values and the metrics.
+JOURNAL_KEYS = ("run_id", "seed", "success", "error", "diverged_at_s", "cpu_time_s", "plan", "check")
+#: Metrics every finished run reports (a line without them is incomplete).
+ALWAYS_METRICS = ("wall_time", "real_time_factor")
+
+
+def _checksum(row: dict) -> str:
+    body = {k: v for k, v in row.items() if k != "check"}
+    return hashlib.sha256(json.dumps(body, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+def journal_line(row: dict, fingerprint: str) -> str:
+    """The journal line of a finished row: the row, the sweep it belongs to, a checksum."""
+    row = json.loads(json.dumps({**row, "plan": fingerprint[:16]}))  # checksum what is read back
+    row["check"] = _checksum(row)
+    return json.dumps(row) + "\n"
+
+
+def _same(a, b) -> bool:
+    return json.dumps(a, sort_keys=True, default=str) == json.dumps(b, sort_keys=True, default=str)
+
+
+def _row_problem(row, plan: dict) -> str:
+    """Why a parsed journal line cannot be trusted ('' if it can)."""
+    if not isinstance(row, dict):
+        return f"not a row ({type(row).__name__})"
+    missing = [k for k in JOURNAL_KEYS if k not in row]
+    if missing:
+        return f"missing {', '.join(missing)}"
+    if row["check"] != _checksum(row):
+        return "checksum does not match (edited or damaged line)"
+    if row["plan"] != plan["fingerprint"][:16]:
+        return f"belongs to another sweep ({row['plan']})"
+    planned = plan["rows"][row["run_id"]] if isinstance(row["run_id"], int) and \
+        0 <= row["run_id"] < len(plan["rows"]) else None
+    if planned is None or planned["run_id"] != row["run_id"]:
+        return f"run {row['run_id']!r} is not in the plan"
+    if row["seed"] != planned["seed"] or not all(_same(row.get(c), v) for c, v in planned["values"].items()):
+        return f"run {row['run_id']}: values or seed differ from the plan"
+    if not isinstance(row["success"], bool) or not isinstance(row["error"], str):
+        return f"run {row['run_id']}: success or error of the wrong type"
+    if row["success"] and [m for m in ALWAYS_METRICS if m not in row]:
+        return f"run {row['run_id']}: metrics missing"
+    return ""
+
+
+@dataclass
+class Journal:
+    """The trusted rows of a journal (one per run id) and what was wrong with the other lines."""
+
+    rows: list[dict]
+    problems: list[str]
+    rejected: list[str]
+
+
+def read_journal(path: Path, plan: dict) -> Journal:
+    """Validate every line of ``runs.jsonl`` against the plan (``plan.json`` as a dict).
+
+    A line is kept if it is JSON, has every key, its checksum matches, it belongs to this
+    sweep and its run id, seed and varied values are the plan's; the first valid line of a
+    run id wins. The others are reported (``problems``), and their runs are run again.
+    """
+    rows, problems, rejected, seen = [], [], [], set()
+    if not path.is_file():
+        return Journal(rows, problems, rejected)
+    for number, raw in enumerate(path.read_bytes().split(b"\n"), start=1):
+        if not raw.strip():
+            continue
+        try:
+            row = json.loads(raw)
+            problem = _row_problem(row, plan)
+        except (json.JSONDecodeError, UnicodeDecodeError, RecursionError):
+            problem = "not JSON (cut by an interruption?)"
+        if not problem and row["run_id"] in seen:
+            problem = f"run {row['run_id']} is journaled twice (the first line is kept)"
+        if problem:
+            problems.append(f"line {number}: {problem}")
+            rejected.append(raw.decode("utf-8", "backslashreplace"))
+            continue
+        seen.add(row["run_id"])
+        rows.append(row)
+    return Journal(rows, problems, rejected)
 
 
 def rows_to_frame(rows: list[dict], columns: list[str] | None = None):
@@ -311,6 +418,7 @@ def rows_to_frame(rows: list[dict], columns: list[str] | None = None):
     import pandas as pd
 
     df = pd.DataFrame(rows)
+    df = df.drop(columns=[c for c in ("plan", "check") if c in df.columns])
     if df.empty:
         return pd.DataFrame(columns=list(ROW_COLUMNS) + list(columns or []))
     lead = ["run_id"] + [c for c in (columns or []) if c in df] + [
@@ -323,18 +431,28 @@ def rows_to_frame(rows: list[dict], columns: list[str] | None = None):
 
 
 def _write_table(out: Path, rows: list[dict], columns: list[str]) -> Path:
-    path = out / TABLE_FILE
-    tmp = out / (TABLE_FILE + ".tmp")
-    rows_to_frame(rows, columns).to_parquet(tmp, index=False)
-    os.replace(tmp, path)
-    return path
+    frame = rows_to_frame(rows, columns)
+    return write_atomic(out / TABLE_FILE, lambda tmp: frame.to_parquet(tmp, index=False))
+
+
+def _read_plan(out: Path) -> dict | None:
+    """``plan.json`` of a folder, None if there is none or it is damaged (it is then rewritten)."""
+    try:
+        plan = json.loads((out / PLAN_FILE).read_bytes())
+    except FileNotFoundError:
+        return None
+    except (OSError, ValueError, RecursionError):
+        return None
+    return plan if isinstance(plan, dict) and isinstance(plan.get("rows"), list) else None
 
 
 def load_results(out_dir):
-    """The sweep table of an output folder (from the journal, so also mid-sweep)."""
+    """The sweep table of an output folder (the journal's valid rows, so also mid-sweep)."""
     out = Path(out_dir)
-    plan = json.loads((out / PLAN_FILE).read_text())
-    return rows_to_frame(_read_journal(out / JOURNAL_FILE), plan["columns"])
+    plan = _read_plan(out)
+    if plan is None:
+        raise ScenarioError(f"{out}: no readable {PLAN_FILE} (not a sweep folder, or damaged)")
+    return rows_to_frame(read_journal(out / JOURNAL_FILE, plan).rows, plan["columns"])
 
 
 def deterministic(df):
@@ -342,22 +460,100 @@ def deterministic(df):
     return df.drop(columns=[c for c in TIMING_COLUMNS if c in df.columns])
 
 
+#: Default bound on reaching a scheduler and its handshake, s (``--connect-timeout``).
+CONNECT_TIMEOUT_S = 10.0
+#: How long a sweep waits with no worker (none joined, or all gone) before it stops, s.
+WORKER_TIMEOUT_S = 60.0
+#: Largest first handshake frame a Dask scheduler sends, bytes (its handshake is ~100 bytes).
+_HANDSHAKE_MAX_BYTES = 1 << 20
+
+
+def _recv_exactly(sock, n: int, deadline: float) -> bytes:
+    data = b""
+    while len(data) < n:
+        sock.settimeout(max(deadline - time.monotonic(), 1e-3))
+        chunk = sock.recv(n - len(data))
+        if not chunk:
+            break
+        data += chunk
+    return data
+
+
+def check_address(address: str) -> tuple[str, str]:
+    """``(scheme, location)`` of a scheduler address; ScenarioError if it is not one."""
+    from distributed.comm.addressing import parse_address
+    from distributed.comm.registry import backends
+
+    try:
+        scheme, location = parse_address(address, strict=True)
+    except ValueError as exc:
+        raise ScenarioError(f"--scheduler {address!r}: not an address such as tcp://host:8786 "
+                            f"({exc})") from None
+    if scheme not in backends:
+        raise ScenarioError(f"--scheduler {address!r}: unknown scheme '{scheme}' (known: "
+                            f"{', '.join(sorted(backends))})")
+    return scheme, location
+
+
+def probe_scheduler(address: str, timeout_s: float = CONNECT_TIMEOUT_S) -> None:
+    """Refuse, within ``timeout_s``, an address where no Dask scheduler answers.
+
+    A Dask scheduler starts every connection by sending its handshake: an 8-byte length
+    then a small frame. Anything else (nothing listening, a silent or an HTTP service) is
+    refused here, before Dask would try to read a multi-exabyte "frame" or wait forever.
+    """
+    import socket
+    import struct
+
+    from distributed.comm.addressing import parse_host_port
+
+    scheme, location = check_address(address)
+    if scheme not in ("tcp", "tls"):
+        return  # inproc, ucx, ws: Dask's own timeout applies
+    try:
+        host, port = parse_host_port(location, default_port=8786)
+    except ValueError as exc:
+        raise ScenarioError(f"--scheduler {address!r}: {exc}") from None
+    where = f"--scheduler {address}"
+    deadline = time.monotonic() + timeout_s
+    try:
+        with socket.create_connection((host, port), timeout=timeout_s) as sock:
+            if scheme == "tls":
+                return  # the TLS handshake comes first; Dask checks the rest
+            head = _recv_exactly(sock, 8, deadline)
+            size = struct.unpack("<Q", head)[0] if len(head) == 8 else 0
+            if not 0 < size <= _HANDSHAKE_MAX_BYTES or len(_recv_exactly(sock, size, deadline)) < size:
+                raise ClusterError(f"{where}: answered, but not as a Dask scheduler (its first bytes "
+                                   f"{head[:8]!r} are not a Dask handshake); check the address and port")
+    except TimeoutError:
+        raise ClusterError(f"{where}: no Dask handshake within {timeout_s:g} s (nothing answering, or "
+                           "not a Dask scheduler); see --connect-timeout") from None
+    except OSError as exc:
+        raise ClusterError(f"{where}: cannot connect ({exc.strerror or exc})") from None
+
+
 @contextlib.contextmanager
-def dask_client(scheduler: str | None = None, n_workers: int = 2, timeout_s: float = 60.0):
-    """A Dask client: on an existing scheduler, or on a new LocalCluster of processes."""
+def dask_client(scheduler: str | None = None, n_workers: int = 2,
+                connect_timeout_s: float = CONNECT_TIMEOUT_S, worker_timeout_s: float = WORKER_TIMEOUT_S):
+    """A Dask client: on an existing scheduler, or on a new LocalCluster of processes.
+
+    The scheduler must be trusted: Dask sends pickled functions and data both ways.
+    """
     from dask.distributed import Client, LocalCluster
 
     if scheduler:
+        probe_scheduler(scheduler, connect_timeout_s)
         try:
-            client = Client(scheduler, timeout=f"{timeout_s}s")
-        except (OSError, TimeoutError) as exc:
-            raise ScenarioError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
+            client = Client(scheduler, timeout=f"{connect_timeout_s}s")
+        except Exception as exc:  # anything Dask raises on the way in: one clear message
+            raise ClusterError(f"--scheduler {scheduler}: cannot connect ({type(exc).__name__}: "
+                               f"{exc})") from None
         try:
-            client.wait_for_workers(1, timeout=timeout_s)
-        except TimeoutError:
-            client.close()
-            raise ScenarioError(f"--scheduler {scheduler}: no worker joined within {timeout_s:g} s") from None
-        try:
+            try:
+                client.wait_for_workers(1, timeout=worker_timeout_s)
+            except TimeoutError:
+                raise ClusterError(f"--scheduler {scheduler}: no worker joined within "
+                                   f"{worker_timeout_s:g} s") from None
             yield client
         finally:
             client.close()
@@ -372,39 +568,105 @@ def dask_client(scheduler: str | None = None, n_workers: int = 2, timeout_s: flo
 
 @dataclass
 class SweepOutcome:
-    """What :func:`execute` did: rows run now, rows found done, where the table is."""
+    """What :func:`execute` did: rows run now, rows found done, rows lost, where the table is.
+
+    ``lost`` maps the run ids the cluster lost (a killed worker, a lost connection) to the
+    error: they are not in the journal and run again on resume.
+    """
 
     n_runs: int
     n_skipped: int
     n_failed: int
     table: Path
     wall_s: float
+    lost: dict = field(default_factory=dict)
+    problems: list = field(default_factory=list)
 
 
-def prepare_out(plan: SweepPlan, out_dir) -> list[dict]:
-    """Create the folder or check it holds this sweep; return the rows already done."""
+_HELD_LOCKS: dict[Path, int] = {}
+
+
+@contextlib.contextmanager
+def sweep_lock(out_dir):
+    """Hold the folder's lock: one sweep per folder at a time (re-entrant in one process).
+
+    The lock is ``flock`` on ``<out>/.lock``; the system releases it when the process ends,
+    however it ends, so a killed sweep never leaves the folder locked.
+    """
+    import fcntl
+
+    out = Path(out_dir).resolve()
+    if out in _HELD_LOCKS:
+        _HELD_LOCKS[out] += 1
+        try:
+            yield
+        finally:
+            _HELD_LOCKS[out] -= 1
+        return
+    out.mkdir(parents=True, exist_ok=True)
+    with (out / ".lock").open("a+") as fh:
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            fh.seek(0)
+            owner = fh.read().strip() or "another process"
+            raise ScenarioError(f"--out {out_dir}: another sweep ({owner}) is running in this folder; "
+                                "wait for it or give another folder") from None
+        fh.seek(0)
+        fh.truncate()
+        fh.write(f"pid {os.getpid()}")
+        fh.flush()
+        _HELD_LOCKS[out] = 1
+        try:
+            yield
+        finally:
+            del _HELD_LOCKS[out]
+            fcntl.flock(fh, fcntl.LOCK_UN)
+
+
+def prepare_out(plan: SweepPlan, out_dir) -> Journal:
+    """Create the folder or check it holds this sweep; return its trusted rows.
+
+    The journal is compacted (valid rows only, atomically); rejected lines are appended to
+    ``runs.rejected.jsonl`` and reported in ``problems``. Call it under :func:`sweep_lock`.
+    """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    plan_path = out / PLAN_FILE
-    if plan_path.is_file():
-        old = json.loads(plan_path.read_text())
-        if old.get("fingerprint") != plan.fingerprint:
-            raise ScenarioError(
-                f"--out {out}: holds another sweep (scenario {old.get('scenario')}, "
-                f"vary {old.get('vary')}, seed {old.get('seed')}, samples {old.get('samples')}); "
-                "give another folder or delete it")
-    else:
-        plan_path.write_text(json.dumps(plan.as_dict(), indent=1, default=str))
-    ids = {r["run_id"] for r in plan.rows}
-    done = {r["run_id"]: r for r in _read_journal(out / JOURNAL_FILE) if r.get("run_id") in ids}
-    journal = out / JOURNAL_FILE
-    journal.write_text("".join(json.dumps(r) + "\n" for r in done.values()))
-    return list(done.values())
+    mine = plan.as_dict()
+    old = _read_plan(out)
+    problems = []
+    if old is not None and old.get("fingerprint") != plan.fingerprint:
+        raise ScenarioError(
+            f"--out {out}: holds another sweep (scenario {old.get('scenario')}, "
+            f"vary {old.get('vary')}, seed {old.get('seed')}, samples {old.get('samples')}); "
+            "give another folder or delete it")
+    if old is None:
+        if (out / PLAN_FILE).exists():
+            problems.append(f"{PLAN_FILE} was damaged; rewritten from this sweep")
+        write_text_atomic(out / PLAN_FILE, json.dumps(mine, indent=1, default=str))
+    journal = read_journal(out / JOURNAL_FILE, mine)
+    if journal.rejected:
+        with (out / "runs.rejected.jsonl").open("a") as fh:
+            fh.write("".join(line + "\n" for line in journal.rejected))
+        text = "".join(journal_line(r, plan.fingerprint) for r in journal.rows)
+        write_text_atomic(out / JOURNAL_FILE, text)
+    journal.problems[:0] = problems
+    return journal
+
+
+def _lost_row_error(fut) -> str:
+    """What lost a row's future (KilledWorker, a cancelled future, ...)."""
+    try:
+        exc = fut.exception(timeout=5)
+    except BaseException as raised:  # a cancelled future raises its CancelledError
+        exc = raised
+    return f"{type(exc).__name__}: {exc}"
 
 
 def execute(plan: SweepPlan, out_dir, *, scheduler: str | None = None, n_workers: int = 2,
             client=None, on_row: Callable[[dict, int, int], Any] | None = None,
-            flush_every_s: float = 2.0) -> SweepOutcome:
+            flush_every_s: float = 2.0, connect_timeout_s: float = CONNECT_TIMEOUT_S,
+            worker_timeout_s: float = WORKER_TIMEOUT_S) -> SweepOutcome:
     """Run the rows of ``plan`` not yet in ``out_dir`` and write the table.
 
     Parameters
@@ -412,59 +674,109 @@ def execute(plan: SweepPlan, out_dir, *, scheduler: str | None = None, n_workers
     plan : SweepPlan
         Validated with :func:`validate_plan` by the caller.
     out_dir : path
-        Folder of ``plan.json``, ``runs.jsonl`` and ``results.parquet``.
+        Folder of ``plan.json``, ``runs.jsonl`` and ``results.parquet``; locked while the
+        sweep runs (:func:`sweep_lock`).
     scheduler : str, optional
-        Address of an existing Dask scheduler (``tcp://host:port``); default a LocalCluster.
+        Address of an existing, trusted Dask scheduler (``tcp://host:port``); default a
+        LocalCluster.
     n_workers : int
         Worker processes of the LocalCluster.
     client : dask.distributed.Client, optional
         Use this client instead of making one.
     on_row : callable(row, done, total), optional
         Called after each finished row (progress bars).
+    connect_timeout_s, worker_timeout_s : float
+        Bounds on reaching the scheduler, and on a cluster without workers (none joined or
+        all gone): :class:`~flexarm.errors.ClusterError` after that, every finished row kept.
+
+    A row whose worker was lost is not journaled (it is not a failure of the run): it is in
+    ``SweepOutcome.lost`` and runs again when the sweep is started again.
     """
-    from dask.distributed import as_completed
+    from dask.distributed import wait
 
     out = Path(out_dir)
-    rows = prepare_out(plan, out)
-    done_ids = {r["run_id"] for r in rows}
-    todo = [r for r in plan.rows if r["run_id"] not in done_ids]
-    n_skipped, total = len(rows), len(plan.rows)
-    t0 = time.perf_counter()
-    last_flush = t0
-    n_new = 0
-    try:
-        if todo:
-            ctx = contextlib.nullcontext(client) if client is not None else dask_client(scheduler, n_workers)
-            with ctx as cl, (out / JOURNAL_FILE).open("a") as journal:
-                prefix = f"flexarm-run-{plan.fingerprint[:16]}"
-                futures = {cl.submit(run_row, plan.base, r, plan.scenario, key=f"{prefix}-{r['run_id']}",
-                                     retries=0): r for r in todo}
-                try:
-                    for fut in as_completed(futures):
-                        try:
-                            row = fut.result()
-                        except Exception as exc:  # the worker itself was lost
-                            planned = futures[fut]
-                            row = {"run_id": planned["run_id"], **planned["values"], "seed": planned["seed"],
-                                   "success": False, "error": f"worker: {type(exc).__name__}: {exc}",
-                                   "diverged_at_s": math.nan}
-                        fut.release()
-                        journal.write(json.dumps(row) + "\n")
-                        journal.flush()
-                        rows.append(row)
-                        n_new += 1
-                        if on_row is not None:
-                            on_row(row, len(rows), total)
-                        if time.perf_counter() - last_flush > flush_every_s:
-                            _write_table(out, rows, plan.columns)
-                            last_flush = time.perf_counter()
-                finally:
-                    for fut in futures:
-                        fut.cancel()
-    finally:
-        table = _write_table(out, rows, plan.columns)
+    with sweep_lock(out):
+        journal = prepare_out(plan, out)
+        rows = journal.rows
+        done_ids = {r["run_id"] for r in rows}
+        todo = [r for r in plan.rows if r["run_id"] not in done_ids]
+        n_skipped, total = len(rows), len(plan.rows)
+        t0 = time.perf_counter()
+        n_new, lost = 0, {}
+        try:
+            if todo:
+                ctx = (contextlib.nullcontext(client) if client is not None
+                       else dask_client(scheduler, n_workers, connect_timeout_s, worker_timeout_s))
+                with ctx as cl, (out / JOURNAL_FILE).open("a") as fh:
+                    prefix = f"flexarm-run-{plan.fingerprint[:16]}"
+                    futures = {cl.submit(run_row, plan.base, r, plan.scenario, key=f"{prefix}-{r['run_id']}",
+                                         retries=0): r for r in todo}
+                    last_flush = time.perf_counter()
+                    watch = _WorkerWatch(cl, worker_timeout_s)
+                    remaining = set(futures)
+                    try:
+                        while remaining:
+                            try:
+                                finished = wait(remaining, timeout=1.0, return_when="FIRST_COMPLETED").done
+                            except TimeoutError:
+                                finished = set()
+                            if not finished:
+                                watch.check(len(remaining))
+                                continue
+                            for fut in finished:
+                                remaining.discard(fut)
+                                planned = futures[fut]
+                                if fut.status != "finished":  # the worker or the connection was lost
+                                    lost[planned["run_id"]] = _lost_row_error(fut)
+                                    fut.release()
+                                    continue
+                                row = fut.result()
+                                fut.release()
+                                fh.write(journal_line(row, plan.fingerprint))
+                                fh.flush()
+                                os.fsync(fh.fileno())
+                                rows.append(row)
+                                n_new += 1
+                                if on_row is not None:
+                                    on_row(row, len(rows), total)
+                            if time.perf_counter() - last_flush > flush_every_s:
+                                _write_table(out, rows, plan.columns)
+                                last_flush = time.perf_counter()
+                    finally:
+                        for fut in futures:
+                            fut.cancel()
+        finally:
+            table = _write_table(out, rows, plan.columns)
     n_failed = sum(not r["success"] for r in rows)
-    return SweepOutcome(n_new, n_skipped, n_failed, table, time.perf_counter() - t0)
+    return SweepOutcome(n_new, n_skipped, n_failed, table, time.perf_counter() - t0, lost, journal.problems)
+
+
+class _WorkerWatch:
+    """Stops a sweep (ClusterError) once the cluster has had no worker for ``timeout_s``."""
+
+    def __init__(self, client, timeout_s: float):
+        self.client, self.timeout_s = client, timeout_s
+        self.since = None
+        self.next_check = 0.0
+
+    def check(self, n_remaining: int) -> None:
+        now = time.monotonic()
+        if now < self.next_check:
+            return
+        self.next_check = now + 2.0
+        try:
+            n_workers = len(self.client.nthreads())
+        except Exception as exc:  # the scheduler itself is gone
+            raise ClusterError(f"lost the Dask scheduler ({type(exc).__name__}: {exc}); "
+                               f"{n_remaining} runs not done, finished rows kept") from None
+        if n_workers:
+            self.since = None
+            return
+        self.since = self.since or now
+        if now - self.since > self.timeout_s:
+            raise ClusterError(f"the Dask cluster has had no worker for {self.timeout_s:g} s; "
+                               f"{n_remaining} runs not done, finished rows kept (start the sweep "
+                               "again to run them)")
 
 
 # -- summary ------------------------------------------------------------------------------
@@ -539,6 +851,7 @@ def summarize(df, metrics: list[str] | None = None, requirements=()) -> dict:
     return out
 
 
-__all__ = ["SweepOutcome", "SweepPlan", "TIMING_COLUMNS", "dask_client", "deterministic", "execute",
-           "load_results", "make_plan", "meets_requirements", "parse_requirements", "run_row", "summarize",
-           "validate_plan"]
+__all__ = ["Journal", "SweepOutcome", "SweepPlan", "TIMING_COLUMNS", "check_address", "check_columns",
+           "check_numeric", "dask_client", "deterministic", "execute", "load_results", "make_plan",
+           "meets_requirements", "parse_requirements", "prepare_out", "probe_scheduler", "read_journal",
+           "run_row", "summarize", "sweep_lock", "validate_plan"]

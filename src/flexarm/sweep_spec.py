@@ -40,6 +40,8 @@ from flexarm.errors import ScenarioError
 GRID_KINDS = ("list", "linspace", "geomspace", "range")
 RANDOM_KINDS = ("uniform", "normal", "loguniform")
 _ARITY = {"linspace": 3, "geomspace": 3, "range": 3, "uniform": 2, "normal": 2, "loguniform": 2}
+#: Most values one grid variation may have (checked before any is made).
+MAX_GRID_POINTS = 100_000
 _FIELD = re.compile(r"^([A-Za-z_][\w]*(?:\.[A-Za-z_][\w]*)+)(?:\[(\d+)\])?$")
 _CALL = re.compile(r"^([a-z]+)\((.*)\)$", re.DOTALL)
 
@@ -86,6 +88,14 @@ class Variation:
     def is_random(self) -> bool:
         return self.kind in RANDOM_KINDS
 
+    @property
+    def n_grid(self) -> int:
+        """Number of values of a grid variation (computed without making them)."""
+        if self.kind == "list":
+            return len(self.args)
+        a, b, n = self.args
+        return int(n) if self.kind != "range" else int(math.floor((b - a) / n + 1e-9)) + 1
+
     def grid_values(self) -> list:
         """The values of a grid variation, in order."""
         if self.kind == "list":
@@ -95,8 +105,7 @@ class Variation:
             return np.linspace(a, b, int(n)).tolist()
         if self.kind == "geomspace":
             return np.geomspace(a, b, int(n)).tolist()
-        count = int(math.floor((b - a) / n + 1e-9)) + 1
-        return (a + n * np.arange(count)).tolist()
+        return (a + n * np.arange(self.n_grid)).tolist()
 
     def draw(self, rng: np.random.Generator) -> float:
         """One Monte Carlo sample."""
@@ -169,12 +178,17 @@ def _check_spec(v: Variation) -> None:
         a, b, n = v.args
         if n < 1 or n != int(n):
             _fail(v.text, f"{name}: {v.kind} needs a whole number of points >= 1, got {n:g}")
+        if n > MAX_GRID_POINTS:
+            _fail(v.text, f"{name}: {n:g} points, over the limit of {MAX_GRID_POINTS} per variation")
         if v.kind == "geomspace" and (a <= 0 or b <= 0):
             _fail(v.text, f"{name}: geomspace needs positive end points, got {a:g}, {b:g}")
     elif v.kind == "range":
         a, b, step = v.args
         if step == 0 or (b - a) / step < 0:
             _fail(v.text, f"{name}: empty range (start {a:g}, stop {b:g}, step {step:g})")
+        if not (b - a) / step < MAX_GRID_POINTS:
+            _fail(v.text, f"{name}: range of {(b - a) / step + 1:.3g} values, over the limit of "
+                          f"{MAX_GRID_POINTS} per variation")
     elif v.kind == "uniform":
         if not v.args[0] < v.args[1]:
             _fail(v.text, f"{name}: uniform(a, b) needs a < b, got {v.args[0]:g}, {v.args[1]:g}")
@@ -208,4 +222,5 @@ def get_path(data: dict, field: str) -> Any:
     return node
 
 
-__all__ = ["GRID_KINDS", "RANDOM_KINDS", "Variation", "check_distinct", "get_path", "parse_vary"]
+__all__ = ["GRID_KINDS", "MAX_GRID_POINTS", "RANDOM_KINDS", "Variation", "check_distinct", "get_path",
+           "parse_vary"]

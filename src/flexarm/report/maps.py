@@ -18,6 +18,7 @@ from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter  # noqa: 
 
 from flexarm.errors import ScenarioError  # noqa: E402
 from flexarm.metrics import METRIC_UNITS  # noqa: E402
+from flexarm.sim.plotting import literal  # noqa: E402
 
 
 def _unit(metric: str) -> str:
@@ -106,6 +107,7 @@ def robustness_maps(df, x: str, y: str, metrics: list[str], out_dir, grid_column
         if name not in df.columns:
             raise ScenarioError(f"--plot: '{name}' is not a column of the sweep table "
                                 f"(columns: {', '.join(map(str, df.columns))})")
+    title = literal(title)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     gridded = x in grid_columns and y in grid_columns

@@ -32,6 +32,11 @@ from flexarm.sim.integrators import Integrator
 from flexarm.sim.result import Result
 from flexarm.sim.sensors import SensorSuite
 
+#: Most values the logs of one run may hold (8 bytes each, 0.8 GB), checked before allocating.
+MAX_LOGGED_VALUES = 100_000_000
+#: Most integrator substeps per control period.
+MAX_SUBSTEPS = 100_000
+
 
 def simulate(plant, controller, reference, duration_s, x0, *, sensors=None, actuators=None,
              disturbance=None, integrator="rk4", substep_s=None, delay_steps=0,
@@ -75,11 +80,16 @@ def simulate(plant, controller, reference, duration_s, x0, *, sensors=None, actu
     period = controller.period_s
     if not (np.isfinite(duration_s) and duration_s > 0):
         raise ParameterError(f"duration_s: must be positive, got {duration_s}")
-    n_samples = int(round(duration_s / period))
+    periods = duration_s / period
+    if not periods <= MAX_LOGGED_VALUES:
+        raise ParameterError(f"duration_s: {duration_s:g} s is {periods:.3g} periods of {period:g} s, over "
+                             f"the limit of {MAX_LOGGED_VALUES:.0e} samples")
+    n_samples = int(round(periods))
     if n_samples < 1:
         raise ParameterError(f"duration_s ({duration_s}) is shorter than one period ({period})")
-    if delay_steps < 0:
-        raise ParameterError(f"delay_steps: must be >= 0, got {delay_steps}")
+    if not 0 <= delay_steps < n_samples:
+        raise ParameterError(f"delay_steps: must be >= 0 and less than the run's {n_samples} samples, "
+                             f"got {delay_steps}")
     x = np.array(x0, float)
     if x.shape != (plant.n_states,):
         raise ParameterError(f"x0: expected shape ({plant.n_states},), got {x.shape}")
@@ -88,6 +98,7 @@ def simulate(plant, controller, reference, duration_s, x0, *, sensors=None, actu
     disturbance = disturbance or Disturbance(plant.n_disturbances)
     stepper = Integrator(plant, period, method=integrator, substep_s=substep_s, compiled=compiled)
     outputs0 = plant.outputs(x)
+    _check_sizes(plant, outputs0, n_samples, stepper)
     sensors.check(outputs0, controller.measurements)
     sensors.reset()
 
@@ -157,6 +168,21 @@ def simulate(plant, controller, reference, duration_s, x0, *, sensors=None, actu
                          message=message)
         raise DivergenceError(message, t=t_fail, state=state, partial=partial)
     return Result(t_arr, signals, units, labels, full_meta, metrics)
+
+
+def _check_sizes(plant, outputs, n_samples, stepper):
+    """Refuse a run whose logs or disturbance table would exceed :data:`MAX_LOGGED_VALUES`."""
+    if stepper.nsub > MAX_SUBSTEPS:
+        raise ParameterError(f"substep_s: {stepper.h:.3g} s splits each period into {stepper.nsub} "
+                             f"substeps, over the limit of {MAX_SUBSTEPS}")
+    width = (plant.n_states + 2 * plant.n_inputs + plant.n_disturbances
+             + sum(int(np.size(v)) for v in outputs.values()))
+    values = n_samples * max(width, stepper.nsub * plant.n_disturbances)
+    if values > MAX_LOGGED_VALUES:
+        raise ParameterError(
+            f"duration_s: {n_samples} samples x {values // n_samples} logged values = {values:.3g}, over "
+            f"the limit of {MAX_LOGGED_VALUES:.0e} ({8 * MAX_LOGGED_VALUES / 1e9:.1f} GB); shorten the "
+            "run or lengthen the period")
 
 
 #: Numerical errors of a blown-up integration step, reported as divergence.

@@ -9,6 +9,11 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 
+def literal(text) -> str:
+    """``text`` shown as written in a matplotlib title or label (no mathtext between ``$``)."""
+    return str(text).replace("$", r"\$")
+
+
 def plot_result(result, path=None, title=None):
     """Panels: tracked output vs reference, tracking error, input (with limits), elastic torque."""
     t = result.t
@@ -60,7 +65,7 @@ def plot_result(result, path=None, title=None):
         ax.grid(True, alpha=0.3)
         ax.legend(loc="upper right", fontsize=7, ncol=4)
     axes[-1].set_xlabel("t [s]")
-    fig.suptitle(title or result.meta.get("scenario", ""), fontsize=10)
+    fig.suptitle(literal(title or result.meta.get("scenario", "")), fontsize=10)
     fig.tight_layout()
     if path is not None:
         fig.savefig(path, dpi=120)
