@@ -359,7 +359,8 @@ def build(scenario: Scenario) -> Built:
     disturbance = _construct("disturbances", lambda: Disturbance(plant.n_disturbances, profiles))
     # Sensors against the plant and controller, before any run.
     _construct("sensors", lambda: sensors.check(plant.outputs(x0), controller.measurements))
-    _check_sensor_names(sc.sensors, signals)
+    if sc.sensors.signals is not None:  # else a shared sensor set-up (compare/*): the controller picks
+        _check_sensor_names(sc.sensors, signals)
     return Built(sc, plant, controller, reference, x0, sensors, actuators, disturbance)
 
 
