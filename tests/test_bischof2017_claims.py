@@ -80,4 +80,6 @@ def test_quick_reproduction_smoke(tmp_path):
 @pytest.mark.parametrize("name", [n for n in list_scenarios() if n.startswith("bischof2017/")])
 def test_every_bischof2017_scenario_runs(name):
     result = run_scenario(name, {"simulation.duration_s": 0.002})
-    assert result.success and np.all(np.isfinite(result["u"]))
+    # every sample run (run_scenario raises on divergence: result.success would check nothing)
+    assert len(result.t) == round(0.002 / result.meta["period_s"])
+    assert np.all(np.isfinite(result["u"])) and np.all(np.isfinite(result.meta["x_final"]))

@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-from flexarm.scenario import list_scenarios
+from flexarm.scenario import list_scenarios, load_scenario
 
 
 def flexarm(*args, check=True):
@@ -39,7 +39,11 @@ def test_run_each_demo_scenario(name, tmp_path):
     metrics = {m["metric"]: m for m in data["metrics"]}
     assert metrics["rms_e_total"]["unit"] == "rad"
     assert isinstance(metrics["rms_e_total"]["value"], float)
-    assert all(u <= lim for u, lim in zip(metrics["max_abs_u"]["value"], [200.0, 100.0], strict=True))
+    # u is the torque after the limits: its peak is the commanded peak clipped at the limit
+    limits = load_scenario(name).actuators.torque_limit
+    for u, u_cmd, lim in zip(metrics["max_abs_u"]["value"], metrics["max_abs_u_cmd"]["value"], limits,
+                             strict=True):
+        assert u == pytest.approx(min(u_cmd, lim), rel=1e-12)
     for f in ("timeseries.parquet", "metrics.json", "meta.json", "result.png"):
         assert (tmp_path / f).stat().st_size > 0
 

@@ -60,8 +60,8 @@ def test_quick_comparison_ranks_by_rms(tmp_path):
     sp = next(r for r in rows if r["controller"] == "singular_perturbation")
     alone = run_scenario(load_scenario("compare/singular_perturbation", {"simulation.duration_s": 0.3}))
     assert sp["rms_e_total"] == pytest.approx(alone.metrics["rms_e_total"], rel=1e-12)
-    for f in content["figures"]:
-        assert Path(f).stat().st_size > 10_000
+    assert len(content["figures"]) >= 2  # ranking and errors (robustness only with samples)
+    assert all(Path(f).stat().st_size > 10_000 for f in content["figures"])
 
 
 def test_robustness_columns_on_a_hand_made_table():

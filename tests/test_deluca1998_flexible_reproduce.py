@@ -25,7 +25,7 @@ def test_every_scenario_and_variant_builds():
 def test_scenario_smoke_run_is_exact_before_the_motion():
     # 0.8 s: only pre-actuation (the motion starts at 1 s); the tip must stay on y_d = 0 to 1e-6 rad
     res = run_scenario("deluca1998_flexible/rest_to_rest", {"simulation.duration_s": 0.8})
-    assert res.success
+    assert len(res.t) == round(0.8 / res.meta["period_s"])  # the whole 0.8 s
     assert np.abs(res["e"]).max() < 1e-6
     assert np.abs(res["u"]).max() > 1e-6  # but the torque already acts: pre-actuation
 
@@ -59,8 +59,10 @@ def test_quick_reproduction_through_the_cli(tmp_path):
     assert all(c["holds"] for c in out["claims"]["deluca1998-flexible"])
     rec = {(r["experiment"], r["controller"], r["metric"]): r for r in records}
     for ctrl in ("regulator", "joint PD", "causal inversion"):
-        for metric in ("max tip angle error", "RMS tip angle error", "max |tau_1|", "max tip position error"):
-            assert rec[("E1 rest-to-rest", ctrl, metric)]["ours"] is not None
+        metrics = ("max tip angle error", "RMS tip angle error", "max |tau_1|", "max tip position error")
+        ours = {m: rec[("E1 rest-to-rest", ctrl, m)]["ours"] for m in metrics}
+        assert all(v is not None and np.isfinite(v) and v > 0 for v in ours.values()), (ctrl, ours)
+        assert ours["RMS tip angle error"] <= ours["max tip angle error"]  # an RMS never exceeds the max
     assert all(r["paper"] is None for r in records)  # the chapter's numbers are lost (spec Sect. 3.3)
     assert rec[("E1 rest-to-rest", "causal inversion", "divergence time")]["ours"] < 2.5
     figures = sorted((tmp_path / "deluca1998-flexible").glob("*.png"))

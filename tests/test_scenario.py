@@ -72,7 +72,14 @@ def test_diverging_scenario_reports_time_and_state():
             "actuators.torque_limit": None}
     with pytest.raises(DivergenceError, match=r"diverged at t = .* s: state \[") as info:
         run_scenario(BASE, over)
-    assert len(info.value.partial.t) >= 1
+    err = info.value
+    # the partial result holds exactly the samples before detection (t_0 .. t_{n-1}), all
+    # finite; the state reported is the last logged one and the time the next sample's
+    n = len(err.partial.t)
+    assert 1 <= n < round(5.0 / 1e-2) and err.t == pytest.approx(n * 1e-2)
+    assert f"diverged at t = {err.t:.6g} s" in str(err)
+    assert np.all(np.isfinite(err.partial["x"]))
+    np.testing.assert_array_equal(err.state, err.partial["x"][-1])
 
 
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])

@@ -64,6 +64,8 @@ def test_compiled_loop_reports_divergence_like_the_python_loop():
             simulate(b.plant, b.controller, b.reference, 5.0, b.x0, sensors=b.sensors,
                      substep_s=1e-4)
         errors.append(info.value)
+    # the first really ran in the compiled loop, the second in the readable one
+    assert [e.partial.meta["compiled_loop"] for e in errors] == [True, False]
     assert errors[0].t == pytest.approx(errors[1].t)
     assert len(errors[0].partial.t) == len(errors[1].partial.t)
     np.testing.assert_allclose(errors[0].partial["x"], errors[1].partial["x"], rtol=1e-9)

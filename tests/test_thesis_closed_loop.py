@@ -126,4 +126,6 @@ def test_tip_oscillation_persists_with_stabilizer_open(law):
 @pytest.mark.parametrize("name", [n for n in list_scenarios() if n.startswith("thesis/")])
 def test_every_thesis_scenario_runs(name):
     res = run_scenario(name, {"simulation.duration_s": 0.05})
-    assert res.success and np.all(np.isfinite(res["x"]))
+    # every sample run (run_scenario raises on divergence: res.success would check nothing)
+    assert len(res.t) == round(0.05 / res.meta["period_s"])
+    assert np.all(np.isfinite(res["x"])) and np.all(np.isfinite(res.meta["x_final"]))

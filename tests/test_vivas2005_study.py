@@ -59,7 +59,8 @@ def full_runs():
         for variant in study.COMPARED:
             res, built = study.run_variant(spec.scenario, variant,
                                            overrides if variant == "pfc" else None)
-            assert res.success
+            sim = built.scenario.simulation
+            assert len(res.t) == round(sim.duration_s / built.controller.period_s)  # the whole run
             means[name][variant] = float(np.mean(study.position_error(res, built.reference,
                                                                       built.reference.t_start)[1]))
     return fits, means
