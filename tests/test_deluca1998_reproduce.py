@@ -37,8 +37,12 @@ def test_reproduce_quick(tmp_path):
     exact = [r for r in records if r["metric"] == "max |e - e_designed|"]
     assert len(exact) == 2 and all(r["ours"] < 1e-6 for r in exact)
     assert report.figures and all(f.exists() and f.stat().st_size > 10_000 for f in report.figures)
-    assert all(c["holds"] for c in report.claims if c["claim"].startswith("DL-E1: on the exact"))
-    assert all(c["holds"] for c in report.claims if "10x" in c["claim"] and "continuous" in c["claim"])
+    # the claims are found by their wording, and counted: a rewording fails here instead of
+    # leaving an all() over nothing
+    exact = [c for c in report.claims if c["claim"].startswith("DL-E1: on the exact")]
+    ratio = [c for c in report.claims if "10x" in c["claim"] and "continuous" in c["claim"]]
+    assert len(exact) == 1 and len(ratio) == 2  # DL-E1 2R; static vs dynamic on the 2R and the 3R
+    assert all(c["holds"] for c in exact + ratio), exact + ratio
 
 
 def test_3r_sampled_loop_needs_the_alternative_pole():

@@ -113,4 +113,7 @@ def test_quick_reproduction_writes_records_figures_and_claims(tmp_path: Path):
     assert {r["controller"] for r in table1} == set(liu.WEAK)
     assert sum(r["paper"] is not None for r in table1) == 24  # 8 columns x 3 controllers
     assert len(report.figures) == 10 and all(Path(f).is_file() for f in report.figures)
-    assert len(report.claims) == 14
+    # each claim states whether it holds, and one that does not says why (not just a count)
+    assert report.claims and all(isinstance(c["holds"], bool) and c["claim"] for c in report.claims)
+    assert all(c["why"] for c in report.claims if not c["holds"]), [
+        c["claim"] for c in report.claims if not c["holds"] and not c["why"]]

@@ -7,6 +7,7 @@ import pytest
 
 from flexarm.registry import STUDIES
 from flexarm.reproduce.study import StudyContext
+from flexarm.scenario import load_scenario
 
 
 @pytest.fixture(scope="module")
@@ -24,9 +25,15 @@ def test_records_cover_every_case_and_metric(report):
               "elastic_pole_1.im", "rigid_pole_1.re", "closed_elastic_pole_1.re",
               "terminal_rms_u"):
         assert m in metrics
-    nominal = [r for r in report.records
-               if r.experiment.startswith("V1") and r.metric == "max_abs_dtheta_deg_s[1]"]
-    assert nominal[0].paper == 83.5
+    # every paper value is the scenario file's published one (metric[i + 1] is index i), and
+    # every ratio is ours over it
+    published = {(p.metric, (p.index or 0) + 1): p.value for p in load_scenario("thesis/vsc").published}
+    nominal = [r for r in report.records if r.experiment == "V1 VSC, nominal" and r.paper is not None]
+    assert len(nominal) == len(published)
+    for r in nominal:
+        metric, _, index = r.metric.rstrip("]").partition("[")
+        assert r.paper == published[(metric, int(index))]
+        assert r.ratio == pytest.approx(r.ours / r.paper, rel=1e-12)
 
 
 def test_records_as_json(report):

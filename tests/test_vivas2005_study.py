@@ -12,7 +12,7 @@ from flexarm.paths.cartesian import CircleReference
 from flexarm.registry import STUDIES
 from flexarm.reproduce import vivas2005 as study
 from flexarm.reproduce.study import StudyContext
-from flexarm.scenario import list_scenarios
+from flexarm.scenario import list_scenarios, load_scenario
 
 EXACT_M0 = {"plant.params.mismatch": "M0", "sensors.encoder_counts_per_rev": {},
             "sensors.differentiate": {}}
@@ -23,9 +23,17 @@ def test_quick_reproduction_reports_table2_with_paper_values(tmp_path):
     table2 = [r for r in report.records if r.metric == "mean tracking error (Table 2)"]
     assert len(table2) == len(study.TRACKING) * len(study.CONTROLLERS)
     pid_w1 = next(r for r in table2 if r.experiment == "circle_w1" and r.controller == "PID")
-    assert pid_w1.paper == 7.6116e-5 and pid_w1.ours > 0 and pid_w1.ratio == pid_w1.ours / 7.6116e-5
+    # the paper column holds the value published in the scenario file (an independent copy of
+    # Table 2), and the ratio is ours over it
+    (published,) = load_scenario("vivas2005/circle_w1").published
+    assert published.metric == "mean_position_error_m" and published.source == "Table 2"
+    assert pid_w1.paper == published.value
+    assert pid_w1.ours > 0 and pid_w1.ratio == pytest.approx(pid_w1.ours / published.value, rel=1e-12)
+    # the identification is compared with the paper's model (43) as written in the pfc_paper variant
+    gains = load_scenario("vivas2005/circle_w1:pfc_paper").controller.gains
     ident = [r for r in report.records if r.experiment == "identification"]
-    assert {r.paper for r in ident} == {2.7, -52.6, 54.7}
+    assert sorted(r.paper for r in ident) == sorted(gains["plant_num"] + gains["plant_den"][1:])
+    assert all(r.ours is not None and np.isfinite(r.ours) for r in ident)
     assert len(report.figures) == len(study.TRACKING) + 1
     assert all(f.exists() and f.stat().st_size > 10_000 for f in report.figures)
     json.dumps(report.as_dict())  # every record is JSON-serializable

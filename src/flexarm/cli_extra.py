@@ -111,8 +111,9 @@ def sweep_cmd(
                                   connect_timeout_s=connect_timeout, worker_timeout_s=worker_timeout,
                                   on_row=lambda row, done, total: bar.advance())
     except ClusterError as exc:
-        kept = folder / TABLE_NAME
-        _fail(f"{exc}; the finished runs are in {kept}" if kept.is_file() else str(exc), code=1)
+        journal_path = folder / JOURNAL_NAME
+        finished = journal_path.is_file() and journal_path.stat().st_size > 0
+        _fail(f"{exc}; the finished runs are in {folder / TABLE_NAME}" if finished else str(exc), code=1)
     except FlexarmError as exc:
         _fail(str(exc))
     except OSError as exc:
