@@ -51,14 +51,17 @@ def test_transversal_error_under_tcp_force_is_the_inertial_coupling(runs):
     predicted = np.linalg.norm(coupling_prediction(res, ref))
     k = int(np.searchsorted(res.t, 1.8))
     measured = np.linalg.norm(res["ctrl.xi"][k])
-    assert measured == pytest.approx(predicted, rel=0.25)
+    # the first-order coupling prediction holds to 3 % at t = 1.8 s (measured 3.44 mm, predicted
+    # 3.34 mm); 5 %, not 25 %, so that a wrong coupling term fails
+    assert measured == pytest.approx(predicted, rel=0.05)
     assert 1e-3 < m["max_xi_during"] < 5e-3  # a few mm: small against the 22 mm initial offset
 
 
 def test_path_invariance_under_tangential_channel_disturbance(runs):
     res, _, m = runs["PFC wrench"]
     # same tangential slow-down as the TCP force (by construction of the disturbance) ...
-    assert m["max_tangential_lag"] == pytest.approx(runs["PFC"][2]["max_tangential_lag"], rel=0.15)
+    # (the two lags agree to 4.7 %: the wrench acts on the tangential channel only; 7.5 % band)
+    assert m["max_tangential_lag"] == pytest.approx(runs["PFC"][2]["max_tangential_lag"], rel=0.075)
     # ... but without its cross-coupling: the transversal error stays below 1 mm and a fifth of
     # the TCP-force case (what remains comes from the elastic plant, not the slow-model design)
     assert m["max_xi_during"] < 1e-3

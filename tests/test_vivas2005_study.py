@@ -25,7 +25,7 @@ def test_quick_reproduction_reports_table2_with_paper_values(tmp_path):
     pid_w1 = next(r for r in table2 if r.experiment == "circle_w1" and r.controller == "PID")
     # the paper column holds the value published in the scenario file (an independent copy of
     # Table 2), and the ratio is ours over it
-    (published,) = load_scenario("vivas2005/circle_w1").published
+    (published,) = load_scenario("vivas2005/circle_w1:pid").published
     assert published.metric == "mean_position_error_m" and published.source == "Table 2"
     assert pid_w1.paper == published.value
     assert pid_w1.ours > 0 and pid_w1.ratio == pytest.approx(pid_w1.ours / published.value, rel=1e-12)
