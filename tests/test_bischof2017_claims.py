@@ -65,7 +65,7 @@ def test_path_invariance_under_tangential_channel_disturbance(runs):
     # ... but without its cross-coupling: the transversal error stays below 1 mm and a fifth of
     # the TCP-force case (what remains comes from the elastic plant, not the slow-model design)
     assert m["max_xi_during"] < 1e-3
-    assert m["max_xi_during"] < 0.25 * runs["PFC"][2]["max_xi_during"]
+    assert m["max_xi_during"] < 0.2 * runs["PFC"][2]["max_xi_during"]  # measured 0.18
     t = res.t
     assert np.any((t >= FORCE_WINDOW[0]) & (t < FORCE_WINDOW[1]))
 
