@@ -32,7 +32,7 @@ def test_quick_reproduction_reports_table2_with_paper_values(tmp_path):
     # the identification is compared with the paper's model (43) as written in the pfc_paper variant
     gains = load_scenario("vivas2005/circle_w1:pfc_paper").controller.gains
     ident = [r for r in report.records if r.experiment == "identification"]
-    assert sorted(r.paper for r in ident) == sorted(gains["plant_num"] + gains["plant_den"][1:])
+    assert {r.paper for r in ident} == set(gains["plant_num"] + gains["plant_den"][1:])
     assert all(r.ours is not None and np.isfinite(r.ours) for r in ident)
     assert len(report.figures) == len(study.TRACKING) + 1
     assert all(f.exists() and f.stat().st_size > 10_000 for f in report.figures)

@@ -12,9 +12,12 @@ A sweep varies fields of one scenario (see :mod:`flexarm.sweep_spec` for ``--var
 2. **run** (:func:`run_row`): one closed-loop run; any error, divergence included, is
    returned as a row with ``success = False`` and the error, never raised.
 3. **collect** (:func:`execute`): rows are appended as they finish to ``runs.jsonl`` in
-   the output folder and the Parquet table ``results.parquet`` is rewritten from them
-   (atomically, every few seconds and at the end). Started again on the same folder, a
-   sweep skips the rows already in the journal.
+   the output folder (each line with the sweep's fingerprint and a checksum, fsynced) and
+   the Parquet table ``results.parquet`` is rewritten from them (atomically, every few
+   seconds and at the end). One sweep per folder at a time (:func:`sweep_lock`). Started
+   again on the same folder, a sweep checks every journal line (:func:`read_journal`),
+   skips the rows validly done and runs the others, including rows lost with a worker
+   (those are never journaled as failures).
 
 Runs go to a Dask ``LocalCluster`` (``n_workers`` processes, one thread each) or to an
 existing scheduler by address.
