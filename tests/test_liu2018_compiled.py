@@ -27,6 +27,7 @@ def test_compiled_equals_python(regressor, reference, torque_reference):
         [0.0, 0.0], [0.6, -0.4], 0.15)
     slow_run = simulate(b.plant, b.controller, ref, 0.2, b.x0)
     fast_run = simulate(b.plant, fast, ref, 0.2, b.x0)
+    assert fast_run.meta["compiled_loop"] and not slow_run.meta["compiled_loop"]
     scale = np.max(np.abs(slow_run["u"]))
     # same operations in another order: round-off only, amplified by the loop over 2000 steps
     np.testing.assert_allclose(fast_run["u"], slow_run["u"], rtol=0, atol=1e-9 * scale)

@@ -35,6 +35,17 @@ CASES = {
         "controller.type": "computed_torque", "sensors.signals": ["q", "dq"],
         "controller.gains": {"kp": 400.0, "kd": 40.0, "ki": [50.0, 0.0], "integral_limit": 0.01},
         "plant.params.stiffness": 1e6, "simulation.duration_s": 0.3}),
+    # compiled references beyond the sinusoid: C3 rest-to-rest (with the pulse), constant, C2
+    "pd_rest_to_rest": ("demo/ge_pd_regulation", {"simulation.duration_s": 2.5}),
+    "sp_constant": ("demo/ge_singular_perturbation", {
+        "reference.type": "constant", "reference.params": {"value": [0.3, -0.2]},
+        "simulation.duration_s": 0.5}),
+    "ct_rest_to_rest": ("demo/ge_singular_perturbation", {
+        "controller.type": "computed_torque", "sensors.signals": ["q", "dq"],
+        "controller.gains": {"kp": 400.0, "kd": 40.0}, "reference.type": "rest_to_rest",
+        "reference.params": {"q0": [0.0, 0.0], "q1": [0.5, -0.3], "duration_s": 0.3, "t0_s": 0.05,
+                             "rest_order": 2},
+        "simulation.duration_s": 0.5}),
 }
 
 

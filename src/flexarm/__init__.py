@@ -10,4 +10,8 @@ Layers (imports point down only)::
     models                    plants
 """
 
+from flexarm.cachedir import configure_numba_cache
+
 __version__ = "0.1.0"
+
+configure_numba_cache()

@@ -95,6 +95,11 @@ def progress_task(description: str, total: int):
         yield _Handle()
 
 
+def _say_compiling() -> None:
+    """Said once, when numba compiles (the first run of a plant and controller on a machine)."""
+    console.print("compiling kernels (first run on this machine) ...")
+
+
 # -- list ---------------------------------------------------------------------------------
 
 @app.command("list")
@@ -112,7 +117,7 @@ def list_cmd(
         if kind == "scenarios":
             content["scenarios"] = [{"name": n} for n in list_scenarios()]
         elif kind in kinds:
-            content[kind] = [{"name": e.name, "description": e.description} for e in kinds[kind].entries()]
+            content[kind] = [{"name": n, "description": d} for n, d in kinds[kind].listing()]
         else:
             _fail(f"list: unknown kind '{kind}' (expected {', '.join(list(kinds) + ['scenarios', 'all'])})")
     if as_json:
@@ -164,7 +169,7 @@ def run_cmd(
         _fail(str(exc))
     bar = LazyProgress(f"running {sc.name}", enabled=not as_json)
     try:
-        result = run_scenario(sc, progress=bar)
+        result = run_scenario(sc, progress=bar, on_compile=_say_compiling)
         failure = None
     except DivergenceError as exc:
         result, failure = exc.partial, str(exc)

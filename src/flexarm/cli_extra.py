@@ -136,27 +136,40 @@ def bench_cmd(
     from flexarm.sim.result import jsonable
 
     n = sum(fnmatch.fnmatch(s, pattern) and (variants or ":" not in s) for s in list_scenarios())
-    with progress_task("bench", n) as bar:
-        content = run_bench(duration_s, pattern, variants, progress=bar.advance)
     folder = out_dir / "bench"
     folder.mkdir(parents=True, exist_ok=True)
+    done = []
+
+    def on_row(row):  # each row as it finishes; an interrupted run keeps what it measured
+        done.append(row)
+        partial = {"rows": done, "complete": False}
+        (folder / "bench.json").write_text(json.dumps(jsonable(partial), indent=2))
+        if not as_json:
+            rtf = row.get("compiled_loop_real_time_factor") or row.get("real_time_factor")
+            what = (f"[red]{row['error'][:80]}[/]" if row.get("error") else
+                    f"{row['loop']} loop, {_fmt(rtf)}x real time, compile {_fmt(row['compile_s'])} s")
+            console.print(f"{row['scenario']}: {what}")
+
+    with progress_task("bench", n) as bar:
+        content = run_bench(duration_s, pattern, variants, progress=bar.advance, on_row=on_row)
     (folder / "bench.json").write_text(json.dumps(jsonable(content), indent=2))
     if as_json:
         _emit_json(content)
         return
     table = Table(title=f"per-step costs ({duration_s:g} s simulated per scenario)", header_style="bold")
-    cols = [("scenario", "scenario"), ("controller", "controller"), ("period us", "period_us"),
+    cols = [("scenario", "scenario"), ("controller", "controller"), ("loop", "loop"),
+            ("period us", "period_us"),
             ("ctrl us/step", "controller_us_per_step"), ("sim us/step", "simulator_us_per_step"),
             ("ctrl share of T", "controller_period_share"), ("real-time x", "real_time_factor"),
-            ("compiled loop x", "compiled_loop_real_time_factor")]
+            ("compiled loop x", "compiled_loop_real_time_factor"), ("compile s", "compile_s")]
     for label, _ in cols:
-        text = label in ("scenario", "controller")
+        text = label in ("scenario", "controller", "loop")
         table.add_column(label, justify="left" if text else "right", overflow="fold" if text else "ellipsis")
     for row in content["rows"]:
         if row.get("error"):
             kind = row["error"].split(":")[0]
-            table.add_row(row["scenario"], row["controller"], _fmt(row["period_us"]),
-                          f"[red]{kind}[/]", "", "", "", "")
+            table.add_row(row["scenario"], row["controller"], "", _fmt(row["period_us"]),
+                          f"[red]{kind}[/]", "", "", "", "", "")
         else:
             table.add_row(*[_fmt(row[key]) for _, key in cols])
     out.print(table)
@@ -187,11 +200,23 @@ def compare_cmd(
     from flexarm.sim.result import jsonable
 
     folder = out_dir / "compare"
+    folder.mkdir(parents=True, exist_ok=True)
+    done = []
+
+    def on_row(row):  # each run as it finishes; an interrupted comparison keeps what it ran
+        done.append(row)
+        partial = {"rows": done, "complete": False}
+        (folder / "compare.json").write_text(json.dumps(jsonable(partial), indent=2))
+        if not as_json:
+            console.print(f"{row['controller']}: RMS e {_fmt(row['rms_e_total'])} rad"
+                          + ("" if row["success"] else " [red]diverged[/]"))
+
     with progress_task("compare", len(family())) as bar:
         try:
             content = run_comparison(
                 folder, quick=quick, samples=samples, seed=seed, scheduler=scheduler, n_workers=workers,
-                robust_rms_rad=ROBUST_RMS_RAD if robust_rms is None else robust_rms, progress=bar.advance)
+                robust_rms_rad=ROBUST_RMS_RAD if robust_rms is None else robust_rms, progress=bar.advance,
+                on_row=on_row)
         except FlexarmError as exc:
             _fail(str(exc))
     (folder / "compare.json").write_text(json.dumps(jsonable(content), indent=2))

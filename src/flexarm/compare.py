@@ -117,8 +117,10 @@ def robustness_columns(df, nominal_rms: float, robust_rms_rad: float = ROBUST_RM
 
 def run_comparison(out_dir, *, quick: bool = False, samples: int = 0, seed: int = 0,
                    scheduler: str | None = None, n_workers: int = 2,
-                   robust_rms_rad: float = ROBUST_RMS_RAD, progress=None) -> dict:
+                   robust_rms_rad: float = ROBUST_RMS_RAD, progress=None, on_row=None) -> dict:
     """Run the family, rank it, optionally sweep each controller; write figures and JSON.
+
+    ``on_row(row)`` is called as each controller's run is done (before ranking and sweeps).
 
     Parameters
     ----------
@@ -150,6 +152,8 @@ def run_comparison(out_dir, *, quick: bool = False, samples: int = 0, seed: int 
             result, error = exc.partial, f"DivergenceError: {exc}"
         rows.append(_row(sc, result, error))
         results[sc.controller.type] = result
+        if on_row is not None:
+            on_row(rows[-1])
         if progress is not None:
             progress()
     rows = rank(rows)

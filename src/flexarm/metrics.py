@@ -88,6 +88,6 @@ def tracking_metrics(t, e, u, band=ADJUSTING_BAND_RAD) -> dict:
 METRIC_UNITS = {
     "rms_e": "rad", "rms_e_total": "rad", "max_abs_e": "rad", "max_abs_u": "N m",
     "adjusting_time": "s", "first_entry_time": "s", "max_deflection": "m",
-    "max_abs_tau_elastic": "N m", "wall_time": "s", "real_time_factor": "-",
+    "max_abs_tau_elastic": "N m", "wall_time": "s", "compile_s": "s", "real_time_factor": "-",
     "controller_us_per_step": "us",
 }

@@ -3,21 +3,28 @@
 Modules register their factories at import time with the decorators below;
 :func:`load_all` imports every module of the packages that may register, so
 no central list needs editing when a study or controller is added.
+
+Listing does not import: :func:`source_index` reads the names, descriptions and modules
+from the decorators in the sources (an AST scan, no import), so ``flexarm list`` and a
+run import only the modules they use; ``tests/test_registry_index.py`` holds the index
+equal to what importing every module registers.
 """
 
 from __future__ import annotations
 
+import ast
 import functools
 import importlib
+import importlib.util
 import inspect
 import pkgutil
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
-import pydantic
-
+from flexarm.cachedir import cached_json
 from flexarm.errors import ScenarioError
 
 
@@ -39,6 +46,8 @@ class Entry:
 
         ``where`` names the scenario section (e.g. ``plant.params``) for error messages.
         """
+        import pydantic  # here: listing names needs no validation machinery
+
         try:
             return _validated(self.factory)(**kwargs)
         except pydantic.ValidationError as exc:
@@ -60,6 +69,8 @@ class Entry:
 @functools.cache
 def _validated(factory):
     """The factory behind pydantic's argument validation (schemas built once per factory)."""
+    import pydantic
+
     return pydantic.validate_call(
         config=pydantic.ConfigDict(arbitrary_types_allowed=True, extra="forbid"))(factory)
 
@@ -82,7 +93,12 @@ class Registry:
         return deco
 
     def get(self, name: str) -> Entry:
-        load_all()
+        if name not in self._entries:
+            module = source_index()[self.kind].get(name, (None, ""))[0]
+            if module is not None:
+                _import(module)
+        if name not in self._entries:
+            load_all()
         try:
             return self._entries[name]
         except KeyError:
@@ -91,8 +107,14 @@ class Registry:
             raise ScenarioError(f"unknown {self.kind} '{name}' (known: {known}){broken}") from None
 
     def names(self) -> list[str]:
-        load_all()
-        return sorted(self._entries)
+        """Every registered name (from the sources' index: no module is imported)."""
+        return sorted(set(source_index()[self.kind]) | set(self._entries))
+
+    def listing(self) -> list[tuple[str, str]]:
+        """``(name, description)`` of every entry, sorted, without importing the modules."""
+        found = {name: desc for name, (_, desc) in source_index()[self.kind].items()}
+        found.update({name: e.description for name, e in self._entries.items()})
+        return sorted(found.items())
 
     def entries(self) -> list[Entry]:
         load_all()
@@ -128,8 +150,74 @@ def load_all() -> None:
     for pkg_name in _PACKAGES:
         pkg = importlib.import_module(pkg_name)
         for info in pkgutil.walk_packages(pkg.__path__, prefix=pkg_name + "."):
-            try:
-                importlib.import_module(info.name)
-            except Exception as exc:  # noqa: BLE001 - reported, never swallowed silently
-                IMPORT_ERRORS[info.name] = f"{type(exc).__name__}: {exc}"
-                warnings.warn(f"flexarm: module {info.name} failed to import: {exc}", stacklevel=2)
+            _import(info.name)
+
+
+def _import(module: str) -> None:
+    """Import a registering module; a failure is kept in :data:`IMPORT_ERRORS` and warned about."""
+    try:
+        importlib.import_module(module)
+    except Exception as exc:  # noqa: BLE001 - reported, never swallowed silently
+        IMPORT_ERRORS[module] = f"{type(exc).__name__}: {exc}"
+        warnings.warn(f"flexarm: module {module} failed to import: {exc}", stacklevel=3)
+
+
+_DECORATORS = {"register_robot": ROBOTS, "register_controller": CONTROLLERS,
+               "register_reference": REFERENCES, "register_study": STUDIES}
+
+
+@functools.cache
+def source_index() -> dict[str, dict[str, tuple[str, str]]]:
+    """``kind -> name -> (module, description)`` read from the ``@register_*`` decorators
+    of the registering packages' sources, without importing them.
+
+    Names and descriptions must be string literals or module-level string constants
+    (as in every module here); the description defaults to the first docstring line,
+    as in :meth:`Registry.register`. The scan is kept in the cache folder, keyed by the
+    sources' hash.
+    """
+    index = cached_json("registry", _scan_sources)
+    return {kind: {name: tuple(v) for name, v in entries.items()} for kind, entries in index.items()}
+
+
+def _scan_sources() -> dict:
+    index = {reg.kind: {} for reg in _DECORATORS.values()}
+    for pkg_name in _PACKAGES:
+        spec = importlib.util.find_spec(pkg_name)
+        for folder in spec.submodule_search_locations or []:
+            for path in sorted(Path(folder).rglob("*.py")):
+                text = path.read_text(encoding="utf-8")
+                if "@register_" not in text:
+                    continue
+                parts = path.relative_to(folder).with_suffix("").parts
+                module = ".".join((pkg_name, *parts))
+                for kind, name, desc in _scan(ast.parse(text)):
+                    index[kind][name] = (module.removesuffix(".__init__"), desc)
+    return index
+
+
+def _scan(tree: ast.Module):
+    """``(kind, name, description)`` of each registering decorator in a module's AST."""
+    consts = {t.id: node.value.value for node in tree.body if isinstance(node, ast.Assign)
+              and isinstance(node.value, ast.Constant) for t in node.targets if isinstance(t, ast.Name)}
+
+    def literal(node):
+        if isinstance(node, ast.Constant):
+            return node.value
+        if isinstance(node, ast.Name) and node.id in consts:
+            return consts[node.id]
+        raise ValueError(f"registry: cannot read {ast.unparse(node)!r} without importing "
+                         f"(line {node.lineno})")
+
+    for node in ast.walk(tree):
+        if not isinstance(node, (ast.FunctionDef, ast.ClassDef)):
+            continue
+        for deco in node.decorator_list:
+            if not (isinstance(deco, ast.Call) and isinstance(deco.func, ast.Name)
+                    and deco.func.id in _DECORATORS):
+                continue
+            kw = {k.arg: k.value for k in deco.keywords}
+            desc_node = deco.args[1] if len(deco.args) > 1 else kw.get("description")
+            desc = literal(desc_node) if desc_node is not None else ""
+            desc = desc or (ast.get_docstring(node) or "").strip().split("\n")[0]
+            yield _DECORATORS[deco.func.id].kind, literal(deco.args[0]), desc

@@ -34,7 +34,9 @@ from pydantic import BaseModel, ConfigDict, Field
 from flexarm import __version__
 from flexarm.errors import FlexarmError, ParameterError, ScenarioError
 from flexarm.registry import CONTROLLERS, REFERENCES, ROBOTS
-from flexarm.sim import Disturbance, Profile, SensorSuite, TorqueLimits, simulate
+from flexarm.sim.actuators import TorqueLimits
+from flexarm.sim.disturbances import Disturbance, Profile
+from flexarm.sim.sensors import SensorSuite
 
 
 class _Strict(BaseModel):
@@ -320,8 +322,13 @@ def code_version() -> str:
     return f"{__version__}+{commit}" if commit else __version__
 
 
-def run_scenario(scenario, overrides=None, progress=None):
-    """Load (if needed), build and simulate; returns the :class:`~flexarm.sim.Result`."""
+def run_scenario(scenario, overrides=None, progress=None, on_compile=None):
+    """Load (if needed), build and simulate; returns the :class:`~flexarm.sim.Result`.
+
+    ``progress`` and ``on_compile`` are passed to :func:`~flexarm.sim.simulate`.
+    """
+    from flexarm.sim.loop import simulate  # numba: not needed to load or list scenarios
+
     sc = load_scenario(scenario, overrides)
     b = build(sc)
     meta = {"scenario": sc.name, "study": sc.study.id if sc.study else None,
@@ -333,7 +340,7 @@ def run_scenario(scenario, overrides=None, progress=None):
         integrator=sc.simulation.integrator, substep_s=sc.simulation.substep_s,
         delay_steps=sc.simulation.delay_steps, tracked_output=sc.metrics.output,
         compiled=sc.simulation.compiled, compiled_loop=sc.simulation.compiled_loop,
-        progress=progress, meta=meta,
+        progress=progress, meta=meta, on_compile=on_compile,
         adjusting_band=sc.metrics.band)
 
 

@@ -9,9 +9,10 @@ the reference; ``tests/test_liu2018_compiled.py`` holds the two equal sample by 
 Supported: the Ge two-link arm (``GeTwoLinkArm``, n = 2, r = 5), without the corrective
 term; both torque references, both regressor modes, every saturation kind. A
 :class:`~flexarm.paths.references.Sinusoid` reference is evaluated inside the kernel
-(:func:`ba_oft_sinusoid_step`; with it :func:`flexarm.sim.simulate` runs the whole closed loop
-compiled, see :mod:`flexarm.sim.compiled_loop`); any other reference is evaluated in Python
-and passed in.
+(:func:`ba_oft_sinusoid_step`); any other reference is evaluated in Python and passed in.
+With a reference that has a compiled form (sinusoid, constant, rest-to-rest)
+:func:`flexarm.sim.simulate` runs the whole closed loop compiled (:func:`ba_oft_loop_kernel`,
+see :mod:`flexarm.sim.compiled_loop`).
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ import numpy as np
 from flexarm.control.bounded_adaptive import BoundedAdaptiveOFT
 from flexarm.control.saturation import KINDS
 from flexarm.errors import ParameterError
+from flexarm.kernel import Kernel, block, pack_blocks
 from flexarm.models.planar2r import GeTwoLinkArm, ge_bias, ge_mass_matrix, ge_regressor
 from flexarm.paths.references import Sinusoid
 from flexarm.registry import register_controller
@@ -159,16 +161,18 @@ _LOG_NAMES = (("xi", 2), ("eta", 2), ("eta_dot_hat", 2), ("u_s", 2), ("u_f", 2),
               ("ff_bound", 2), ("p_hat", 5))
 
 
-@numba.njit(cache=True)
-def _ba_oft_loop_kernel(t, y, s, params, log):
-    """:func:`ba_oft_sinusoid_step` in the compiled loop's protocol; ``y = [q, theta]``.
+@numba.njit(inline="always")  # takes functions: see flexarm.kernel
+def ba_oft_loop_kernel(t, y, s, params, log, ref_fn):
+    """:func:`_ba_oft_kernel` in the compiled loop's protocol; ``y = [q, theta]``,
+    ``params = pack_blocks(gains, reference)``.
 
     Logs as :meth:`CompiledBoundedAdaptiveOFT.log`: the kernel's buffer, then the estimate
     used in this step (before its update).
     """
     log[_N_LOG:_N_LOG + 5] = s[_P:_P + 5]
-    return ba_oft_sinusoid_step(t, params[:8], y[0:2], y[2:4], params[8:], s, np.empty(2),
-                                log[:_N_LOG])
+    r = ref_fn(t, block(params, 1), 2)
+    return _ba_oft_kernel(r[0], r[1], r[2], y[0:2], y[2:4], block(params, 0), s, np.empty(2),
+                          log[:_N_LOG])
 
 
 class CompiledBoundedAdaptiveOFT(BoundedAdaptiveOFT):
@@ -236,11 +240,13 @@ class CompiledBoundedAdaptiveOFT(BoundedAdaptiveOFT):
                               self._work, self._log_buf)
 
     def compiled_kernel(self, ref):
-        """Kernel of the compiled loop (:mod:`flexarm.sim.compiled_loop`) for a Sinusoid reference."""
-        if type(ref) is not Sinusoid:
+        """Kernel of the compiled loop (:mod:`flexarm.sim.compiled_loop`) for a compiled C2 reference."""
+        reference = ref.compiled(2) if hasattr(ref, "compiled") else None
+        if reference is None:
             return None
-        params = np.concatenate([ref.packed(), self._gains])
-        return _ba_oft_loop_kernel, self._state, params, list(_LOG_NAMES)
+        ref_fn, ref_packed = reference
+        return (Kernel(ba_oft_loop_kernel, (ref_fn,)), self._state, pack_blocks(self._gains, ref_packed),
+                list(_LOG_NAMES))
 
     def internal_state(self) -> np.ndarray:
         """``[r, e_prev, x1_hat, x2_hat, x1_prev, p_hat]``, as the Python class."""

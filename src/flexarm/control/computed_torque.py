@@ -2,14 +2,12 @@
 
 from __future__ import annotations
 
-import functools
-
 import numba
 import numpy as np
 
 from flexarm.control.base import Controller
 from flexarm.control.gains import gain_vector
-from flexarm.paths.references import Sinusoid, sinusoid_at
+from flexarm.kernel import Kernel, block, pack_blocks
 from flexarm.registry import register_controller
 
 
@@ -64,16 +62,18 @@ class ComputedTorque(Controller):
     fast_gain = None
 
     def compiled_kernel(self, ref):
-        """Kernel of the compiled loop, for a closed-form arm and a :class:`Sinusoid` reference."""
+        """Kernel of the compiled loop, for a closed-form arm and a compiled C2 reference."""
         terms = self.rigid.compiled_terms()
-        if terms is None or type(ref) is not Sinusoid:
+        reference = ref.compiled(2) if hasattr(ref, "compiled") else None
+        if terms is None or reference is None:
             return None
-        n = self.rigid.n
-        kf = np.zeros(n) if self.fast_gain is None else self.fast_gain
-        params = np.concatenate([self.kp, self.kd, self.ki, kf, self.motor_inertia,
-                                 [self.integral_limit, self.period_s], ref.packed(), terms[3]])
-        return (_computed_torque_kernel(terms[0], terms[1], n, self.fast_gain is not None),
-                self.integral, params, [("integral", n)])
+        ref_fn, ref_packed = reference
+        fast = self.fast_gain is not None
+        params = pack_blocks(self.kp, self.kd, self.ki, self.fast_gain if fast else np.zeros(self.rigid.n),
+                             self.motor_inertia, [self.integral_limit, self.period_s, fast],
+                             terms[3], ref_packed)
+        return (Kernel(computed_torque_kernel, (terms[0], terms[1], ref_fn)), self.integral, params,
+                [("integral", self.rigid.n)])
 
     def log(self):
         return {"integral": self.integral.copy()}
@@ -82,39 +82,39 @@ class ComputedTorque(Controller):
         return {"integral": "rad s"}
 
 
-@functools.cache
-def _computed_torque_kernel(mass_fn, bias_fn, n, fast):
-    """u = (M + J)(ddq_d + K_D de + K_P e + K_I int e) + C dq + g [+ K_f (dq - dtheta)]."""
+@numba.njit(inline="always")  # takes functions: see flexarm.kernel
+def computed_torque_kernel(t, y, integral, p, log, mass_fn, bias_fn, ref_fn):
+    """u = (M + J)(ddq_d + K_D de + K_P e + K_I int e) + C dq + g [+ K_f (dq - dtheta)].
 
-    @numba.njit(cache=True)
-    def kernel(t, y, integral, p, log):
-        r = sinusoid_at(t, p[5 * n + 2:9 * n + 2], n)
-        rp = p[9 * n + 2:]
-        q, dq = y[0:n], y[n:2 * n]  # y = [q, dq(, dtheta)]
-        v = np.empty(n)
-        for i in range(n):
-            e = r[0, i] - q[i]
-            v[i] = r[2, i] + p[n + i] * (r[1, i] - dq[i]) + p[i] * e + p[2 * n + i] * integral[i]
-        b = mass_fn(q, rp)
-        u = bias_fn(q, dq, rp)
-        for i in range(n):
-            acc = p[4 * n + i] * v[i]
-            for j in range(n):
-                acc += b[i, j] * v[j]
-            u[i] += acc
-            if fast:
-                u[i] += p[3 * n + i] * (dq[i] - y[2 * n + i])
-        integrate = False
-        for i in range(n):
-            integrate = integrate or p[2 * n + i] != 0.0
-        lim = p[5 * n]
-        for i in range(n):  # forward-Euler integral with anti-windup, as in step()
-            if integrate:
-                integral[i] = min(max(integral[i] + (r[0, i] - q[i]) * p[5 * n + 1], -lim), lim)
-            log[i] = integral[i]
-        return u
-
-    return kernel
+    :meth:`ComputedTorque.step` in the compiled loop's protocol; ``y = [q, dq(, dtheta)]``.
+    """
+    kp, kd, ki, kf, motor = block(p, 0), block(p, 1), block(p, 2), block(p, 3), block(p, 4)
+    lim, period, fast = block(p, 5)[0], block(p, 5)[1], block(p, 5)[2] > 0.5
+    rp = block(p, 6)
+    n = kp.shape[0]
+    r = ref_fn(t, block(p, 7), n)
+    q, dq = y[0:n], y[n:2 * n]
+    v = np.empty(n)
+    for i in range(n):
+        e = r[0, i] - q[i]
+        v[i] = r[2, i] + kd[i] * (r[1, i] - dq[i]) + kp[i] * e + ki[i] * integral[i]
+    b = mass_fn(q, rp)
+    u = bias_fn(q, dq, rp)
+    for i in range(n):
+        acc = motor[i] * v[i]
+        for j in range(n):
+            acc += b[i, j] * v[j]
+        u[i] += acc
+        if fast:
+            u[i] += kf[i] * (dq[i] - y[2 * n + i])
+    integrate = False
+    for i in range(n):
+        integrate = integrate or ki[i] != 0.0
+    for i in range(n):  # forward-Euler integral with anti-windup, as in step()
+        if integrate:
+            integral[i] = min(max(integral[i] + (r[0, i] - q[i]) * period, -lim), lim)
+        log[i] = integral[i]
+    return u
 
 
 @register_controller("computed_torque", "Rigid computed torque in joint space (+ integral action)")

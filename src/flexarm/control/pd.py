@@ -2,15 +2,13 @@
 
 from __future__ import annotations
 
-import functools
-
 import numba
 import numpy as np
 
 from flexarm.control.base import Controller
 from flexarm.control.gains import gain_vector
+from flexarm.kernel import Kernel, block, pack_blocks
 from flexarm.models.elastic_joint import ElasticJointRobot
-from flexarm.paths.references import Sinusoid, sinusoid_at
 from flexarm.registry import register_controller
 
 
@@ -51,28 +49,28 @@ class PDGravity(Controller):
         return self._u
 
     def compiled_kernel(self, ref):
-        """Kernel of the compiled loop, for a closed-form arm and a :class:`Sinusoid` reference."""
+        """Kernel of the compiled loop, for a closed-form arm and a compiled reference."""
         terms = self.nominal.rigid.compiled_terms()
-        if terms is None or type(ref) is not Sinusoid:
+        reference = ref.compiled(1) if hasattr(ref, "compiled") else None
+        if terms is None or reference is None:
             return None
-        n = self.nominal.n
-        params = np.concatenate([self.kp, self.kd, self.nominal.K, ref.packed(), terms[3]])
-        return _pd_kernel(terms[2], n), np.zeros(0), params, []
+        ref_fn, ref_packed = reference
+        params = pack_blocks(self.kp, self.kd, self.nominal.K, terms[3], ref_packed)
+        return Kernel(pd_gravity_kernel, (terms[2], ref_fn)), np.zeros(0), params, []
 
 
-@functools.cache
-def _pd_kernel(gravity_fn, n):
-    @numba.njit(cache=True)
-    def kernel(t, y, state, p, log):
-        r = sinusoid_at(t, p[3 * n:7 * n], n)
-        g = gravity_fn(r[0], p[7 * n:])
-        u = np.empty(n)
-        for i in range(n):  # y = [theta, dtheta]
-            theta_d = r[0, i] + g[i] / p[2 * n + i]
-            u[i] = g[i] + p[i] * (theta_d - y[i]) + p[n + i] * (r[1, i] - y[n + i])
-        return u
-
-    return kernel
+@numba.njit(inline="always")  # takes functions: see flexarm.kernel
+def pd_gravity_kernel(t, y, state, p, log, gravity_fn, ref_fn):
+    """:meth:`PDGravity.step` in the compiled loop's protocol; ``y = [theta, dtheta]``."""
+    kp, kd, k = block(p, 0), block(p, 1), block(p, 2)
+    n = kp.shape[0]
+    r = ref_fn(t, block(p, 4), n)
+    g = gravity_fn(r[0], block(p, 3))
+    u = np.empty(n)
+    for i in range(n):
+        theta_d = r[0, i] + g[i] / k[i]
+        u[i] = g[i] + kp[i] * (theta_d - y[i]) + kd[i] * (r[1, i] - y[n + i])
+    return u
 
 
 @register_controller("pd_gravity", "PD on motor positions with gravity compensation (Tomei 1991)")

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import functools
-
 import numba
 import numpy as np
 
 from flexarm.errors import ParameterError, ShapeError
+from flexarm.kernel import Kernel
 from flexarm.models.base import Plant, RigidDynamics
 
 
@@ -171,10 +170,9 @@ class ElasticJointRobot(Plant):
         if comp is None or self.disturbance != "joint_torque":
             return None
         forward_fn, rigid_params = comp
-        n = self.n
         params = np.concatenate([self.K, self.J, self.D, self.Bv, self.Fc,
                                  [self.coulomb_velocity], rigid_params])
-        return _compiled_elastic_rhs(forward_fn, n), params
+        return Kernel(elastic_rhs, (forward_fn,)), params
 
 
 def elastic_initial_state(plant, q=None, dq=None, theta="static", dtheta=None):
@@ -195,32 +193,29 @@ def elastic_initial_state(plant, q=None, dq=None, theta="static", dtheta=None):
     return np.concatenate([q, theta, dq, dtheta])
 
 
-@functools.cache
-def _compiled_elastic_rhs(forward_fn, n):
-    """Numba right-hand side of the reduced elastic-joint model on a closed-form arm."""
-
-    @numba.njit(cache=True)
-    def rhs(x, u, w, p):
-        # Element-wise loops: no temporaries besides the link torque and ddq.
-        q = x[0:n]
-        dq = x[2 * n:3 * n]
-        rp = p[5 * n + 1:]
-        vc = p[5 * n]
-        out = np.empty(4 * n)
-        tau_link = np.empty(n)
-        for i in range(n):
-            tau_j = p[i] * (x[n + i] - x[i]) + p[2 * n + i] * (x[3 * n + i] - x[2 * n + i])
-            tau_link[i] = tau_j + w[i]
-            dth = x[3 * n + i]
-            friction = p[3 * n + i] * dth
-            if p[4 * n + i] != 0.0:
-                friction += p[4 * n + i] * np.tanh(dth / vc)
-            out[i] = x[2 * n + i]
-            out[n + i] = dth
-            out[3 * n + i] = (u[i] - tau_j - friction) / p[n + i]
-        ddq = forward_fn(q, dq, tau_link, rp)
-        for i in range(n):
-            out[2 * n + i] = ddq[i]
-        return out
-
-    return rhs
+@numba.njit(inline="always")  # takes functions: see flexarm.kernel
+def elastic_rhs(x, u, w, p, forward_fn):
+    """Numba right-hand side of the reduced elastic-joint model on a closed-form arm
+    with forward dynamics ``forward_fn(q, dq, tau, p_rigid)``."""
+    # Element-wise loops: no temporaries besides the link torque and ddq.
+    n = x.shape[0] // 4
+    q = x[0:n]
+    dq = x[2 * n:3 * n]
+    rp = p[5 * n + 1:]
+    vc = p[5 * n]
+    out = np.empty(4 * n)
+    tau_link = np.empty(n)
+    for i in range(n):
+        tau_j = p[i] * (x[n + i] - x[i]) + p[2 * n + i] * (x[3 * n + i] - x[2 * n + i])
+        tau_link[i] = tau_j + w[i]
+        dth = x[3 * n + i]
+        friction = p[3 * n + i] * dth
+        if p[4 * n + i] != 0.0:
+            friction += p[4 * n + i] * np.tanh(dth / vc)
+        out[i] = x[2 * n + i]
+        out[n + i] = dth
+        out[3 * n + i] = (u[i] - tau_j - friction) / p[n + i]
+    ddq = forward_fn(q, dq, tau_link, rp)
+    for i in range(n):
+        out[2 * n + i] = ddq[i]
+    return out

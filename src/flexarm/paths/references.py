@@ -49,6 +49,12 @@ class Reference(ABC):
         """Derivatives at many times, shape (len(t), order + 1, n)."""
         return np.stack([self.evaluate(ti, order) for ti in np.asarray(t, float)])
 
+    def compiled(self, order: int = 2):
+        """``(fn, packed)`` for compiled controllers, ``fn(t, packed, n)`` returning
+        derivatives 0..2 with shape (3, n) (rows above ``order`` unused), or None when
+        this reference has no compiled form or is not C``order``."""
+        return None
+
 
 class Constant(Reference):
     """Set point ``q_d(t) = value``."""
@@ -61,6 +67,9 @@ class Constant(Reference):
         out = np.zeros((order + 1, self.n))
         out[0] = self.value
         return out
+
+    def compiled(self, order=2):
+        return constant_at, self.value.copy()
 
 
 class Sinusoid(Reference):
@@ -92,6 +101,9 @@ class Sinusoid(Reference):
     def packed(self) -> np.ndarray:
         """``[amplitude, omega, phase, offset]`` (4n floats) for :func:`sinusoid_at`."""
         return np.concatenate([self.amplitude, self.omega, self.phase, self.offset])
+
+    def compiled(self, order=2):
+        return sinusoid_at, self.packed()
 
     def sample(self, t, order=0):
         k = np.arange(order + 1)[None, :, None]
@@ -161,6 +173,11 @@ class PolynomialRestToRest(Reference):
             return super().sample(t, order)  # raises the smoothness error
         return self._sample(t, order)
 
+    def compiled(self, order=2):
+        if order > self.smoothness:
+            return None
+        return rest_to_rest_at, np.concatenate([[self.t0, self.duration], self.q0, self.q1, self._coef])
+
 
 @numba.njit(cache=True)
 def sinusoid_at(t, packed, n):
@@ -172,4 +189,40 @@ def sinusoid_at(t, packed, n):
         out[0, i] = packed[3 * n + i] + a * sn
         out[1, i] = a * om * cs
         out[2, i] = -a * om * om * sn
+    return out
+
+
+@numba.njit(cache=True)
+def constant_at(t, packed, n):
+    """q_d = value, zero derivatives (:meth:`Constant.compiled`), shape (3, n)."""
+    out = np.zeros((3, n))
+    out[0] = packed[:n]
+    return out
+
+
+@numba.njit(cache=True)
+def rest_to_rest_at(t, packed, n):
+    """q_d and two derivatives of :class:`PolynomialRestToRest` (its ``compiled``), shape (3, n).
+
+    ``packed = [t0, duration, q0 (n), q1 (n), c_0..c_r]``, s(tau) = sum_k c_k tau^(r+1+k).
+    """
+    t0, dur = packed[0], packed[1]
+    coef = packed[2 + 2 * n:]
+    r = coef.shape[0] - 1
+    tau = min(max((t - t0) / dur, 0.0), 1.0)
+    s = np.zeros(3)
+    for k in range(r + 1):
+        pw = r + 1 + k
+        s[0] += coef[k] * tau ** pw
+        s[1] += coef[k] * pw * tau ** (pw - 1)
+        s[2] += coef[k] * pw * (pw - 1) * tau ** (pw - 2)
+    if not (0.0 < tau < 1.0):
+        s[1] = 0.0
+        s[2] = 0.0
+    out = np.empty((3, n))
+    for i in range(n):
+        dq = packed[2 + n + i] - packed[2 + i]
+        out[0, i] = packed[2 + i] + s[0] * dq
+        out[1, i] = s[1] * dq / dur
+        out[2, i] = s[2] * dq / (dur * dur)
     return out

@@ -1,11 +1,19 @@
-"""Sampled-data closed loop: ZOH, sensors, actuators, disturbances, Result."""
+"""Sampled-data closed loop: ZOH, sensors, actuators, disturbances, Result.
 
-from flexarm.sim.actuators import TorqueLimits
-from flexarm.sim.disturbances import Disturbance, Profile
-from flexarm.sim.integrators import Integrator, rk4_hold
-from flexarm.sim.loop import simulate
-from flexarm.sim.result import Result
-from flexarm.sim.sensors import SensorSuite
+The names below are imported on first use (``from flexarm.sim import simulate``), so that
+``flexarm.sim.result`` can be imported without numba and SciPy.
+"""
 
-__all__ = ["Disturbance", "Integrator", "Profile", "Result", "SensorSuite", "TorqueLimits",
-           "rk4_hold", "simulate"]
+import importlib
+
+_EXPORTS = {"TorqueLimits": "actuators", "Disturbance": "disturbances", "Profile": "disturbances",
+            "Integrator": "integrators", "rk4_hold": "integrators", "simulate": "loop",
+            "Result": "result", "SensorSuite": "sensors"}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name):
+    if name in _EXPORTS:
+        return getattr(importlib.import_module(f"flexarm.sim.{_EXPORTS[name]}"), name)
+    raise AttributeError(f"module 'flexarm.sim' has no attribute '{name}'")

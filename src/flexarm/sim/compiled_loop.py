@@ -10,87 +10,84 @@ Controller kernel protocol
 --------------------------
 ``controller.compiled_kernel(ref)`` returns ``None`` (not supported: the Python loop
 runs) or ``(fn, state, params, log_names)`` where ``fn(t, y, state, params, log) -> u``
-is a ``numba.njit`` function, ``y`` the measurements concatenated in the order of
+is a module-level ``numba.njit`` function or a :class:`~flexarm.kernel.Kernel` (never a
+closure: see :mod:`flexarm.sim.kernel_cache`), ``y`` the measurements concatenated in the order of
 ``controller.measurements``, ``state`` a float array the kernel updates in place,
 ``log`` a float buffer it fills, named by ``log_names`` (a list of ``(name, size)``).
 """
 
 from __future__ import annotations
 
-import functools
-
 import numba
 import numpy as np
 
-from flexarm.sim.integrators import compiled_rk4_hold
+from flexarm.sim.integrators import rk4_hold_steps
 
 
-@functools.cache
-def compiled_loop(f, ctrl_fn):
-    """The loop kernel for plant right-hand side ``f`` and controller kernel ``ctrl_fn``."""
+@numba.njit(inline="always")  # takes functions: see flexarm.kernel
+def closed_loop(x0, n_samples, period, h, w_all, ch_index, ch_res, ch_src, limits, delay,
+                cstate, cparams, n_log, p, max_state, f, ctrl_fn):
+    """The loop for plant right-hand side ``f`` and controller kernel ``ctrl_fn``.
 
-    rk4 = compiled_rk4_hold(f)
+    Generic over both; :func:`flexarm.sim.kernel_cache.loop_kernel` gives the cached entry
+    point for one pair.
+    """
+    nx = x0.shape[0]
+    nsub = w_all.shape[0] // n_samples
+    ny = ch_index.shape[0]
+    nu = limits.shape[0]
+    xs = np.empty((n_samples, nx))
+    ys = np.empty((n_samples, ny))
+    u_cmds = np.empty((n_samples, nu))
+    us = np.empty((n_samples, nu))
+    logs = np.empty((n_samples, n_log))
+    y = np.empty(ny)
+    prev = np.empty(ny)
+    log = np.zeros(n_log)
+    pending = np.zeros((delay + 1, nu))
+    x = x0.copy()
+    status = 0
+    n_done = n_samples
+    for k in range(n_samples):
+        t = k * period
+        for j in range(ny):  # sensors: quantized state components, then differences
+            if ch_src[j] < 0:
+                v = x[ch_index[j]]
+                if ch_res[j] > 0.0:
+                    v = np.rint(v / ch_res[j]) * ch_res[j]
+                y[j] = v
+        for j in range(ny):
+            s = ch_src[j]
+            if s >= 0:
+                y[j] = 0.0 if k == 0 else (y[s] - prev[s]) / period
+        for j in range(ny):
+            prev[j] = y[j]
+        u_cmd = ctrl_fn(t, y, cstate, cparams, log)
+        finite = True
+        for i in range(nu):
+            if not np.isfinite(u_cmd[i]):
+                finite = False
+        if not finite:
+            status = 2
+            n_done = k
+            break
+        for i in range(nu):  # limits, then the delay line
+            pending[delay, i] = min(max(u_cmd[i], -limits[i]), limits[i])
+        u = pending[0].copy()
+        for d in range(delay):
+            pending[d] = pending[d + 1]
+        xs[k] = x
+        ys[k] = y
+        u_cmds[k] = u_cmd
+        us[k] = u
+        logs[k] = log
+        x = rk4_hold_steps(x, u, w_all[k * nsub:(k + 1) * nsub], p, h, f)  # input held, w per substep
+        if not np.abs(x).max() <= max_state:
+            status = 1
+            n_done = k + 1
+            break
+    return xs, ys, u_cmds, us, logs, x, status, n_done
 
-    @numba.njit(cache=True)
-    def loop(x0, n_samples, period, h, w_all, ch_index, ch_res, ch_src, limits, delay,
-             cstate, cparams, n_log, p, max_state):
-        nx = x0.shape[0]
-        nsub = w_all.shape[0] // n_samples
-        ny = ch_index.shape[0]
-        nu = limits.shape[0]
-        xs = np.empty((n_samples, nx))
-        ys = np.empty((n_samples, ny))
-        u_cmds = np.empty((n_samples, nu))
-        us = np.empty((n_samples, nu))
-        logs = np.empty((n_samples, n_log))
-        y = np.empty(ny)
-        prev = np.empty(ny)
-        log = np.zeros(n_log)
-        pending = np.zeros((delay + 1, nu))
-        x = x0.copy()
-        status = 0
-        n_done = n_samples
-        for k in range(n_samples):
-            t = k * period
-            for j in range(ny):  # sensors: quantized state components, then differences
-                if ch_src[j] < 0:
-                    v = x[ch_index[j]]
-                    if ch_res[j] > 0.0:
-                        v = np.rint(v / ch_res[j]) * ch_res[j]
-                    y[j] = v
-            for j in range(ny):
-                s = ch_src[j]
-                if s >= 0:
-                    y[j] = 0.0 if k == 0 else (y[s] - prev[s]) / period
-            for j in range(ny):
-                prev[j] = y[j]
-            u_cmd = ctrl_fn(t, y, cstate, cparams, log)
-            finite = True
-            for i in range(nu):
-                if not np.isfinite(u_cmd[i]):
-                    finite = False
-            if not finite:
-                status = 2
-                n_done = k
-                break
-            for i in range(nu):  # limits, then the delay line
-                pending[delay, i] = min(max(u_cmd[i], -limits[i]), limits[i])
-            u = pending[0].copy()
-            for d in range(delay):
-                pending[d] = pending[d + 1]
-            xs[k] = x
-            ys[k] = y
-            u_cmds[k] = u_cmd
-            us[k] = u
-            logs[k] = log
-            x = rk4(x, u, w_all[k * nsub:(k + 1) * nsub], p, h)  # input held, w per substep
-            if not np.abs(x).max() <= max_state:
-                status = 1
-                n_done = k + 1
-                break
-        return xs, ys, u_cmds, us, logs, x, status, n_done
-
-    return loop
 
 
 def sensor_channels(plant, sensors, measurements):

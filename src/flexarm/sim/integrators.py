@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-import functools
-
 import numba
 import numpy as np
-from scipy.integrate import solve_ivp
+
+from flexarm.sim.kernel_cache import rk4_stepper
 
 
 def rk4_hold(f, t, x, u, w_seq, h):
@@ -24,40 +23,42 @@ def rk4_hold(f, t, x, u, w_seq, h):
     return x
 
 
-@functools.cache
-def compiled_rk4_hold(f):
+@numba.njit(inline="always")  # takes functions: see flexarm.kernel
+def rk4_hold_steps(x, u, w_seq, p, h, f):
     """Compiled :func:`rk4_hold` for a time-invariant numba ``f(x, u, w, p)``.
 
-    ``f`` is bound at compile time (not passed as an argument), so a call costs no
-    dispatcher type resolution.
+    Generic over ``f``; :func:`compiled_rk4_hold` gives the cached entry point for one plant.
     """
+    m = x.shape[0]
+    x = x.copy()
+    xt = np.empty(m)
+    for i in range(w_seq.shape[0]):
+        w = w_seq[i]
+        k1 = f(x, u, w, p)
+        for j in range(m):
+            xt[j] = x[j] + 0.5 * h * k1[j]
+        k2 = f(xt, u, w, p)
+        for j in range(m):
+            xt[j] = x[j] + 0.5 * h * k2[j]
+        k3 = f(xt, u, w, p)
+        for j in range(m):
+            xt[j] = x[j] + h * k3[j]
+        k4 = f(xt, u, w, p)
+        for j in range(m):
+            x[j] += (h / 6.0) * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+    return x
 
-    @numba.njit(cache=True)
-    def rk4_hold_compiled(x, u, w_seq, p, h):
-        m = x.shape[0]
-        x = x.copy()
-        xt = np.empty(m)
-        for i in range(w_seq.shape[0]):
-            w = w_seq[i]
-            k1 = f(x, u, w, p)
-            for j in range(m):
-                xt[j] = x[j] + 0.5 * h * k1[j]
-            k2 = f(xt, u, w, p)
-            for j in range(m):
-                xt[j] = x[j] + 0.5 * h * k2[j]
-            k3 = f(xt, u, w, p)
-            for j in range(m):
-                xt[j] = x[j] + h * k3[j]
-            k4 = f(xt, u, w, p)
-            for j in range(m):
-                x[j] += (h / 6.0) * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
-        return x
 
-    return rk4_hold_compiled
+def compiled_rk4_hold(f):
+    """``step(x, u, w_seq, p, h)``: :func:`rk4_hold_steps` for the plant's compiled ``f``
+    (a module-level njit function or a :class:`~flexarm.kernel.Kernel`), cached on disk."""
+    return rk4_stepper(f)
 
 
 def adaptive_hold(f, t, x, u, w, duration, rtol=1e-10, atol=1e-12, method="DOP853"):
     """Reference solution over ``[t, t + duration]`` with u and w held, by SciPy."""
+    from scipy.integrate import solve_ivp  # 1-3 s to import: only when this integrator runs
+
     sol = solve_ivp(lambda tt, xx: f(tt, xx, u, w), (t, t + duration), x,
                     method=method, rtol=rtol, atol=atol)
     if not sol.success:

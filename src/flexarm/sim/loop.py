@@ -21,14 +21,16 @@ from __future__ import annotations
 
 import time
 
+import numba
 import numpy as np
 
 from flexarm.errors import DivergenceError, ParameterError
 from flexarm.metrics import tracking_metrics
 from flexarm.sim.actuators import TorqueLimits
-from flexarm.sim.compiled_loop import compiled_loop, sensor_channels
+from flexarm.sim.compiled_loop import sensor_channels
 from flexarm.sim.disturbances import Disturbance
 from flexarm.sim.integrators import Integrator
+from flexarm.sim.kernel_cache import CompileClock, loop_kernel
 from flexarm.sim.result import Result
 from flexarm.sim.sensors import SensorSuite
 
@@ -36,8 +38,7 @@ from flexarm.sim.sensors import SensorSuite
 def simulate(plant, controller, reference, duration_s, x0, *, sensors=None, actuators=None,
              disturbance=None, integrator="rk4", substep_s=None, delay_steps=0,
              tracked_output="q", compiled=True, compiled_loop=True, max_state=1e8, progress=None,
-             meta=None,
-             adjusting_band=1e-3) -> Result:
+             meta=None, adjusting_band=1e-3, on_compile=None) -> Result:
     """Run the closed loop and return a :class:`Result` with metrics.
 
     Parameters
@@ -65,6 +66,12 @@ def simulate(plant, controller, reference, duration_s, x0, *, sensors=None, actu
         controller has a kernel (:mod:`flexarm.sim.compiled_loop`). False: the readable loop.
     progress : callable(k, N), optional
         Called every 1 % of the run.
+    on_compile : callable(), optional
+        Called once if numba has to compile (not just load) a kernel: the first run of a
+        plant and controller on this machine.
+
+    ``metrics["wall_time"]`` and ``real_time_factor`` exclude compilation and the loading
+    of compiled kernels, which ``metrics["compile_s"]`` (also in meta) reports.
 
     Raises
     ------
@@ -86,29 +93,36 @@ def simulate(plant, controller, reference, duration_s, x0, *, sensors=None, actu
     sensors = sensors or SensorSuite(controller.measurements)
     actuators = actuators or TorqueLimits(None)
     disturbance = disturbance or Disturbance(plant.n_disturbances)
-    stepper = Integrator(plant, period, method=integrator, substep_s=substep_s, compiled=compiled)
-    outputs0 = plant.outputs(x)
-    sensors.check(outputs0, controller.measurements)
-    sensors.reset()
-
-    y0 = sensors.read(outputs0, period)
-    controller.reset(0.0, y0, reference)
-    sensors.reset()
-    plan = _compiled_plan(plant, controller, reference, sensors, stepper) if compiled_loop else None
-    wall0 = time.perf_counter()
-    raw = None
-    if plan is not None:
-        try:
-            raw = _run_compiled(plan, plant, x, n_samples, period, sensors, actuators, disturbance,
-                                stepper, delay_steps, max_state, progress)
-        except NUMERICAL_FAILURES:  # rerun readably to find and report where it failed
-            controller.reset(0.0, y0, reference)
-            sensors.reset()
-            plan = None
-    if raw is None:
-        raw = _run_python(plant, controller, reference, x, n_samples, period, sensors, actuators,
-                          disturbance, stepper, delay_steps, max_state, progress)
-    wall = time.perf_counter() - wall0
+    clock = CompileClock(on_compile)
+    with clock:
+        stepper = Integrator(plant, period, method=integrator, substep_s=substep_s, compiled=compiled)
+        outputs0 = plant.outputs(x)
+        sensors.check(outputs0, controller.measurements)
+        sensors.reset()
+        y0 = sensors.read(outputs0, period)
+        controller.reset(0.0, y0, reference)
+        sensors.reset()
+        plan = None
+        if compiled_loop:
+            plan = _compiled_plan(plant, controller, reference, sensors, stepper, x, n_samples,
+                                  period, actuators, disturbance, delay_steps, max_state, clock)
+        compiling_before = clock.seconds
+        wall0 = time.perf_counter()
+        raw = None
+        if plan is not None:
+            try:
+                raw = _run_compiled(plan, plant, sensors, progress)
+            except NUMERICAL_FAILURES:  # rerun readably to find and report where it failed
+                controller.reset(0.0, y0, reference)
+                sensors.reset()
+                plan = None
+        if raw is None:
+            raw = _run_python(plant, controller, reference, x, n_samples, period, sensors, actuators,
+                              disturbance, stepper, delay_steps, max_state, progress)
+        elapsed = time.perf_counter() - wall0
+    compiling_in_run = clock.seconds - compiling_before
+    wall = elapsed - compiling_in_run
+    compile_s = clock.seconds
     logs, out_logs, y_logs, ctrl_logs, failure, x, ctrl_time = raw
 
     n_done = n_samples if failure is None else failure[3]
@@ -141,13 +155,14 @@ def simulate(plant, controller, reference, duration_s, x0, *, sensors=None, actu
     if n_done > 0:
         metrics["max_abs_u_cmd"] = np.max(np.abs(signals["u_cmd"]), axis=0).tolist()
     metrics["wall_time"] = wall
+    metrics["compile_s"] = compile_s
     metrics["real_time_factor"] = n_done * period / wall if wall > 0 else float("inf")
     # in the compiled loop the controller is not timed apart: NaN
     metrics["controller_us_per_step"] = 1e6 * ctrl_time / max(n_done, 1)
     full_meta = dict(meta or {})
     full_meta.update(tracked_output=tracked_output, period_s=period, duration_s=duration_s,
                      integrator=integrator, substeps=stepper.nsub, substep_s=stepper.h,
-                     compiled=stepper.is_compiled, compiled_loop=plan is not None,
+                     compiled=stepper.is_compiled, compiled_loop=plan is not None, compile_s=compile_s,
                      delay_steps=delay_steps,
                      torque_limit=None if actuators.limit is None else actuators.limit.tolist())
     full_meta["x_final"] = x.tolist()
@@ -229,37 +244,42 @@ def _run_python(plant, controller, reference, x, n_samples, period, sensors, act
     return logs, out_logs, y_logs, ctrl, failure, x, ctrl_time
 
 
-def _compiled_plan(plant, controller, reference, sensors, stepper):
-    """(sensor channels, controller kernel) when the whole loop can run compiled, else None.
-
-    See :mod:`flexarm.sim.compiled_loop` for the conditions.
-    """
+def _compiled_plan(plant, controller, reference, sensors, stepper, x, n_samples, period, actuators,
+                   disturbance, delay_steps, max_state, clock):
+    """The compiled loop and its arguments, loaded (or compiled) here, or None when the
+    whole loop cannot run compiled (see :mod:`flexarm.sim.compiled_loop` for the conditions)."""
     if not (stepper.is_compiled and hasattr(controller, "compiled_kernel")):
         return None
     channels = sensor_channels(plant, sensors, controller.measurements)
     if channels is None:
         return None
     kernel = controller.compiled_kernel(reference)
-    return None if kernel is None else (channels, kernel)
-
-
-def _run_compiled(plan, plant, x, n_samples, period, sensors, actuators, disturbance, stepper,
-                  delay_steps, max_state, progress):
-    """The same loop in one numba kernel; returns what :func:`_run_python` returns."""
-    (index, res, source, layout), (fn, cstate, cparams, log_names) = plan
+    if kernel is None:
+        return None
+    (index, res, source, layout), (fn, cstate, cparams, log_names) = channels, kernel
     f, p = stepper.rhs
-    nu, nsub = plant.n_inputs, stepper.nsub
+    nsub = stepper.nsub
     if disturbance.profiles:
         times = (np.arange(n_samples)[:, None] * period + stepper.h * np.arange(nsub)[None, :]).ravel()
         w_all = disturbance.sample(times)
     else:
         w_all = np.zeros((n_samples * nsub, plant.n_disturbances))
-    limits = np.full(nu, np.inf) if actuators.limit is None else np.asarray(actuators.limit, float)
+    limits = (np.full(plant.n_inputs, np.inf) if actuators.limit is None
+              else np.asarray(actuators.limit, float))
     n_log = sum(size for _, size in log_names)
-    loop = compiled_loop(f, fn)
-    xs, ys, u_cmds, us, clog, x_end, status, n_done = loop(
-        x, n_samples, period, stepper.h, w_all, index, res, source, limits, int(delay_steps),
-        cstate, cparams, n_log, p, float(max_state))
+    args = (x, n_samples, period, stepper.h, w_all, index, res, source, limits, int(delay_steps),
+            cstate, cparams, n_log, p, float(max_state))
+    with clock.loading():  # import the generated module, load the loop from the cache (or compile)
+        loop = loop_kernel(f, fn)
+        loop.compile(tuple(numba.typeof(a) for a in args))
+    return loop, args, layout, log_names, nsub
+
+
+def _run_compiled(plan, plant, sensors, progress):
+    """The same loop in one numba kernel; returns what :func:`_run_python` returns."""
+    loop, args, layout, log_names, nsub = plan
+    n_samples, period, w_all = args[1], args[2], args[4]
+    xs, ys, u_cmds, us, clog, x_end, status, n_done = loop(*args)
     if progress is not None:
         progress(n_samples, n_samples)
     logs = {"x": xs, "u_cmd": u_cmds, "u": us, "w": w_all[::nsub]}

@@ -1,0 +1,82 @@
+"""Where flexarm keeps what it compiles: one folder per user, outside the package.
+
+``FLEXARM_CACHE_DIR`` sets it; the default follows the platform's convention
+(``$XDG_CACHE_HOME/flexarm``, else ``~/.cache/flexarm``; ``%LOCALAPPDATA%\\flexarm`` on
+Windows), so an installed, read-only package works. Numba's own cache goes to
+``<cache>/numba`` unless ``NUMBA_CACHE_DIR`` is set. Deleting the folder is always safe:
+the next run compiles again.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import json
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+
+def cache_root() -> Path:
+    """The cache folder (not created here)."""
+    explicit = os.environ.get("FLEXARM_CACHE_DIR")
+    if explicit:
+        return Path(explicit).expanduser()
+    if sys.platform == "win32" and os.environ.get("LOCALAPPDATA"):
+        return Path(os.environ["LOCALAPPDATA"]) / "flexarm"
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "flexarm"
+
+
+def configure_numba_cache() -> None:
+    """Point numba's cache at ``<cache>/numba`` unless the user chose ``NUMBA_CACHE_DIR``.
+
+    Called by ``import flexarm`` before numba is imported; if numba was imported first,
+    its configuration is updated in place.
+    """
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return
+    os.environ["NUMBA_CACHE_DIR"] = str(cache_root() / "numba")
+    config = sys.modules.get("numba.core.config")
+    if config is not None:
+        config.CACHE_DIR = os.environ["NUMBA_CACHE_DIR"]
+
+
+@functools.cache
+def sources_digest() -> str:
+    """Hash of every flexarm source file (computed once per process, a few ms): what is
+    derived from the sources and cached is keyed by it."""
+    root = Path(__file__).resolve().parent
+    h = hashlib.sha256()
+    for path in sorted(root.rglob("*.py")):
+        h.update(path.relative_to(root).as_posix().encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()
+
+
+def write_once(path: Path, text: str) -> None:
+    """Write ``path`` atomically unless it exists (concurrent writers write the same text)."""
+    if path.exists():
+        return
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
+    with os.fdopen(fd, "w") as fh:
+        fh.write(text)
+    os.replace(tmp, path)
+
+
+def cached_json(name: str, compute):
+    """``compute()`` (JSON-able), kept in ``<cache>/<name>-<sources digest>.json``; a cache
+    that cannot be written (read-only home) only costs the recomputation."""
+    path = cache_root() / f"{name}-{sources_digest()[:20]}.json"
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        pass
+    value = compute()
+    try:
+        write_once(path, json.dumps(value))
+    except OSError:
+        pass
+    return value

@@ -1,0 +1,76 @@
+"""Compiled kernels are compiled once per machine and loaded by later processes (issue 12)."""
+
+import json
+import os
+import shutil
+import stat
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from flexarm.kernel import Kernel, block, pack_blocks
+from flexarm.models.planar2r import ge_gravity
+
+SRC = Path(__file__).resolve().parents[1] / "src"
+
+RUN = """
+import json
+from flexarm.scenario import load_scenario, run_scenario
+r = run_scenario(load_scenario("demo/ge_singular_perturbation"), {"simulation.duration_s": 0.05})
+print(json.dumps({"compile_s": r.metrics["compile_s"], "meta_compile_s": r.meta["compile_s"],
+                  "compiled_loop": r.meta["compiled_loop"], "wall_time": r.metrics["wall_time"]}))
+"""
+
+
+def _run(env):
+    proc = subprocess.run([sys.executable, "-c", RUN], env=env, capture_output=True, text=True,
+                          timeout=900)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return json.loads(proc.stdout.strip().splitlines()[-1]), proc.stdout + proc.stderr
+
+
+def _files(root: Path) -> dict:
+    return {p: (p.stat().st_size, p.stat().st_mtime_ns) for p in root.rglob("*") if p.is_file()}
+
+
+def _chmod_tree(root: Path, writable: bool):
+    for p in [root, *root.rglob("*")]:
+        mode = p.stat().st_mode
+        p.chmod(mode | stat.S_IWUSR if writable else mode & ~(stat.S_IWUSR | stat.S_IWGRP | stat.S_IWOTH))
+
+
+@pytest.fixture
+def installed_read_only(tmp_path):
+    """A copy of the package in a read-only folder, as a system-wide install."""
+    site = tmp_path / "site"
+    shutil.copytree(SRC / "flexarm", site / "flexarm", ignore=shutil.ignore_patterns("__pycache__"))
+    _chmod_tree(site, writable=False)
+    yield site
+    _chmod_tree(site, writable=True)
+
+
+def test_second_process_loads_what_the_first_compiled(tmp_path, installed_read_only):
+    env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", "NUMBA_DISABLE_JIT")}
+    env.update(FLEXARM_CACHE_DIR=str(tmp_path / "cache"), PYTHONPATH=str(installed_read_only),
+               NUMBA_DEBUG_CACHE="1")
+    first, _ = _run(env)
+    files = _files(tmp_path / "cache")
+    assert any(p.suffix == ".nbc" for p in files), "numba wrote nothing under FLEXARM_CACHE_DIR"
+    assert any(p.parent.name == "kernels" for p in files)
+    second, log = _run(env)
+    assert first["compiled_loop"] and second["compiled_loop"]
+    assert _files(tmp_path / "cache") == files, "the second run wrote to the cache"
+    assert "data saved" not in log and "data loaded" in log
+    assert second["compile_s"] <= first["compile_s"] / 10
+    assert first["compile_s"] == first["meta_compile_s"]
+
+
+def test_kernel_binds_module_level_functions_only():
+    p = pack_blocks([1.0, 2.0], 3.0, np.arange(4.0))
+    assert np.array_equal(block(p, 2), np.arange(4.0)) and block(p, 1)[0] == 3.0
+    with pytest.raises(TypeError, match="module-level"):
+        Kernel(lambda x: x)
+    assert Kernel(ge_gravity).deps == ()
