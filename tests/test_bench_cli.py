@@ -25,6 +25,9 @@ def test_bench_json_rows(tmp_path):
     assert {r["scenario"] for r in rows} == demos
     for r in rows:
         assert r["error"] == ""
+        # both demos (sinusoid, rest-to-rest references) run the whole loop compiled
+        assert r["loop"] == "compiled" and r["compiled_loop_real_time_factor"] > r["real_time_factor"]
+        assert r["compile_s"] >= 0
         assert r["steps"] == round(0.05 / (r["period_us"] * 1e-6))
         assert r["controller_us_per_step"] > 0 and r["simulator_us_per_step"] > 0
         assert r["controller_period_share"] == pytest.approx(r["controller_us_per_step"] / r["period_us"])
@@ -47,3 +50,16 @@ def test_failing_scenario_is_a_row_with_its_error(tmp_path):
     row = bench_scenario(str(path), 0.05)
     assert row["error"].startswith("DivergenceError")
     assert row["controller"] == "pd_gravity" and "controller_us_per_step" not in row
+
+
+def test_long_commands_save_each_row_as_it_finishes(tmp_path):
+    from flexarm.cli_extra import _row_saver
+
+    path = tmp_path / "bench" / "bench.json"
+    printed = []
+    on_row = _row_saver(path, lambda row: printed.append(row["scenario"]) or row["scenario"])
+    on_row({"scenario": "a", "real_time_factor": float("nan")})
+    assert json.loads(path.read_text()) == {"rows": [{"scenario": "a", "real_time_factor": None}],
+                                            "complete": False}
+    on_row({"scenario": "b"})
+    assert [r["scenario"] for r in json.loads(path.read_text())["rows"]] == ["a", "b"] == printed

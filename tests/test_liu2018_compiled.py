@@ -38,12 +38,29 @@ def test_compiled_equals_python(regressor, reference, torque_reference):
                                rtol=1e-9, atol=1e-12)
 
 
+def test_compiled_corrective_control_equals_python():
+    """BA-OFT+CC (strong flexibility): the corrective term mu J ddY_d P_hat, compiled."""
+    sc = load_scenario("liu2018/strong_ba_oft_cc", {"simulation.duration_s": 0.1})
+    b = build(sc)
+    fast = CompiledBoundedAdaptiveOFT(b.plant, sc.controller.period_s, **sc.controller.gains,
+                                      corrective=True)
+    slow_run = simulate(b.plant, b.controller, b.reference, 0.1, b.x0)
+    fast_run = simulate(b.plant, fast, b.reference, 0.1, b.x0)
+    assert fast_run.meta["compiled_loop"] and not slow_run.meta["compiled_loop"]
+    np.testing.assert_allclose(fast_run["u"], slow_run["u"], rtol=0,
+                               atol=1e-9 * np.max(np.abs(slow_run["u"])))
+    for name in ("p_hat", "u_s", "ddh0_bound"):
+        a, c = slow_run[f"ctrl.{name}"], fast_run[f"ctrl.{name}"]
+        np.testing.assert_allclose(c, a, rtol=1e-9, atol=1e-9 * np.max(np.abs(a)), err_msg=name)
+    assert np.max(np.abs(slow_run["ctrl.ddh0_bound"])) > 0  # the term is exercised
+
+
 def test_unsupported_configurations_are_refused():
-    sc = load_scenario("liu2018/strong_ba_oft_cc")
-    gains = {k: v for k, v in sc.controller.gains.items()}
-    plant = build(sc).plant
-    with pytest.raises(ParameterError, match="not compiled"):
-        CompiledBoundedAdaptiveOFT(plant, 1e-4, **gains, corrective=True)
+    sc = load_scenario("liu2018/weak_ba_oft")
+    pinocchio_arm = build(load_scenario("demo/ge_pd_regulation", {"plant.robot": "planar2r_elastic",
+                                                                    "plant.params": {}})).plant
+    with pytest.raises(ParameterError, match="regressor|GeTwoLinkArm"):
+        CompiledBoundedAdaptiveOFT(pinocchio_arm, 1e-3, **sc.controller.gains)
 
 
 def test_sinusoid_runs_the_whole_loop_compiled():

@@ -74,3 +74,21 @@ def test_kernel_binds_module_level_functions_only():
     with pytest.raises(TypeError, match="module-level"):
         Kernel(lambda x: x)
     assert Kernel(ge_gravity).deps == ()
+
+
+def test_modules_from_older_sources_are_pruned(tmp_path, monkeypatch):
+    import numba
+
+    from flexarm.sim.kernel_cache import _prune
+
+    kernels, nb = tmp_path / "kernels", tmp_path / "numba" / "kernels_0123"
+    kernels.mkdir()
+    nb.mkdir(parents=True)
+    old, other = "flexarm_kernels_aaaa_0001", "flexarm_kernels_bbbb_0001"
+    for stem in (old, other):
+        (kernels / f"{stem}.py").write_text("")
+        (nb / f"{stem}.loop-30.py311.nbi").write_text("")
+    monkeypatch.setattr(numba.config, "CACHE_DIR", str(tmp_path / "numba"))
+    _prune(kernels, "aaaa")
+    assert sorted(p.name for p in tmp_path.rglob("*.py*")) == [
+        f"{other}.loop-30.py311.nbi", f"{other}.py"]

@@ -76,6 +76,8 @@ def cached_json(name: str, compute):
         pass
     value = compute()
     try:
+        for old in path.parent.glob(f"{name}-*.json"):  # from other sources
+            old.unlink(missing_ok=True)
         write_once(path, json.dumps(value))
     except OSError:
         pass

@@ -15,6 +15,24 @@ from rich.table import Table
 DEFAULT_OUT = Path("results")
 
 
+def _row_saver(path: Path, describe=None):
+    """``on_row`` of a long command: each row, as it finishes, is printed (``describe(row)``,
+    unless None) and saved with the rows before it, so an interrupted run keeps them."""
+    from flexarm.cli import console
+    from flexarm.sim.result import jsonable
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    done = []
+
+    def on_row(row):
+        done.append(row)
+        path.write_text(json.dumps(jsonable({"rows": done, "complete": False}), indent=2))
+        if describe is not None:
+            console.print(describe(row))
+
+    return on_row
+
+
 def _summary_table(title: str, summary: dict) -> Table:
     from flexarm.cli import _fmt
 
@@ -137,18 +155,15 @@ def bench_cmd(
 
     n = sum(fnmatch.fnmatch(s, pattern) and (variants or ":" not in s) for s in list_scenarios())
     folder = out_dir / "bench"
-    folder.mkdir(parents=True, exist_ok=True)
-    done = []
 
-    def on_row(row):  # each row as it finishes; an interrupted run keeps what it measured
-        done.append(row)
-        partial = {"rows": done, "complete": False}
-        (folder / "bench.json").write_text(json.dumps(jsonable(partial), indent=2))
-        if not as_json:
-            rtf = row.get("compiled_loop_real_time_factor") or row.get("real_time_factor")
-            what = (f"[red]{row['error'][:80]}[/]" if row.get("error") else
-                    f"{row['loop']} loop, {_fmt(rtf)}x real time, compile {_fmt(row['compile_s'])} s")
-            console.print(f"{row['scenario']}: {what}")
+    def describe(row):
+        if row.get("error"):
+            return f"{row['scenario']}: [red]{row['error'][:80]}[/]"
+        rtf = row.get("compiled_loop_real_time_factor") or row.get("real_time_factor")
+        return (f"{row['scenario']}: {row['loop']} loop, {_fmt(rtf)}x real time, "
+                f"compile {_fmt(row['compile_s'])} s")
+
+    on_row = _row_saver(folder / "bench.json", None if as_json else describe)
 
     with progress_task("bench", n) as bar:
         content = run_bench(duration_s, pattern, variants, progress=bar.advance, on_row=on_row)
@@ -200,16 +215,9 @@ def compare_cmd(
     from flexarm.sim.result import jsonable
 
     folder = out_dir / "compare"
-    folder.mkdir(parents=True, exist_ok=True)
-    done = []
-
-    def on_row(row):  # each run as it finishes; an interrupted comparison keeps what it ran
-        done.append(row)
-        partial = {"rows": done, "complete": False}
-        (folder / "compare.json").write_text(json.dumps(jsonable(partial), indent=2))
-        if not as_json:
-            console.print(f"{row['controller']}: RMS e {_fmt(row['rms_e_total'])} rad"
-                          + ("" if row["success"] else " [red]diverged[/]"))
+    on_row = _row_saver(folder / "compare.json", None if as_json else lambda row: (
+        f"{row['controller']}: RMS e {_fmt(row['rms_e_total'])} rad"
+        + ("" if row["success"] else " [red]diverged[/]")))
 
     with progress_task("compare", len(family())) as bar:
         try:

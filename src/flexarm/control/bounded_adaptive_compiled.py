@@ -6,8 +6,9 @@ Eqs. (48), (49), (63), (73)-(77)) in one compiled kernel per step: filter, regre
 slow and fast laws, observer and projected adaptation. The readable Python class stays
 the reference; ``tests/test_liu2018_compiled.py`` holds the two equal sample by sample.
 
-Supported: the Ge two-link arm (``GeTwoLinkArm``, n = 2, r = 5), without the corrective
-term; both torque references, both regressor modes, every saturation kind. A
+Supported: the Ge two-link arm (``GeTwoLinkArm``, n = 2, r = 5), with or without the
+corrective term (BA-OFT+CC, Eqs. (56), (78)); both torque references, both regressor
+modes, every saturation kind. A
 :class:`~flexarm.paths.references.Sinusoid` reference is evaluated inside the kernel
 (:func:`ba_oft_sinusoid_step`); any other reference is evaluated in Python and passed in.
 With a reference that has a compiled form (sinusoid, constant, rest-to-rest)
@@ -33,6 +34,8 @@ _R, _EP, _X1, _X2, _XP, _P, _ST = 0, 2, 4, 8, 12, 16, 21
 _N_STATE = 22
 # Log layout: xi(2) eta(2) eta_dot_hat(2) u_s(2) u_f(2) z_d(2) ff_bound(2)
 _N_LOG = 14
+# 5-point central-difference weights of the second derivative, as in motor_reference._D2
+_D2 = np.array([-1.0, 16.0, -30.0, 16.0, -1.0]) / 12.0
 
 
 @numba.njit(cache=True)
@@ -46,13 +49,18 @@ def _sat(kind, x, c):
 
 
 @numba.njit(cache=True)
-def _ba_oft_kernel(qd, dqd, ddqd, q, theta, g, s, w, log):
-    """One BA-OFT step; updates the state ``s`` in place, returns u (shape (2,))."""
+def _ba_oft_kernel(qd, dqd, ddqd, q, theta, g, s, w, log, ddy_d):
+    """One BA-OFT step; updates the state ``s`` in place, returns u (shape (2,)).
+
+    ``ddy_d`` is the second time derivative of the desired regressor (2, 5) for the
+    corrective control ``mu J ddY_d P_hat`` (56) in (78); unused without it.
+    """
     # gain block g (see CompiledBoundedAdaptiveOFT._pack for the layout)
     kind = int(g[0])
     measured = g[1] > 0.5
     adapt = g[2] > 0.5
     slow_manifold = g[86] > 0.5
+    corrective = g[87] > 0.5
     eps = g[3]
     period = g[4]
     grav = g[5]
@@ -84,6 +92,11 @@ def _ba_oft_kernel(qd, dqd, ddqd, q, theta, g, s, w, log):
             bnd += abs(y1[i, j]) * g[66 + j]
         sat_e = _sat(kind, e[i], g[14 + i])
         us = ff + g[24 + i] * ddqd[i] + g[6 + i] * sat_e + g[8 + i] * _sat(kind, xi[i], g[16 + i])
+        if corrective:
+            corr = 0.0
+            for j in range(5):
+                corr += ddy_d[i, j] * s[_P + j]
+            us = us + g[88 + i] * corr
         log[i] = xi[i]
         log[6 + i] = us
         log[12 + i] = bnd
@@ -143,7 +156,7 @@ def _ba_oft_kernel(qd, dqd, ddqd, q, theta, g, s, w, log):
 
 
 @numba.njit(cache=True)
-def ba_oft_sinusoid_step(t, ref, q, theta, g, s, w, log):
+def ba_oft_sinusoid_step(t, ref, q, theta, g, s, w, log, ddy_d):
     """The kernel with a Sinusoid reference ``ref = [amplitude(2), omega(2), phase(2), offset(2)]``."""
     qd = np.empty(2)
     dqd = np.empty(2)
@@ -154,11 +167,24 @@ def ba_oft_sinusoid_step(t, ref, q, theta, g, s, w, log):
         qd[i] = ref[6 + i] + a * sn
         dqd[i] = a * om * cs
         ddqd[i] = -a * om * om * sn
-    return _ba_oft_kernel(qd, dqd, ddqd, q, theta, g, s, w, log)
+    return _ba_oft_kernel(qd, dqd, ddqd, q, theta, g, s, w, log, ddy_d)
 
 
 _LOG_NAMES = (("xi", 2), ("eta", 2), ("eta_dot_hat", 2), ("u_s", 2), ("u_f", 2), ("z_d", 2),
               ("ff_bound", 2), ("p_hat", 5))
+#: logged after p_hat with the corrective control
+_LOG_CC = ("ddh0_bound", 2)
+
+
+@numba.njit(inline="always")  # takes functions: see flexarm.kernel
+def desired_regressor_dd(t, ref_fn, ref, h, grav):
+    """ddY_d(t) by central differences of ``Y(q_d, dq_d, dq_d, ddq_d)`` along the reference,
+    as :meth:`~flexarm.control.motor_reference.DesiredMotorTrajectory.regressor_jet`."""
+    acc = np.zeros((2, 5))
+    for k in range(5):
+        r = ref_fn(t + (k - 2) * h, ref, 2)
+        acc += _D2[k] * ge_regressor(r[0], r[1], r[1], r[2], grav)
+    return acc / (h * h)
 
 
 @numba.njit(inline="always")  # takes functions: see flexarm.kernel
@@ -169,10 +195,18 @@ def ba_oft_loop_kernel(t, y, s, params, log, ref_fn):
     Logs as :meth:`CompiledBoundedAdaptiveOFT.log`: the kernel's buffer, then the estimate
     used in this step (before its update).
     """
+    g, ref = block(params, 0), block(params, 1)
     log[_N_LOG:_N_LOG + 5] = s[_P:_P + 5]
-    r = ref_fn(t, block(params, 1), 2)
-    return _ba_oft_kernel(r[0], r[1], r[2], y[0:2], y[2:4], block(params, 0), s, np.empty(2),
-                          log[:_N_LOG])
+    r = ref_fn(t, ref, 2)
+    ddy_d = np.zeros((2, 5))
+    if g[87] > 0.5:
+        ddy_d = desired_regressor_dd(t, ref_fn, ref, g[90], g[5])
+        for i in range(2):
+            bound = 0.0
+            for j in range(5):
+                bound += abs(ddy_d[i, j]) * g[66 + j]
+            log[_N_LOG + 5 + i] = bound
+    return _ba_oft_kernel(r[0], r[1], r[2], y[0:2], y[2:4], g, s, np.empty(2), log[:_N_LOG], ddy_d)
 
 
 class CompiledBoundedAdaptiveOFT(BoundedAdaptiveOFT):
@@ -187,11 +221,9 @@ class CompiledBoundedAdaptiveOFT(BoundedAdaptiveOFT):
         if not isinstance(self.rigid, GeTwoLinkArm):
             raise ParameterError("compiled BA-OFT: the nominal arm must be a GeTwoLinkArm "
                                  f"(got {type(self.rigid).__name__}); use 'ba_oft'")
-        if self.corrective:
-            raise ParameterError("compiled BA-OFT: the corrective control is not compiled; "
-                                 "use 'ba_oft_cc'")
         self._gains = self._pack()
         self._work = np.zeros(2)
+        self._ddy_d = np.zeros((2, 5))
         self._log_buf = np.zeros(_N_LOG)
         self._ref_cache = (None, None)
         self.reset()
@@ -210,7 +242,8 @@ class CompiledBoundedAdaptiveOFT(BoundedAdaptiveOFT):
             obs._g0[0], obs._g0[1], obs._g1[0], obs._g1[1],                  # 50..65
             self.p_abs_max, 1.0 / self.adaptation.gamma,                     # 66..75
             self.adaptation.lower, self.adaptation.upper,                    # 76..85
-            [self.torque_reference == "slow_manifold"],                      # 86
+            [self.torque_reference == "slow_manifold", self.corrective],     # 86, 87
+            self.mu_J, [self.motor_reference.h_s],                           # 88..90
         ]).astype(float)
 
     def reset(self, t0=0.0, y0=None, ref=None):
@@ -229,15 +262,18 @@ class CompiledBoundedAdaptiveOFT(BoundedAdaptiveOFT):
 
     def step(self, t, y, ref):
         self._p_prev = self._state[_P:_P + 5].copy()
+        if self.corrective:
+            self._ddy_d = self.motor_reference.regressor_jet(t, ref, 2)[2]
         if type(ref) is Sinusoid:
             if self._ref_cache[0] is not ref:
                 self._ref_cache = (ref, np.concatenate([ref.amplitude, ref.omega, ref.phase,
                                                         ref.offset]))
             return ba_oft_sinusoid_step(float(t), self._ref_cache[1], y["q"], y["theta"],
-                                    self._gains, self._state, self._work, self._log_buf)
+                                        self._gains, self._state, self._work, self._log_buf,
+                                        self._ddy_d)
         qd, dqd, ddqd = ref.evaluate(t, 2)
         return _ba_oft_kernel(qd, dqd, ddqd, y["q"], y["theta"], self._gains, self._state,
-                              self._work, self._log_buf)
+                              self._work, self._log_buf, self._ddy_d)
 
     def compiled_kernel(self, ref):
         """Kernel of the compiled loop (:mod:`flexarm.sim.compiled_loop`) for a compiled C2 reference."""
@@ -245,8 +281,9 @@ class CompiledBoundedAdaptiveOFT(BoundedAdaptiveOFT):
         if reference is None:
             return None
         ref_fn, ref_packed = reference
+        names = list(_LOG_NAMES) + ([_LOG_CC] if self.corrective else [])
         return (Kernel(ba_oft_loop_kernel, (ref_fn,)), self._state, pack_blocks(self._gains, ref_packed),
-                list(_LOG_NAMES))
+                names)
 
     def internal_state(self) -> np.ndarray:
         """``[r, e_prev, x1_hat, x2_hat, x1_prev, p_hat]``, as the Python class."""
@@ -263,11 +300,12 @@ class CompiledBoundedAdaptiveOFT(BoundedAdaptiveOFT):
         b = self._log_buf
         return {"p_hat": self._p_prev, "xi": b[0:2].copy(), "eta": b[2:4].copy(),
                 "eta_dot_hat": b[4:6].copy(), "u_s": b[6:8].copy(), "u_f": b[8:10].copy(),
-                "z_d": b[10:12].copy(), "ff_bound": b[12:14].copy()}
+                "z_d": b[10:12].copy(), "ff_bound": b[12:14].copy()} | (
+            {"ddh0_bound": np.abs(self._ddy_d) @ self.p_abs_max} if self.corrective else {})
 
 
 @register_controller("ba_oft_compiled", "BA-OFT compiled with numba (Ge two-link arm; same law "
-                     "as 'ba_oft')")
+                     "as 'ba_oft', or as 'ba_oft_cc' with corrective = true)")
 def ba_oft_compiled(nominal, period_s: float, kp: list[float], kd: list[float],
                     kp_fast: list[float], kd_fast: list[float], k_e: list[float],
                     k_xi: list[float], k_eta: list[float], k_eta_dot: list[float],
@@ -275,9 +313,9 @@ def ba_oft_compiled(nominal, period_s: float, kp: list[float], kd: list[float],
                     y1: float | list[float], y2: float | list[float], p_hat0: list[float],
                     p_lower: list[float], p_upper: list[float], saturation: str = "arctan",
                     regressor: str = "measured", observer_scale: float = 1.0,
-                    adapt: bool = True,
-                    torque_reference: str = "inverse_dynamics") -> CompiledBoundedAdaptiveOFT:
-    """Compiled BA-OFT (the fast path for Monte Carlo sweeps of the weak scenario)."""
+                    adapt: bool = True, torque_reference: str = "inverse_dynamics",
+                    corrective: bool = False) -> CompiledBoundedAdaptiveOFT:
+    """Compiled BA-OFT (the fast path for Monte Carlo sweeps), BA-OFT+CC with ``corrective``."""
     args = {k: v for k, v in locals().items() if k not in ("nominal", "period_s")}
     return CompiledBoundedAdaptiveOFT(nominal, period_s, **args)
 

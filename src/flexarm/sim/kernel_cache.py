@@ -11,10 +11,11 @@ import the plant's and the controller's module-level functions by name and bind 
 the entry points there take arrays only and carry ``cache=True``. The first process
 compiles them, every later one loads them.
 
-The file name is a hash of the generated text and of every flexarm source file, so an
-edit to any kernel yields a new module (numba does not notice edits to a callee in
-another file); an existing file is never rewritten, which keeps numba's index valid and
-the cache from growing when the same scenario runs again.
+The file name holds a hash of the generated text and one of every flexarm source file,
+so an edit to any kernel yields a new module (numba does not notice edits to a callee in
+another file), which replaces the one compiled from the old sources; an existing file is
+never rewritten, which keeps numba's index valid and the cache from growing when the same
+scenario runs again.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ import sys
 import time
 from pathlib import Path
 
+import numba
 from numba.core import event
 
 from flexarm.cachedir import cache_root, sources_digest, write_once
@@ -92,6 +94,15 @@ def kernels_dir() -> Path:
     return cache_root() / "kernels"
 
 
+def _prune(folder: Path, combo: str) -> None:
+    """Remove the modules of this combination compiled from other sources, and numba's
+    cache of them, so that editing the sources does not grow the cache."""
+    numba_dir = Path(numba.config.CACHE_DIR) if numba.config.CACHE_DIR else folder / "__pycache__"
+    for old in folder.glob(f"flexarm_kernels_{combo}_*.py"):
+        for f in [old, *numba_dir.rglob(f"{old.stem}.*")]:
+            f.unlink(missing_ok=True)
+
+
 @functools.cache
 def _module(rhs: Kernel, ctrl: Kernel | None):
     """The generated module for plant ``rhs`` (and controller ``ctrl``), imported."""
@@ -103,11 +114,13 @@ def _module(rhs: Kernel, ctrl: Kernel | None):
         text_body += ctrl_body + _LOOP
     text = (_HEADER.format(plant=_describe(rhs), controller=_describe(ctrl))
             + "\n".join(imports) + "\n" + text_body)
-    digest = hashlib.sha256((text + sources_digest()).encode()).hexdigest()[:20]
-    name = f"flexarm_kernels_{digest}"
+    combo = hashlib.sha256(text.encode()).hexdigest()[:12]
+    name = f"flexarm_kernels_{combo}_{sources_digest()[:12]}"
     folder = kernels_dir()
     path = folder / f"{name}.py"
-    write_once(path, text)
+    if not path.exists():
+        _prune(folder, combo)
+        write_once(path, text)
     spec = importlib.util.spec_from_file_location(name, path)
     module = importlib.util.module_from_spec(spec)
     sys.modules[name] = module
