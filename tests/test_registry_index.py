@@ -47,3 +47,10 @@ def test_help_and_list_import_no_study():
                               "try:\n    app()\nexcept SystemExit as e:\n    assert e.code in (0, None)\n")
         assert _heavy(mods) == [], argv
         assert "numba" not in mods, argv
+
+
+def test_building_a_ge_scenario_imports_only_what_it_uses():
+    mods = _modules_after("from flexarm.scenario import build, load_scenario\n"
+                          "build(load_scenario('demo/ge_singular_perturbation'))")
+    assert _heavy(mods) == []
+    assert "flexarm.control.bounded_adaptive" not in mods  # another controller family's module

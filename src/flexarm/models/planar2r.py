@@ -14,13 +14,16 @@ p4 = m1 lc1 + m2 l1, p5 = m2 lc2.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numba
 import numpy as np
 
 from flexarm.errors import ParameterError, ShapeError
 from flexarm.models.base import RigidDynamics
-from flexarm.models.rigid_arm import DHLink, RigidArm
+
+if TYPE_CHECKING:
+    from flexarm.models.rigid_arm import RigidArm
 
 
 @numba.njit(cache=True)
@@ -140,6 +143,8 @@ class PhysicalTwoLink:
 
     def rigid_arm(self, g: float = 9.81) -> RigidArm:
         """The same arm as a Pinocchio :class:`RigidArm` (joint axes z, gravity along -y)."""
+        from flexarm.models.rigid_arm import DHLink, RigidArm  # Pinocchio: only when asked
+
 
         def link(l, lc, m, inertia):
             return DHLink(a=l, alpha=0.0, d=0.0, mass=m, com=(lc - l, 0.0, 0.0),
