@@ -25,7 +25,7 @@ def test_compiled_equals_python(regressor, reference, torque_reference):
                     torque_reference=torque_reference)
     ref = b.reference if reference == "sinusoid" else PolynomialRestToRest(
         [0.0, 0.0], [0.6, -0.4], 0.15)
-    slow_run = simulate(b.plant, b.controller, ref, 0.2, b.x0)
+    slow_run = simulate(b.plant, b.controller, ref, 0.2, b.x0, compiled_loop=False)
     fast_run = simulate(b.plant, fast, ref, 0.2, b.x0)
     assert fast_run.meta["compiled_loop"] and not slow_run.meta["compiled_loop"]
     scale = np.max(np.abs(slow_run["u"]))
@@ -44,7 +44,7 @@ def test_compiled_corrective_control_equals_python():
     b = build(sc)
     fast = CompiledBoundedAdaptiveOFT(b.plant, sc.controller.period_s, **sc.controller.gains,
                                       corrective=True)
-    slow_run = simulate(b.plant, b.controller, b.reference, 0.1, b.x0)
+    slow_run = simulate(b.plant, b.controller, b.reference, 0.1, b.x0, compiled_loop=False)
     fast_run = simulate(b.plant, fast, b.reference, 0.1, b.x0)
     assert fast_run.meta["compiled_loop"] and not slow_run.meta["compiled_loop"]
     np.testing.assert_allclose(fast_run["u"], slow_run["u"], rtol=0,
@@ -64,8 +64,25 @@ def test_unsupported_configurations_are_refused():
 
 
 def test_sinusoid_runs_the_whole_loop_compiled():
-    """With a Sinusoid the simulator runs plant and compiled controller in one numba loop
-    (flexarm.sim.compiled_loop); test_compiled_equals_python holds it equal to Python."""
+    """With a Sinusoid the simulator runs plant and controller in one numba loop
+    (flexarm.sim.compiled_loop), for the compiled and the readable class alike;
+    test_compiled_equals_python holds it equal to Python."""
     b, fast = _pair()
     assert simulate(b.plant, fast, b.reference, 0.01, b.x0).meta["compiled_loop"]
-    assert not simulate(b.plant, b.controller, b.reference, 0.01, b.x0).meta["compiled_loop"]
+    assert simulate(b.plant, b.controller, b.reference, 0.01, b.x0).meta["compiled_loop"]
+    assert not simulate(b.plant, b.controller, b.reference, 0.01, b.x0,
+                        compiled_loop=False).meta["compiled_loop"]
+
+
+@pytest.mark.parametrize("name", ["liu2018/weak_ba_oft", "liu2018/strong_ba_oft_cc"])
+def test_shipped_ba_oft_scenarios_run_compiled_and_equal_the_readable_loop(name):
+    """The readable 'ba_oft' / 'ba_oft_cc' controllers hand the simulator the same kernel."""
+    from flexarm.scenario import run_scenario
+
+    fast = run_scenario(name, {"simulation.duration_s": 0.1})
+    slow = run_scenario(name, {"simulation.duration_s": 0.1, "simulation.compiled_loop": False})
+    assert fast.meta["compiled_loop"] and not slow.meta["compiled_loop"]
+    for sig in ("x", "u", "ctrl.p_hat", "ctrl.u_s", "ctrl.eta_dot_hat"):
+        scale = np.max(np.abs(slow[sig]))
+        np.testing.assert_allclose(fast[sig], slow[sig], rtol=0, atol=1e-9 * scale, err_msg=sig)
+    assert set(fast.signals) == set(slow.signals)

@@ -10,23 +10,28 @@ the next run compiles again.
 from __future__ import annotations
 
 import functools
-import hashlib
-import json
 import os
 import sys
-import tempfile
-from pathlib import Path
+
+# ``import flexarm`` runs configure_numba_cache, which needs only os: the other modules are
+# imported where they are used, to keep that import at a few milliseconds.
 
 
-def cache_root() -> Path:
-    """The cache folder (not created here)."""
+def cache_root():
+    """The cache folder, a ``pathlib.Path`` (not created here)."""
+    from pathlib import Path
+
+    return Path(_root())
+
+
+def _root() -> str:
     explicit = os.environ.get("FLEXARM_CACHE_DIR")
     if explicit:
-        return Path(explicit).expanduser()
+        return os.path.expanduser(explicit)
     if sys.platform == "win32" and os.environ.get("LOCALAPPDATA"):
-        return Path(os.environ["LOCALAPPDATA"]) / "flexarm"
+        return os.path.join(os.environ["LOCALAPPDATA"], "flexarm")
     base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "flexarm"
+    return os.path.join(base, "flexarm")
 
 
 def configure_numba_cache() -> None:
@@ -37,7 +42,7 @@ def configure_numba_cache() -> None:
     """
     if os.environ.get("NUMBA_CACHE_DIR"):
         return
-    os.environ["NUMBA_CACHE_DIR"] = str(cache_root() / "numba")
+    os.environ["NUMBA_CACHE_DIR"] = os.path.join(_root(), "numba")
     config = sys.modules.get("numba.core.config")
     if config is not None:
         config.CACHE_DIR = os.environ["NUMBA_CACHE_DIR"]
@@ -47,6 +52,9 @@ def configure_numba_cache() -> None:
 def sources_digest() -> str:
     """Hash of every flexarm source file (computed once per process, a few ms): what is
     derived from the sources and cached is keyed by it."""
+    import hashlib
+    from pathlib import Path
+
     root = Path(__file__).resolve().parent
     h = hashlib.sha256()
     for path in sorted(root.rglob("*.py")):
@@ -55,8 +63,10 @@ def sources_digest() -> str:
     return h.hexdigest()
 
 
-def write_once(path: Path, text: str) -> None:
+def write_once(path, text: str) -> None:
     """Write ``path`` atomically unless it exists (concurrent writers write the same text)."""
+    import tempfile
+
     if path.exists():
         return
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -69,6 +79,8 @@ def write_once(path: Path, text: str) -> None:
 def cached_json(name: str, compute):
     """``compute()`` (JSON-able), kept in ``<cache>/<name>-<sources digest>.json``; a cache
     that cannot be written (read-only home) only costs the recomputation."""
+    import json
+
     path = cache_root() / f"{name}-{sources_digest()[:20]}.json"
     try:
         return json.loads(path.read_text())

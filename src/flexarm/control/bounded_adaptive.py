@@ -175,6 +175,19 @@ class BoundedAdaptiveOFT(PositionFeedbackStateMixin, Controller):
             self._log["ddh0_bound"] = np.abs(ddy_d) @ self.p_abs_max
         return u_s + u_f
 
+    def compiled_kernel(self, ref):
+        """The same law in the compiled loop, on the Ge two-link arm with a compiled reference
+        (:func:`flexarm.control.bounded_adaptive_compiled.loop_kernel`), else None.
+
+        Such a run advances the kernel's copy of the state: the logs hold the trajectory,
+        this object stays as reset.
+        """
+        from flexarm.control import bounded_adaptive_compiled as compiled  # it imports this module
+
+        if not compiled.supported(self):
+            return None
+        return compiled.loop_kernel(self, ref, compiled.initial_state(self.p_hat0))
+
     def log_units(self):
         return {"p_hat": "SI", "xi": "rad/s", "eta": "N m", "eta_dot_hat": "N m/s",
                 "u_s": "N m", "u_f": "N m", "z_d": "N m", "ff_bound": "N m", "ddh0_bound": "N m/s^2"}

@@ -55,7 +55,7 @@ def _ba_oft_kernel(qd, dqd, ddqd, q, theta, g, s, w, log, ddy_d):
     ``ddy_d`` is the second time derivative of the desired regressor (2, 5) for the
     corrective control ``mu J ddY_d P_hat`` (56) in (78); unused without it.
     """
-    # gain block g (see CompiledBoundedAdaptiveOFT._pack for the layout)
+    # gain block g (see pack_gains for the layout)
     kind = int(g[0])
     measured = g[1] > 0.5
     adapt = g[2] > 0.5
@@ -209,6 +209,50 @@ def ba_oft_loop_kernel(t, y, s, params, log, ref_fn):
     return _ba_oft_kernel(r[0], r[1], r[2], y[0:2], y[2:4], g, s, np.empty(2), log[:_N_LOG], ddy_d)
 
 
+def pack_gains(c: BoundedAdaptiveOFT) -> np.ndarray:
+    """The gain block of :func:`_ba_oft_kernel` from a BA-OFT controller (layout by index)."""
+    f, obs = c.filter, c.observer.observer
+    sat = c.sat
+    return np.concatenate([
+        [KINDS.index(sat.kind), c.regressor_mode == "measured", c.adapt,
+         c.epsilon, c.period_s, c.rigid.g],                            # 0..5
+        c.kp, c.kd, c.kp_fast, c.kd_fast,                              # 6..13
+        sat.slope_factor(c.k_e), sat.slope_factor(c.k_xi),             # 14..17
+        sat.slope_factor(c.k_eta), sat.slope_factor(c.k_eta_dot),      # 18..21
+        c.K, c.J, f.upsilon, f._phi, f._g0, f._g1,                     # 22..33
+        obs._p00, obs._p01, obs._p10, obs._p11,                        # 34..49
+        obs._g0[0], obs._g0[1], obs._g1[0], obs._g1[1],                # 50..65
+        c.p_abs_max, 1.0 / c.adaptation.gamma,                         # 66..75
+        c.adaptation.lower, c.adaptation.upper,                        # 76..85
+        [c.torque_reference == "slow_manifold", c.corrective],         # 86, 87
+        c.mu_J, [c.motor_reference.h_s],                               # 88..90
+    ]).astype(float)
+
+
+def supported(c: BoundedAdaptiveOFT) -> bool:
+    """Whether the kernel covers this controller: BA-OFT (+CC) on the Ge two-link arm."""
+    return isinstance(c.rigid, GeTwoLinkArm)
+
+
+def initial_state(p_hat0) -> np.ndarray:
+    """The kernel's state after a reset: filter and observer not started, ``P_hat = P_hat0``."""
+    s = np.zeros(_N_STATE)
+    s[_P:_P + 5] = p_hat0
+    return s
+
+
+def loop_kernel(c: BoundedAdaptiveOFT, ref, state, gains=None):
+    """``compiled_kernel(ref)`` of the compiled loop for BA-OFT controller ``c`` with the
+    kernel state ``state`` (updated in place), or None for a reference without a compiled form."""
+    reference = ref.compiled(2) if hasattr(ref, "compiled") else None
+    if reference is None or not supported(c):
+        return None
+    ref_fn, ref_packed = reference
+    names = list(_LOG_NAMES) + ([_LOG_CC] if c.corrective else [])
+    params = pack_blocks(pack_gains(c) if gains is None else gains, ref_packed)
+    return Kernel(ba_oft_loop_kernel, (ref_fn,)), state, params, names
+
+
 class CompiledBoundedAdaptiveOFT(BoundedAdaptiveOFT):
     """:class:`BoundedAdaptiveOFT` with its step in one numba kernel (Ge two-link arm).
 
@@ -218,38 +262,19 @@ class CompiledBoundedAdaptiveOFT(BoundedAdaptiveOFT):
 
     def __init__(self, nominal, period_s, **kwargs):
         super().__init__(nominal, period_s, **kwargs)
-        if not isinstance(self.rigid, GeTwoLinkArm):
+        if not supported(self):
             raise ParameterError("compiled BA-OFT: the nominal arm must be a GeTwoLinkArm "
                                  f"(got {type(self.rigid).__name__}); use 'ba_oft'")
-        self._gains = self._pack()
+        self._gains = pack_gains(self)
         self._work = np.zeros(2)
         self._ddy_d = np.zeros((2, 5))
         self._log_buf = np.zeros(_N_LOG)
         self._ref_cache = (None, None)
         self.reset()
 
-    def _pack(self) -> np.ndarray:
-        f, obs = self.filter, self.observer.observer
-        sat = self.sat
-        return np.concatenate([
-            [KINDS.index(sat.kind), self.regressor_mode == "measured", self.adapt,
-             self.epsilon, self.period_s, self.rigid.g],                     # 0..5
-            self.kp, self.kd, self.kp_fast, self.kd_fast,                    # 6..13
-            sat.slope_factor(self.k_e), sat.slope_factor(self.k_xi),         # 14..17
-            sat.slope_factor(self.k_eta), sat.slope_factor(self.k_eta_dot),  # 18..21
-            self.K, self.J, f.upsilon, f._phi, f._g0, f._g1,                 # 22..33
-            obs._p00, obs._p01, obs._p10, obs._p11,                          # 34..49
-            obs._g0[0], obs._g0[1], obs._g1[0], obs._g1[1],                  # 50..65
-            self.p_abs_max, 1.0 / self.adaptation.gamma,                     # 66..75
-            self.adaptation.lower, self.adaptation.upper,                    # 76..85
-            [self.torque_reference == "slow_manifold", self.corrective],     # 86, 87
-            self.mu_J, [self.motor_reference.h_s],                           # 88..90
-        ]).astype(float)
-
     def reset(self, t0=0.0, y0=None, ref=None):
         super().reset(t0, y0, ref)
-        self._state = np.zeros(_N_STATE)
-        self._state[_P:_P + 5] = self.p_hat0
+        self._state = initial_state(self.p_hat0)
 
     @property
     def p_hat(self):
@@ -277,13 +302,7 @@ class CompiledBoundedAdaptiveOFT(BoundedAdaptiveOFT):
 
     def compiled_kernel(self, ref):
         """Kernel of the compiled loop (:mod:`flexarm.sim.compiled_loop`) for a compiled C2 reference."""
-        reference = ref.compiled(2) if hasattr(ref, "compiled") else None
-        if reference is None:
-            return None
-        ref_fn, ref_packed = reference
-        names = list(_LOG_NAMES) + ([_LOG_CC] if self.corrective else [])
-        return (Kernel(ba_oft_loop_kernel, (ref_fn,)), self._state, pack_blocks(self._gains, ref_packed),
-                names)
+        return loop_kernel(self, ref, self._state, self._gains)
 
     def internal_state(self) -> np.ndarray:
         """``[r, e_prev, x1_hat, x2_hat, x1_prev, p_hat]``, as the Python class."""
