@@ -92,3 +92,19 @@ def test_modules_from_older_sources_are_pruned(tmp_path, monkeypatch):
     _prune(kernels, "aaaa")
     assert sorted(p.name for p in tmp_path.rglob("*.py*")) == [
         f"{other}.loop-30.py311.nbi", f"{other}.py"]
+
+
+def test_an_unwritable_cache_warns_and_still_runs(tmp_path, monkeypatch):
+    from flexarm.models.library import ge_elastic_2link
+    from flexarm.sim import kernel_cache
+
+    blocked = tmp_path / "file"
+    blocked.write_text("")  # a file where the cache folder should be: nothing can be written
+    monkeypatch.setattr(kernel_cache, "kernels_dir", lambda: blocked / "kernels")
+    kernel_cache._module.cache_clear()
+    f, p = ge_elastic_2link().compiled_rhs()
+    with pytest.warns(UserWarning, match="FLEXARM_CACHE_DIR"):
+        step = kernel_cache.rk4_stepper(f)
+    x = np.zeros(8)
+    assert np.all(np.isfinite(step(x, np.zeros(2), np.zeros((2, 2)), p, 1e-4)))
+    kernel_cache._module.cache_clear()

@@ -25,7 +25,9 @@ import functools
 import hashlib
 import importlib.util
 import sys
+import tempfile
 import time
+import warnings
 from pathlib import Path
 
 import numba
@@ -119,8 +121,14 @@ def _module(rhs: Kernel, ctrl: Kernel | None):
     folder = kernels_dir()
     path = folder / f"{name}.py"
     if not path.exists():
-        _prune(folder, combo)
-        write_once(path, text)
+        try:
+            _prune(folder, combo)
+            write_once(path, text)
+        except OSError as exc:  # an unwritable cache: compile in this process only
+            warnings.warn(f"flexarm: cannot write the kernel cache {folder} ({exc}); set "
+                          "FLEXARM_CACHE_DIR to a writable folder", stacklevel=3)
+            path = Path(tempfile.mkdtemp(prefix="flexarm_kernels_")) / f"{name}.py"
+            path.write_text(text)
     spec = importlib.util.spec_from_file_location(name, path)
     module = importlib.util.module_from_spec(spec)
     sys.modules[name] = module
