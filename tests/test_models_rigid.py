@@ -125,7 +125,8 @@ def test_urdf_round_trip(tmp_path, ge_pair):
   <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/>
     <axis xyz="0 0 1"/><limit lower="-10" upper="10" effort="1" velocity="1"/></joint>
   <joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/>
-    <origin xyz="0.504 0 0"/><axis xyz="0 0 1"/><limit lower="-10" upper="10" effort="1" velocity="1"/></joint>
+    <origin xyz="0.504 0 0"/><axis xyz="0 0 1"/>
+    <limit lower="-10" upper="10" effort="1" velocity="1"/></joint>
   <joint name="jt" type="fixed"><parent link="l2"/><child link="tip"/><origin xyz="0.5 0 0"/></joint>
 </robot>""")
     arm = RigidArm.from_urdf(urdf, ee_frame="tip", gravity=(0, -9.81, 0))

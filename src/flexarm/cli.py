@@ -126,6 +126,11 @@ def progress_task(description: str, total: int):
         yield _Handle()
 
 
+def _say_compiling() -> None:
+    """Said once, when numba compiles (the first run of a plant and controller on a machine)."""
+    console.print("compiling kernels (first run on this machine) ...")
+
+
 # -- list ---------------------------------------------------------------------------------
 
 @app.command("list")
@@ -145,7 +150,7 @@ def list_cmd(
         if kind == "scenarios":
             content["scenarios"] = [{"name": n} for n in list_scenarios()]
         elif kind in kinds:
-            content[kind] = [{"name": e.name, "description": e.description} for e in kinds[kind].entries()]
+            content[kind] = [{"name": n, "description": d} for n, d in kinds[kind].listing()]
         else:
             _fail(f"list: unknown kind '{kind}' (expected {', '.join(list(kinds) + ['scenarios', 'all'])})")
     if as_json:
@@ -203,7 +208,7 @@ def run_cmd(
     notes = [n for n in [duration_note(sc)] if n]
     bar = LazyProgress(f"running {shown(sc.name)}", enabled=not as_json)
     try:
-        result = run_scenario(sc, progress=bar)
+        result = run_scenario(sc, progress=bar, on_compile=_say_compiling)
         failure = None
     except DivergenceError as exc:
         result, failure = exc.partial, str(exc)

@@ -20,6 +20,24 @@ from flexarm.sweep import TABLE_FILE as TABLE_NAME
 DEFAULT_OUT = Path("results")
 
 
+def _row_saver(path: Path, describe=None):
+    """``on_row`` of a long command: each row, as it finishes, is printed (``describe(row)``,
+    unless None) and saved with the rows before it, so an interrupted run keeps them."""
+    from flexarm.cli import console
+    from flexarm.sim.result import jsonable
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    done = []
+
+    def on_row(row):
+        done.append(row)
+        path.write_text(json.dumps(jsonable({"rows": done, "complete": False}), indent=2))
+        if describe is not None:
+            console.print(describe(row))
+
+    return on_row
+
+
 def _summary_table(title: str, summary: dict) -> Table:
     from flexarm.cli import _fmt, shown
 
@@ -168,27 +186,37 @@ def bench_cmd(
     from flexarm.sim.result import jsonable
 
     n = sum(fnmatch.fnmatch(s, pattern) and (variants or ":" not in s) for s in list_scenarios())
-    with progress_task("bench", n) as bar:
-        content = run_bench(duration_s, pattern, variants, progress=bar.advance)
     folder = out_dir / "bench"
-    folder.mkdir(parents=True, exist_ok=True)
+
+    def describe(row):
+        if row.get("error"):
+            return f"{row['scenario']}: [red]{row['error'][:80]}[/]"
+        rtf = row.get("compiled_loop_real_time_factor") or row.get("real_time_factor")
+        return (f"{row['scenario']}: {row['loop']} loop, {_fmt(rtf)}x real time, "
+                f"compile {_fmt(row['compile_s'])} s")
+
+    on_row = _row_saver(folder / "bench.json", None if as_json else describe)
+
+    with progress_task("bench", n) as bar:
+        content = run_bench(duration_s, pattern, variants, progress=bar.advance, on_row=on_row)
     (folder / "bench.json").write_text(json.dumps(jsonable(content), indent=2))
     if as_json:
         _emit_json(content)
         return
     table = Table(title=f"per-step costs ({duration_s:g} s simulated per scenario)", header_style="bold")
-    cols = [("scenario", "scenario"), ("controller", "controller"), ("period us", "period_us"),
+    cols = [("scenario", "scenario"), ("controller", "controller"), ("loop", "loop"),
+            ("period us", "period_us"),
             ("ctrl us/step", "controller_us_per_step"), ("sim us/step", "simulator_us_per_step"),
             ("ctrl share of T", "controller_period_share"), ("real-time x", "real_time_factor"),
-            ("compiled loop x", "compiled_loop_real_time_factor")]
+            ("compiled loop x", "compiled_loop_real_time_factor"), ("compile s", "compile_s")]
     for label, _ in cols:
-        text = label in ("scenario", "controller")
+        text = label in ("scenario", "controller", "loop")
         table.add_column(label, justify="left" if text else "right", overflow="fold" if text else "ellipsis")
     for row in content["rows"]:
         if row.get("error"):
             kind = row["error"].split(":")[0]
-            table.add_row(row["scenario"], row["controller"], _fmt(row["period_us"]),
-                          f"[red]{kind}[/]", "", "", "", "")
+            table.add_row(row["scenario"], row["controller"], "", _fmt(row["period_us"]),
+                          f"[red]{kind}[/]", "", "", "", "", "")
         else:
             table.add_row(*[_fmt(row[key]) for _, key in cols])
     out.print(table)
@@ -221,12 +249,16 @@ def compare_cmd(
     from flexarm.sim.result import jsonable
 
     folder = out_dir / "compare"
+    on_row = _row_saver(folder / "compare.json", None if as_json else lambda row: (
+        f"{row['controller']}: RMS e {_fmt(row['rms_e_total'])} rad"
+        + ("" if row["success"] else " [red]diverged[/]")))
+
     with progress_task("compare", len(family()) + len(extra)) as bar:
         try:
             content = run_comparison(
                 folder, quick=quick, samples=samples, seed=seed, scheduler=scheduler, n_workers=workers,
                 robust_rms_rad=ROBUST_RMS_RAD if robust_rms is None else robust_rms, progress=bar.advance,
-                extra=tuple(extra))
+                extra=tuple(extra), on_row=on_row)
         except FlexarmError as exc:
             _fail(str(exc))
     (folder / "compare.json").write_text(json.dumps(jsonable(content), indent=2))

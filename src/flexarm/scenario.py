@@ -34,7 +34,9 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator
 from flexarm import __version__
 from flexarm.errors import DivergenceError, FlexarmError, ParameterError, ScenarioError
 from flexarm.registry import CONTROLLERS, REFERENCES, ROBOTS, STEPS
-from flexarm.sim import Disturbance, Profile, SensorSuite, TorqueLimits, simulate
+from flexarm.sim.actuators import TorqueLimits
+from flexarm.sim.disturbances import Disturbance, Profile
+from flexarm.sim.sensors import SensorSuite
 
 #: Largest scenario file read, bytes (a scenario is a few KB).
 MAX_SCENARIO_BYTES = 1_000_000
@@ -486,16 +488,19 @@ def code_version() -> str:
     return f"{version}+{commit[:12]}" if commit else version
 
 
-def run_scenario(scenario, overrides=None, progress=None, *, with_built: bool = False,
-                 keep_partial: bool = False):
+def run_scenario(scenario, overrides=None, progress=None, on_compile=None, *,
+                 with_built: bool = False, keep_partial: bool = False):
     """Load (if needed), build (with the scenario's steps) and simulate.
 
     The one way anything in flexarm runs a scenario (CLI, studies, sweeps, bench, compare).
     Returns the :class:`~flexarm.sim.Result`, or ``(result, built)`` with ``with_built``
     (for analyses that need the plant or reference objects). A divergence raises
     :class:`~flexarm.errors.DivergenceError`; with ``keep_partial`` its partial Result
-    (``success`` False, ``meta["diverged_at_s"]``) is returned instead.
+    (``success`` False, ``meta["diverged_at_s"]``) is returned instead. ``progress`` and
+    ``on_compile`` are passed to :func:`~flexarm.sim.simulate`.
     """
+    from flexarm.sim.loop import simulate  # numba: not needed to load or list scenarios
+
     sc = load_scenario(scenario, overrides)
     b = build(sc)
     sc = b.scenario
@@ -509,7 +514,7 @@ def run_scenario(scenario, overrides=None, progress=None, *, with_built: bool = 
             integrator=sc.simulation.integrator, substep_s=sc.simulation.substep_s,
             delay_steps=sc.simulation.delay_steps, tracked_output=sc.metrics.output,
             compiled=sc.simulation.compiled, compiled_loop=sc.simulation.compiled_loop,
-            progress=progress, meta=meta,
+            progress=progress, meta=meta, on_compile=on_compile,
             adjusting_band=sc.metrics.band)
     except ParameterError as exc:  # the run's sizes: simulation.duration_s, substep_s, delay_steps
         raise ScenarioError(f"simulation.{exc}") from None

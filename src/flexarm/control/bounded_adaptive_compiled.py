@@ -6,12 +6,14 @@ Eqs. (48), (49), (63), (73)-(77)) in one compiled kernel per step: filter, regre
 slow and fast laws, observer and projected adaptation. The readable Python class stays
 the reference; ``tests/test_liu2018_compiled.py`` holds the two equal sample by sample.
 
-Supported: the Ge two-link arm (``GeTwoLinkArm``, n = 2, r = 5), without the corrective
-term; both torque references, both regressor modes, every saturation kind. A
+Supported: the Ge two-link arm (``GeTwoLinkArm``, n = 2, r = 5), with or without the
+corrective term (BA-OFT+CC, Eqs. (56), (78)); both torque references, both regressor
+modes, every saturation kind. A
 :class:`~flexarm.paths.references.Sinusoid` reference is evaluated inside the kernel
-(:func:`ba_oft_sinusoid_step`; with it :func:`flexarm.sim.simulate` runs the whole closed loop
-compiled, see :mod:`flexarm.sim.compiled_loop`); any other reference is evaluated in Python
-and passed in.
+(:func:`ba_oft_sinusoid_step`); any other reference is evaluated in Python and passed in.
+With a reference that has a compiled form (sinusoid, constant, rest-to-rest)
+:func:`flexarm.sim.simulate` runs the whole closed loop compiled (:func:`ba_oft_loop_kernel`,
+see :mod:`flexarm.sim.compiled_loop`).
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ import numpy as np
 from flexarm.control.bounded_adaptive import BoundedAdaptiveOFT
 from flexarm.control.saturation import KINDS
 from flexarm.errors import ParameterError
+from flexarm.kernel import Kernel, block, pack_blocks
 from flexarm.models.planar2r import GeTwoLinkArm, ge_bias, ge_mass_matrix, ge_regressor
 from flexarm.paths.references import Sinusoid
 from flexarm.registry import register_controller
@@ -31,6 +34,8 @@ _R, _EP, _X1, _X2, _XP, _P, _ST = 0, 2, 4, 8, 12, 16, 21
 _N_STATE = 22
 # Log layout: xi(2) eta(2) eta_dot_hat(2) u_s(2) u_f(2) z_d(2) ff_bound(2)
 _N_LOG = 14
+# 5-point central-difference weights of the second derivative, as in motor_reference._D2
+_D2 = np.array([-1.0, 16.0, -30.0, 16.0, -1.0]) / 12.0
 
 
 @numba.njit(cache=True)
@@ -44,13 +49,18 @@ def _sat(kind, x, c):
 
 
 @numba.njit(cache=True)
-def _ba_oft_kernel(qd, dqd, ddqd, q, theta, g, s, w, log):
-    """One BA-OFT step; updates the state ``s`` in place, returns u (shape (2,))."""
-    # gain block g (see CompiledBoundedAdaptiveOFT._pack for the layout)
+def _ba_oft_kernel(qd, dqd, ddqd, q, theta, g, s, w, log, ddy_d):
+    """One BA-OFT step; updates the state ``s`` in place, returns u (shape (2,)).
+
+    ``ddy_d`` is the second time derivative of the desired regressor (2, 5) for the
+    corrective control ``mu J ddY_d P_hat`` (56) in (78); unused without it.
+    """
+    # gain block g (see pack_gains for the layout)
     kind = int(g[0])
     measured = g[1] > 0.5
     adapt = g[2] > 0.5
     slow_manifold = g[86] > 0.5
+    corrective = g[87] > 0.5
     eps = g[3]
     period = g[4]
     grav = g[5]
@@ -82,6 +92,11 @@ def _ba_oft_kernel(qd, dqd, ddqd, q, theta, g, s, w, log):
             bnd += abs(y1[i, j]) * g[66 + j]
         sat_e = _sat(kind, e[i], g[14 + i])
         us = ff + g[24 + i] * ddqd[i] + g[6 + i] * sat_e + g[8 + i] * _sat(kind, xi[i], g[16 + i])
+        if corrective:
+            corr = 0.0
+            for j in range(5):
+                corr += ddy_d[i, j] * s[_P + j]
+            us = us + g[88 + i] * corr
         log[i] = xi[i]
         log[6 + i] = us
         log[12 + i] = bnd
@@ -141,7 +156,7 @@ def _ba_oft_kernel(qd, dqd, ddqd, q, theta, g, s, w, log):
 
 
 @numba.njit(cache=True)
-def ba_oft_sinusoid_step(t, ref, q, theta, g, s, w, log):
+def ba_oft_sinusoid_step(t, ref, q, theta, g, s, w, log, ddy_d):
     """The kernel with a Sinusoid reference ``ref = [amplitude(2), omega(2), phase(2), offset(2)]``."""
     qd = np.empty(2)
     dqd = np.empty(2)
@@ -152,23 +167,90 @@ def ba_oft_sinusoid_step(t, ref, q, theta, g, s, w, log):
         qd[i] = ref[6 + i] + a * sn
         dqd[i] = a * om * cs
         ddqd[i] = -a * om * om * sn
-    return _ba_oft_kernel(qd, dqd, ddqd, q, theta, g, s, w, log)
+    return _ba_oft_kernel(qd, dqd, ddqd, q, theta, g, s, w, log, ddy_d)
 
 
 _LOG_NAMES = (("xi", 2), ("eta", 2), ("eta_dot_hat", 2), ("u_s", 2), ("u_f", 2), ("z_d", 2),
               ("ff_bound", 2), ("p_hat", 5))
+#: logged after p_hat with the corrective control
+_LOG_CC = ("ddh0_bound", 2)
 
 
-@numba.njit(cache=True)
-def _ba_oft_loop_kernel(t, y, s, params, log):
-    """:func:`ba_oft_sinusoid_step` in the compiled loop's protocol; ``y = [q, theta]``.
+@numba.njit(inline="always")  # takes functions: see flexarm.kernel
+def desired_regressor_dd(t, ref_fn, ref, h, grav):
+    """ddY_d(t) by central differences of ``Y(q_d, dq_d, dq_d, ddq_d)`` along the reference,
+    as :meth:`~flexarm.control.motor_reference.DesiredMotorTrajectory.regressor_jet`."""
+    acc = np.zeros((2, 5))
+    for k in range(5):
+        r = ref_fn(t + (k - 2) * h, ref, 2)
+        acc += _D2[k] * ge_regressor(r[0], r[1], r[1], r[2], grav)
+    return acc / (h * h)
+
+
+@numba.njit(inline="always")  # takes functions: see flexarm.kernel
+def ba_oft_loop_kernel(t, y, s, params, log, ref_fn):
+    """:func:`_ba_oft_kernel` in the compiled loop's protocol; ``y = [q, theta]``,
+    ``params = pack_blocks(gains, reference)``.
 
     Logs as :meth:`CompiledBoundedAdaptiveOFT.log`: the kernel's buffer, then the estimate
     used in this step (before its update).
     """
+    g, ref = block(params, 0), block(params, 1)
     log[_N_LOG:_N_LOG + 5] = s[_P:_P + 5]
-    return ba_oft_sinusoid_step(t, params[:8], y[0:2], y[2:4], params[8:], s, np.empty(2),
-                                log[:_N_LOG])
+    r = ref_fn(t, ref, 2)
+    ddy_d = np.zeros((2, 5))
+    if g[87] > 0.5:
+        ddy_d = desired_regressor_dd(t, ref_fn, ref, g[90], g[5])
+        for i in range(2):
+            bound = 0.0
+            for j in range(5):
+                bound += abs(ddy_d[i, j]) * g[66 + j]
+            log[_N_LOG + 5 + i] = bound
+    return _ba_oft_kernel(r[0], r[1], r[2], y[0:2], y[2:4], g, s, np.empty(2), log[:_N_LOG], ddy_d)
+
+
+def pack_gains(c: BoundedAdaptiveOFT) -> np.ndarray:
+    """The gain block of :func:`_ba_oft_kernel` from a BA-OFT controller (layout by index)."""
+    f, obs = c.filter, c.observer.observer
+    sat = c.sat
+    return np.concatenate([
+        [KINDS.index(sat.kind), c.regressor_mode == "measured", c.adapt,
+         c.epsilon, c.period_s, c.rigid.g],                            # 0..5
+        c.kp, c.kd, c.kp_fast, c.kd_fast,                              # 6..13
+        sat.slope_factor(c.k_e), sat.slope_factor(c.k_xi),             # 14..17
+        sat.slope_factor(c.k_eta), sat.slope_factor(c.k_eta_dot),      # 18..21
+        c.K, c.J, f.upsilon, f._phi, f._g0, f._g1,                     # 22..33
+        obs._p00, obs._p01, obs._p10, obs._p11,                        # 34..49
+        obs._g0[0], obs._g0[1], obs._g1[0], obs._g1[1],                # 50..65
+        c.p_abs_max, 1.0 / c.adaptation.gamma,                         # 66..75
+        c.adaptation.lower, c.adaptation.upper,                        # 76..85
+        [c.torque_reference == "slow_manifold", c.corrective],         # 86, 87
+        c.mu_J, [c.motor_reference.h_s],                               # 88..90
+    ]).astype(float)
+
+
+def supported(c: BoundedAdaptiveOFT) -> bool:
+    """Whether the kernel covers this controller: BA-OFT (+CC) on the Ge two-link arm."""
+    return isinstance(c.rigid, GeTwoLinkArm)
+
+
+def initial_state(p_hat0) -> np.ndarray:
+    """The kernel's state after a reset: filter and observer not started, ``P_hat = P_hat0``."""
+    s = np.zeros(_N_STATE)
+    s[_P:_P + 5] = p_hat0
+    return s
+
+
+def loop_kernel(c: BoundedAdaptiveOFT, ref, state, gains=None):
+    """``compiled_kernel(ref)`` of the compiled loop for BA-OFT controller ``c`` with the
+    kernel state ``state`` (updated in place), or None for a reference without a compiled form."""
+    reference = ref.compiled(2) if hasattr(ref, "compiled") else None
+    if reference is None or not supported(c):
+        return None
+    ref_fn, ref_packed = reference
+    names = list(_LOG_NAMES) + ([_LOG_CC] if c.corrective else [])
+    params = pack_blocks(pack_gains(c) if gains is None else gains, ref_packed)
+    return Kernel(ba_oft_loop_kernel, (ref_fn,)), state, params, names
 
 
 class CompiledBoundedAdaptiveOFT(BoundedAdaptiveOFT):
@@ -180,39 +262,19 @@ class CompiledBoundedAdaptiveOFT(BoundedAdaptiveOFT):
 
     def __init__(self, nominal, period_s, **kwargs):
         super().__init__(nominal, period_s, **kwargs)
-        if not isinstance(self.rigid, GeTwoLinkArm):
+        if not supported(self):
             raise ParameterError("compiled BA-OFT: the nominal arm must be a GeTwoLinkArm "
                                  f"(got {type(self.rigid).__name__}); use 'ba_oft'")
-        if self.corrective:
-            raise ParameterError("compiled BA-OFT: the corrective control is not compiled; "
-                                 "use 'ba_oft_cc'")
-        self._gains = self._pack()
+        self._gains = pack_gains(self)
         self._work = np.zeros(2)
+        self._ddy_d = np.zeros((2, 5))
         self._log_buf = np.zeros(_N_LOG)
         self._ref_cache = (None, None)
         self.reset()
 
-    def _pack(self) -> np.ndarray:
-        f, obs = self.filter, self.observer.observer
-        sat = self.sat
-        return np.concatenate([
-            [KINDS.index(sat.kind), self.regressor_mode == "measured", self.adapt,
-             self.epsilon, self.period_s, self.rigid.g],                     # 0..5
-            self.kp, self.kd, self.kp_fast, self.kd_fast,                    # 6..13
-            sat.slope_factor(self.k_e), sat.slope_factor(self.k_xi),         # 14..17
-            sat.slope_factor(self.k_eta), sat.slope_factor(self.k_eta_dot),  # 18..21
-            self.K, self.J, f.upsilon, f._phi, f._g0, f._g1,                 # 22..33
-            obs._p00, obs._p01, obs._p10, obs._p11,                          # 34..49
-            obs._g0[0], obs._g0[1], obs._g1[0], obs._g1[1],                  # 50..65
-            self.p_abs_max, 1.0 / self.adaptation.gamma,                     # 66..75
-            self.adaptation.lower, self.adaptation.upper,                    # 76..85
-            [self.torque_reference == "slow_manifold"],                      # 86
-        ]).astype(float)
-
     def reset(self, t0=0.0, y0=None, ref=None):
         super().reset(t0, y0, ref)
-        self._state = np.zeros(_N_STATE)
-        self._state[_P:_P + 5] = self.p_hat0
+        self._state = initial_state(self.p_hat0)
 
     @property
     def p_hat(self):
@@ -225,22 +287,22 @@ class CompiledBoundedAdaptiveOFT(BoundedAdaptiveOFT):
 
     def step(self, t, y, ref):
         self._p_prev = self._state[_P:_P + 5].copy()
+        if self.corrective:
+            self._ddy_d = self.motor_reference.regressor_jet(t, ref, 2)[2]
         if type(ref) is Sinusoid:
             if self._ref_cache[0] is not ref:
                 self._ref_cache = (ref, np.concatenate([ref.amplitude, ref.omega, ref.phase,
                                                         ref.offset]))
             return ba_oft_sinusoid_step(float(t), self._ref_cache[1], y["q"], y["theta"],
-                                    self._gains, self._state, self._work, self._log_buf)
+                                        self._gains, self._state, self._work, self._log_buf,
+                                        self._ddy_d)
         qd, dqd, ddqd = ref.evaluate(t, 2)
         return _ba_oft_kernel(qd, dqd, ddqd, y["q"], y["theta"], self._gains, self._state,
-                              self._work, self._log_buf)
+                              self._work, self._log_buf, self._ddy_d)
 
     def compiled_kernel(self, ref):
-        """Kernel of the compiled loop (:mod:`flexarm.sim.compiled_loop`) for a Sinusoid reference."""
-        if type(ref) is not Sinusoid:
-            return None
-        params = np.concatenate([ref.packed(), self._gains])
-        return _ba_oft_loop_kernel, self._state, params, list(_LOG_NAMES)
+        """Kernel of the compiled loop (:mod:`flexarm.sim.compiled_loop`) for a compiled C2 reference."""
+        return loop_kernel(self, ref, self._state, self._gains)
 
     def internal_state(self) -> np.ndarray:
         """``[r, e_prev, x1_hat, x2_hat, x1_prev, p_hat]``, as the Python class."""
@@ -257,11 +319,12 @@ class CompiledBoundedAdaptiveOFT(BoundedAdaptiveOFT):
         b = self._log_buf
         return {"p_hat": self._p_prev, "xi": b[0:2].copy(), "eta": b[2:4].copy(),
                 "eta_dot_hat": b[4:6].copy(), "u_s": b[6:8].copy(), "u_f": b[8:10].copy(),
-                "z_d": b[10:12].copy(), "ff_bound": b[12:14].copy()}
+                "z_d": b[10:12].copy(), "ff_bound": b[12:14].copy()} | (
+            {"ddh0_bound": np.abs(self._ddy_d) @ self.p_abs_max} if self.corrective else {})
 
 
 @register_controller("ba_oft_compiled", "BA-OFT compiled with numba (Ge two-link arm; same law "
-                     "as 'ba_oft')")
+                     "as 'ba_oft', or as 'ba_oft_cc' with corrective = true)")
 def ba_oft_compiled(nominal, period_s: float, kp: list[float], kd: list[float],
                     kp_fast: list[float], kd_fast: list[float], k_e: list[float],
                     k_xi: list[float], k_eta: list[float], k_eta_dot: list[float],
@@ -269,9 +332,9 @@ def ba_oft_compiled(nominal, period_s: float, kp: list[float], kd: list[float],
                     y1: float | list[float], y2: float | list[float], p_hat0: list[float],
                     p_lower: list[float], p_upper: list[float], saturation: str = "arctan",
                     regressor: str = "measured", observer_scale: float = 1.0,
-                    adapt: bool = True,
-                    torque_reference: str = "inverse_dynamics") -> CompiledBoundedAdaptiveOFT:
-    """Compiled BA-OFT (the fast path for Monte Carlo sweeps of the weak scenario)."""
+                    adapt: bool = True, torque_reference: str = "inverse_dynamics",
+                    corrective: bool = False) -> CompiledBoundedAdaptiveOFT:
+    """Compiled BA-OFT (the fast path for Monte Carlo sweeps), BA-OFT+CC with ``corrective``."""
     args = {k: v for k, v in locals().items() if k not in ("nominal", "period_s")}
     return CompiledBoundedAdaptiveOFT(nominal, period_s, **args)
 

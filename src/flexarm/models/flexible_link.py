@@ -55,7 +55,8 @@ Public API (kept stable; used by other studies): :class:`FlexibleLink`,
 ``nonlinear_terms(q, dq)`` (``h``), ``velocity_terms``, ``gravity``,
 ``stiffness_matrix``, ``damping_matrix``, ``input_matrix``, ``dynamics``,
 ``outputs``, ``energy``, ``tip_positions``, ``tip_deflections``,
-``equilibrium(theta)``, ``potential_hessian``, ``state_jacobians(x, u)`` (``linearize(x, u)``: the named StateSpace),
+``equilibrium(theta)``, ``potential_hessian``, ``state_jacobians(x, u)``
+(``linearize(x, u)``: the named StateSpace),
 ``clamped_joint_frequencies``, ``initial_state``, ``with_payload``, ``compiled_rhs``.
 
 References
