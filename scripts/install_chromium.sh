@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Install Debian's chromium for the HTML-report test (tests/test_report_html.py).
+# Install Debian's chromium for the HTML-report test (tests/test_report_html.py). That test
+# fails in CI (CI=true) without the browser and is skipped only outside CI.
 # Idempotent and fast when already installed: it only checks for the binary then.
 set -euo pipefail
 for bin in chromium chromium-browser; do
@@ -8,13 +9,13 @@ for bin in chromium chromium-browser; do
   fi
 done
 if ! command -v apt-get >/dev/null 2>&1; then
-  echo "install_chromium: no apt-get here; install chromium by hand (the report test is skipped without it)" >&2
+  echo "install_chromium: no apt-get here; install chromium by hand (without it the report test fails in CI, and is skipped elsewhere)" >&2
   exit 0
 fi
 SUDO=""
 if [ "$(id -u)" -ne 0 ]; then
   if command -v sudo >/dev/null 2>&1; then SUDO="sudo"; else
-    echo "install_chromium: not root and no sudo; the report test will be skipped" >&2
+    echo "install_chromium: not root and no sudo; without chromium the report test fails in CI (skipped elsewhere)" >&2
     exit 0
   fi
 fi

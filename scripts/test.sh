@@ -1,10 +1,33 @@
 #!/usr/bin/env bash
-# Set up .venv (and the browser the HTML-report test needs) and run the whole test suite.
+# What CI runs. Sets up .venv (and the browser the HTML-report test needs) and runs the whole
+# test suite on the default Python (the first of 3.11, 3.12, 3.13 found, or $PYTHON); then, for
+# every other supported version on the machine, sets up .venv3XX and runs the smoke selection
+# below (imports of every module, models, scenarios, the loop, results I/O, CLI, figures,
+# animation): the full suite once, the cross-version check in a few minutes.
+#   FLEXARM_OTHER_PYTHONS="3.12 3.13"   versions for the smoke runs (default: all others found;
+#                                       "" for none)
+# Arguments are passed to the full run's pytest.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+SMOKE=(tests/test_scenario.py tests/test_sim_timing.py tests/test_models_elastic_joint.py
+       tests/test_metrics.py tests/test_cli.py tests/test_result_io.py tests/test_figure_style.py
+       tests/test_animate.py)
+
 bash scripts/setup.sh
 if [ -f scripts/install_chromium.sh ]; then
   bash scripts/install_chromium.sh
 fi
 export MPLBACKEND=Agg
-exec .venv/bin/python -m pytest "$@"
+default="$(.venv/bin/python -c 'import sys; print(f"{sys.version_info[0]}.{sys.version_info[1]}")')"
+echo "test: full suite on Python $default (.venv)"
+.venv/bin/python -m pytest "$@"
+
+others="${FLEXARM_OTHER_PYTHONS-3.11 3.12 3.13}"
+for v in $others; do
+  [ "$v" = "$default" ] && continue
+  py="$(bash scripts/find_python.sh "$v")" || { echo "test: Python $v not on this machine, skipped"; continue; }
+  venv=".venv${v//./}"
+  PYTHON="$py" VENV="$venv" bash scripts/setup.sh
+  echo "test: smoke selection on Python $v ($venv)"
+  "$venv/bin/python" -m pytest -q "${SMOKE[@]}"
+done
