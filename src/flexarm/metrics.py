@@ -85,9 +85,25 @@ def tracking_metrics(t, e, u, band=ADJUSTING_BAND_RAD) -> dict:
     }
 
 
+#: Units of the standard metrics ("-": dimensionless). Those of errors and inputs are the
+#: defaults of an elastic-joint arm; :func:`metric_unit` takes them from the run's signals.
 METRIC_UNITS = {
-    "rms_e": "rad", "rms_e_total": "rad", "max_abs_e": "rad", "max_abs_u": "N m",
+    "rms_e": "rad", "rms_e_total": "rad", "max_abs_e": "rad", "max_abs_u": "N m", "max_abs_u_cmd": "N m",
     "adjusting_time": "s", "first_entry_time": "s", "max_deflection": "m",
     "max_abs_tau_elastic": "N m", "wall_time": "s", "real_time_factor": "-",
     "controller_us_per_step": "us",
 }
+
+#: The signal whose unit a metric carries.
+_METRIC_SIGNAL = {"rms_e": "e", "rms_e_total": "e", "max_abs_e": "e", "max_abs_u": "u",
+                  "max_abs_u_cmd": "u_cmd"}
+
+
+def metric_unit(name: str, signal_units: dict | None = None) -> str:
+    """Unit of metric ``name`` (``rms_e`` or a column ``rms_e[0]``): from the run's signal units
+    where the metric is of a signal (errors, inputs), else from :data:`METRIC_UNITS`; "" if unknown."""
+    base = name.split("[")[0]
+    signal = _METRIC_SIGNAL.get(base)
+    if signal_units and signal and signal_units.get(signal):
+        return signal_units[signal]
+    return METRIC_UNITS.get(base, "")

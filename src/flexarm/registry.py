@@ -75,7 +75,8 @@ class Registry:
         def deco(factory):
             if name in self._entries and self._entries[name].factory is not factory:
                 raise ValueError(f"{self.kind} '{name}' registered twice")
-            self._entries[name] = Entry(name, description or (factory.__doc__ or "").strip().split("\n")[0],
+            doc = (factory.__doc__ or "").strip().split("\n")[0]
+            self._entries[name] = Entry(name, description or extra.get("title") or doc,
                                         factory, self.kind, dict(extra))
             return factory
 
