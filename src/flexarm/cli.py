@@ -18,7 +18,7 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, Ti
 from rich.table import Table
 
 from flexarm.errors import DivergenceError, FlexarmError
-from flexarm.metrics import METRIC_UNITS
+from flexarm.metrics import metric_unit
 from flexarm.registry import CONTROLLERS, REFERENCES, ROBOTS, STUDIES
 from flexarm.sim.result import jsonable
 
@@ -130,11 +130,9 @@ def list_cmd(
 
 # -- run ----------------------------------------------------------------------------------
 
-def metrics_rows(metrics: dict) -> list[dict]:
-    rows = []
-    for name, value in metrics.items():
-        rows.append({"metric": name, "unit": METRIC_UNITS.get(name, ""), "value": value})
-    return rows
+def metrics_rows(metrics: dict, signal_units: dict | None = None) -> list[dict]:
+    return [{"metric": name, "unit": metric_unit(name, signal_units), "value": value}
+            for name, value in metrics.items()]
 
 
 def _fmt(v):
@@ -150,14 +148,20 @@ def _fmt(v):
 @app.command("run")
 def run_cmd(
     scenario: str = typer.Argument(..., help="Shipped scenario name (group/name[:variant]) or a TOML file."),
-    out_dir: Path | None = typer.Option(None, "--out", help="Write timeseries.parquet, metrics.json, meta.json here."),
-    plot: bool = typer.Option(False, "--plot", help="Also write result.png (needs --out, else ./result.png)."),
+    out_dir: Path | None = typer.Option(None, "--out", help="Write timeseries.<format>, metrics.json, "
+                                        "meta.json here."),
+    fmt: str = typer.Option("parquet", "--format", help="Time series file: parquet, csv or mat (MATLAB)."),
+    plot: bool = typer.Option(False, "--plot", help="Also write result.png (needs --out, else "
+                              "./result.png)."),
     sets: list[str] = typer.Option([], "--set", help="Override a field: --set plant.params.stiffness=50"),
     as_json: bool = typer.Option(False, "--json", help="Print JSON on stdout."),
 ):
     """Run one scenario and print its metrics (and the paper's values where it has them)."""
     from flexarm.scenario import load_scenario, published_comparison, run_scenario
+    from flexarm.sim.result import TIMESERIES_FORMATS
 
+    if fmt not in TIMESERIES_FORMATS:
+        _fail(f"--format '{fmt}': expected one of {', '.join(TIMESERIES_FORMATS)}")
     try:
         sc = load_scenario(scenario, _parse_set(sets))
     except FlexarmError as exc:
@@ -174,7 +178,7 @@ def run_cmd(
         bar.close()
     written = {}
     if out_dir is not None and result is not None:
-        written = {k: str(v) for k, v in result.save(out_dir).items()}
+        written = {k: str(v) for k, v in result.save(out_dir, fmt).items()}
     if plot and result is not None and len(result.t) > 1:
         png = (out_dir or Path(".")) / "result.png"
         result.plot(png)
@@ -182,14 +186,14 @@ def run_cmd(
     published = published_comparison(sc, result) if failure is None else []
     if as_json:
         _emit_json({"scenario": sc.name, "success": failure is None, "error": failure,
-                    "metrics": metrics_rows(result.metrics) if failure is None else [],
+                    "metrics": metrics_rows(result.metrics, result.units) if failure is None else [],
                     "published": published, "files": written})
     else:
         if failure is None:
             table = Table(title=f"{sc.name}", header_style="bold")
             for col in ("metric", "unit", "value"):
                 table.add_column(col)
-            for row in metrics_rows(result.metrics):
+            for row in metrics_rows(result.metrics, result.units):
                 table.add_row(row["metric"], row["unit"], _fmt(row["value"]))
             out.print(table)
             if published:
@@ -229,6 +233,7 @@ def reproduce_cmd(
 ):
     """Reproduce published experiments: paper vs ours, with ratios, and paper-shaped figures."""
     from flexarm.reproduce.study import StudyContext
+    from flexarm.sim.figure_style import quick_mode
 
     ids = STUDIES.names() if study == "all" else [study]
     if study != "all":
@@ -242,13 +247,16 @@ def reproduce_cmd(
         if not as_json:
             console.print(f"[bold]reproducing {sid}[/] -> {ctx.out_dir}")
         try:
-            report = entry.factory(ctx)
+            with quick_mode(quick):  # figures of shortened runs carry a visible mark
+                report = entry.factory(ctx)
         except Exception as exc:  # one study failing must not lose the others' results
             failures[sid] = f"{type(exc).__name__}: {exc}"
             console.print(f"[bold red]{sid} failed:[/] {failures[sid]}")
             continue
         reports.append(report)
-        (ctx.out_dir / "report.json").write_text(json.dumps(jsonable(report.as_dict()), indent=2))
+        # quick: shortened runs; `flexarm report` leaves them out unless --include-quick
+        saved = dict(report.as_dict(), quick=quick)
+        (ctx.out_dir / "report.json").write_text(json.dumps(jsonable(saved), indent=2))
         if not as_json:
             out.print(_records_table(report))
             for note in report.notes:
@@ -261,7 +269,7 @@ def reproduce_cmd(
     if as_json:
         records = [r.as_dict() for rep in reports for r in rep.records]
         _emit_json({"records": records, "claims": {rep.study: rep.claims for rep in reports},
-                    "failures": failures})
+                    "failures": failures, "quick": quick})
     if failures:
         raise typer.Exit(1)
 

@@ -16,14 +16,12 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+from matplotlib.ticker import FuncFormatter
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from flexarm.errors import DivergenceError, ScenarioError  # noqa: E402
-from flexarm.scenario import list_scenarios, load_scenario, run_scenario  # noqa: E402
+from flexarm.errors import DivergenceError, ScenarioError
+from flexarm.scenario import list_scenarios, load_scenario, run_scenario
+from flexarm.sim import figure_style as style
 
 GROUP = "compare"
 #: Sections that must be equal across the family.
@@ -165,10 +163,11 @@ def run_comparison(out_dir, *, quick: bool = False, samples: int = 0, seed: int 
                 execute(plan, folder, client=client)
                 sweeps[r["controller"]] = load_results(folder)
                 r.update(robustness_columns(sweeps[r["controller"]], r["rms_e_total"], robust_rms_rad))
-    figures = [_plot_ranking(rows, out / "compare_ranking.png"),
-               _plot_errors(rows, results, out / "compare_errors.png")]
-    if sweeps:
-        figures.append(_plot_robustness(rows, sweeps, robust_rms_rad, out / "compare_robustness.png"))
+    with style.quick_mode(quick):
+        figures = [_plot_ranking(rows, out / "compare_ranking.png"),
+                   _plot_errors(rows, results, out / "compare_errors.png")]
+        if sweeps:
+            figures.append(_plot_robustness(rows, sweeps, robust_rms_rad, out / "compare_robustness.png"))
     conditions = {k: v for k, v in scenarios[0].model_dump().items() if k in SAME_SECTIONS}
     return {"rows": rows, "not_applicable": not_applicable([sc.controller.type for sc in scenarios]),
             "conditions": conditions, "robustness_vary": list(ROBUSTNESS_VARY) if sweeps else [],
@@ -176,60 +175,79 @@ def run_comparison(out_dir, *, quick: bool = False, samples: int = 0, seed: int 
             "figures": [str(f) for f in figures]}
 
 
+def _finite(values) -> np.ndarray:
+    v = np.asarray(values, float).ravel()
+    return v[np.isfinite(v)]
+
+
 def _plot_ranking(rows, path) -> Path:
-    labels = [r["controller"] for r in rows]
-    panels = [("rms_e_total", None, "RMS error [rad]"), ("max_abs_e", (0, 1), "max |e| [rad]"),
-              ("max_abs_u", (0, 1), "max |u| [N m]")]
-    fig, axes = plt.subplots(1, 3, figsize=(12, 4))
-    x = np.arange(len(rows))
-    for ax, (key, joints, ylabel) in zip(axes, panels, strict=True):
-        if joints is None:
-            ax.bar(x, [r[key] for r in rows], color="C0")
-            ax.set_yscale("log")
+    """Horizontal bars, best controller on top, every bar labelled with its value; a diverged
+    controller is marked, and the axes are scaled from the runs that finished."""
+    panels = [("rms_e_total", "total RMS error", "rad", True), ("max_abs_e", "max |e|", "rad", True),
+              ("max_abs_u", "max |u|", "N m", False)]
+    fig, axes = style.figure(3, 1, height_in=1.0 + 0.45 * len(rows) * 3, sharey=True)
+    y = np.arange(len(rows))[::-1]
+    joint_colors = style.controller_colors(["joint 1", "joint 2"])
+    for ax, (key, quantity, unit, log) in zip(axes, panels, strict=True):
+        per_joint = isinstance(rows[0][key], list)
+        shown = _finite([r[key] for r in rows if r["success"]])
+        if log:
+            ax.set_xscale("log")
+            ax.set_xlim(shown.min() / 3, shown.max() * 8)
+            ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
         else:
-            for j in joints:
-                ax.bar(x + (j - 0.5) * 0.4, [r[key][j] for r in rows], width=0.4, label=f"joint {j + 1}")
-            ax.legend(fontsize=8)
+            ax.set_xlim(0, shown.max() * 1.3)
+        offsets = (0.2, -0.2) if per_joint else (0.0,)
         for i, r in enumerate(rows):
             if not r["success"]:
-                ax.text(i, ax.get_ylim()[1], "diverged", ha="center", va="top", color="red", fontsize=8)
-        ax.set_xticks(x, labels, rotation=30, ha="right", fontsize=8)
-        ax.set_ylabel(ylabel)
-        ax.grid(True, axis="y", alpha=0.3)
-    axes[0].set_title("ranked by total RMS error (log scale)", fontsize=9)
-    fig.suptitle("Cross-study comparison on the Ge elastic-joint arm (same reference, sensors, "
-                 "disturbance)", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+                style.bar_diverged(ax, y[i], width=0.8, horizontal=True)
+                continue
+            values = r[key] if per_joint else [r[key]]
+            for j, (v, dy) in enumerate(zip(values, offsets, strict=True)):
+                kw = {"color": joint_colors[f"joint {j + 1}"], "label": f"joint {j + 1}"} if per_joint \
+                    else {"color": style.PALETTE[0]}
+                ax.barh(y[i] + dy, v, height=0.38 if per_joint else 0.6, **kw)
+                ax.text(v, y[i] + dy, f" {v:.3g}", va="center", ha="left", fontsize=8)
+        ax.set_xlabel(style.label(quantity, unit))
+        ax.grid(True, axis="x", which="both", alpha=0.3)
+        ax.grid(False, axis="y")
+    axes[0].set_yticks(y, [f"{r['rank']}. {r['controller']}" for r in rows])
+    style.figure_legend(fig, ncol=2)
+    fig.suptitle("Controllers on the same Ge elastic-joint arm, ranked by total RMS error")
+    return style.save(fig, path)
 
 
 def _plot_errors(rows, results, path) -> Path:
-    fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
-    for r in rows:
-        res = results[r["controller"]]
-        if res is None or "e" not in res:
-            continue
-        for j, ax in enumerate(axes):
-            ax.plot(res.t, res["e"][:, j], lw=1, label=f"{r['rank']}. {r['controller']}")
+    """|e_j| per joint on a log scale (errors span orders of magnitude between controllers):
+    one curve per controller per joint, a diverged run marked where it leaves the axes."""
+    fig, axes = style.figure(2, 1, height_in=6.2, sharex=True)
+    colors = style.controller_colors(r["controller"] for r in rows)
+    finished = [results[r["controller"]] for r in rows
+                if r["success"] and results[r["controller"]] is not None]
     for j, ax in enumerate(axes):
-        ax.set_ylabel(f"e{j + 1} = q_d{j + 1} - q{j + 1} [rad]")
-        ax.set_ylim(-0.15, 0.15)
-        ax.axhline(0, color="k", lw=0.5)
-        ax.grid(True, alpha=0.3)
-    axes[0].legend(fontsize=7, ncol=3, loc="upper right")
-    axes[0].set_title("tracking errors (clipped to +-0.15 rad); 5 N m pulse on link 1 at 1.0-1.2 s",
-                      fontsize=9)
-    axes[-1].set_xlabel("t [s]")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+        ax.set_yscale("log")
+        top = max(float(np.abs(res["e"][:, j]).max()) for res in finished) if finished else 1.0
+        ax.set_ylim(1e-6, 3 * top)
+        for r in rows:
+            res = results[r["controller"]]
+            if res is None or "e" not in res:
+                continue
+            err = np.maximum(np.abs(res["e"][:, j]), 1e-6)
+            name = f"{r['rank']}. {r['controller']}"
+            if r["success"]:
+                ax.plot(res.t, err, color=colors[r["controller"]], label=name)
+            else:
+                style.plot_diverged(ax, res.t, err, label=f"{name} (diverged)", color=colors[r["controller"]],
+                                    t_diverged=res.t[-1])
+        ax.set_ylabel(style.label(f"|e{j + 1}| = |q_d{j + 1} - q{j + 1}|", "rad"))
+    axes[-1].set_xlabel(style.label("time", "s"))
+    axes[0].set_title("Tracking error per joint, log scale; 5 N m pulse on link 1 at 1.0-1.2 s")
+    style.figure_legend(fig, ncol=3)
+    return style.save(fig, path)
 
 
 def _plot_robustness(rows, sweeps, robust_rms_rad, path) -> Path:
-    fig, ax = plt.subplots(figsize=(8, 4))
+    fig, ax = style.figure(height_in=4.2)
     data = [sweeps[r["controller"]].loc[lambda d: d["success"], "rms_e_total"].to_numpy(float)
             for r in rows]
     ax.boxplot([d if d.size else [np.nan] for d in data], whis=(5, 95))
@@ -242,10 +260,7 @@ def _plot_robustness(rows, sweeps, robust_rms_rad, path) -> Path:
                  + ", ".join(ROBUSTNESS_VARY), fontsize=8)
     ax.legend(fontsize=8)
     ax.grid(True, axis="y", alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return style.save(fig, path)
 
 
 __all__ = ["NOT_APPLICABLE", "ROBUSTNESS_VARY", "check_same_conditions", "family", "rank",

@@ -17,11 +17,12 @@ from matplotlib.colors import LogNorm, Normalize  # noqa: E402
 from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter  # noqa: E402
 
 from flexarm.errors import ScenarioError  # noqa: E402
-from flexarm.metrics import METRIC_UNITS  # noqa: E402
+from flexarm.metrics import metric_unit  # noqa: E402
+from flexarm.sim import figure_style as style  # noqa: E402
 
 
 def _unit(metric: str) -> str:
-    unit = METRIC_UNITS.get(metric.split("[")[0], "")
+    unit = metric_unit(metric)
     return f" [{unit}]" if unit and unit != "-" else ""
 
 
@@ -145,8 +146,7 @@ def robustness_maps(df, x: str, y: str, metrics: list[str], out_dir, grid_column
         fig.tight_layout()
         safe = "".join(ch if ch.isalnum() or ch in "_-" else "_" for ch in name).strip("_")
         path = out / f"map_{safe}.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
+        style.save(fig, path)
         paths.append(path)
     return paths
 

@@ -30,6 +30,7 @@ from flexarm.paths import euler_zyx  # noqa: E402
 from flexarm.registry import register_study  # noqa: E402
 from flexarm.reproduce.study import Record, StudyContext, StudyReport  # noqa: E402
 from flexarm.scenario import build, load_scenario  # noqa: E402
+from flexarm.sim import figure_style as style  # noqa: E402
 from flexarm.sim import simulate  # noqa: E402
 
 STUDY = "bischof2017"
@@ -155,8 +156,7 @@ def figure_path_3d(results, reference, path_png):
     ax.set_title("Path and end-effector position (cf. paper Fig. 2)")
     ax.legend(loc="upper left", fontsize=8)
     fig.tight_layout()
-    fig.savefig(path_png, dpi=120)
-    plt.close(fig)
+    style.save(fig, path_png)
     return path_png
 
 
@@ -191,8 +191,7 @@ def figure_time_series(res, reference, name, path_png):
         ax.legend(loc="best", fontsize=8, ncol=3)
     axes[0].set_title(f"{name}, elastic-joint Racer 1.4 (shaded: force window)", fontsize=10)
     fig.tight_layout()
-    fig.savefig(path_png, dpi=110)
-    plt.close(fig)
+    style.save(fig, path_png)
     return path_png
 
 
@@ -209,8 +208,7 @@ def figure_stiffness(runs, path_png):
     ax.legend()
     ax.set_title(r"PFC, joint stiffness scaled ($\varepsilon D_b$ / sqrt(scale))")
     fig.tight_layout()
-    fig.savefig(path_png, dpi=110)
-    plt.close(fig)
+    style.save(fig, path_png)
     return path_png
 
 
@@ -278,8 +276,7 @@ def figure_planar(runs, path_png):
     ax1.legend()
     ax1.set_title("transversal error at the lowest stiffness each law survives")
     fig.tight_layout()
-    fig.savefig(path_png, dpi=110)
-    plt.close(fig)
+    style.save(fig, path_png)
     return path_png
 
 

@@ -36,6 +36,7 @@ from flexarm.errors import DivergenceError  # noqa: E402
 from flexarm.registry import register_study  # noqa: E402
 from flexarm.reproduce.study import Record, StudyContext, StudyReport  # noqa: E402
 from flexarm.scenario import build, load_scenario, run_scenario  # noqa: E402
+from flexarm.sim import figure_style as style  # noqa: E402
 
 STUDY = "deluca1998"
 TITLE = ("Dynamic feedback linearization of elastic-joint robots with motor-link coupling "
@@ -159,8 +160,7 @@ def figure_transients(path, out, ideal, sampled, title):
     axes[1].grid(True, which="both", alpha=0.3)
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    style.save(fig, path)
 
 
 def figure_comparison(path, panels):
@@ -176,8 +176,7 @@ def figure_comparison(path, panels):
         ax.legend(fontsize=8)
     axes[-1, 0].set_xlabel("time (s)")
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    style.save(fig, path)
 
 
 def figure_signals(path, out, n):
@@ -201,8 +200,7 @@ def figure_signals(path, out, n):
         ax.grid(True, alpha=0.3)
     fig.suptitle("DL-E2: 2R rest-to-rest, dynamic linearization (continuous time)", fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    style.save(fig, path)
 
 
 @register_study(STUDY, title=TITLE, spec="deluca1998-elastic-joint-dynamic-linearization.md")

@@ -35,6 +35,7 @@ from flexarm.paths.references import PolynomialRestToRest  # noqa: E402
 from flexarm.registry import register_study  # noqa: E402
 from flexarm.reproduce.study import Record, StudyContext, StudyReport  # noqa: E402
 from flexarm.scenario import build, load_scenario  # noqa: E402
+from flexarm.sim import figure_style as style  # noqa: E402
 from flexarm.sim import simulate  # noqa: E402
 
 STUDY = "deluca1998-flexible"
@@ -124,49 +125,38 @@ def _shade(ax, t0=0.0, t1=MOTION_S):
 
 
 def figure_rest_to_rest(sigs: dict, path):
-    """Tip angle, tip deflection and torques vs time from motion start; grey: pre/post-actuation."""
-    fig, axes = plt.subplots(4, 1, figsize=(7.5, 10), sharex=True)
-    styles = {
-        "regulator": dict(color="C0"),
-        "joint PD": dict(color="C3", ls="--"),
-        "causal inversion": dict(color="C2", ls=":"),
-    }
+    """Tip angles, tip deflection and the two torques vs time from motion start, one curve per
+    approach on each axes; a run that stopped early (diverged) is marked where it leaves the axes."""
+    fig, axes = style.figure(5, 1, height_in=10.5, sharex=True)
+    colors = dict(zip(sigs, ("#1f77b4", "#ff7f0e", "#2ca02c"), strict=False))
+    end = max(s["t"][-1] for s in sigs.values())
     first = next(iter(sigs.values()))
     t_ref = first["t"] - MOTION_START_S
-    for j, ax in enumerate(axes[:2]):
-        ax.plot(t_ref, np.degrees(first["yd"][:, j]), color="k", lw=2.5, alpha=0.35, label="desired $y_d$")
+    panels = [(lambda s, j=j: np.degrees(s["tip"][:, j]), style.label(f"tip angle $y_{j + 1}$", "deg"))
+              for j in range(2)]
+    deflection = style.label("tip deflection\n$l_2 (y_2 - \\theta_2)$", "mm")
+    panels.append((lambda s: 1e3 * s["deflection"], deflection))
+    panels += [(lambda s, j=j: s["u"][:, j], style.label(f"torque $\\tau_{j + 1}$", "N m")) for j in range(2)]
+    for i, (ax, (signal, ylabel)) in enumerate(zip(axes, panels, strict=True)):
+        if i < 2:
+            ax.plot(t_ref, np.degrees(first["yd"][:, i]), color="k", lw=3, alpha=0.25, label="desired $y_d$")
+        bounded = {n: s for n, s in sigs.items() if s["t"][-1] >= end}
+        top = max(np.abs(signal(s)).max() for s in bounded.values())
+        ax.set_ylim(-1.25 * top if i >= 2 else -0.15 * top, 1.25 * top)
         for name, s in sigs.items():
-            ax.plot(s["t"] - MOTION_START_S, np.degrees(s["tip"][:, j]), label=name, **styles[name])
-        ax.set_ylabel(f"tip angle $y_{j + 1}$ [deg]")
-        ax.set_ylim(-10, 55)
-    axes[0].legend(loc="upper left", fontsize=8)
-    for name, s in sigs.items():
-        axes[2].plot(s["t"] - MOTION_START_S, 1e3 * s["deflection"], label=name, **styles[name])
-        for j, lw in ((0, 1.4), (1, 0.9)):
-            axes[3].plot(
-                s["t"] - MOTION_START_S,
-                s["u"][:, j],
-                lw=lw,
-                label=f"{name} $\\tau_{j + 1}$",
-                **{k: v for k, v in styles[name].items()},
-            )
-    axes[2].set_ylabel("tip deflection from hub line\n$l_2 (y_2 - \\theta_2)$ [mm]")
-    bounded = [s for name, s in sigs.items() if name != "causal inversion"]
-    lim = 1.15e3 * max(np.abs(s["deflection"]).max() for s in bounded)
-    axes[2].set_ylim(-lim, lim)
-    axes[3].set_ylabel("joint torque [N m]")
-    axes[3].set_ylim(-11, 11)
-    axes[3].legend(fontsize=7, ncol=2, loc="lower left")
-    axes[3].set_xlabel("time from motion start [s]  (grey: pre- and post-actuation intervals)")
-    for ax in axes:
+            tt = s["t"] - MOTION_START_S
+            if name in bounded:
+                ax.plot(tt, signal(s), color=colors[name], label=name, ls="--" if name == "joint PD" else "-")
+            else:
+                style.plot_diverged(ax, tt, signal(s), label=f"{name} (diverged)", color=colors[name],
+                                    t_diverged=tt[-1])
+        ax.set_ylabel(ylabel)
         ax.set_xlim(t_ref[0], t_ref[-1])
-        _shade(ax)
-        ax.grid(alpha=0.3)
+        style.shade(ax, [(t_ref[0], 0.0), (MOTION_S, t_ref[-1])], "pre- and post-actuation")
+    axes[-1].set_xlabel(style.label("time from motion start", "s"))
+    style.figure_legend(fig, ncol=3)
     fig.suptitle("FLEXARM rest-to-rest tip motion (nonlinear uniform-beam model)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return style.save(fig, path)
 
 
 def figure_errors(sigs: dict, path):
@@ -183,8 +173,7 @@ def figure_errors(sigs: dict, path):
     ax.legend(fontsize=8)
     ax.set_title("Tip error: causal inversion explodes, joint PD leaves mm-level error, regulator ~um")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    style.save(fig, path)
     return path
 
 
@@ -213,8 +202,7 @@ def figure_preactuation(traj_lin, rates, path):
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    style.save(fig, path)
     return path
 
 
@@ -240,8 +228,7 @@ def figure_explosion(t, delta_causal, traj_lin, sigma, path):
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    style.save(fig, path)
     return path
 
 
@@ -265,8 +252,7 @@ def figure_periodic(sigs, path):
         ax.legend(fontsize=8)
     fig.suptitle("Periodic go-and-return: harmonic (nonlinear-regulation) state trajectory vs joint PD")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    style.save(fig, path)
     return path
 
 

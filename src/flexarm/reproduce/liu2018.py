@@ -32,6 +32,7 @@ from flexarm.paths.references import Constant  # noqa: E402
 from flexarm.registry import register_study  # noqa: E402
 from flexarm.reproduce.study import Record, StudyContext, StudyReport  # noqa: E402
 from flexarm.scenario import build, load_scenario, run_scenario  # noqa: E402
+from flexarm.sim import figure_style as style  # noqa: E402
 from flexarm.sim.integrators import Integrator  # noqa: E402
 
 STUDY = "liu2018"
@@ -272,8 +273,7 @@ def figure_errors(runs: dict[str, Run], title: str, path):
     axes[-1].set_xlabel("t (s)")
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    style.save(fig, path)
     return path
 
 
@@ -297,8 +297,7 @@ def figure_torques(runs: dict[str, Run], title: str, path):
     axes[-1].set_xlabel("t (s)")
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    style.save(fig, path)
     return path
 
 

@@ -23,6 +23,7 @@ from flexarm.models.flexible_link_library import thesis_two_link_flexible  # noq
 from flexarm.registry import register_study  # noqa: E402
 from flexarm.reproduce.study import Record, StudyContext, StudyReport  # noqa: E402
 from flexarm.scenario import build, load_scenario  # noqa: E402
+from flexarm.sim import figure_style as style  # noqa: E402
 from flexarm.sim import simulate  # noqa: E402
 
 STUDY = "thesis-vsc-ubc"
@@ -189,8 +190,7 @@ def plot_two_link(result, t_switch, title, path):
     ax[1, 1].set_xlabel("t [s]")
     fig.suptitle(title, fontsize=10)
     fig.subplots_adjust(left=0.095, right=0.985, bottom=0.08, top=0.93, wspace=0.3, hspace=0.12)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    style.save(fig, path)
 
 
 def plot_dsp(runs, path):
@@ -221,8 +221,7 @@ def plot_dsp(runs, path):
     fig.suptitle("Chapter 5: single flexible link, discrete VSC at 2 kHz, theta* = 46 deg "
                  "(sgn vs sat)", fontsize=10)
     fig.subplots_adjust(left=0.07, right=0.98, bottom=0.07, top=0.93, wspace=0.2, hspace=0.25)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    style.save(fig, path)
 
 
 def dsp_metrics(result, tail_s=2.0) -> dict[str, float]:

@@ -31,6 +31,7 @@ from flexarm.errors import DivergenceError  # noqa: E402
 from flexarm.registry import register_study  # noqa: E402
 from flexarm.reproduce.study import Record, StudyContext, StudyReport  # noqa: E402
 from flexarm.scenario import build, load_scenario, run_scenario  # noqa: E402
+from flexarm.sim import figure_style as style  # noqa: E402
 from flexarm.sim import simulate  # noqa: E402
 
 STUDY = "vivas2005"
@@ -209,8 +210,7 @@ def _path_figure(name, spec, runs, path):
     ax_b.legend(fontsize=7)
     fig.suptitle(f"Vivas & Poignet 2005 {spec.figure} (simulated H4, mismatch M1)", fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    style.save(fig, path)
 
 
 def _load_figure(runs, t_step, q_d, path):
@@ -244,8 +244,7 @@ def _load_figure(runs, t_step, q_d, path):
     fig.suptitle("Vivas & Poignet 2005 Figs. 14-19: 4 kg load on the nacelle (simulated H4, M1)",
                  fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    style.save(fig, path)
 
 
 # ---------------------------------------------------------------------------

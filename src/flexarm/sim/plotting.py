@@ -1,68 +1,78 @@
-"""Standard figure of a closed-loop run."""
+"""Standard figure of a closed-loop run (``result.png``)."""
 
 from __future__ import annotations
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from flexarm.sim import figure_style as style
+
+#: Up to this many joints get one column each (output and reference never share an axes
+#: with another joint's); more joints share one column, told apart by colour.
+MAX_JOINT_COLUMNS = 3
+
+
+def _panels(result) -> list[tuple[str, str, str]]:
+    """(signal, quantity, unit) of each row: tracked output, error, input, elastic torque."""
+    tracked = result.meta.get("tracked_output", "q")
+    rows = []
+    if tracked in result and "ref" in result:
+        rows.append((tracked, f"output {tracked}", result.units.get(tracked) or "rad"))
+    if "e" in result:
+        rows.append(("e", "tracking error", result.units.get("e") or result.units.get(tracked) or "rad"))
+    rows.append(("u", "input", result.units.get("u") or "N m"))
+    if "tau_elastic" in result:
+        rows.append(("tau_elastic", "elastic torque", result.units.get("tau_elastic") or "N m"))
+    return rows
 
 
 def plot_result(result, path=None, title=None):
-    """Panels: tracked output vs reference, tracking error, input (with limits), elastic torque."""
+    """Panels: tracked output vs reference, tracking error, input (with limits), elastic torque.
+
+    A run that stopped early (``result.success`` false) is marked where it stopped.
+    """
     t = result.t
-    panels = []
-    tracked = result.meta.get("tracked_output", "q")
-    if tracked in result and "ref" in result:
-        panels.append("output")
-    if "e" in result:
-        panels.append("error")
-    panels.append("input")
-    if "tau_elastic" in result:
-        panels.append("elastic")
-    fig, axes = plt.subplots(len(panels), 1, figsize=(8, 2.4 * len(panels)), sharex=True,
-                             squeeze=False)
-    axes = axes[:, 0]
-    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    unit = result.units.get(tracked, "")
-    for ax, panel in zip(axes, panels, strict=True):
-        if panel == "output":
-            y, r = result[tracked], result["ref"]
-            for i in range(y.shape[1]):
-                c = colors[i % len(colors)]
-                ax.plot(t, y[:, i], color=c, label=f"{tracked}{i + 1}")
-                ax.plot(t, r[:, i], color=c, ls="--", lw=1, label=f"ref {i + 1}")
-            ax.set_ylabel(f"{tracked} [{unit}]")
-        elif panel == "error":
-            e = result["e"]
-            for i in range(e.shape[1]):
-                ax.plot(t, e[:, i], color=colors[i % len(colors)], label=f"e{i + 1}")
-            ax.axhline(0, color="k", lw=0.5)
-            ax.set_ylabel(f"error [{unit}]")
-        elif panel == "input":
-            u = result["u"]
-            for i in range(u.shape[1]):
-                c = colors[i % len(colors)]
-                ax.step(t, u[:, i], where="post", color=c, label=f"u{i + 1}")
-            lim = result.meta.get("torque_limit")
-            if lim is not None:
-                for i, li in enumerate(np.atleast_1d(lim)):
-                    c = colors[i % len(colors)]
-                    ax.axhline(li, color=c, ls=":", lw=1)
-                    ax.axhline(-li, color=c, ls=":", lw=1)
-            ax.set_ylabel(f"input [{result.units.get('u', '')}]")
-        else:
-            z = result["tau_elastic"]
-            for i in range(z.shape[1]):
-                ax.plot(t, z[:, i], color=colors[i % len(colors)], label=f"K(theta-q){i + 1}")
-            ax.set_ylabel("elastic torque [N m]")
-        ax.grid(True, alpha=0.3)
-        ax.legend(loc="upper right", fontsize=7, ncol=4)
-    axes[-1].set_xlabel("t [s]")
-    fig.suptitle(title or result.meta.get("scenario", ""), fontsize=10)
-    fig.tight_layout()
+    rows = _panels(result)
+    n = result["u"].shape[1]
+    ncols = n if n <= MAX_JOINT_COLUMNS else 1
+    fig, axes = style.figure(len(rows), ncols, height_in=1.9 * len(rows) + 0.9, sharex=True, squeeze=False)
+    colors = style.controller_colors(range(n))
+    limits = np.atleast_1d(result.meta.get("torque_limit")) if result.meta.get("torque_limit") is not None \
+        else None
+    for r, (name, quantity, unit) in enumerate(rows):
+        y = np.asarray(result[name], float).reshape(len(t), -1)
+        for j in range(y.shape[1]):
+            ax = axes[r, j if ncols > 1 else 0]
+            c = colors[j] if ncols == 1 else style.PALETTE[0]
+            who = f"joint {j + 1}"
+            if r == 0 and quantity.startswith("output"):
+                ax.plot(t, result["ref"][:, j], color="k", ls="--", lw=1.1, zorder=3,
+                        label="reference" if ncols > 1 else f"reference {j + 1}")
+            if name == "u":
+                ax.step(t, y[:, j], where="post", color=c, label=who if ncols == 1 else None)
+                if limits is not None:
+                    lim = limits[min(j, len(limits) - 1)]
+                    first = j == 0 or ncols > 1
+                    for s in (1, -1):
+                        ax.axhline(s * lim, color="0.4", ls=":", lw=1,
+                                   label="input limit" if s == 1 and first else None)
+            else:
+                ax.plot(t, y[:, j], color=c, label=who if ncols == 1 else ("simulated" if r == 0 else None))
+            if name == "e":
+                ax.axhline(0, color="0.5", lw=0.6, zorder=0)
+        axes[r, 0].set_ylabel(style.label(quantity, unit))
+        for c in range(1, ncols):
+            axes[r, c].set_ylabel(f"[{unit}]")
+    for c in range(ncols):
+        if ncols > 1:
+            axes[0, c].set_title(f"joint {c + 1}")
+        axes[-1, c].set_xlabel(style.label("time", "s"))
+    if not result.success:
+        for ax in axes.ravel():
+            ax.axvline(t[-1], color=style.DIVERGED_COLOR, lw=1)
+        axes[0, -1].annotate(f"stopped, t = {t[-1]:.3g} s", (t[-1], 1), xycoords=("data", "axes fraction"),
+                             ha="right", va="bottom", color=style.DIVERGED_COLOR)
+    style.figure_legend(fig, ncol=4)
+    fig.suptitle(title or result.meta.get("scenario", ""))
     if path is not None:
-        fig.savefig(path, dpi=120)
-        plt.close(fig)
+        style.save(fig, path)
     return fig
