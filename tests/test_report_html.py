@@ -42,14 +42,31 @@ def results(tmp_path_factory):
     return root, len(maps)
 
 
-def test_report_collects_every_section(results):
-    root, n_maps = results
+def test_report_leaves_quick_results_out_unless_asked(results):
+    root, _ = results
+    assert json.loads((root / "demo" / "report.json").read_text())["quick"] is True
     res = CliRunner().invoke(app, ["report", "--out", str(root)])
     assert res.exit_code == 0, res.output
     page = (root / "report.html").read_text()
+    assert "Left out, quick runs" in page and "<code>demo</code>" in page
+    assert 'class="pivot"' not in page  # the quick demo reproduction is not shown
+
+
+def test_report_collects_every_section(results):
+    root, n_maps = results
+    res = CliRunner().invoke(app, ["report", "--out", str(root), "--include-quick"])
+    assert res.exit_code == 0, res.output
+    page = (root / "report.html").read_text()
+    assert "Quick run (--quick)" in page  # included, and marked
+    # one pivoted table per experiment: rows metric [unit], columns controller
+    assert page.count('<table class="pivot">') >= 2
+    assert "metric [unit]</th>" in page and "rms_e_total [rad]</td>" in page
+    # machine keys are shown as human headers with units
+    assert "controller cost [us/step]</th>" in page and ">controller_us_per_step<" not in page
+    assert "demo/ge_pd_regulation: varying plant.params.stiffness, controller.gains.kp[0]" in page
     for anchor in ("reproductions", "compare", "bench", "sweeps"):
         assert f'id="{anchor}"' in page
-    assert "demo/ge_pd_regulation" in page and "sweeps/small" in page
+    assert "sweeps/small" in page
     assert "none found (run flexarm compare)" in page  # no comparison in this folder: said so
     # demo figures (one per demo scenario) + the sweep's maps, all embedded
     assert page.count('src="data:image/png;base64,') == page.count("<img") >= 2 + n_maps
@@ -66,9 +83,9 @@ def test_report_refuses_a_missing_folder(tmp_path):
 def test_report_renders_in_headless_chromium(results, tmp_path):
     assert CHROMIUM is not None, "CI: chromium missing; scripts/install_chromium.sh should install it"
     root, n_maps = results
-    page = write_report(root, tmp_path / "page.html")
+    page = write_report(root, tmp_path / "page.html", include_quick=True)
     shutil.rmtree(root / "sweeps")  # the page is self-contained: its figures do not need the files
-    proc = subprocess.run([CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu",
+    proc = subprocess.run([CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--window-size=1280,900",
                            "--virtual-time-budget=10000", "--dump-dom", page.as_uri()],
                           capture_output=True, text=True, timeout=90)
     assert proc.returncode == 0, proc.stderr[-2000:]
@@ -79,3 +96,5 @@ def test_report_renders_in_headless_chromium(results, tmp_path):
     assert attrs["images-rendered"] == attrs["images-total"]
     assert int(attrs["tables-total"]) >= 3  # paper vs ours, bench, sweep summary
     assert attrs["tables-rendered"] == attrs["tables-total"]
+    # every table fits the 1280 px window (wide ones scroll inside their box, the page does not)
+    assert int(attrs["page-width"]) <= int(attrs["view-width"]) <= 1280, attrs

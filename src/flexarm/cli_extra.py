@@ -223,6 +223,8 @@ def compare_cmd(
 def report_cmd(
     out_dir: Path = typer.Option(DEFAULT_OUT, "--out", help="Results folder to collect; the page is "
                                  "written there as report.html."),
+    include_quick: bool = typer.Option(False, "--include-quick", help="Also show results of quick "
+                                       "(--quick) runs, marked as such."),
     as_json: bool = typer.Option(False, "--json", help="Print the page's path as JSON."),
 ):
     """One static HTML page of the reproductions, comparison, benchmarks and sweeps in --out."""
@@ -231,7 +233,7 @@ def report_cmd(
 
     if not out_dir.is_dir():
         _fail(f"--out {out_dir}: no such folder (run flexarm reproduce/compare/bench/sweep first)")
-    path = write_report(out_dir)
+    path = write_report(out_dir, include_quick=include_quick)
     if as_json:
         _emit_json({"report": str(path)})
     else:

@@ -9,7 +9,9 @@ What it collects (each written by its own command into the folder):
 * sweeps: every folder with ``plan.json`` and ``runs.jsonl`` (``flexarm sweep``), summarized
   from its table, with its robustness maps.
 
-Figures are embedded as base64 PNG, so the page opens from disk with no server.
+Figures are embedded as base64 PNG and animations as base64 GIF, so the page opens from
+disk with no server. Results of shortened runs (``--quick``: ``"quick": true`` in their JSON)
+are left out unless ``include_quick`` is given, and the page says which were left out.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from pathlib import Path
 from string import Template
 
 from flexarm import __version__
+from flexarm.metrics import metric_unit
 
 REPORT_FILE = "report.html"
 
@@ -44,16 +47,62 @@ def _num(v) -> str:
     return _e(v)
 
 
-def table(columns: list[str], rows: list[dict], text_columns=(), bad=None) -> str:
-    """An HTML table; ``bad(row)`` marks rows (failed runs) in red."""
-    head = "".join(f'<th class="{"text" if c in text_columns else ""}">{_e(c)}</th>' for c in columns)
+#: Human headers (with units) of the machine keys of the comparison and benchmark tables.
+HEADERS = {
+    "rank": "rank", "controller": "controller", "scenario": "scenario", "robot": "robot",
+    "rms_e_total": "total RMS error [rad]", "max_abs_e": "max |e| per joint [rad]",
+    "max_abs_u": "max |u| per joint [N m]", "controller_us_per_step": "controller cost [us/step]",
+    "robust_rate": "robust runs [share]", "rms_q95": "RMS error, 95th pct [rad]",
+    "degradation": "95th pct / nominal RMS [1]", "period_us": "sample period [us]",
+    "substeps": "RK4 substeps [1]", "simulator_us_per_step": "simulator cost [us/step]",
+    "controller_period_share": "controller share of period [1]",
+    "real_time_factor": "real-time factor [x]", "compiled_loop_real_time_factor": "compiled loop real-time factor [x]",
+    "error": "error", "family": "family", "reason": "reason", "metric": "metric", "n": "runs",
+}
+
+
+def table(columns: list[str], rows: list[dict], text_columns=(), bad=None, headers=None) -> str:
+    """An HTML table in a scrolling box; ``bad(row)`` marks rows (failed runs) in red.
+
+    ``headers`` maps column keys to the shown header (default :data:`HEADERS`, else the key).
+    """
+    names = HEADERS if headers is None else headers
+    head = "".join(f'<th class="{"text" if c in text_columns else ""}">{_e(names.get(c, c))}</th>'
+                   for c in columns)
     body = []
     for r in rows:
         cells = "".join(f'<td class="text">{_e(r.get(c, ""))}</td>' if c in text_columns
                         else f"<td>{_num(r.get(c))}</td>" for c in columns)
         cls = ' class="bad"' if bad is not None and bad(r) else ""
         body.append(f"<tr{cls}>{cells}</tr>")
-    return f"<table><thead><tr>{head}</tr></thead><tbody>{''.join(body)}</tbody></table>"
+    return (f'<div class="scroll"><table><thead><tr>{head}</tr></thead>'
+            f"<tbody>{''.join(body)}</tbody></table></div>")
+
+
+def _cell(rec: dict | None) -> str:
+    """paper / ours / ratio of one record: ours first, the paper and the ratio under it."""
+    if rec is None:
+        return '<td class="none"></td>'
+    ours = f'<span class="ours">{_num(rec["ours"])}</span>'
+    if rec.get("paper") is None:
+        return f"<td>{ours}</td>"
+    ratio = rec.get("ratio")
+    off = ratio is not None and not (0.5 <= ratio <= 2.0)
+    return (f'<td{" class=off" if off else ""}>{ours}<span class="paper">paper {_num(rec["paper"])}'
+            f' &middot; ratio {_num(ratio)}</span></td>')
+
+
+def pivot_table(records: list[dict]) -> str:
+    """One experiment's records: rows metric [unit], columns controller, cells paper / ours / ratio."""
+    controllers = list(dict.fromkeys(r["controller"] for r in records))
+    metrics = list(dict.fromkeys((r["metric"], r["unit"]) for r in records))
+    cell = {(r["metric"], r["unit"], r["controller"]): r for r in records}
+    head = '<th class="text">metric [unit]</th>' + "".join(f"<th>{_e(c)}</th>" for c in controllers)
+    body = "".join(
+        f'<tr><td class="text">{_e(m)} [{_e(u or "1")}]</td>'
+        + "".join(_cell(cell.get((m, u, c))) for c in controllers) + "</tr>" for m, u in metrics)
+    return (f'<div class="scroll"><table class="pivot"><thead><tr>{head}</tr></thead>'
+            f"<tbody>{body}</tbody></table></div>")
 
 
 def figure(path: Path, caption: str = "") -> str:
@@ -73,19 +122,41 @@ def _find_figure(name: str, folder: Path) -> Path:
 
 # -- sections -----------------------------------------------------------------------------
 
+def animation(path: Path, caption: str = "") -> str:
+    """An embedded GIF (``flexarm animate``), or nothing where there is none."""
+    path = Path(path)
+    if not path.is_file():
+        return ""
+    data = base64.b64encode(path.read_bytes()).decode("ascii")
+    return (f'<figure class="animation"><img alt="{_e(path.name)}" src="data:image/gif;base64,{data}">'
+            f"<figcaption>{_e(caption or path.name)}</figcaption></figure>")
+
+
+def claims_table(claims: list[dict]) -> str:
+    rows = "".join(
+        f'<tr><td class="text">{_e(c["claim"])}</td><td class="text {"holds" if c["holds"] else "fails"}">'
+        f'{"holds" if c["holds"] else "does not hold"}</td><td class="text">{_e(c.get("why") or "")}</td></tr>'
+        for c in claims)
+    return ('<div class="scroll"><table class="claims"><thead><tr><th class="text">claim</th>'
+            '<th class="text">on our runs</th><th class="text">reason</th></tr></thead>'
+            f"<tbody>{rows}</tbody></table></div>")
+
+
 def reproduction_section(path: Path) -> tuple[str, str]:
     rep = json.loads(path.read_text())
     parts = [f"<h3>{_e(rep['study'])}: {_e(rep['title'])}</h3>"]
-    cols = ["experiment", "controller", "metric", "unit", "paper", "ours", "ratio"]
-    parts.append(table(cols, rep["records"], text_columns=("experiment", "controller", "metric", "unit")))
+    if rep.get("quick"):
+        parts.append('<p class="quick">Quick run (--quick): shortened runs, not results.</p>')
     if rep.get("claims"):
-        items = "".join(
-            f'<li><span class="{"holds" if c["holds"] else "fails"}">'
-            f'{"holds" if c["holds"] else "does not hold"}</span>: {_e(c["claim"])}'
-            + (f" <em>({_e(c['why'])})</em>" if c.get("why") else "") + "</li>" for c in rep["claims"])
-        parts.append(f"<ul>{items}</ul>")
+        parts.append("<h4>Claims</h4>" + claims_table(rep["claims"]))
+    experiments = list(dict.fromkeys(r["experiment"] for r in rep["records"]))
+    for exp in experiments:
+        parts.append(f"<h4>{_e(exp)}</h4>")
+        parts.append(pivot_table([r for r in rep["records"] if r["experiment"] == exp]))
     if rep.get("notes"):
-        parts.append("<ul>" + "".join(f"<li>{_e(n)}</li>" for n in rep["notes"]) + "</ul>")
+        parts.append("<h4>Notes</h4><ul>" + "".join(f"<li>{_e(n)}</li>" for n in rep["notes"]) + "</ul>")
+    for gif in sorted(path.parent.glob("*.gif")):
+        parts.append(animation(gif, f"{rep['study']}: {gif.stem.replace('_', ' ')}"))
     parts.extend(figure(_find_figure(f, path.parent)) for f in rep.get("figures", []))
     return rep["study"], "\n".join(parts)
 
@@ -131,15 +202,19 @@ def sweep_section(folder: Path, root: Path) -> tuple[str, str]:
     requirements = json.loads(saved.read_text()).get("requirements", []) if saved.is_file() else []
     summary = summarize(df, None, requirements)
     name = folder.relative_to(root).as_posix()
+    fields = [v.split("=")[0].strip() for v in plan["vary"]]
     done = f"{len(df)}/{plan['n_runs']} runs done"
-    parts = [f"<h3>{_e(name)}</h3>",
+    parts = [f"<h3>{_e(plan['scenario'])}: varying {_e(', '.join(fields))}</h3>",
+             f'<p class="meta">folder <code>{_e(name)}</code></p>',
              f"<p>scenario <code>{_e(plan['scenario'])}</code>, seed {plan['seed']}, {done}, "
              f"{summary['n_success']} finish ({_num(100 * summary['success_rate'])} %)"
              + (f", {summary['n_meeting']} meet {_e(' and '.join(requirements))}" if requirements else "")
              + "; varied: "
              + ", ".join(f"<code>{_e(v)}</code>" for v in plan["vary"]) + "</p>",
-             table(["metric", "n", "min", "q05", "median", "q95", "max"], summary["metrics"],
-                   text_columns=("metric",))]
+             table(["metric", "n", "min", "q05", "median", "q95", "max"],
+                   [dict(m, metric=f"{m['metric']} [{metric_unit(m['metric']) or '1'}]")
+                    for m in summary["metrics"]], text_columns=("metric",),
+                   headers={"q05": "5th pct", "q95": "95th pct", **HEADERS})]
     if summary["failures_by_error"]:
         parts.append("<p>failures: " + ", ".join(f"{v} x {_e(k)}" for k, v in
                                                  summary["failures_by_error"].items()) + "</p>")
@@ -147,14 +222,29 @@ def sweep_section(folder: Path, root: Path) -> tuple[str, str]:
     return name, "\n".join(parts)
 
 
-def collect(root) -> list[tuple[str, str, str]]:
-    """(anchor, heading, html) sections of what ``root`` holds, in a fixed order."""
+def _is_quick(path: Path) -> bool:
+    return bool(json.loads(path.read_text()).get("quick"))
+
+
+def collect(root, include_quick: bool = False) -> list[tuple[str, str, str]]:
+    """(anchor, heading, html) sections of what ``root`` holds, in a fixed order.
+
+    Reproductions and comparisons of quick runs are left out (and named) unless ``include_quick``.
+    """
     root = Path(root)
     sections = []
-    reps = [reproduction_section(p) for p in sorted(root.glob("*/report.json"))]
+    left_out = []
+    rep_files = sorted(root.glob("*/report.json"))
+    if not include_quick:
+        left_out += [p.parent.name for p in rep_files if _is_quick(p)]
+        rep_files = [p for p in rep_files if not _is_quick(p)]
+    reps = [reproduction_section(p) for p in rep_files]
     body = "\n".join(h for _, h in reps) or '<p class="empty">none found (run flexarm reproduce all)</p>'
     sections.append(("reproductions", "Reproductions: paper vs ours", body))
     cmp_file = root / "compare" / "compare.json"
+    if cmp_file.is_file() and not include_quick and _is_quick(cmp_file):
+        left_out.append("compare")
+        cmp_file = root / "compare" / "missing"
     sections.append(("compare", "Cross-study comparison",
                      compare_section(cmp_file) if cmp_file.is_file()
                      else '<p class="empty">none found (run flexarm compare)</p>'))
@@ -166,12 +256,17 @@ def collect(root) -> list[tuple[str, str, str]]:
     sweeps = [sweep_section(f, root) for f in folders]
     sections.append(("sweeps", "Sweeps", "\n".join(h for _, h in sweeps)
                      or '<p class="empty">none found (run flexarm sweep)</p>'))
+    if left_out:
+        note = ('<p class="quick">Left out, quick runs (--quick; flexarm report --include-quick shows them): '
+                + ", ".join(f"<code>{_e(n)}</code>" for n in left_out) + "</p>")
+        anchor, heading, html_ = sections[0]
+        sections[0] = (anchor, heading, note + html_)
     return sections
 
 
-def render(root) -> str:
+def render(root, include_quick: bool = False) -> str:
     """The page for a results folder."""
-    sections = collect(root)
+    sections = collect(root, include_quick)
     toc = "".join(f'<li><a href="#{a}">{_e(h)}</a></li>' for a, h, _ in sections)
     body = "\n".join(f'<section id="{a}"><h2>{_e(h)}</h2>\n{b}</section>' for a, h, b in sections)
     template = Template((resources.files("flexarm.report") / "page.html").read_text())
@@ -180,11 +275,11 @@ def render(root) -> str:
                                version=_e(__version__), generated=generated)
 
 
-def write_report(root, out_file=None) -> Path:
+def write_report(root, out_file=None, include_quick: bool = False) -> Path:
     """Write ``report.html`` (or ``out_file``) for the results folder ``root``."""
     path = Path(out_file) if out_file is not None else Path(root) / REPORT_FILE
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(render(root), encoding="utf-8")
+    path.write_text(render(root, include_quick), encoding="utf-8")
     return path
 
 
