@@ -67,3 +67,26 @@ def test_reproduce_demo_quick_json(tmp_path):
     rec = data["records"][0]
     assert set(rec) == {"study", "experiment", "controller", "metric", "unit", "paper", "ours", "ratio"}
     assert rec["paper"] is None and isinstance(rec["ours"], float)
+
+
+def test_list_studies_shows_each_title():
+    data = json.loads(flexarm("list", "studies", "--json").stdout)
+    assert data["studies"] and all(s["description"] for s in data["studies"])
+
+
+@pytest.mark.parametrize("fmt", ["csv", "mat"])
+def test_run_format_and_animate_the_saved_result(fmt, tmp_path):
+    from flexarm.sim.result import Result
+
+    flexarm("run", "demo/ge_pd_regulation", "--out", str(tmp_path), "--format", fmt,
+            "--set", "simulation.duration_s=0.1")
+    assert (tmp_path / f"timeseries.{fmt}").is_file() and not (tmp_path / "timeseries.parquet").exists()
+    assert Result.load(tmp_path)["x"].shape == (100, 8)
+    if fmt == "csv":
+        proc = flexarm("animate", str(tmp_path), "--out", str(tmp_path / "a.gif"))
+        assert (tmp_path / "a.gif").stat().st_size > 0 and "wrote" in proc.stderr
+
+
+def test_run_refuses_an_unknown_format(tmp_path):
+    proc = flexarm("run", "demo/ge_pd_regulation", "--format", "xlsx", check=False)
+    assert proc.returncode == 2 and "--format 'xlsx'" in proc.stderr

@@ -13,7 +13,6 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 import pytest
-from matplotlib.lines import Line2D
 from matplotlib.patches import Rectangle
 
 import flexarm
@@ -105,7 +104,7 @@ def test_result_figure(drawn, run, tmp_path):
     partial = Result(run.t[:200], {k: v[:200] for k, v in run.signals.items()}, run.units, run.labels,
                      run.meta, success=False, message="diverged")
     plot_result(partial, tmp_path / "partial.png")
-    for fig, problems, _ in drawn:
+    for _, problems, _ in drawn:
         assert problems == []
     texts = [t.get_text() for ax in drawn[1][0].axes for t in ax.texts]
     assert any("stopped, t =" in s for s in texts)  # the early stop is said, not hidden
@@ -125,7 +124,7 @@ def test_comparison_figures_mark_the_diverged_law(drawn, run, tmp_path):
                  "max_abs_e": [float("nan")] * 2, "max_abs_u": [float("nan")] * 2})
     compare._plot_ranking(rows, tmp_path / "ranking.png")
     compare._plot_errors(rows, results, tmp_path / "errors.png")
-    for fig, problems, _ in drawn:
+    for _, problems, _ in drawn:
         assert problems == []
     ranking, errors = drawn[0][0], drawn[1][0]
     assert all("diverged" in [t.get_text() for t in ax.texts] for ax in ranking.axes)

@@ -69,7 +69,9 @@ def test_report_collects_every_section(results):
     assert "sweeps/small" in page
     assert "none found (run flexarm compare)" in page  # no comparison in this folder: said so
     # demo figures (one per demo scenario) + the sweep's maps, all embedded
-    assert page.count('src="data:image/png;base64,') == page.count("<img") >= 2 + n_maps
+    n_png, n_gif = page.count('src="data:image/png;base64,'), page.count('src="data:image/gif;base64,')
+    assert n_png + n_gif == page.count("<img") and n_png >= 2 + n_maps
+    assert n_gif == 1  # the demo's headline experiment, animated
 
 
 def test_report_refuses_a_missing_folder(tmp_path):
@@ -96,5 +98,6 @@ def test_report_renders_in_headless_chromium(results, tmp_path):
     assert attrs["images-rendered"] == attrs["images-total"]
     assert int(attrs["tables-total"]) >= 3  # paper vs ours, bench, sweep summary
     assert attrs["tables-rendered"] == attrs["tables-total"]
+    assert attrs["animations-total"] == "1" and attrs["animations-rendered"] == "1"  # the GIF decodes
     # every table fits the 1280 px window (wide ones scroll inside their box, the page does not)
     assert int(attrs["page-width"]) <= int(attrs["view-width"]) <= 1280, attrs

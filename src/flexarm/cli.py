@@ -232,6 +232,7 @@ def reproduce_cmd(
     as_json: bool = typer.Option(False, "--json", help="Print records as JSON on stdout."),
 ):
     """Reproduce published experiments: paper vs ours, with ratios, and paper-shaped figures."""
+    from flexarm.cli_animate import headline_animation
     from flexarm.reproduce.study import StudyContext
     from flexarm.sim.figure_style import quick_mode
 
@@ -254,8 +255,13 @@ def reproduce_cmd(
             console.print(f"[bold red]{sid} failed:[/] {failures[sid]}")
             continue
         reports.append(report)
+        animation = None
+        try:  # the study's headline experiment, animated for the report
+            animation = headline_animation(sid, ctx.out_dir, quick)
+        except Exception as exc:  # noqa: BLE001 - the reproduction stands without its animation
+            console.print(f"[yellow]{sid}: no animation:[/] {type(exc).__name__}: {exc}")
         # quick: shortened runs; `flexarm report` leaves them out unless --include-quick
-        saved = dict(report.as_dict(), quick=quick)
+        saved = dict(report.as_dict(), quick=quick, animation=animation)
         (ctx.out_dir / "report.json").write_text(json.dumps(jsonable(saved), indent=2))
         if not as_json:
             out.print(_records_table(report))
@@ -277,13 +283,14 @@ def reproduce_cmd(
 
 
 def _register_extra_commands():
-    """Sweep, bench, compare and report commands live in :mod:`flexarm.cli_extra`."""
+    """Sweep, bench, compare and report live in :mod:`flexarm.cli_extra`, animate in
+    :mod:`flexarm.cli_animate`."""
+    import importlib
     import importlib.util
 
-    if importlib.util.find_spec("flexarm.cli_extra") is not None:
-        from flexarm.cli_extra import register
-
-        register(app)
+    for module in ("flexarm.cli_extra", "flexarm.cli_animate"):
+        if importlib.util.find_spec(module) is not None:
+            importlib.import_module(module).register(app)
 
 
 _register_extra_commands()

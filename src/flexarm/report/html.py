@@ -56,7 +56,8 @@ HEADERS = {
     "degradation": "95th pct / nominal RMS [1]", "period_us": "sample period [us]",
     "substeps": "RK4 substeps [1]", "simulator_us_per_step": "simulator cost [us/step]",
     "controller_period_share": "controller share of period [1]",
-    "real_time_factor": "real-time factor [x]", "compiled_loop_real_time_factor": "compiled loop real-time factor [x]",
+    "real_time_factor": "real-time factor [x]",
+    "compiled_loop_real_time_factor": "compiled loop real-time factor [x]",
     "error": "error", "family": "family", "reason": "reason", "metric": "metric", "n": "runs",
 }
 
@@ -135,7 +136,8 @@ def animation(path: Path, caption: str = "") -> str:
 def claims_table(claims: list[dict]) -> str:
     rows = "".join(
         f'<tr><td class="text">{_e(c["claim"])}</td><td class="text {"holds" if c["holds"] else "fails"}">'
-        f'{"holds" if c["holds"] else "does not hold"}</td><td class="text">{_e(c.get("why") or "")}</td></tr>'
+        f'{"holds" if c["holds"] else "does not hold"}</td>'
+        f'<td class="text">{_e(c.get("why") or "")}</td></tr>'
         for c in claims)
     return ('<div class="scroll"><table class="claims"><thead><tr><th class="text">claim</th>'
             '<th class="text">on our runs</th><th class="text">reason</th></tr></thead>'
@@ -155,8 +157,9 @@ def reproduction_section(path: Path) -> tuple[str, str]:
         parts.append(pivot_table([r for r in rep["records"] if r["experiment"] == exp]))
     if rep.get("notes"):
         parts.append("<h4>Notes</h4><ul>" + "".join(f"<li>{_e(n)}</li>" for n in rep["notes"]) + "</ul>")
-    for gif in sorted(path.parent.glob("*.gif")):
-        parts.append(animation(gif, f"{rep['study']}: {gif.stem.replace('_', ' ')}"))
+    if rep.get("animation"):
+        parts.append(animation(_find_figure(rep["animation"], path.parent),
+                               f"{rep['study']}: the headline experiment, animated (flexarm animate)"))
     parts.extend(figure(_find_figure(f, path.parent)) for f in rep.get("figures", []))
     return rep["study"], "\n".join(parts)
 
