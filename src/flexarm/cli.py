@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 
 import typer
+from rich import box
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 from rich.table import Table
@@ -119,10 +120,8 @@ def list_cmd(
         _emit_json(content)
         return
     for kind, rows in content.items():
-        table = Table(title=kind, show_header=True, header_style="bold")
-        table.add_column("name")
-        if rows and "description" in rows[0]:
-            table.add_column("description")
+        table = fit_table(kind, ["name"] + (["description"] if rows and "description" in rows[0] else []),
+                          text=("name", "description"))
         for row in rows:
             table.add_row(*[str(v) for v in row.values()])
         out.print(table)
@@ -133,6 +132,15 @@ def list_cmd(
 def metrics_rows(metrics: dict, signal_units: dict | None = None) -> list[dict]:
     return [{"metric": name, "unit": metric_unit(name, signal_units), "value": value}
             for name, value in metrics.items()]
+
+
+def fit_table(title: str, columns, text=()) -> Table:
+    """A table that fits an 80-column terminal: no vertical rules, headers and text columns
+    wrap, numbers are right-aligned and never cut (a number wider than its column folds)."""
+    table = Table(title=title, header_style="bold", box=box.SIMPLE_HEAD, pad_edge=False)
+    for col in columns:
+        table.add_column(col, justify="left" if col in text else "right", overflow="fold")
+    return table
 
 
 def _fmt(v):
@@ -190,16 +198,13 @@ def run_cmd(
                     "published": published, "files": written})
     else:
         if failure is None:
-            table = Table(title=f"{sc.name}", header_style="bold")
-            for col in ("metric", "unit", "value"):
-                table.add_column(col)
+            table = fit_table(sc.name, ("metric", "unit", "value"), text=("metric", "unit"))
             for row in metrics_rows(result.metrics, result.units):
                 table.add_row(row["metric"], row["unit"], _fmt(row["value"]))
             out.print(table)
             if published:
-                pt = Table(title="paper vs ours", header_style="bold")
-                for col in ("metric", "unit", "paper", "ours", "ratio"):
-                    pt.add_column(col)
+                pt = fit_table("paper vs ours", ("metric", "unit", "paper", "ours", "ratio"),
+                               text=("metric", "unit"))
                 for row in published:
                     name = row["metric"] + (f"[{row['index']}]" if row["index"] is not None else "")
                     pt.add_row(name, row["unit"], _fmt(row["paper"]), _fmt(row["ours"]), _fmt(row["ratio"]))
@@ -214,14 +219,17 @@ def run_cmd(
 
 # -- reproduce ----------------------------------------------------------------------------
 
-def _records_table(report) -> Table:
-    table = Table(title=f"{report.study}: {report.title}", header_style="bold")
-    for col in ("experiment", "controller", "metric", "unit", "paper", "ours", "ratio"):
-        table.add_column(col, overflow="fold")
+def _records_tables(report) -> list[Table]:
+    """One table per experiment (its name the title): controller, metric [unit], paper, ours, ratio."""
+    tables = {}
     for r in report.records:
-        table.add_row(r.experiment, r.controller, r.metric, r.unit, _fmt(r.paper), _fmt(r.ours),
-                      _fmt(r.ratio))
-    return table
+        if r.experiment not in tables:
+            tables[r.experiment] = fit_table(f"{report.study}: {r.experiment}",
+                                             ("controller", "metric [unit]", "paper", "ours", "ratio"),
+                                             text=("controller", "metric [unit]"))
+        tables[r.experiment].add_row(r.controller, f"{r.metric} [{r.unit or '1'}]", _fmt(r.paper),
+                                     _fmt(r.ours), _fmt(r.ratio))
+    return list(tables.values())
 
 
 @app.command("reproduce")
@@ -264,7 +272,9 @@ def reproduce_cmd(
         saved = dict(report.as_dict(), quick=quick, animation=animation)
         (ctx.out_dir / "report.json").write_text(json.dumps(jsonable(saved), indent=2))
         if not as_json:
-            out.print(_records_table(report))
+            out.print(f"[bold]{report.study}: {report.title}[/]")
+            for table in _records_tables(report):
+                out.print(table)
             for note in report.notes:
                 out.print(f"  note: {note}")
             for c in report.claims:

@@ -23,9 +23,9 @@ def _summary_table(title: str, summary: dict) -> Table:
     if summary.get("requirements"):
         title += (f", {summary['n_meeting']} meet {' and '.join(summary['requirements'])} "
                   f"({100 * summary['meeting_rate']:.1f} %)")
-    table = Table(title=title, header_style="bold")
-    for col in ("metric", "n", "min", "q05", "median", "q95", "max"):
-        table.add_column(col, justify="left" if col == "metric" else "right")
+    from flexarm.cli import fit_table
+
+    table = fit_table(title, ("metric", "n", "min", "q05", "median", "q95", "max"), text=("metric",))
     for row in summary["metrics"]:
         quantiles = [_fmt(row[k]) for k in ("min", "q05", "median", "q95", "max")]
         table.add_row(row["metric"], str(row["n"]), *quantiles)
@@ -131,7 +131,7 @@ def bench_cmd(
     import fnmatch
 
     from flexarm.bench import run_bench
-    from flexarm.cli import _emit_json, _fmt, console, out, progress_task
+    from flexarm.cli import _emit_json, _fmt, console, fit_table, out, progress_task
     from flexarm.scenario import list_scenarios
     from flexarm.sim.result import jsonable
 
@@ -144,14 +144,12 @@ def bench_cmd(
     if as_json:
         _emit_json(content)
         return
-    table = Table(title=f"per-step costs ({duration_s:g} s simulated per scenario)", header_style="bold")
     cols = [("scenario", "scenario"), ("controller", "controller"), ("period us", "period_us"),
             ("ctrl us/step", "controller_us_per_step"), ("sim us/step", "simulator_us_per_step"),
             ("ctrl share of T", "controller_period_share"), ("real-time x", "real_time_factor"),
             ("compiled loop x", "compiled_loop_real_time_factor")]
-    for label, _ in cols:
-        text = label in ("scenario", "controller")
-        table.add_column(label, justify="left" if text else "right", overflow="fold" if text else "ellipsis")
+    table = fit_table(f"per-step costs ({duration_s:g} s simulated per scenario)", [c for c, _ in cols],
+                      text=("scenario", "controller"))
     for row in content["rows"]:
         if row.get("error"):
             kind = row["error"].split(":")[0]
@@ -181,7 +179,7 @@ def compare_cmd(
     as_json: bool = typer.Option(False, "--json", help="Print JSON on stdout."),
 ):
     """Rank every controller family on the same elastic-joint arm (compare/* scenarios)."""
-    from flexarm.cli import _emit_json, _fail, _fmt, console, out, progress_task
+    from flexarm.cli import _emit_json, _fail, _fmt, console, fit_table, out, progress_task
     from flexarm.compare import ROBUST_RMS_RAD, family, run_comparison
     from flexarm.errors import FlexarmError
     from flexarm.sim.result import jsonable
@@ -198,16 +196,13 @@ def compare_cmd(
     if as_json:
         _emit_json(content)
         return
-    table = Table(title="cross-study comparison on ge_elastic_2link (ranked by RMS error)",
-                  header_style="bold")
     cols = [("rank", "rank"), ("controller", "controller"), ("RMS e [rad]", "rms_e_total"),
             ("max |e| [rad]", "max_abs_e"), ("max |u| [N m]", "max_abs_u"),
             ("ctrl us/step", "controller_us_per_step")]
     if samples:
         cols += [("robust", "robust_rate"), ("RMS q95 [rad]", "rms_q95")]
-    for label, _ in cols:
-        table.add_column(label, justify="left" if label == "controller" else "right",
-                         no_wrap=label == "controller")
+    table = fit_table("cross-study comparison on ge_elastic_2link (ranked by RMS error)",
+                      [c for c, _ in cols], text=("controller",))
     for row in content["rows"]:
         cells = [_fmt(row[key]) for _, key in cols]
         if not row["success"]:
