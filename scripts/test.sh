@@ -2,16 +2,16 @@
 # What CI runs. Sets up .venv (and the browser the HTML-report test needs) and runs the whole
 # test suite on the default Python (the first of 3.11, 3.12, 3.13 found, or $PYTHON); then, for
 # every other supported version on the machine, sets up .venv3XX and runs the smoke selection
-# below (imports of every module, models, scenarios, the loop, results I/O, CLI, figures,
-# animation): the full suite once, the cross-version check in a few minutes.
+# below (models, scenarios, the sampled-data loop, results I/O, figures, animation, CLI
+# tables, doctests): the full suite once, the cross-version check in a few minutes.
 #   FLEXARM_OTHER_PYTHONS="3.12 3.13"   versions for the smoke runs (default: all others found;
 #                                       "" for none)
 # Arguments are passed to the full run's pytest.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 SMOKE=(tests/test_scenario.py tests/test_sim_timing.py tests/test_models_elastic_joint.py
-       tests/test_metrics.py tests/test_cli.py tests/test_result_io.py tests/test_figure_style.py
-       tests/test_animate.py)
+       tests/test_metrics.py tests/test_result_io.py tests/test_figure_style.py tests/test_animate.py
+       tests/test_cli_tables.py tests/test_doctests.py)
 
 bash scripts/setup.sh
 if [ -f scripts/install_chromium.sh ]; then
