@@ -16,7 +16,8 @@ def test_records_tables_fit_80_columns_with_every_number_whole():
     rep = StudyReport("liu2018", "Bounded adaptive output-feedback tracking of flexible-joint arms")
     values = [0.0123456789, 1.5e-07, 123456.789, 3.14159e12]
     for i, v in enumerate(values):
-        rep.records.append(Record("liu2018", "strong sweep k=50 [alternative]", "BA-OFT+CC (bounded adaptive)",
+        rep.records.append(Record("liu2018", "strong sweep k=50 [alternative]",
+                                  "BA-OFT+CC (bounded adaptive)",
                                   f"adjusting time of the second joint into the band {i}", "s", v * 1.1, v))
     tables = _records_tables(rep)
     assert len(tables) == 1  # one table per experiment, its name in the title

@@ -264,7 +264,6 @@ def animate(result: Result, out, plant=None, fps: int = 20, title: str | None = 
         raise ScenarioError(f"--out {out}: no MP4 writer here (ffmpeg not found); write a .gif")
     scene, fr = frames(result, plant, max_frames)
     planar = scene.planar
-    plt.rcParams.update(style.RC)
     fig = plt.figure(figsize=(5.6, 5.8), layout="constrained")
     ax = fig.add_subplot(projection=None if planar else "3d")
     lims = _limits(fr, 2 if planar else 3)
@@ -304,7 +303,7 @@ def animate(result: Result, out, plant=None, fps: int = 20, title: str | None = 
     stamp = ax.text2D(0.02, 0.97, "", transform=ax.transAxes, va="top") if not planar else \
         ax.text(0.02, 0.97, "", transform=ax.transAxes, va="top")
     fig.suptitle("\n".join([heading, *parts]), fontsize=9)
-    fig.legend(loc="outside lower center", ncol=2)
+    fig.legend(loc="outside lower center", ncol=2, frameon=False)
 
     def draw(i):
         f = fr[i]

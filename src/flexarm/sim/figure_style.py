@@ -4,8 +4,7 @@ Rules (checked by ``tests/test_figure_style.py``):
 
 * width :data:`FIG_WIDTH_IN` at :data:`DPI`: 700 px, shown at 560 px in the HTML report, where
   the smallest text (ticks, legends, 9 pt) is still about 10 px high;
-* legends outside the data: one legend for the figure above the axes (:func:`figure_legend`) or
-  one per axes to its right (:func:`legend_right`);
+* legends outside the data: one legend for the figure, below the axes (:func:`figure_legend`);
 * at most one curve per controller on an axes, each controller with the same colour in every
   panel (:func:`controller_colors`);
 * a run that diverged is drawn up to where it leaves the axes and marked there with the time
@@ -25,6 +24,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.layout_engine import ConstrainedLayoutEngine  # noqa: E402
 
 FIG_WIDTH_IN = 7.0
 DPI = 100
@@ -36,10 +36,14 @@ PALETTE = ("#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#7
 
 RC = {
     "font.size": 10, "axes.titlesize": 10, "axes.labelsize": 10, "figure.titlesize": 11,
-    "xtick.labelsize": 9, "ytick.labelsize": 9, "legend.fontsize": 9, "legend.frameon": False,
+    "xtick.labelsize": 9, "ytick.labelsize": 9, "legend.fontsize": 9,
     "lines.linewidth": 1.4, "axes.grid": True, "grid.alpha": 0.3, "axes.spines.top": False,
     "axes.spines.right": False, "savefig.dpi": DPI, "figure.dpi": DPI,
 }
+
+# Applied once, when the style is imported (every figure module imports it), so that a
+# figure looks the same whatever was drawn before it in the process.
+plt.rcParams.update(RC)
 
 _QUICK = {"on": False}
 #: First title line of a figure drawn in :func:`quick_mode`.
@@ -48,7 +52,6 @@ QUICK_TITLE = "QUICK RUN (--quick): shortened runs, not results"
 
 def figure(nrows: int = 1, ncols: int = 1, height_in: float | None = None, **kwargs):
     """``plt.subplots`` in the house style (constrained layout, house width and fonts)."""
-    plt.rcParams.update(RC)
     height = height_in if height_in is not None else 2.6 * nrows + 0.6
     return plt.subplots(nrows, ncols, figsize=(FIG_WIDTH_IN, height), layout="constrained", **kwargs)
 
@@ -65,11 +68,10 @@ def controller_colors(names) -> dict[str, str]:
     return {name: PALETTE[i % len(PALETTE)] for i, name in enumerate(dict.fromkeys(names))}
 
 
-def _dedup(fig_or_axes):
-    axes = fig_or_axes.axes if hasattr(fig_or_axes, "axes") and not isinstance(fig_or_axes, plt.Axes) \
-        else [fig_or_axes]
+def _dedup(fig):
+    """Legend entries of every axes of ``fig``, one per label (first handle kept)."""
     seen = {}
-    for ax in axes:
+    for ax in fig.axes:
         for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
             if not lab.startswith("_"):
                 seen.setdefault(lab, h)
@@ -82,15 +84,7 @@ def figure_legend(fig, ncol: int | None = None):
     if not handles:
         return None
     ncol = ncol or min(len(labels), 3)
-    return fig.legend(handles, labels, loc="outside lower center", ncol=ncol)
-
-
-def legend_right(ax, **kwargs):
-    """The legend of one axes, to its right (outside its data area)."""
-    handles, labels = _dedup(ax)
-    if not handles:
-        return None
-    return ax.legend(handles, labels, loc="center left", bbox_to_anchor=(1.01, 0.5), **kwargs)
+    return fig.legend(handles, labels, loc="outside lower center", ncol=ncol, frameon=False)
 
 
 def plot_diverged(ax, t, y, label: str | None = None, color: str | None = None, t_diverged=None, **kwargs):
@@ -155,10 +149,6 @@ def quick_mode(on: bool = True):
         _QUICK["on"] = before
 
 
-def is_quick() -> bool:
-    return _QUICK["on"]
-
-
 def save(fig, path) -> Path:
     """Write the figure as PNG at the house resolution (marked in quick mode) and close it."""
     if _QUICK["on"]:
@@ -166,11 +156,13 @@ def save(fig, path) -> Path:
                  ha="center", va="center", zorder=100)
         title = fig.get_suptitle()
         fig.suptitle(QUICK_TITLE + (f"\n{title}" if title else ""))
+        if not isinstance(fig.get_layout_engine(), ConstrainedLayoutEngine):
+            fig.tight_layout()  # make room for the added title line
     path = Path(path)
     fig.savefig(path, dpi=DPI)
     plt.close(fig)
     return path
 
 
-__all__ = ["DPI", "FIG_WIDTH_IN", "bar_diverged", "controller_colors", "figure", "is_quick", "label",
-           "figure_legend", "legend_right", "plot_diverged", "quick_mode", "save", "shade"]
+__all__ = ["DPI", "FIG_WIDTH_IN", "bar_diverged", "controller_colors", "figure", "figure_legend", "label",
+           "plot_diverged", "quick_mode", "save", "shade"]
