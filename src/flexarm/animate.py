@@ -292,7 +292,7 @@ def animate(result: Result, out, plant=None, fps: int = 20, title: str | None = 
     beam_lines = [ax.plot([], [], color=style.PALETTE[0], lw=3)[0] for _ in (fr[0].beams or [])]
     motor_lines = [ax.plot([], [], color=style.PALETTE[1], lw=2.5)[0] for _ in (fr[0].motors or [])]
     tip_dots, = ax.plot(*([[]] * dims), "o", color=style.DIVERGED_COLOR, ms=4,
-                        label="nacelle centre" if isinstance(scene, H4Scene) else "link tips")
+                        label="nacelle centre" if isinstance(scene, H4Scene) else "link tips (true, x1)")
     if motor_lines:
         motor_lines[0].set_label("motor position")
     if beam_lines:
