@@ -15,13 +15,14 @@ import time
 from pathlib import Path
 
 import typer
+from rich import box
 from rich.console import Console
 from rich.markup import escape
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 from rich.table import Table
 
 from flexarm.errors import DivergenceError, FlexarmError
-from flexarm.metrics import METRIC_UNITS
+from flexarm.metrics import metric_unit
 from flexarm.registry import CONTROLLERS, REFERENCES, ROBOTS, STEPS, STUDIES
 from flexarm.sim.result import jsonable
 
@@ -157,10 +158,8 @@ def list_cmd(
         _emit_json(content)
         return
     for kind, rows in content.items():
-        table = Table(title=kind, show_header=True, header_style="bold")
-        table.add_column("name")
-        if rows and "description" in rows[0]:
-            table.add_column("description")
+        table = fit_table(kind, ["name"] + (["description"] if rows and "description" in rows[0] else []),
+                          text=("name", "description"))
         for row in rows:
             table.add_row(*[shown(v) for v in row.values()])
         out.print(table)
@@ -168,11 +167,18 @@ def list_cmd(
 
 # -- run ----------------------------------------------------------------------------------
 
-def metrics_rows(metrics: dict) -> list[dict]:
-    rows = []
-    for name, value in metrics.items():
-        rows.append({"metric": name, "unit": METRIC_UNITS.get(name, ""), "value": value})
-    return rows
+def metrics_rows(metrics: dict, signal_units: dict | None = None) -> list[dict]:
+    return [{"metric": name, "unit": metric_unit(name, signal_units), "value": value}
+            for name, value in metrics.items()]
+
+
+def fit_table(title: str, columns, text=()) -> Table:
+    """A table that fits an 80-column terminal: no vertical rules, headers and text columns
+    wrap, numbers are right-aligned and never cut (a number wider than its column folds)."""
+    table = Table(title=title, header_style="bold", box=box.SIMPLE_HEAD, pad_edge=False)
+    for col in columns:
+        table.add_column(col, justify="left" if col in text else "right", overflow="fold")
+    return table
 
 
 def _fmt(v):
@@ -188,15 +194,20 @@ def _fmt(v):
 @app.command("run")
 def run_cmd(
     scenario: str = typer.Argument(..., help="Shipped scenario name (group/name[:variant]) or a TOML file."),
-    out_dir: Path | None = typer.Option(None, "--out", help="Write timeseries.parquet, metrics.json, "
+    out_dir: Path | None = typer.Option(None, "--out", help="Write timeseries.<format>, metrics.json, "
                                         "meta.json here."),
-    plot: bool = typer.Option(False, "--plot", help="Also write result.png (in --out, else ./result.png)."),
+    fmt: str = typer.Option("parquet", "--format", help="Time series file: parquet, csv or mat (MATLAB)."),
+    plot: bool = typer.Option(False, "--plot", help="Also write result.png (needs --out, else "
+                              "./result.png)."),
     sets: list[str] = typer.Option([], "--set", help="Override a field: --set plant.params.stiffness=50"),
     as_json: bool = typer.Option(False, "--json", help="Print JSON on stdout."),
 ):
     """Run one scenario and print its metrics (and the paper's values where it has them)."""
     from flexarm.scenario import duration_note, load_scenario, published_comparison, run_scenario
+    from flexarm.sim.result import TIMESERIES_FORMATS
 
+    if fmt not in TIMESERIES_FORMATS:
+        _fail(f"--format '{fmt}': expected one of {', '.join(TIMESERIES_FORMATS)}")
     try:
         sc = load_scenario(scenario, _parse_set(sets))
     except FlexarmError as exc:
@@ -216,28 +227,25 @@ def run_cmd(
         _fail(str(exc))
     finally:
         bar.close()
-    written, save_error = _save_run(result, out_dir, plot)
+    written, save_error = _save_run(result, out_dir, plot, fmt)
     published = published_comparison(sc, result) if failure is None else []
     if as_json:
         _emit_json({"scenario": sc.name, "success": failure is None, "error": failure,
                     "error_type": None if failure is None else "DivergenceError",
-                    "metrics": metrics_rows(result.metrics) if failure is None else [],
+                    "metrics": metrics_rows(result.metrics, result.units) if failure is None else [],
                     "published": published, "files": written, "notes": notes,
                     "save_error": save_error or None})
     else:
         for note in notes:
             console.print(f"[yellow]note:[/] {shown(note)}")
         if failure is None:
-            table = Table(title=shown(sc.name), header_style="bold")
-            for col in ("metric", "unit", "value"):
-                table.add_column(col)
-            for row in metrics_rows(result.metrics):
-                table.add_row(shown(row["metric"]), row["unit"], _fmt(row["value"]))
+            table = fit_table(shown(sc.name), ("metric", "unit", "value"), text=("metric", "unit"))
+            for row in metrics_rows(result.metrics, result.units):
+                table.add_row(shown(row["metric"]), shown(row["unit"]), _fmt(row["value"]))
             out.print(table)
             if published:
-                pt = Table(title="paper vs ours", header_style="bold")
-                for col in ("metric", "unit", "paper", "ours", "ratio"):
-                    pt.add_column(col)
+                pt = fit_table("paper vs ours", ("metric", "unit", "paper", "ours", "ratio"),
+                               text=("metric", "unit"))
                 for row in published:
                     name = row["metric"] + (f"[{row['index']}]" if row["index"] is not None else "")
                     pt.add_row(shown(name), shown(row["unit"]), _fmt(row["paper"]), _fmt(row["ours"]),
@@ -255,7 +263,7 @@ def run_cmd(
         raise typer.Exit(2)
 
 
-def _save_run(result, out_dir: Path | None, plot: bool) -> tuple[dict, str]:
+def _save_run(result, out_dir: Path | None, plot: bool, fmt: str = "parquet") -> tuple[dict, str]:
     """Write the run's files; when ``out_dir`` fails, into a new temporary folder instead.
 
     Returns the files written and a message saying what failed and where the run is ('' if
@@ -265,10 +273,10 @@ def _save_run(result, out_dir: Path | None, plot: bool) -> tuple[dict, str]:
         return {}, ""
     target = out_dir or Path(".")
     try:
-        written = {k: str(v) for k, v in result.save(target).items()} if out_dir is not None else {}
+        written = {k: str(v) for k, v in result.save(target, fmt).items()} if out_dir is not None else {}
     except (OSError, ValueError) as exc:
         rescue = Path(tempfile.mkdtemp(prefix="flexarm-run-"))
-        written = {k: str(v) for k, v in result.save(rescue).items()}
+        written = {k: str(v) for k, v in result.save(rescue, fmt).items()}
         reason = getattr(exc, "strerror", None) or exc
         return written, f"--out {out_dir}: writing failed ({reason}); the run is saved in {rescue}"
     if plot and len(result.t) > 1:
@@ -283,14 +291,17 @@ def _save_run(result, out_dir: Path | None, plot: bool) -> tuple[dict, str]:
 
 # -- reproduce ----------------------------------------------------------------------------
 
-def _records_table(report) -> Table:
-    table = Table(title=shown(f"{report.study}: {report.title}"), header_style="bold")
-    for col in ("experiment", "controller", "metric", "unit", "paper", "ours", "ratio"):
-        table.add_column(col, overflow="fold")
+def _records_tables(report) -> list[Table]:
+    """One table per experiment (its name the title): controller, metric [unit], paper, ours, ratio."""
+    tables = {}
     for r in report.records:
-        table.add_row(shown(r.experiment), shown(r.controller), shown(r.metric), shown(r.unit),
-                      _fmt(r.paper), _fmt(r.ours), _fmt(r.ratio))
-    return table
+        if r.experiment not in tables:
+            tables[r.experiment] = fit_table(shown(f"{report.study}: {r.experiment}"),
+                                             ("controller", "metric [unit]", "paper", "ours", "ratio"),
+                                             text=("controller", "metric [unit]"))
+        tables[r.experiment].add_row(shown(r.controller), shown(f"{r.metric} [{r.unit or '1'}]"),
+                                     _fmt(r.paper), _fmt(r.ours), _fmt(r.ratio))
+    return list(tables.values())
 
 
 @app.command("reproduce")
@@ -301,7 +312,9 @@ def reproduce_cmd(
     as_json: bool = typer.Option(False, "--json", help="Print records as JSON on stdout."),
 ):
     """Reproduce published experiments: paper vs ours, with ratios, and paper-shaped figures."""
+    from flexarm.cli_animate import headline_animation
     from flexarm.reproduce.study import StudyContext
+    from flexarm.sim.figure_style import quick_mode
 
     ids = STUDIES.names() if study == "all" else [study]
     if study != "all":
@@ -319,15 +332,25 @@ def reproduce_cmd(
         if not as_json:
             console.print(f"[bold]reproducing {sid}[/] -> {shown(ctx.out_dir)}")
         try:
-            report = entry.factory(ctx)
+            with quick_mode(quick):  # figures of shortened runs carry a visible mark
+                report = entry.factory(ctx)
         except Exception as exc:  # one study failing must not lose the others' results
             failures[sid] = f"{type(exc).__name__}: {exc}"
             console.print(f"[bold red]{sid} failed:[/] {shown(failures[sid])}")
             continue
         reports.append(report)
-        (ctx.out_dir / "report.json").write_text(json.dumps(jsonable(report.as_dict()), indent=2))
+        animation = None
+        try:  # the study's headline experiment, animated for the report
+            animation = headline_animation(sid, ctx.out_dir, quick)
+        except Exception as exc:  # noqa: BLE001 - the reproduction stands without its animation
+            console.print(f"[yellow]{sid}: no animation:[/] {type(exc).__name__}: {exc}")
+        # quick: shortened runs; `flexarm report` leaves them out unless --include-quick
+        saved = dict(report.as_dict(), quick=quick, animation=animation)
+        (ctx.out_dir / "report.json").write_text(json.dumps(jsonable(saved), indent=2))
         if not as_json:
-            out.print(_records_table(report))
+            out.print(f"[bold]{report.study}: {report.title}[/]")
+            for table in _records_tables(report):
+                out.print(table)
             for note in report.notes:
                 out.print(f"  note: {shown(note)}")
             for c in report.claims:
@@ -338,7 +361,7 @@ def reproduce_cmd(
     if as_json:
         records = [r.as_dict() for rep in reports for r in rep.records]
         _emit_json({"records": records, "claims": {rep.study: rep.claims for rep in reports},
-                    "failures": failures})
+                    "failures": failures, "quick": quick})
     if failures:
         raise typer.Exit(1)
 
@@ -346,13 +369,14 @@ def reproduce_cmd(
 
 
 def _register_extra_commands():
-    """Sweep, bench, compare and report commands live in :mod:`flexarm.cli_extra`."""
+    """Sweep, bench, compare and report live in :mod:`flexarm.cli_extra`, animate in
+    :mod:`flexarm.cli_animate`."""
+    import importlib
     import importlib.util
 
-    if importlib.util.find_spec("flexarm.cli_extra") is not None:
-        from flexarm.cli_extra import register
-
-        register(app)
+    for module in ("flexarm.cli_extra", "flexarm.cli_animate"):
+        if importlib.util.find_spec(module) is not None:
+            importlib.import_module(module).register(app)
 
 
 _register_extra_commands()

@@ -46,9 +46,9 @@ def _summary_table(title: str, summary: dict) -> Table:
     if summary.get("requirements"):
         title += (f", {summary['n_meeting']} meet {' and '.join(summary['requirements'])} "
                   f"({100 * summary['meeting_rate']:.1f} %)")
-    table = Table(title=shown(title), header_style="bold")
-    for col in ("metric", "n", "min", "q05", "median", "q95", "max"):
-        table.add_column(col, justify="left" if col == "metric" else "right")
+    from flexarm.cli import fit_table
+
+    table = fit_table(shown(title), ("metric", "n", "min", "q05", "median", "q95", "max"), text=("metric",))
     for row in summary["metrics"]:
         quantiles = [_fmt(row[k]) for k in ("min", "q05", "median", "q95", "max")]
         table.add_row(shown(row["metric"]), str(row["n"]), *quantiles)
@@ -181,7 +181,7 @@ def bench_cmd(
     import fnmatch
 
     from flexarm.bench import run_bench
-    from flexarm.cli import _emit_json, _fmt, console, out, progress_task
+    from flexarm.cli import _emit_json, _fmt, console, fit_table, out, progress_task
     from flexarm.scenario import list_scenarios
     from flexarm.sim.result import jsonable
 
@@ -203,15 +203,13 @@ def bench_cmd(
     if as_json:
         _emit_json(content)
         return
-    table = Table(title=f"per-step costs ({duration_s:g} s simulated per scenario)", header_style="bold")
     cols = [("scenario", "scenario"), ("controller", "controller"), ("loop", "loop"),
             ("period us", "period_us"),
             ("ctrl us/step", "controller_us_per_step"), ("sim us/step", "simulator_us_per_step"),
             ("ctrl share of T", "controller_period_share"), ("real-time x", "real_time_factor"),
             ("compiled loop x", "compiled_loop_real_time_factor"), ("compile s", "compile_s")]
-    for label, _ in cols:
-        text = label in ("scenario", "controller", "loop")
-        table.add_column(label, justify="left" if text else "right", overflow="fold" if text else "ellipsis")
+    table = fit_table(f"per-step costs ({duration_s:g} s simulated per scenario)", [c for c, _ in cols],
+                      text=("scenario", "controller", "loop"))
     for row in content["rows"]:
         if row.get("error"):
             kind = row["error"].split(":")[0]
@@ -243,7 +241,7 @@ def compare_cmd(
     as_json: bool = typer.Option(False, "--json", help="Print JSON on stdout."),
 ):
     """Rank every controller family on the same elastic-joint arm (compare/* scenarios)."""
-    from flexarm.cli import _emit_json, _fail, _fmt, console, out, progress_task
+    from flexarm.cli import _emit_json, _fail, _fmt, console, fit_table, out, progress_task
     from flexarm.compare import ROBUST_RMS_RAD, family, run_comparison
     from flexarm.errors import FlexarmError
     from flexarm.sim.result import jsonable
@@ -265,16 +263,13 @@ def compare_cmd(
     if as_json:
         _emit_json(content)
         return
-    table = Table(title="cross-study comparison on ge_elastic_2link (ranked by RMS error)",
-                  header_style="bold")
     cols = [("rank", "rank"), ("controller", "controller"), ("RMS e [rad]", "rms_e_total"),
             ("max |e| [rad]", "max_abs_e"), ("max |u| [N m]", "max_abs_u"),
             ("ctrl us/step", "controller_us_per_step")]
     if samples:
         cols += [("robust", "robust_rate"), ("RMS q95 [rad]", "rms_q95")]
-    for label, _ in cols:
-        table.add_column(label, justify="left" if label == "controller" else "right",
-                         no_wrap=label == "controller")
+    table = fit_table("cross-study comparison on ge_elastic_2link (ranked by RMS error)",
+                      [c for c, _ in cols], text=("controller",))
     for row in content["rows"]:
         cells = [_fmt(row[key]) for _, key in cols]
         if not row["success"]:
@@ -290,6 +285,8 @@ def compare_cmd(
 def report_cmd(
     out_dir: Path = typer.Option(DEFAULT_OUT, "--out", help="Results folder to collect; the page is "
                                  "written there as report.html."),
+    include_quick: bool = typer.Option(False, "--include-quick", help="Also show results of quick "
+                                       "(--quick) runs, marked as such."),
     as_json: bool = typer.Option(False, "--json", help="Print the page's path as JSON."),
 ):
     """One static HTML page of the reproductions, comparison, benchmarks and sweeps in --out."""
@@ -298,7 +295,7 @@ def report_cmd(
 
     if not out_dir.is_dir():
         _fail(f"--out {out_dir}: no such folder (run flexarm reproduce/compare/bench/sweep first)")
-    path = write_report(out_dir)
+    path = write_report(out_dir, include_quick=include_quick)
     if as_json:
         _emit_json({"report": str(path)})
     else:

@@ -34,7 +34,8 @@ from flexarm.reproduce.study import Record, StudyContext, StudyReport  # noqa: E
 from flexarm.scenario import (  # noqa: E402
     build,
     load_scenario,  # noqa: E402
-)
+    )
+from flexarm.sim import figure_style as style  # noqa: E402
 from flexarm.sim.continuous import simulate_continuous  # noqa: E402
 
 STUDY = "deluca1998"
@@ -155,8 +156,7 @@ def figure_transients(path, out, ideal, sampled, title):
     axes[1].grid(True, which="both", alpha=0.3)
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    style.save(fig, path)
 
 
 def figure_comparison(path, panels):
@@ -172,8 +172,7 @@ def figure_comparison(path, panels):
         ax.legend(fontsize=8)
     axes[-1, 0].set_xlabel("time (s)")
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    style.save(fig, path)
 
 
 def figure_signals(path, out, n):
@@ -197,8 +196,7 @@ def figure_signals(path, out, n):
         ax.grid(True, alpha=0.3)
     fig.suptitle("DL-E2: 2R rest-to-rest, dynamic linearization (continuous time)", fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    style.save(fig, path)
 
 
 @register_study(STUDY, title=TITLE, spec="deluca1998-elastic-joint-dynamic-linearization.md")

@@ -34,7 +34,8 @@ from flexarm.reproduce.study import Record, StudyContext, StudyReport  # noqa: E
 from flexarm.scenario import (  # noqa: E402
     build,
     load_scenario,  # noqa: E402
-)
+    )
+from flexarm.sim import figure_style as style  # noqa: E402
 
 STUDY = "liu2018"
 TITLE = "Bounded adaptive output-feedback tracking of flexible-joint arms (Liu & Huang 2018)"
@@ -253,8 +254,7 @@ def figure_errors(runs: dict[str, Run], title: str, path):
     axes[-1].set_xlabel("t (s)")
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    style.save(fig, path)
     return path
 
 
@@ -278,8 +278,7 @@ def figure_torques(runs: dict[str, Run], title: str, path):
     axes[-1].set_xlabel("t (s)")
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    style.save(fig, path)
     return path
 
 

@@ -33,7 +33,10 @@ from flexarm.models.parallel_h4 import ParallelH4Robot  # noqa: E402
 from flexarm.paths.references import Constant  # noqa: E402
 from flexarm.registry import register_study  # noqa: E402
 from flexarm.reproduce.study import Record, StudyContext, StudyReport  # noqa: E402
-from flexarm.scenario import load_scenario  # noqa: E402
+from flexarm.scenario import (  # noqa: E402
+    load_scenario,  # noqa: E402
+    )
+from flexarm.sim import figure_style as style  # noqa: E402
 from flexarm.steps import identified_models  # noqa: E402
 
 STUDY = "vivas2005"
@@ -194,8 +197,7 @@ def _path_figure(name, spec, runs, path):
     ax_b.legend(fontsize=7)
     fig.suptitle(f"Vivas & Poignet 2005 {spec.figure} (simulated H4, mismatch M1)", fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    style.save(fig, path)
 
 
 def _load_figure(runs, t_step, q_d, path):
@@ -229,8 +231,7 @@ def _load_figure(runs, t_step, q_d, path):
     fig.suptitle("Vivas & Poignet 2005 Figs. 14-19: 4 kg load on the nacelle (simulated H4, M1)",
                  fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    style.save(fig, path)
 
 
 # ---------------------------------------------------------------------------
