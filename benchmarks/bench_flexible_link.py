@@ -89,7 +89,7 @@ def main():
             rtf_fe10 = rtf
         note = "" if duration == DURATION_S else " (projected)"
         print(f"{label:>16} {2 * arm.nq:>6} {rhs:>8.1f} {arm.fastest_mode_rad_s():>10.0f} "
-              f"{res.meta['substeps']:>8} {duration:>6.1f} {wall:>7.2f} {rtf:>10.2f}x{note}")
+              f"{res.meta['substeps']:>8} {duration:>6.2f} {wall:>7.2f} {rtf:>10.2f}x{note}")
     env = dict(os.environ, NUMBA_DISABLE_JIT="1")
     rhs_py = float(subprocess.run([sys.executable, "-c", PURE_PYTHON_RHS], env=env, check=True,
                                   capture_output=True, text=True).stdout.split()[-1])
