@@ -89,13 +89,13 @@ def main():
             rtf_fe10 = rtf
         note = "" if duration == DURATION_S else " (projected)"
         print(f"{label:>16} {2 * arm.nq:>6} {rhs:>8.1f} {arm.fastest_mode_rad_s():>10.0f} "
-              f"{res.meta['substeps']:>8} {duration:>6.2f} {wall:>7.2f} {rtf:>10.2f}x{note}")
+              f"{res.meta['substeps']:>8} {duration:>6.2f} {wall:>7.2f} {rtf:>10.3g}x{note}")
     env = dict(os.environ, NUMBA_DISABLE_JIT="1")
     rhs_py = float(subprocess.run([sys.executable, "-c", PURE_PYTHON_RHS], env=env, check=True,
                                   capture_output=True, text=True).stdout.split()[-1])
     print(f"pure-Python RHS of the 2-mode model (NUMBA_DISABLE_JIT): {rhs_py:.1f} us")
     print(f"target: FE 10 el/link >= {TARGET_RTF:g}x real time: "
-          f"{'met' if rtf_fe10 >= TARGET_RTF else 'NOT met'} ({rtf_fe10:.2f}x). The explicit "
+          f"{'met' if rtf_fe10 >= TARGET_RTF else 'NOT met'} ({rtf_fe10:.3g}x). The explicit "
           "RK4 step is bound by the stiffest element mode (omega_max ~ (n_elements)^2).")
 
 
