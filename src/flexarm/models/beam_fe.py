@@ -49,11 +49,11 @@ class HermiteElements:
     Examples
     --------
     >>> fe = HermiteElements(1.0, 2)
-    >>> fe.evaluate([0.5, 1.0]).round(12)   # w_1 and w_2 are nodal values
-    array([[ 1.,  0.],
-           [ 0.,  0.],
-           [ 0.,  1.],
-           [ 0.,  0.]])
+    >>> fe.evaluate([0.5, 1.0]).round(12) + 0.0   # w_1 and w_2 are nodal values
+    array([[1., 0.],
+           [0., 0.],
+           [0., 1.],
+           [0., 0.]])
     """
 
     length_m: float
