@@ -98,7 +98,7 @@ def simulate(plant, controller, reference, duration_s, x0, *, sensors=None, actu
     disturbance = disturbance or Disturbance(plant.n_disturbances)
     stepper = Integrator(plant, period, method=integrator, substep_s=substep_s, compiled=compiled)
     outputs0 = plant.outputs(x)
-    _check_sizes(plant, outputs0, n_samples, stepper)
+    _check_sizes(plant, outputs0, n_samples, stepper, automatic_substep=substep_s is None)
     sensors.check(outputs0, controller.measurements)
     sensors.reset()
 
@@ -170,11 +170,13 @@ def simulate(plant, controller, reference, duration_s, x0, *, sensors=None, actu
     return Result(t_arr, signals, units, labels, full_meta, metrics)
 
 
-def _check_sizes(plant, outputs, n_samples, stepper):
-    """Refuse a run whose logs or disturbance table would exceed :data:`MAX_LOGGED_VALUES`."""
+def _check_sizes(plant, outputs, n_samples, stepper, automatic_substep):
+    """Refuse a run whose substeps exceed :data:`MAX_SUBSTEPS` or logs :data:`MAX_LOGGED_VALUES`."""
     if stepper.nsub > MAX_SUBSTEPS:
+        why = (f" (automatic: the plant's fastest mode, {plant.fastest_mode_rad_s():.3g} rad/s, is too "
+               "fast for the period; a stiffer plant needs more substeps)" if automatic_substep else "")
         raise ParameterError(f"substep_s: {stepper.h:.3g} s splits each period into {stepper.nsub} "
-                             f"substeps, over the limit of {MAX_SUBSTEPS}")
+                             f"substeps, over the limit of {MAX_SUBSTEPS}{why}")
     width = (plant.n_states + 2 * plant.n_inputs + plant.n_disturbances
              + sum(int(np.size(v)) for v in outputs.values()))
     values = n_samples * max(width, stepper.nsub * plant.n_disturbances)
