@@ -8,8 +8,8 @@ field or the option.
 
 ``FLEXARM_FUZZ_EXAMPLES`` sets the number of examples (default 500, the CI size; e.g. 5000 on
 demand). Runs stay short: 5 ms of simulated time, the readable loop (no numba compile), and
-the size limits lowered so that a "huge" duration or substep count is refused at once (the
-refusal is what is tested); sweeps stop before Dask (``execute`` is replaced by a stub that
+the size limits lowered so that a "huge" duration, substep count, grid or sweep is refused at
+once (the refusal is what is tested); sweeps stop before Dask (``execute`` is replaced by a stub that
 raises the cluster error a sweep without a cluster would).
 """
 
@@ -24,6 +24,7 @@ from typer.testing import CliRunner
 
 import flexarm.sim.loop as loop
 import flexarm.sweep as sweep
+import flexarm.sweep_spec as sweep_spec
 from flexarm.cli import app
 from flexarm.errors import ClusterError
 
@@ -113,6 +114,8 @@ def _no_cluster(*args, **kwargs):
 def fuzz_env(monkeypatch, tmp_path):
     monkeypatch.setattr(loop, "MAX_LOGGED_VALUES", 20_000)  # ~900 samples of the Ge arm
     monkeypatch.setattr(loop, "MAX_SUBSTEPS", 200)
+    monkeypatch.setattr(sweep, "MAX_SWEEP_RUNS", 200)  # plans of 1e5 rows take seconds to make
+    monkeypatch.setattr(sweep_spec, "MAX_GRID_POINTS", 200)
     monkeypatch.setattr(sweep, "execute", _no_cluster)
     monkeypatch.chdir(tmp_path)
 
@@ -134,8 +137,8 @@ def test_hostile_input_gives_a_result_or_a_named_error(fuzz_env, args):
         keys = [a.partition("=")[0] for a in args[2:] if "=" in a] if args[1] == SCENARIO else []
         named = NAMED.search(message) or any(f"{k}:" in message for k in keys)
         assert named, f"{where}: exit 2 without naming a field or option:\n{message}"
-        hostile = [k for k in keys if k not in ("simulation.duration_s", "simulation.compiled",
-                                                "simulation.compiled_loop")]
+        fuzzed = args[2 + len(FAST):] if args[2:2 + len(FAST)] == FAST else []
+        hostile = [a.partition("=")[0] for a in fuzzed if "=" in a]
         if args[0] == "run" and len(hostile) == 1 and hostile[0].split(".")[0] in SECTIONS:
             section = hostile[0].split(".")[0]
             assert section in message, f"{where}: the message does not name {hostile[0]}:\n{message}"

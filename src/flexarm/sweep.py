@@ -210,8 +210,8 @@ def make_plan(scenario, vary: list[str], samples: int | None = None, seed: int =
     sizes = [v.n_grid for v in variations if not v.is_random]
     if math.prod(sizes) * samples > MAX_SWEEP_RUNS:
         grid = " x ".join(map(str, sizes)) or "1"
-        raise ScenarioError(f"sweep: {math.prod(sizes) * samples} runs planned ({grid} grid points x "
-                            f"{samples} samples), over the limit of {MAX_SWEEP_RUNS}")
+        raise ScenarioError(f"--vary/--samples: {math.prod(sizes) * samples} runs planned ({grid} grid "
+                            f"points x {samples} samples), over the limit of {MAX_SWEEP_RUNS}")
     sc = load_scenario(scenario, overrides)
     base = sc.model_dump()
     grids = [v for v in variations if not v.is_random]
