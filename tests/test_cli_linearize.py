@@ -33,7 +33,7 @@ def test_linearize_prints_the_poles_of_the_sampled_loop_and_draws_the_plots(tmp_
     assert all(0 < m["phase_margin_deg"] < 180 for m in data["margins"])
     for name in data["files"]:
         with Image.open(name) as im:
-            assert im.size[0] > 800 and im.size[1] > 600
+            assert im.size[0] >= 700 and im.size[1] >= 500  # the house width (figure_style) or wider
     assert sorted(p.split("/")[-1] for p in data["files"]) == ["bode.png", "pole_zero.png"]
 
 

@@ -25,6 +25,10 @@ def both_loops(name, overrides=None):
     return fast, slow
 
 
+#: Link encoders and differenced link velocities only (what computed torque measures).
+RIGID_SENSORS = {"sensors.signals": ["q", "dq"], "sensors.encoder_counts_per_rev": {"q": 524288},
+                 "sensors.differentiate": {"dq": "q"}}
+
 CASES = {
     # quantized encoders, differenced velocities, torque limits, a disturbance pulse
     "pd": ("demo/ge_pd_regulation", {"reference.type": "sinusoid", "reference.params": {
@@ -32,7 +36,7 @@ CASES = {
     "sp_delay": ("demo/ge_singular_perturbation", {"simulation.delay_steps": 1,
                                                     "simulation.duration_s": 0.5}),
     "ct_integral": ("demo/ge_singular_perturbation", {
-        "controller.type": "computed_torque", "sensors.signals": ["q", "dq"],
+        "controller.type": "computed_torque", **RIGID_SENSORS,
         "controller.gains": {"kp": 400.0, "kd": 40.0, "ki": [50.0, 0.0], "integral_limit": 0.01},
         "plant.params.stiffness": 1e6, "simulation.duration_s": 0.3}),
     # compiled references beyond the sinusoid: C3 rest-to-rest (with the pulse), constant, C2
@@ -41,7 +45,7 @@ CASES = {
         "reference.type": "constant", "reference.params": {"value": [0.3, -0.2]},
         "simulation.duration_s": 0.5}),
     "ct_rest_to_rest": ("demo/ge_singular_perturbation", {
-        "controller.type": "computed_torque", "sensors.signals": ["q", "dq"],
+        "controller.type": "computed_torque", **RIGID_SENSORS,
         "controller.gains": {"kp": 400.0, "kd": 40.0}, "reference.type": "rest_to_rest",
         "reference.params": {"q0": [0.0, 0.0], "q1": [0.5, -0.3], "duration_s": 0.3, "t0_s": 0.05,
                              "rest_order": 2},

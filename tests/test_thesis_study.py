@@ -27,7 +27,11 @@ def test_records_cover_every_case_and_metric(report):
         assert m in metrics
     # every paper value is the scenario file's published one (metric[i + 1] is index i), and
     # every ratio is ours over it
-    published = {(p.metric, (p.index or 0) + 1): p.value for p in load_scenario("thesis/vsc").published}
+    # (the file's design values, poles and switching times, are records of other experiments)
+    run_metrics = ("max_abs_dtheta_deg_s", "max_abs_u", "max_abs_e_deg", "max_abs_tip_deflection")
+    published = {(p.metric, (p.index or 0) + 1): p.value for p in load_scenario("thesis/vsc").published
+                 if p.metric in run_metrics}
+    assert len(published) == 8
     nominal = [r for r in report.records if r.experiment == "V1 VSC, nominal" and r.paper is not None]
     assert len(nominal) == len(published)
     for r in nominal:

@@ -9,11 +9,11 @@ import typer
 #: The experiment a study's animation shows (the scenario of its headline result).
 HEADLINES = {
     "liu2018": "liu2018/weak_ba_oft",
-    "thesis-vsc-ubc": "thesis/ubc",
+    "thesis": "thesis/ubc",
     "vivas2005": "vivas2005/circle_w1",
     "bischof2017": "bischof2017/path_following",
     "deluca1998": "deluca1998/planar2r_rest_to_rest",
-    "deluca1998-flexible": "deluca1998_flexible/rest_to_rest",
+    "deluca1998_flexible": "deluca1998_flexible/rest_to_rest",
     "demo": "demo/ge_singular_perturbation",
 }
 #: Simulated time and frames of a headline animation in quick mode (s, count).

@@ -59,6 +59,8 @@ def plot_loop(loop, title: str, out_dir: Path) -> list[Path]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from flexarm.sim import figure_style as style
+
     out_dir.mkdir(parents=True, exist_ok=True)
     T = loop.period_s
     margins = loop.margins()
@@ -100,8 +102,7 @@ def plot_loop(loop, title: str, out_dir: Path) -> list[Path]:
     fig.suptitle(f"{title}: closed-loop poles", fontsize=11)
     fig.tight_layout()
     pz = out_dir / "pole_zero.png"
-    fig.savefig(pz, dpi=130)
-    plt.close(fig)
+    style.save(fig, pz)
 
     omega = np.logspace(-1, np.log10(np.pi / T), 1500)
     fig, (axm, axp) = plt.subplots(2, 1, figsize=(8, 6.5), sharex=True)
@@ -133,8 +134,7 @@ def plot_loop(loop, title: str, out_dir: Path) -> list[Path]:
         a.grid(True, which="both", color="0.9")
     fig.tight_layout()
     bode = out_dir / "bode.png"
-    fig.savefig(bode, dpi=130)
-    plt.close(fig)
+    style.save(fig, bode)
     return [pz, bode]
 
 

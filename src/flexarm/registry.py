@@ -262,7 +262,7 @@ def _scan_sources() -> dict:
                      for path in sorted(Path(folder).rglob("*.py"))]
         for module, path in files:
             text = path.read_text(encoding="utf-8")
-            if "@register_" not in text:
+            if "register_" not in text:
                 continue
             for kind, name, desc in _scan(ast.parse(text)):
                 index[kind][name] = (module.removesuffix(".__init__"), desc)
@@ -282,15 +282,22 @@ def _scan(tree: ast.Module):
         raise ValueError(f"registry: cannot read {ast.unparse(node)!r} without importing "
                          f"(line {node.lineno})")
 
+    def registration(call, docstring: str = ""):
+        kw = {k.arg: k.value for k in call.keywords}
+        desc_node = call.args[1] if len(call.args) > 1 else kw.get("description")
+        desc = literal(desc_node) if desc_node is not None else ""
+        desc = desc or (literal(kw["title"]) if "title" in kw else "")
+        desc = desc or docstring.strip().split("\n")[0]
+        return _DECORATORS[call.func.id].kind, literal(call.args[0]), desc
+
+    def registering(call) -> bool:
+        return (isinstance(call, ast.Call) and isinstance(call.func, ast.Name)
+                and call.func.id in _DECORATORS)
+
     for node in ast.walk(tree):
-        if not isinstance(node, (ast.FunctionDef, ast.ClassDef)):
-            continue
-        for deco in node.decorator_list:
-            if not (isinstance(deco, ast.Call) and isinstance(deco.func, ast.Name)
-                    and deco.func.id in _DECORATORS):
-                continue
-            kw = {k.arg: k.value for k in deco.keywords}
-            desc_node = deco.args[1] if len(deco.args) > 1 else kw.get("description")
-            desc = literal(desc_node) if desc_node is not None else ""
-            desc = desc or (ast.get_docstring(node) or "").strip().split("\n")[0]
-            yield _DECORATORS[deco.func.id].kind, literal(deco.args[0]), desc
+        if isinstance(node, (ast.FunctionDef, ast.ClassDef)):  # @register_x("name", ...)
+            for deco in node.decorator_list:
+                if registering(deco):
+                    yield registration(deco, ast.get_docstring(node) or "")
+        elif isinstance(node, ast.Call) and registering(node.func):  # register_x("name", ...)(factory)
+            yield registration(node.func)

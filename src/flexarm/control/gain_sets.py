@@ -69,4 +69,5 @@ def gain_factory(build, *sets, doc: str = ""):
     factory.__signature__ = inspect.Signature(params)
     factory.__annotations__ = hints
     factory.__doc__ = doc + "\n\nGains: " + ", ".join(s.__name__ for s in sets) + "."
+    factory.__module__ = build.__module__  # the law's module registers it (the source index says so)
     return factory

@@ -9,7 +9,7 @@ half-lengths ``h`` and ``d`` whose two bars turn by the nacelle angle theta.
 Pose ``X = (x, y, z, theta)`` (m, m, m, rad), z up; joint coordinates
 ``q = (q_1..q_4)`` (rad). All equations are those of Vivas & Poignet (2005);
 the geometry values (not printed in the paper) are the spec's
-(``shared/spec/vivas2005-pfc-h4-parallel-robot.md`` section 7.2).
+(the study's specification, section 7.2).
 
 The numerical kernels are ``numba.njit`` functions written in plain scalar
 Python; their ``.py_func`` is the readable reference and the tests hold the two
