@@ -147,8 +147,8 @@ def test_path_following_input_errors(racer_scenario):
         ctrl.step(0.0, y, Constant(np.zeros(6)))
     with pytest.raises(ParameterError, match="two positive gains"):
         SingularPerturbationPathFollowing(comau_racer_elastic(), 1e-4, a_xi=(729.0, -54.0))
-    # a force in the path frame needs the path
-    plant = build(load_scenario(SCENARIOS["PFC"])).plant
+    # a force in the path frame needs the path (attached by the scenario's build step, left out here)
+    plant = build(load_scenario(SCENARIOS["PFC"], {"steps": []})).plant
     with pytest.raises(ParameterError, match="no path"):
         plant.dynamics(0.0, plant.initial_state(q=Q0), np.zeros(6), np.array([-100.0, 0, 0]))
 

@@ -10,7 +10,7 @@ import os
 import pytest
 from typer.testing import CliRunner
 
-import flexarm.scenario as scenario_module
+import flexarm.sim.loop as loop_module
 import flexarm.sweep as sweep
 from flexarm.cli import app
 from flexarm.sim.result import Result
@@ -47,7 +47,7 @@ def no_sweep_runs(monkeypatch):
     (["sensors.resolution.theta=0.001"],
      ["sensors.resolution.theta: also set by sensors.encoder_counts_per_rev"]),
     (["sensors.noise_std.q=0.01"], ["sensors.noise_std.q: 'q' is not measured", "no effect"]),
-    (["controller.gains.kp=[NaN, 1]"], ["controller.gains.kp: must be positive, got [nan 1.]"]),
+    (["controller.gains.kp=[NaN, 1]"], ["controller.gains.kp: must be finite, got [nan 1.]"]),
     (["plant.params.stiffness=Infinity"], ["stiffness: must be finite, got [inf"]),
     (["simulation.duration_s=[1, 2]"], ["simulation.duration_s: Input should be a valid number, got [1, 2]"]),
     (["simulation.seed=-1"], ["simulation.seed: Input should be greater than or equal to 0, got -1"]),
@@ -105,7 +105,7 @@ def test_out_problems_are_found_before_the_simulation(tmp_path, monkeypatch):
     def no_run(*args, **kwargs):
         raise AssertionError("simulated although --out is unusable")
 
-    monkeypatch.setattr(scenario_module, "simulate", no_run)
+    monkeypatch.setattr(loop_module, "simulate", no_run)  # run_scenario imports it when it runs
     (tmp_path / "afile").write_text("x")
     res, err = invoke("run", SCENARIO, *FAST, "--out", str(tmp_path / "afile"))
     assert res.exit_code == 2 and "afile: exists and is not a folder" in err
@@ -117,11 +117,11 @@ def test_a_failed_save_keeps_the_run_in_a_named_folder(tmp_path, monkeypatch):
     real_save = Result.save
     calls = []
 
-    def flaky_save(self, out_dir):
+    def flaky_save(self, out_dir, fmt="parquet"):
         calls.append(out_dir)
         if len(calls) == 1:
             raise OSError(28, "No space left on device")
-        return real_save(self, out_dir)
+        return real_save(self, out_dir, fmt)
 
     monkeypatch.setattr(Result, "save", flaky_save)
     res, err = invoke("run", SCENARIO, *FAST, "--out", str(tmp_path / "out"))

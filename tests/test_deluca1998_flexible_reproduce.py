@@ -18,7 +18,10 @@ def test_every_scenario_and_variant_builds():
     assert len(SCENARIOS) >= 11
     for name in SCENARIOS:
         b = build(load_scenario(name))
-        assert b.plant.n_states == 8
+        if b.scenario.plant.robot.endswith("_fe"):  # the finite-element truth plant: nodal coordinates
+            assert b.plant.n_states > 8
+        else:
+            assert b.plant.n_states == 8
         assert b.reference.n == 2
 
 

@@ -12,7 +12,7 @@ from typer.testing import CliRunner
 from flexarm.cli import app
 from flexarm.report.html import write_report
 from flexarm.report.maps import robustness_maps
-from flexarm.sweep import JOURNAL_FILE, load_results, make_plan, prepare_out, run_row
+from flexarm.sweep import JOURNAL_FILE, journal_line, load_results, make_plan, prepare_out, run_row
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 
@@ -25,7 +25,7 @@ def _sweep_folder(folder):
     prepare_out(plan, folder)
     with (folder / JOURNAL_FILE).open("a") as fh:
         for row in plan.rows:
-            fh.write(json.dumps(run_row(plan.base, row, plan.scenario)) + "\n")
+            fh.write(journal_line(run_row(plan.base, row, plan.scenario), plan.fingerprint))
     df = load_results(folder)
     return robustness_maps(df, *plan.columns, ["rms_e_total"], folder, plan.columns)
 

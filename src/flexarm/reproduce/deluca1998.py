@@ -164,8 +164,8 @@ def figure_comparison(path, panels):
     fig, axes = plt.subplots(len(panels), 1, figsize=(7.5, 3.0 * len(panels)), squeeze=False)
     for ax, (title, curves) in zip(axes[:, 0], panels, strict=True):
         for label, (t, e) in curves.items():
-            style = dict(ls="--", lw=2.0, zorder=3) if "continuous" in label else dict(lw=1.2)
-            ax.semilogy(t, np.maximum(np.linalg.norm(e, axis=1), 1e-14), label=label, **style)
+            line = dict(ls="--", lw=2.0, zorder=3) if "continuous" in label else dict(lw=1.2)
+            ax.semilogy(t, np.maximum(np.linalg.norm(e, axis=1), 1e-14), label=label, **line)
         ax.set_ylabel("||q_d - q|| (rad)")
         ax.set_title(title, fontsize=9)
         ax.grid(True, which="both", alpha=0.3)
