@@ -53,11 +53,11 @@ def test_failing_scenario_is_a_row_with_its_error(tmp_path):
 
 
 def test_long_commands_save_each_row_as_it_finishes(tmp_path):
-    from flexarm.cli_extra import _row_saver
+    from flexarm.cli.batch import row_saver
 
     path = tmp_path / "bench" / "bench.json"
     printed = []
-    on_row = _row_saver(path, lambda row: printed.append(row["scenario"]) or row["scenario"])
+    on_row = row_saver(path, lambda row: printed.append(row["scenario"]) or row["scenario"])
     on_row({"scenario": "a", "real_time_factor": float("nan")})
     assert json.loads(path.read_text()) == {"rows": [{"scenario": "a", "real_time_factor": None}],
                                             "complete": False}

@@ -2,7 +2,8 @@
 
 from rich.console import Console
 
-from flexarm.cli import _fmt, _records_tables, fit_table
+from flexarm.cli.common import fit_table, format_value
+from flexarm.cli.reproduce import records_tables
 from flexarm.reproduce.study import Record, StudyReport
 
 
@@ -19,14 +20,14 @@ def test_records_tables_fit_80_columns_with_every_number_whole():
         rep.records.append(Record("liu2018", "strong sweep k=50 [alternative]",
                                   "BA-OFT+CC (bounded adaptive)",
                                   f"adjusting time of the second joint into the band {i}", "s", v * 1.1, v))
-    tables = _records_tables(rep)
+    tables = records_tables(rep)
     assert len(tables) == 1  # one table per experiment, its name in the title
     lines = _render(tables[0])
     assert max(map(len, lines)) <= 80
     text = "\n".join(lines)
     assert "…" not in text and "..." not in text
     for v in values:
-        assert _fmt(v) in text and _fmt(1.1 * v) in text  # each number on one line, whole
+        assert format_value(v) in text and format_value(1.1 * v) in text  # each number on one line, whole
 
 
 def test_a_wide_numeric_table_fits_80_columns():
@@ -34,8 +35,9 @@ def test_a_wide_numeric_table_fits_80_columns():
             "real-time x", "compiled loop x"]
     table = fit_table("per-step costs", cols, text=("scenario", "controller"))
     numbers = [1000.0, 12.3456, 523.125, 0.0123457, 1.8765, 45.6789]
-    table.add_row("deluca1998_flexible/rest_to_rest", "state_trajectory_regulator", *map(_fmt, numbers))
+    table.add_row("deluca1998_flexible/rest_to_rest", "state_trajectory_regulator",
+                  *map(format_value, numbers))
     text = "\n".join(lines := _render(table))
     assert max(map(len, lines)) <= 80 and "…" not in text
     for v in numbers:
-        assert _fmt(v) in text
+        assert format_value(v) in text

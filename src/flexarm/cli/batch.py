@@ -1,7 +1,7 @@
 """The ``sweep``, ``bench``, ``compare`` and ``report`` commands of ``flexarm``.
 
 :func:`register` adds them to the Typer app of :mod:`flexarm.cli`, whose helpers
-(``_emit_json``, ``_fail``, ``_fmt``, ``_parse_set``, ``progress_task``, consoles) they reuse.
+(``emit_json``, ``fail``, ``format_value``, ``parse_set``, ``progress_task``, consoles) they reuse.
 """
 
 from __future__ import annotations
@@ -20,10 +20,10 @@ from flexarm.sweep import TABLE_FILE as TABLE_NAME
 DEFAULT_OUT = Path("results")
 
 
-def _row_saver(path: Path, describe=None):
+def row_saver(path: Path, describe=None):
     """``on_row`` of a long command: each row, as it finishes, is printed (``describe(row)``,
     unless None) and saved with the rows before it, so an interrupted run keeps them."""
-    from flexarm.cli import console
+    from flexarm.cli.common import console
     from flexarm.sim.result import jsonable
 
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -38,19 +38,19 @@ def _row_saver(path: Path, describe=None):
     return on_row
 
 
-def _summary_table(title: str, summary: dict) -> Table:
-    from flexarm.cli import _fmt, shown
+def summary_table(title: str, summary: dict) -> Table:
+    from flexarm.cli.common import format_value, shown
 
     title = (f"{title}: {summary['n_success']}/{summary['n_runs']} runs finish "
              f"({100 * summary['success_rate']:.1f} %)")
     if summary.get("requirements"):
         title += (f", {summary['n_meeting']} meet {' and '.join(summary['requirements'])} "
                   f"({100 * summary['meeting_rate']:.1f} %)")
-    from flexarm.cli import fit_table
+    from flexarm.cli.common import fit_table
 
     table = fit_table(shown(title), ("metric", "n", "min", "q05", "median", "q95", "max"), text=("metric",))
     for row in summary["metrics"]:
-        quantiles = [_fmt(row[k]) for k in ("min", "q05", "median", "q95", "max")]
+        quantiles = [format_value(row[k]) for k in ("min", "q05", "median", "q95", "max")]
         table.add_row(shown(row["metric"]), str(row["n"]), *quantiles)
     return table
 
@@ -81,7 +81,7 @@ def sweep_cmd(
     as_json: bool = typer.Option(False, "--json", help="Print JSON on stdout."),
 ):
     """Grid and Monte Carlo sweeps of a scenario on Dask, streamed to one Parquet table."""
-    from flexarm.cli import _emit_json, _fail, _parse_set, console, out, progress_task, shown
+    from flexarm.cli.common import console, emit_json, fail, out, parse_set, progress_task, shown
     from flexarm.errors import ClusterError, FlexarmError
     from flexarm.report.maps import pick_axes, robustness_maps
     from flexarm.sim.result import jsonable
@@ -101,7 +101,7 @@ def sweep_cmd(
 
     try:
         requirements = parse_requirements(require)
-        plan = make_plan(scenario, vary, samples, seed, _parse_set(sets))
+        plan = make_plan(scenario, vary, samples, seed, parse_set(sets))
         check_columns(plan, metrics, "--metric")
         check_columns(plan, [r[0] for r in requirements], "--require")
         if scheduler is not None:
@@ -111,7 +111,7 @@ def sweep_cmd(
             x, y = pick_axes(plan.columns, axes)
             check_numeric(plan, [x, y], "--plot")
     except FlexarmError as exc:
-        _fail(str(exc))
+        fail(str(exc))
     safe = plan.scenario.replace("/", "_").replace(":", "_")
     folder = out_dir or DEFAULT_OUT / "sweeps" / f"{safe}-{plan.fingerprint[:8]}"
     try:
@@ -131,11 +131,11 @@ def sweep_cmd(
     except ClusterError as exc:
         journal_path = folder / JOURNAL_NAME
         finished = journal_path.is_file() and journal_path.stat().st_size > 0
-        _fail(f"{exc}; the finished runs are in {folder / TABLE_NAME}" if finished else str(exc), code=1)
+        fail(f"{exc}; the finished runs are in {folder / TABLE_NAME}" if finished else str(exc), code=1)
     except FlexarmError as exc:
-        _fail(str(exc))
+        fail(str(exc))
     except OSError as exc:
-        _fail(f"--out {folder}: cannot use it ({exc.strerror or exc})")
+        fail(f"--out {folder}: cannot use it ({exc.strerror or exc})")
     df = load_results(folder)
     try:
         summary = summarize(df, metrics or None, require)
@@ -145,7 +145,7 @@ def sweep_cmd(
             figures = robustness_maps(df, x, y, [m["metric"] for m in summary["metrics"]], folder,
                                       grid, title=plan.scenario, requirements=require)
     except FlexarmError as exc:
-        _fail(str(exc))
+        fail(str(exc))
     summary.update(scenario=plan.scenario, vary=[v.text for v in plan.variations], seed=seed,
                    n_planned=len(plan.rows), n_missing=len(plan.rows) - len(df),
                    figures=[p.name for p in figures])
@@ -157,9 +157,9 @@ def sweep_cmd(
                "n_lost": len(outcome.lost), "journal_problems": outcome.problems,
                "wall_s": outcome.wall_s, "summary": summary, "figures": [str(p) for p in figures]}
     if as_json:
-        _emit_json(content)
+        emit_json(content)
     else:
-        out.print(_summary_table(plan.scenario, summary))
+        out.print(summary_table(plan.scenario, summary))
         for kind, count in summary["failures_by_error"].items():
             console.print(f"  [red]{count} failed[/] with {shown(kind)}")
         console.print(f"ran {outcome.n_runs} (skipped {outcome.n_skipped} done) in {outcome.wall_s:.1f} s; "
@@ -167,7 +167,7 @@ def sweep_cmd(
         for f in figures:
             console.print(f"  figure: {shown(f)}")
     if lost:
-        _fail(lost, code=1)
+        fail(lost, code=1)
 
 
 def bench_cmd(
@@ -181,7 +181,7 @@ def bench_cmd(
     import fnmatch
 
     from flexarm.bench import run_bench
-    from flexarm.cli import _emit_json, _fmt, console, fit_table, out, progress_task
+    from flexarm.cli.common import console, emit_json, fit_table, format_value, out, progress_task
     from flexarm.scenario import list_scenarios
     from flexarm.sim.result import jsonable
 
@@ -192,16 +192,16 @@ def bench_cmd(
         if row.get("error"):
             return f"{row['scenario']}: [red]{row['error'][:80]}[/]"
         rtf = row.get("compiled_loop_real_time_factor") or row.get("real_time_factor")
-        return (f"{row['scenario']}: {row['loop']} loop, {_fmt(rtf)}x real time, "
-                f"compile {_fmt(row['compile_s'])} s")
+        return (f"{row['scenario']}: {row['loop']} loop, {format_value(rtf)}x real time, "
+                f"compile {format_value(row['compile_s'])} s")
 
-    on_row = _row_saver(folder / "bench.json", None if as_json else describe)
+    on_row = row_saver(folder / "bench.json", None if as_json else describe)
 
     with progress_task("bench", n) as bar:
         content = run_bench(duration_s, pattern, variants, progress=bar.advance, on_row=on_row)
     (folder / "bench.json").write_text(json.dumps(jsonable(content), indent=2))
     if as_json:
-        _emit_json(content)
+        emit_json(content)
         return
     cols = [("scenario", "scenario"), ("controller", "controller"), ("loop", "loop"),
             ("period us", "period_us"),
@@ -213,10 +213,10 @@ def bench_cmd(
     for row in content["rows"]:
         if row.get("error"):
             kind = row["error"].split(":")[0]
-            table.add_row(row["scenario"], row["controller"], "", _fmt(row["period_us"]),
+            table.add_row(row["scenario"], row["controller"], "", format_value(row["period_us"]),
                           f"[red]{kind}[/]", "", "", "", "", "")
         else:
-            table.add_row(*[_fmt(row[key]) for _, key in cols])
+            table.add_row(*[format_value(row[key]) for _, key in cols])
     out.print(table)
     for row in content["rows"]:
         if row.get("error"):
@@ -241,14 +241,14 @@ def compare_cmd(
     as_json: bool = typer.Option(False, "--json", help="Print JSON on stdout."),
 ):
     """Rank every controller family on the same elastic-joint arm (compare/* scenarios)."""
-    from flexarm.cli import _emit_json, _fail, _fmt, console, fit_table, out, progress_task
+    from flexarm.cli.common import console, emit_json, fail, fit_table, format_value, out, progress_task
     from flexarm.compare import ROBUST_RMS_RAD, family, run_comparison
     from flexarm.errors import FlexarmError
     from flexarm.sim.result import jsonable
 
     folder = out_dir / "compare"
-    on_row = _row_saver(folder / "compare.json", None if as_json else lambda row: (
-        f"{row['controller']}: RMS e {_fmt(row['rms_e_total'])} rad"
+    on_row = row_saver(folder / "compare.json", None if as_json else lambda row: (
+        f"{row['controller']}: RMS e {format_value(row['rms_e_total'])} rad"
         + ("" if row["success"] else " [red]diverged[/]")))
 
     with progress_task("compare", len(family()) + len(extra)) as bar:
@@ -258,10 +258,10 @@ def compare_cmd(
                 robust_rms_rad=ROBUST_RMS_RAD if robust_rms is None else robust_rms, progress=bar.advance,
                 extra=tuple(extra), on_row=on_row)
         except FlexarmError as exc:
-            _fail(str(exc))
+            fail(str(exc))
     (folder / "compare.json").write_text(json.dumps(jsonable(content), indent=2))
     if as_json:
-        _emit_json(content)
+        emit_json(content)
         return
     cols = [("rank", "rank"), ("controller", "controller"), ("RMS e [rad]", "rms_e_total"),
             ("max |e| [rad]", "max_abs_e"), ("max |u| [N m]", "max_abs_u"),
@@ -271,7 +271,7 @@ def compare_cmd(
     table = fit_table("cross-study comparison on ge_elastic_2link (ranked by RMS error)",
                       [c for c, _ in cols], text=("controller",))
     for row in content["rows"]:
-        cells = [_fmt(row[key]) for _, key in cols]
+        cells = [format_value(row[key]) for _, key in cols]
         if not row["success"]:
             cells[2] = "[red]diverged[/]"
         table.add_row(*cells)
@@ -290,14 +290,14 @@ def report_cmd(
     as_json: bool = typer.Option(False, "--json", help="Print the page's path as JSON."),
 ):
     """One static HTML page of the reproductions, comparison, benchmarks and sweeps in --out."""
-    from flexarm.cli import _emit_json, _fail, console
+    from flexarm.cli.common import console, emit_json, fail
     from flexarm.report import write_report
 
     if not out_dir.is_dir():
-        _fail(f"--out {out_dir}: no such folder (run flexarm reproduce/compare/bench/sweep first)")
+        fail(f"--out {out_dir}: no such folder (run flexarm reproduce/compare/bench/sweep first)")
     path = write_report(out_dir, include_quick=include_quick)
     if as_json:
-        _emit_json({"report": str(path)})
+        emit_json({"report": str(path)})
     else:
         console.print(f"wrote {path} (open it in a browser)")
 
@@ -308,6 +308,6 @@ def register(app: typer.Typer) -> None:
     app.command("bench")(bench_cmd)
     app.command("compare")(compare_cmd)
     app.command("report")(report_cmd)
-    from flexarm.cli_linearize import register as register_linearize
+    from flexarm.cli.linearize import register as register_linearize
 
     register_linearize(app)

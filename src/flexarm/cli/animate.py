@@ -54,13 +54,13 @@ def animate_cmd(
 ):
     """Draw the robot moving from a saved result: links, motors, deflected beams; GIF or MP4."""
     from flexarm.animate import animate_dir
-    from flexarm.cli import _fail, console
+    from flexarm.cli.common import console, fail
     from flexarm.errors import FlexarmError
 
     try:
         path = animate_dir(result_dir, out)
     except FlexarmError as exc:
-        _fail(str(exc))
+        fail(str(exc))
     console.print(f"wrote {path}")
 
 

@@ -154,27 +154,27 @@ def linearize_cmd(
     held at its value at --at. Margins are loop-at-a-time at the plant inputs.
     """
     from flexarm.analysis.closed_loop import sampled_closed_loop
-    from flexarm.cli import _emit_json, _fail, _fmt, _parse_set, console, out
+    from flexarm.cli.common import console, emit_json, fail, format_value, out, parse_set
     from flexarm.scenario import build, load_scenario
 
     try:
-        sc = load_scenario(scenario, _parse_set(sets))
+        sc = load_scenario(scenario, parse_set(sets))
         built = build(sc)
         ref, x0 = linearization_point(built, at_s)
         loop = sampled_closed_loop(built.plant, built.controller, ref, x0,
                                    free_states=range(x0.size),
                                    delay_steps=sc.simulation.delay_steps)
     except FlexarmError as exc:
-        _fail(f"{scenario}: {exc}")
+        fail(f"{scenario}: {exc}")
     except typer.BadParameter as exc:
-        _fail(f"{scenario}: {exc}")
+        fail(f"{scenario}: {exc}")
     poles, margins = pole_rows(loop), loop.margins()
     files = []
     if plot:
         files = plot_loop(loop, sc.name, out_dir or Path("results") / "linearize" /
                           sc.name.replace("/", "_").replace(":", "_"))
     if as_json:
-        _emit_json({"scenario": sc.name, "period_s": loop.period_s,
+        emit_json({"scenario": sc.name, "period_s": loop.period_s,
                     "delay_steps": sc.simulation.delay_steps,
                     "states": list(loop.model.state_labels), "x_eq": loop.x_eq, "z_eq": loop.z_eq,
                     "u_eq": loop.u_eq, "max_real_pole": loop.max_real_pole,
@@ -194,16 +194,16 @@ def linearize_cmd(
     for col in ("|z|", "Re s (1/s)", "Im s (rad/s)", "damping"):
         table.add_column(col, justify="right")
     for r in poles[:SHOWN_POLES]:
-        table.add_row(f"{r['abs_z']:.6f}", _fmt(float(r["s"].real)), _fmt(float(r["s"].imag)),
-                      _fmt(r["damping"]))
+        table.add_row(f"{r['abs_z']:.6f}", format_value(float(r["s"].real)), format_value(float(r["s"].imag)),
+                      format_value(r["damping"]))
     out.print(table)
     mt = Table(title="loop-at-a-time margins at the plant inputs", header_style="bold")
     for col in ("input", "GM upper", "at rad/s", "GM lower", "at rad/s", "PM deg", "at rad/s"):
         mt.add_column(col, justify="right")
     for m in margins:
-        mt.add_row(m["input"], _fmt(m["gain_margin_upper"]), _fmt(m["upper_crossover_rad_s"]),
-                   _fmt(m["gain_margin_lower"]), _fmt(m["lower_crossover_rad_s"]),
-                   _fmt(m["phase_margin_deg"]), _fmt(m["gain_crossover_rad_s"]))
+        mt.add_row(m["input"], format_value(m["gain_margin_upper"]), format_value(m["upper_crossover_rad_s"]),
+                   format_value(m["gain_margin_lower"]), format_value(m["lower_crossover_rad_s"]),
+                   format_value(m["phase_margin_deg"]), format_value(m["gain_crossover_rad_s"]))
     out.print(mt)
     for f in files:
         console.print(f"wrote {f}")

@@ -1,0 +1,5 @@
+"""``python -m flexarm.cli``: the ``flexarm`` command."""
+
+from flexarm.cli import app
+
+app()
