@@ -27,7 +27,7 @@ from flexarm.reproduce.study import StudyContext
 from flexarm.scenario import code_version, list_scenarios, load_scenario, run_scenario
 
 #: Wall-clock metrics: differ between any two runs.
-TIMING = {"wall_time", "real_time_factor", "controller_us_per_step"}
+TIMING = {"wall_time", "real_time_factor", "controller_us_per_step", "compile_s"}
 
 
 def first_event_s(sc) -> float:

@@ -278,8 +278,8 @@ def test_workers_all_gone_ends_the_sweep_keeping_finished_rows(tmp_path):
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
                       dashboard_address=None) as cluster, Client(cluster) as cl:
         def retire_after_two(row, done, total):
-            if done == 2:
-                cl.retire_workers(list(cl.scheduler_info()["workers"]), close_workers=True)
+            if done == 2:  # the cluster's spec to zero: no worker is started in its place
+                cluster.scale(0)
 
         t0 = time.monotonic()
         with pytest.raises(ClusterError, match="no worker for 3 s"):
