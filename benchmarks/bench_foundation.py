@@ -71,7 +71,7 @@ def best_of(fn, repeats=3):
 
 
 def main():
-    robot = ge_elastic_2link(stiffness=1e4)
+    robot = ge_elastic_2link(stiffness_Nm_rad=1e4)
     ref = Sinusoid([0.1, 0.1], 10.0, np.pi / 6)
     x0 = robot.initial_state()
     print(f"Ge elastic-joint arm, k = 1e4 N m/rad, {DURATION:g} s at {1 / PERIOD:g} Hz control, "

@@ -31,7 +31,7 @@ description = "Ge elastic-joint arm, PD + gravity on the motors, sinusoid refere
 
 [plant]
 robot = "ge_elastic_2link"
-params = { stiffness = 1.0e4 }
+params = { stiffness_Nm_rad = 1.0e4 }
 
 [controller]
 type = "pd_gravity"

@@ -28,7 +28,7 @@ from flexarm.sweep import dask_client, execute, make_plan, run_row, validate_pla
 
 SCENARIO = "liu2018/weak_ba_oft:alternative"
 CONTROLLER = "ba_oft_compiled"
-VARY = ["plant.params.stiffness*=uniform(0.8, 1.2)", "plant.params.p*=uniform(0.9, 1.1)"]
+VARY = ["plant.params.stiffness_Nm_rad*=uniform(0.8, 1.2)", "plant.params.p*=uniform(0.9, 1.1)"]
 
 
 def timed_sweep(plan, fixed: dict, n_workers: int) -> float:

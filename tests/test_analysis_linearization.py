@@ -69,7 +69,7 @@ def test_pinocchio_derivatives_are_analytical():
 
 
 def lightly_damped_loop():
-    plant = ge_elastic_2link(stiffness=100.0)
+    plant = ge_elastic_2link(stiffness_Nm_rad=100.0)
     ctrl = PDGravity(plant, 0.01, kp=[300.0, 150.0], kd=[8.0, 3.0])
     q_d = np.array([0.4, -0.3])
     return plant, ctrl, Constant(q_d), plant.initial_state(q=q_d)

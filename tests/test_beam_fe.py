@@ -112,8 +112,8 @@ def test_fe_robots_registered_and_forearm_matches_pinned_modes_undamped():
         w = np.sort(np.abs(np.linalg.eigvals(plant.rest_jacobians()[0]).imag))
         return w[w > 1e-3][::2][:2]
 
-    fe = freqs(flexarm_beam_fe(n_elements=10, zeta=(0.0,)))
-    pinned = freqs(flexarm_beam(n_modes=4, zeta=(0.0,) * 4))
+    fe = freqs(flexarm_beam_fe(n_elements=10, damping_ratio=(0.0,)))
+    pinned = freqs(flexarm_beam(n_modes=4, damping_ratio=(0.0,) * 4))
     np.testing.assert_allclose(pinned, fe, rtol=2e-4)
 
 

@@ -49,7 +49,7 @@ def test_run_each_demo_scenario(name, tmp_path):
 
 
 def test_run_bad_field_exits_with_named_error():
-    proc = flexarm("run", "demo/ge_pd_regulation", "--set", "plant.params.stiffness=-3", check=False)
+    proc = flexarm("run", "demo/ge_pd_regulation", "--set", "plant.params.stiffness_Nm_rad=-3", check=False)
     assert proc.returncode == 2
     assert "stiffness: must be positive" in proc.stderr
 

@@ -48,7 +48,7 @@ def no_sweep_runs(monkeypatch):
      ["sensors.resolution.theta: also set by sensors.encoder_counts_per_rev"]),
     (["sensors.noise_std.q=0.01"], ["sensors.noise_std.q: 'q' is not measured", "no effect"]),
     (["controller.gains.kp=[NaN, 1]"], ["controller.gains.kp: must be finite, got [nan 1.]"]),
-    (["plant.params.stiffness=Infinity"], ["stiffness: must be finite, got [inf"]),
+    (["plant.params.stiffness_Nm_rad=Infinity"], ["stiffness: must be finite, got [inf"]),
     (["simulation.duration_s=[1, 2]"], ["simulation.duration_s: Input should be a valid number, got [1, 2]"]),
     (["simulation.seed=-1"], ["simulation.seed: Input should be greater than or equal to 0, got -1"]),
     (["name.x=1"], ["name.x: 'name' is a value, not a table"]),
@@ -139,7 +139,7 @@ def test_unknown_study_is_a_clean_error(tmp_path):
     assert res.exit_code == 2 and "reproduce: unknown study 'nope' (known:" in err
 
 
-SWEEP = ["sweep", SCENARIO, "--vary", "plant.params.stiffness=[500, 1000]", *FAST]
+SWEEP = ["sweep", SCENARIO, "--vary", "plant.params.stiffness_Nm_rad=[500, 1000]", *FAST]
 
 
 @pytest.mark.parametrize("extra, words", [

@@ -34,9 +34,9 @@ FAST = ["--set", "simulation.duration_s=0.005", "--set", "simulation.compiled=fa
         "--set", "simulation.compiled_loop=false"]
 #: Scenario fields fuzzed with --set (simulation.compiled* stay off: no numba compile in the test).
 FIELDS = [
-    "name", "description", "plant.robot", "plant.params.stiffness", "plant.params.joint_damping",
+    "name", "description", "plant.robot", "plant.params.stiffness_Nm_rad", "plant.params.joint_damping",
     "plant.params.p", "plant.initial.q", "plant.initial.theta", "controller.type", "controller.period_s",
-    "controller.gains.kp", "controller.gains.kd", "controller.nominal.params.stiffness",
+    "controller.gains.kp", "controller.gains.kd", "controller.nominal.params.stiffness_Nm_rad",
     "reference.type", "reference.params.q1", "reference.params.duration_s", "reference.params.rest_order",
     "disturbances", "sensors.signals", "sensors.resolution.theta", "sensors.noise_std.theta",
     "sensors.encoder_counts_per_rev.theta", "sensors.differentiate.dtheta", "actuators.torque_limit",

@@ -111,7 +111,7 @@ def test_desired_motor_trajectory_against_symbolic_derivatives():
                       p5 * g * sp.cos(qd[0] + qd[1])])
     tau = m * sp.Matrix(ddq) + c * sp.Matrix(dq) + grav
     k = np.array([50.0, 50.0])
-    mt = DesiredMotorTrajectory(ge_elastic_2link(stiffness=50.0).rigid, k)
+    mt = DesiredMotorTrajectory(ge_elastic_2link(stiffness_Nm_rad=50.0).rigid, k)
     for tv in (0.0, 0.137, 0.61):
         exact = np.array([[float(v.subs(t, tv)) for v in sp.diff(tau, t, j)] for j in range(3)])
         qd_jet = REF.evaluate(tv, 2)

@@ -16,7 +16,7 @@ def test_energy_conserved_undamped_unforced_with_gravity():
     (modes up to ~470 rad/s) RK4's dissipation at h = 1e-4 s is ~3e-7 with the fast mode
     excited; that case is checked for the convergence order of the drift below.
     """
-    robot = ge_elastic_2link(stiffness=1e3)
+    robot = ge_elastic_2link(stiffness_Nm_rad=1e3)
     f, p = robot.compiled_rhs()
     step = compiled_rk4_hold(f)
     x0 = robot.initial_state(q=[0.3, -0.5], dq=[1.0, -1.0], theta=[0.31, -0.49], dtheta=[0.0, 0.0])
@@ -27,7 +27,7 @@ def test_energy_conserved_undamped_unforced_with_gravity():
 
 
 def test_energy_drift_converges_at_fifth_order_stiff_case():
-    robot = ge_elastic_2link(stiffness=1e4)
+    robot = ge_elastic_2link(stiffness_Nm_rad=1e4)
     f, p = robot.compiled_rhs()
     step = compiled_rk4_hold(f)
     x0 = robot.initial_state(q=[0.3, -0.5], dq=[1.0, -1.0], theta=[0.31, -0.49], dtheta=[0.0, 0.0])
@@ -41,14 +41,14 @@ def test_energy_drift_converges_at_fifth_order_stiff_case():
 
 
 def test_energy_of_pinocchio_backed_robot_conserved():
-    robot = planar2r_elastic(stiffness=500.0)
+    robot = planar2r_elastic(stiffness_Nm_rad=500.0)
     x0 = robot.initial_state(q=[0.2, 0.4], dq=[0.5, -0.5], theta=[0.25, 0.35], dtheta=[0, 0])
     x1 = rk4_hold(robot.dynamics, 0.0, x0, np.zeros(2), np.zeros((4000, 2)), 2.5e-4)
     assert abs(robot.energy(x1) - robot.energy(x0)) / robot.energy(x0) < 1e-8
 
 
 def test_compiled_rhs_equals_reference(rng):
-    robot = ge_elastic_2link(stiffness=[3e3, 2e3], joint_damping=[0.3, 0.2], motor_viscous=0.1,
+    robot = ge_elastic_2link(stiffness_Nm_rad=[3e3, 2e3], joint_damping=[0.3, 0.2], motor_viscous=0.1,
                              motor_coulomb=0.5)
     f, p = robot.compiled_rhs()
     for _ in range(20):
@@ -57,7 +57,7 @@ def test_compiled_rhs_equals_reference(rng):
 
 
 def test_damping_and_friction_dissipate():
-    robot = ge_elastic_2link(stiffness=1e3, joint_damping=0.5, motor_viscous=0.2, motor_coulomb=0.3)
+    robot = ge_elastic_2link(stiffness_Nm_rad=1e3, joint_damping=0.5, motor_viscous=0.2, motor_coulomb=0.3)
     x = robot.initial_state(q=[0.3, -0.5], dq=[1.0, -1.0], theta=[0.31, -0.49], dtheta=[0.0, 0.0])
     energies = [robot.energy(x)]
     for _ in range(50):
@@ -69,7 +69,7 @@ def test_damping_and_friction_dissipate():
 
 def test_stiff_joints_approach_the_rigid_arm():
     """K -> infinity: under the same motor torque the link follows (M + J) ddq + C dq + g = u."""
-    robot = ge_elastic_2link(stiffness=1e7)
+    robot = ge_elastic_2link(stiffness_Nm_rad=1e7)
     q0, u = np.array([0.2, -0.3]), np.array([60.0, 10.0])
     x = robot.initial_state(q=q0)
     ddq_rigid = np.linalg.solve(robot.rigid.mass_matrix(q0) + np.diag(robot.J),
@@ -82,7 +82,7 @@ def test_stiff_joints_approach_the_rigid_arm():
 
 
 def test_static_initial_state_is_an_equilibrium():
-    robot = ge_elastic_2link(stiffness=50.0)
+    robot = ge_elastic_2link(stiffness_Nm_rad=50.0)
     x0 = robot.initial_state(q=[0.4, -0.2])
     u_hold = robot.rigid.gravity(x0[:2])
     np.testing.assert_allclose(robot.dynamics(0, x0, u_hold, np.zeros(2)), 0.0, atol=1e-12)
@@ -90,7 +90,7 @@ def test_static_initial_state_is_an_equilibrium():
 
 def test_invalid_parameters():
     with pytest.raises(ParameterError, match="stiffness: must be positive"):
-        ge_elastic_2link(stiffness=-1.0)
+        ge_elastic_2link(stiffness_Nm_rad=-1.0)
     with pytest.raises(ParameterError, match="motor_inertia"):
         ge_elastic_2link(motor_inertia=0.0)
     with pytest.raises(ParameterError, match="disturbance"):

@@ -66,7 +66,7 @@ def test_plugin_bad_gain_names_the_field():
 
 
 def test_plugin_in_a_four_run_sweep_on_a_local_dask_cluster(tmp_path):
-    plan = make_plan(EXAMPLE, ["plant.params.stiffness*=uniform(0.8, 1.2)"], samples=4, seed=3,
+    plan = make_plan(EXAMPLE, ["plant.params.stiffness_Nm_rad*=uniform(0.8, 1.2)"], samples=4, seed=3,
                      overrides=SHORT)
     validate_plan(plan)
     with dask_client(n_workers=2) as client:  # separate processes: they import the plugin file

@@ -19,7 +19,7 @@ CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 
 def _sweep_folder(folder):
     """A small sweep written by the sweep's own functions, run in-process (no Dask)."""
-    plan = make_plan("demo/ge_pd_regulation", ["plant.params.stiffness=[500, 2000]",
+    plan = make_plan("demo/ge_pd_regulation", ["plant.params.stiffness_Nm_rad=[500, 2000]",
                                                "controller.gains.kp[0]=[300, 400]"],
                      overrides={"simulation.duration_s": 0.05, "simulation.compiled": False})
     prepare_out(plan, folder)
@@ -63,7 +63,7 @@ def test_report_collects_every_section(results):
     assert "metric [unit]</th>" in page and "rms_e_total [rad]</td>" in page
     # machine keys are shown as human headers with units
     assert "controller cost [us/step]</th>" in page and ">controller_us_per_step<" not in page
-    assert "demo/ge_pd_regulation: varying plant.params.stiffness, controller.gains.kp[0]" in page
+    assert "demo/ge_pd_regulation: varying plant.params.stiffness_Nm_rad, controller.gains.kp[0]" in page
     for anchor in ("reproductions", "compare", "bench", "sweeps"):
         assert f'id="{anchor}"' in page
     assert "sweeps/small" in page

@@ -17,17 +17,17 @@ def test_shipped_scenarios_listed_with_variants():
 
 
 def test_layers_file_variant_override():
-    sc = load_scenario(f"{BASE}:exact_velocities", {"plant.params.stiffness": 50.0})
+    sc = load_scenario(f"{BASE}:exact_velocities", {"plant.params.stiffness_Nm_rad": 50.0})
     assert sc.sensors.differentiate == {}
-    assert sc.plant.params["stiffness"] == 50.0
+    assert sc.plant.params["stiffness_Nm_rad"] == 50.0
     assert sc.name.endswith(":exact_velocities")
 
 
 @pytest.mark.parametrize("overrides, field", [
     ({"plant.colour": "red"}, "plant.colour: unknown field"),
     ({"plant.params.stifness": 1.0}, "plant.params.stifness: unknown field"),
-    ({"plant.params.stiffness": -5.0}, "stiffness: must be positive"),
-    ({"plant.params.stiffness": "stiff"}, "plant.params.stiffness"),
+    ({"plant.params.stiffness_Nm_rad": -5.0}, "stiffness: must be positive"),
+    ({"plant.params.stiffness_Nm_rad": "stiff"}, "plant.params.stiffness_Nm_rad"),
     ({"plant.robot": "unicorn"}, "unknown robot 'unicorn'"),
     ({"controller.type": "magic"}, "unknown controller 'magic'"),
     ({"controller.gains.kq": 1.0}, "controller.gains.kq: unknown field"),

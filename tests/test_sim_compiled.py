@@ -38,7 +38,7 @@ CASES = {
     "ct_integral": ("demo/ge_singular_perturbation", {
         "controller.type": "computed_torque", **RIGID_SENSORS,
         "controller.gains": {"kp": 400.0, "kd": 40.0, "ki": [50.0, 0.0], "integral_limit": 0.01},
-        "plant.params.stiffness": 1e6, "simulation.duration_s": 0.3}),
+        "plant.params.stiffness_Nm_rad": 1e6, "simulation.duration_s": 0.3}),
     # compiled references beyond the sinusoid: C3 rest-to-rest (with the pulse), constant, C2
     "pd_rest_to_rest": ("demo/ge_pd_regulation", {"simulation.duration_s": 2.5}),
     "sp_constant": ("demo/ge_singular_perturbation", {

@@ -26,7 +26,7 @@ SCENARIO = "demo/ge_pd_regulation"
 FIXED = {"simulation.duration_s": 0.05, "simulation.compiled": False, "actuators.torque_limit": None}
 KP1 = [300.0 + 10 * i for i in range(19)] + [1e8]  # the 20th run diverges (discrete instability)
 VARY = [f"controller.gains.kp[0]={KP1}",
-        "plant.params.stiffness=uniform(500, 2000)",
+        "plant.params.stiffness_Nm_rad=uniform(500, 2000)",
         "sensors.noise_std.theta=loguniform(1e-6, 1e-4)"]
 SRC = Path(__file__).resolve().parents[1] / "src"
 
@@ -181,7 +181,7 @@ def test_compare_robustness_columns_come_from_its_sweeps(client, tmp_path):
         (folder,) = (tmp_path / "robustness").glob(f"{r['controller']}-*")
         df = pd.read_parquet(folder / "results.parquet")
         assert len(df) == r["n_sweep"] == 2
-        assert list(df.columns[1:3]) == ["plant.params.stiffness*", "plant.params.p*"]
+        assert list(df.columns[1:3]) == ["plant.params.stiffness_Nm_rad*", "plant.params.p*"]
         robust = (df["success"] & (df["rms_e_total"] < ROBUST_RMS_RAD)).mean()
         assert r["robust_rate"] == pytest.approx(robust)
     assert (tmp_path / "compare_robustness.png").stat().st_size > 10_000

@@ -15,31 +15,31 @@ SCENARIO = "demo/ge_pd_regulation"
 
 
 @pytest.mark.parametrize("text, expected", [
-    ("plant.params.stiffness=[100, 200]", [100, 200]),
-    ("plant.params.stiffness=100,200,300", [100, 200, 300]),
-    ("plant.params.stiffness=5e2", [500.0]),
-    ("plant.params.stiffness=linspace(0.5, 1.5, 3)", [0.5, 1.0, 1.5]),
-    ("plant.params.stiffness=geomspace(10, 1000, 3)", [10.0, 100.0, 1000.0]),
+    ("plant.params.stiffness_Nm_rad=[100, 200]", [100, 200]),
+    ("plant.params.stiffness_Nm_rad=100,200,300", [100, 200, 300]),
+    ("plant.params.stiffness_Nm_rad=5e2", [500.0]),
+    ("plant.params.stiffness_Nm_rad=linspace(0.5, 1.5, 3)", [0.5, 1.0, 1.5]),
+    ("plant.params.stiffness_Nm_rad=geomspace(10, 1000, 3)", [10.0, 100.0, 1000.0]),
     # stop included when it falls on the grid, within round-off
-    ("plant.params.stiffness=range(0.1, 0.3, 0.1)", [0.1, 0.2, 0.30000000000000004]),
-    ("plant.params.stiffness=range(1, 2.5, 1)", [1.0, 2.0]),
-    ("plant.params.stiffness=range(3, 1, -1)", [3.0, 2.0, 1.0]),
+    ("plant.params.stiffness_Nm_rad=range(0.1, 0.3, 0.1)", [0.1, 0.2, 0.30000000000000004]),
+    ("plant.params.stiffness_Nm_rad=range(1, 2.5, 1)", [1.0, 2.0]),
+    ("plant.params.stiffness_Nm_rad=range(3, 1, -1)", [3.0, 2.0, 1.0]),
 ])
 def test_grid_values(text, expected):
     assert parse_vary(text).grid_values() == pytest.approx(expected, rel=1e-12)
 
 
 @pytest.mark.parametrize("text, words", [
-    ("plant.params.stiffness=range(1, 0, 1)", ["plant.params.stiffness", "empty range"]),
-    ("plant.params.stiffness=[]", ["plant.params.stiffness", "empty list"]),
-    ("plant.params.stiffness=", ["plant.params.stiffness", "empty"]),
-    ("plant.params.stiffness=linspace(1, 2, 0)", ["plant.params.stiffness", "number of points"]),
-    ("plant.params.stiffness=uniform(2, 1)", ["plant.params.stiffness", "a < b"]),
-    ("plant.params.stiffness=normal(1, 0)", ["plant.params.stiffness", "sigma > 0"]),
-    ("plant.params.stiffness=loguniform(0, 1)", ["plant.params.stiffness", "0 < a < b"]),
-    ("plant.params.stiffness=gauss(1, 2)", ["plant.params.stiffness", "unknown function"]),
+    ("plant.params.stiffness_Nm_rad=range(1, 0, 1)", ["plant.params.stiffness_Nm_rad", "empty range"]),
+    ("plant.params.stiffness_Nm_rad=[]", ["plant.params.stiffness_Nm_rad", "empty list"]),
+    ("plant.params.stiffness_Nm_rad=", ["plant.params.stiffness_Nm_rad", "empty"]),
+    ("plant.params.stiffness_Nm_rad=linspace(1, 2, 0)", ["plant.params.stiffness_Nm_rad", "number of points"]),
+    ("plant.params.stiffness_Nm_rad=uniform(2, 1)", ["plant.params.stiffness_Nm_rad", "a < b"]),
+    ("plant.params.stiffness_Nm_rad=normal(1, 0)", ["plant.params.stiffness_Nm_rad", "sigma > 0"]),
+    ("plant.params.stiffness_Nm_rad=loguniform(0, 1)", ["plant.params.stiffness_Nm_rad", "0 < a < b"]),
+    ("plant.params.stiffness_Nm_rad=gauss(1, 2)", ["plant.params.stiffness_Nm_rad", "unknown function"]),
     ("stiffness=[1]", ["stiffness", "not a dotted scenario field"]),
-    ("plant.params.stiffness", ["FIELD=SPEC"]),
+    ("plant.params.stiffness_Nm_rad", ["FIELD=SPEC"]),
 ])
 def test_bad_specs_name_the_field(text, words):
     with pytest.raises(ScenarioError) as info:
@@ -49,7 +49,7 @@ def test_bad_specs_name_the_field(text, words):
 
 
 def test_monte_carlo_rows_depend_on_seed_and_id_only():
-    vary = ["plant.params.stiffness=uniform(500, 2000)", "controller.gains.kp[1]*=normal(1, 0.1)"]
+    vary = ["plant.params.stiffness_Nm_rad=uniform(500, 2000)", "controller.gains.kp[1]*=normal(1, 0.1)"]
     small = make_plan(SCENARIO, vary, samples=5, seed=3)
     large = make_plan(SCENARIO, vary, samples=12, seed=3)
     other = make_plan(SCENARIO, vary, samples=5, seed=4)
@@ -58,7 +58,7 @@ def test_monte_carlo_rows_depend_on_seed_and_id_only():
     assert [r["seed"] for r in small.rows] == [r["seed"] for r in large.rows[:5]]
     # ... and changes with the seed; rows differ from each other.
     assert [r["values"] for r in small.rows] != [r["values"] for r in other.rows]
-    k = [r["values"]["plant.params.stiffness"] for r in large.rows]
+    k = [r["values"]["plant.params.stiffness_Nm_rad"] for r in large.rows]
     assert len(set(k)) == 12 and all(500 <= x < 2000 for x in k)
     assert len({r["seed"] for r in large.rows}) == 12
 
@@ -76,11 +76,11 @@ def test_scaling_and_elements_start_from_the_scenario_value():
 
 
 def test_grid_times_samples_layout():
-    plan = make_plan(SCENARIO, ["plant.params.stiffness=[500, 1000, 2000]",
+    plan = make_plan(SCENARIO, ["plant.params.stiffness_Nm_rad=[500, 1000, 2000]",
                                 "plant.params.joint_damping=[0.5, 1.0]",
                                 "controller.gains.kd[0]=uniform(30, 50)"], samples=4, seed=0)
     assert len(plan.rows) == 3 * 2 * 4
-    cells = {(r["values"]["plant.params.stiffness"], r["values"]["plant.params.joint_damping"])
+    cells = {(r["values"]["plant.params.stiffness_Nm_rad"], r["values"]["plant.params.joint_damping"])
              for r in plan.rows}
     assert len(cells) == 6
 
@@ -91,9 +91,9 @@ def test_grid_times_samples_layout():
     (["controller.gains.kp[2]=[1.0]"], None, ["controller.gains.kp", "no element 2"]),
     (["controller.gains.kq*=[1.0]"], None, ["controller.gains.kq", "no value"]),
     # normal(100, 200) draws a negative stiffness among 20 samples (run 17 with seed 0)
-    (["plant.params.stiffness=normal(100, 200)"], 20, ["plant.params.stiffness", "must be positive"]),
-    (["plant.params.stiffness=uniform(1, 2)"], None, ["--samples", "required"]),
-    (["plant.params.stiffness=[1]", "plant.params.stiffness=[2]"], None, ["already varied"]),
+    (["plant.params.stiffness_Nm_rad=normal(100, 200)"], 20, ["plant.params.stiffness_Nm_rad", "must be positive"]),
+    (["plant.params.stiffness_Nm_rad=uniform(1, 2)"], None, ["--samples", "required"]),
+    (["plant.params.stiffness_Nm_rad=[1]", "plant.params.stiffness_Nm_rad=[2]"], None, ["already varied"]),
 ])
 def test_invalid_sweeps_are_refused_before_any_run(vary, samples, words):
     with pytest.raises(ScenarioError) as info:
@@ -103,16 +103,16 @@ def test_invalid_sweeps_are_refused_before_any_run(vary, samples, words):
 
 
 def test_valid_plan_passes_validation():
-    validate_plan(make_plan(SCENARIO, ["plant.params.stiffness=loguniform(100, 1e4)"], samples=50))
+    validate_plan(make_plan(SCENARIO, ["plant.params.stiffness_Nm_rad=loguniform(100, 1e4)"], samples=50))
 
 
 def test_cli_refuses_bad_spec_without_running(tmp_path):
     out = tmp_path / "sweep"
-    res = CliRunner().invoke(app, ["sweep", SCENARIO, "--vary", "plant.params.stiffness=normal(100, 200)",
+    res = CliRunner().invoke(app, ["sweep", SCENARIO, "--vary", "plant.params.stiffness_Nm_rad=normal(100, 200)",
                                    "--samples", "20", "--out", str(out)])
     assert res.exit_code == 2
     text = " ".join(res.output.split())  # Rich wraps long lines
-    assert "plant.params.stiffness" in text and "must be positive" in text
+    assert "plant.params.stiffness_Nm_rad" in text and "must be positive" in text
     assert not out.exists()  # refused before the folder, let alone a run
 
 

@@ -27,7 +27,7 @@ GROUP = "compare"
 #: Sections that must be equal across the family.
 SAME_SECTIONS = ("plant", "reference", "disturbances", "sensors", "actuators", "simulation", "metrics")
 #: The sweep behind the robustness columns: the arm changes, the nominal models do not.
-ROBUSTNESS_VARY = ("plant.params.stiffness*=uniform(0.5, 1.5)", "plant.params.p*=uniform(0.8, 1.2)")
+ROBUSTNESS_VARY = ("plant.params.stiffness_Nm_rad*=uniform(0.5, 1.5)", "plant.params.p*=uniform(0.8, 1.2)")
 #: Default robustness threshold: a run counts as robust when it finishes with its total RMS
 #: error below this, rad (about 6 degrees: the scale of the reference's 0.1 rad amplitude).
 ROBUST_RMS_RAD = 0.1

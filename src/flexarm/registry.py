@@ -55,6 +55,10 @@ class Entry:
         """
         import pydantic  # here: listing names needs no validation machinery
 
+        renamed = self.extra.get("renamed", {})  # former parameter name -> current name
+        if old := [k for k in kwargs if k in renamed]:
+            raise ScenarioError(f"{self.kind} '{self.name}': " + "; ".join(
+                f"{where}.{k}: renamed to {renamed[k]}" for k in old))
         try:
             return _validated(self.factory)(**kwargs)
         except pydantic.ValidationError as exc:
@@ -93,6 +97,8 @@ class Registry:
         self._entries: dict[str, Entry] = {}
 
     def register(self, name: str, description: str = "", **extra):
+        """Decorator registering a factory; ``renamed={old: new}`` (robots) names former
+        parameter names, which :meth:`Entry.build` rejects naming the new one."""
         def deco(factory):
             if name in self._entries and self._entries[name].factory is not factory:
                 raise ValueError(f"{self.kind} '{name}' registered twice")

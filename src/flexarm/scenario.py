@@ -2,7 +2,7 @@
 
 A scenario is loaded in layers: the file, then an optional named variant of it
 (``[variants.<name>]`` tables deep-merged over the base, selected as
-``group/file:variant``), then inline overrides (``{"plant.params.stiffness": 50}``).
+``group/file:variant``), then inline overrides (``{"plant.params.stiffness_Nm_rad": 50}``).
 Every field is validated; an unknown or invalid field raises
 :class:`~flexarm.errors.ScenarioError` naming its dotted path.
 
@@ -250,13 +250,13 @@ def deep_merge(base: dict, top: dict) -> dict:
 
 
 def apply_overrides(data: dict, overrides: dict[str, Any] | None) -> dict:
-    """Set dotted paths (``plant.params.stiffness``) in a scenario dict; tables are created."""
+    """Set dotted paths (``plant.params.stiffness_Nm_rad``) in a scenario dict; tables are created."""
     data = copy.deepcopy(data)
     for dotted, value in (overrides or {}).items():
         keys = dotted.split(".")
         if not all(keys):
             raise ScenarioError(f"override {_show(dotted)}: empty field name (expected e.g. "
-                                "plant.params.stiffness)")
+                                "plant.params.stiffness_Nm_rad)")
         node = data
         for i, key in enumerate(keys[:-1]):
             nxt = node.get(key) if isinstance(node, dict) else None

@@ -25,10 +25,10 @@ existing scheduler by address.
 Examples
 --------
 >>> plan = make_plan("demo/ge_pd_regulation",
-...                  ["plant.params.stiffness=[500, 1000]", "controller.gains.kp[0]*=uniform(0.8, 1.2)"],
+...                  ["plant.params.stiffness_Nm_rad=[500, 1000]", "controller.gains.kp[0]*=uniform(0.8, 1.2)"],
 ...                  samples=2, seed=1)
 >>> len(plan.rows), plan.columns
-(4, ['plant.params.stiffness', 'controller.gains.kp[0]*'])
+(4, ['plant.params.stiffness_Nm_rad', 'controller.gains.kp[0]*'])
 """
 
 from __future__ import annotations

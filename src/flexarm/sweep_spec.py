@@ -18,9 +18,9 @@ SPEC is one of
 
 Examples
 --------
->>> v = parse_vary("plant.params.stiffness=geomspace(100, 10000, 3)")
+>>> v = parse_vary("plant.params.stiffness_Nm_rad=geomspace(100, 10000, 3)")
 >>> v.field, v.kind, v.grid_values()
-('plant.params.stiffness', 'geomspace', [100.0, 1000.0, 10000.0])
+('plant.params.stiffness_Nm_rad', 'geomspace', [100.0, 1000.0, 10000.0])
 >>> parse_vary("controller.nominal.params.p*=normal(1, 0.05)").column
 'controller.nominal.params.p*'
 """
@@ -53,7 +53,7 @@ class Variation:
     Attributes
     ----------
     field : str
-        Dotted scenario path, e.g. ``plant.params.stiffness``.
+        Dotted scenario path, e.g. ``plant.params.stiffness_Nm_rad``.
     index : int or None
         Element of a list-valued field, or None for the whole field.
     scale : bool
@@ -135,7 +135,7 @@ def _is_number(v) -> bool:
 def parse_vary(text: str) -> Variation:
     """Parse one ``FIELD=SPEC`` or ``FIELD*=SPEC``; raise ScenarioError naming the problem."""
     if "=" not in text:
-        _fail(text, "expected FIELD=SPEC, e.g. plant.params.stiffness=linspace(100, 1000, 5)")
+        _fail(text, "expected FIELD=SPEC, e.g. plant.params.stiffness_Nm_rad=linspace(100, 1000, 5)")
     left, _, spec = text.partition("=")
     left, spec = left.strip(), spec.strip()
     scale = left.endswith("*")
@@ -143,7 +143,7 @@ def parse_vary(text: str) -> Variation:
         left = left[:-1].strip()
     match = _FIELD.match(left)
     if not match:
-        _fail(text, f"'{left}' is not a dotted scenario field such as plant.params.stiffness "
+        _fail(text, f"'{left}' is not a dotted scenario field such as plant.params.stiffness_Nm_rad "
                     "or controller.gains.kp[0]")
     field, index = match.group(1), None if match.group(2) is None else int(match.group(2))
     if not spec:

@@ -143,29 +143,30 @@ def _shift(r):
     return float(r @ r) * np.eye(3) - np.outer(r, r)
 
 
-@register_robot("comau_racer_elastic", "Comau Racer 1.4 with elastic joints (Bischof et al. 2017)")
+@register_robot("comau_racer_elastic", "Comau Racer 1.4 with elastic joints (Bischof et al. 2017)",
+                renamed={"stiffness": "stiffness_Nm_rad", "payload_kg": "payload_mass_kg"})
 def comau_racer_elastic(
     stiffness_scale: float = 1.0,
-    stiffness: list[float] = list(STIFFNESS),  # noqa: B006 - pydantic copies defaults
+    stiffness_Nm_rad: list[float] = list(STIFFNESS),  # noqa: B006 - pydantic copies defaults
     motor_inertia: list[float] = list(MOTOR_INERTIA),  # noqa: B006
-    payload_kg: float = 0.0,
+    payload_mass_kg: float = 0.0,
     motor_viscous: float | list[float] = 0.0,
     force_frame: Literal["base", "path"] = "base",
     force_model: Literal["tcp_force", "tangential_wrench"] = "tcp_force",
 ) -> ElasticJointRobot:
-    """Racer 1.4 with joint stiffness ``stiffness_scale * stiffness`` and an end-effector
+    """Racer 1.4 with joint stiffness ``stiffness_scale * stiffness_Nm_rad`` and an end-effector
     force as disturbance input (w, 3-D, N, through J_v^T), in base-frame components
     (``force_frame='base'``) or along the path frame (``'path'``, :class:`PathFrameForceRobot`
     with ``force_model``)."""
     if stiffness_scale <= 0:
         raise ParameterError(f"stiffness_scale: must be positive, got {stiffness_scale}")
-    kwargs = dict(stiffness=stiffness_scale * np.asarray(stiffness, float),
+    kwargs = dict(stiffness=stiffness_scale * np.asarray(stiffness_Nm_rad, float),
                   motor_inertia=motor_inertia, motor_viscous=motor_viscous)
     if force_frame == "path":
-        return PathFrameForceRobot(comau_racer_rigid(payload_kg), force_model=force_model, **kwargs)
+        return PathFrameForceRobot(comau_racer_rigid(payload_mass_kg), force_model=force_model, **kwargs)
     if force_model != "tcp_force":
         raise ParameterError("force_model='tangential_wrench' needs force_frame='path'")
-    return ElasticJointRobot(comau_racer_rigid(payload_kg), disturbance="ee_force", **kwargs)
+    return ElasticJointRobot(comau_racer_rigid(payload_mass_kg), disturbance="ee_force", **kwargs)
 
 
 def force_coupling_offset(q, tangent, normals, force_n=100.0, a_xi1=729.0) -> np.ndarray:

@@ -352,11 +352,13 @@ class LinearFlexarm(FlexibleArmPlant):
         return LinearFlexarm(replace(self.params, **changes))
 
 
-@register_robot("flexarm_linear", "FLEXARM two-link arm with flexible forearm, linear model as published")
+@register_robot("flexarm_linear", "FLEXARM two-link arm with flexible forearm, linear model as published",
+                renamed={"zeta": "damping_ratio"})
 def flexarm_linear(J2: float = 0.303, h3: float = 0.195, freq_hz: list[float] = (4.716, 14.395),
-                   zeta: list[float] = (0.07, 0.03), output_alpha: float = 1.0) -> LinearFlexarm:
+                   damping_ratio: list[float] = (0.07, 0.03), output_alpha: float = 1.0) -> LinearFlexarm:
     """FLEXARM linear model (set ``flexarm-linear-as-published``, spec Sect. 3.1)."""
-    return LinearFlexarm(FlexarmLinearParameters(J2=J2, h3=h3, freq_hz=tuple(freq_hz), zeta=tuple(zeta),
+    return LinearFlexarm(FlexarmLinearParameters(J2=J2, h3=h3, freq_hz=tuple(freq_hz),
+                                                 zeta=tuple(damping_ratio),
                                                  output_alpha=output_alpha))
 
 
@@ -553,31 +555,38 @@ class FlexibleForearm(FlexibleArmPlant):
         return np.concatenate([Ti @ dx_ref[:N], Ti @ dx_ref[N:]])
 
 
-@register_robot("flexarm_beam", "FLEXARM two-link arm with flexible forearm, nonlinear uniform-beam model")
-def flexarm_beam(payload_mass: float = 0.0, payload_inertia: float = 0.0, EI: float = 2.4,
-                 m2: float = 1.868, n_modes: int = 2, zeta: list[float] = (0.07, 0.03),
+#: Former factory parameter names of the beam models (docs/ARCHITECTURE.md, robot parameter names).
+_FLEXARM_RENAMED = {"zeta": "damping_ratio", "payload_mass": "payload_mass_kg",
+                    "payload_inertia": "payload_inertia_kgm2"}
+
+
+@register_robot("flexarm_beam", "FLEXARM two-link arm with flexible forearm, nonlinear uniform-beam model",
+                renamed=_FLEXARM_RENAMED)
+def flexarm_beam(payload_mass_kg: float = 0.0, payload_inertia_kgm2: float = 0.0, EI: float = 2.4,
+                 m2: float = 1.868, n_modes: int = 2, damping_ratio: list[float] = (0.07, 0.03),
                  mode_type: str = "pinned", output_alpha: float = 1.0,
                  geometric_stiffening: bool = False) -> FlexibleForearm:
     """FLEXARM nonlinear model (set ``flexarm-uniform-beam``, spec Sect. 3.1); the published
     model has no geometric stiffening (off by default)."""
     return FlexibleForearm(FlexarmBeamParameters(
-        payload_mass=payload_mass, payload_inertia=payload_inertia, EI=EI, m2=m2, n_modes=n_modes,
-        zeta=tuple(zeta), mode_type=mode_type, output_alpha=output_alpha,
+        payload_mass=payload_mass_kg, payload_inertia=payload_inertia_kgm2, EI=EI, m2=m2,
+        n_modes=n_modes, zeta=tuple(damping_ratio), mode_type=mode_type, output_alpha=output_alpha,
         geometric_stiffening=geometric_stiffening))
 
 
 @register_robot("flexarm_beam_fe", "FLEXARM two-link arm, finite-element reference of the "
-                                   "flexible forearm (Hermite-cubic elements)")
-def flexarm_beam_fe(payload_mass: float = 0.0, payload_inertia: float = 0.0, EI: float = 2.4,
-                    m2: float = 1.868, n_elements: int = 6, zeta: list[float] = (0.07, 0.03),
+                                   "flexible forearm (Hermite-cubic elements)",
+                renamed=_FLEXARM_RENAMED)
+def flexarm_beam_fe(payload_mass_kg: float = 0.0, payload_inertia_kgm2: float = 0.0, EI: float = 2.4,
+                    m2: float = 1.868, n_elements: int = 6, damping_ratio: list[float] = (0.07, 0.03),
                     output_alpha: float = 1.0, geometric_stiffening: bool = True,
                     sensor_modes: int = 2) -> FlexibleForearm:
     """``flexarm_beam`` with the forearm cut into ``n_elements`` elements, with geometric
-    stiffening; ``zeta`` damps the forearm's clamped eigenmodes (the last ratio for all
+    stiffening; ``damping_ratio`` damps the forearm's clamped eigenmodes (the last ratio for all
     higher modes); ``delta``/``ddelta`` outputs on ``sensor_modes`` pinned modes."""
     return FlexibleForearm(FlexarmBeamParameters(
-        payload_mass=payload_mass, payload_inertia=payload_inertia, EI=EI, m2=m2,
-        zeta=tuple(zeta), mode_type="fe", output_alpha=output_alpha, n_elements=n_elements,
+        payload_mass=payload_mass_kg, payload_inertia=payload_inertia_kgm2, EI=EI, m2=m2,
+        zeta=tuple(damping_ratio), mode_type="fe", output_alpha=output_alpha, n_elements=n_elements,
         geometric_stiffening=geometric_stiffening, sensor_modes=sensor_modes))
 
 

@@ -95,8 +95,9 @@ DSP_LINK_YOUNG_PA = 70e9
 
 
 @register_robot("thesis_dsp_single_link", "single flexible link of the thesis' DSP experiment "
-                                         "(chapter 5; beam data chosen, see docstring)")
-def thesis_dsp_single_link(hub_inertia_kgm2: float = 0.01, hub_viscous_nms_rad: float = 0.05,
+                                         "(chapter 5; beam data chosen, see docstring)",
+                renamed={"hub_viscous_nms_rad": "hub_viscous_Nms_rad"})
+def thesis_dsp_single_link(hub_inertia_kgm2: float = 0.01, hub_viscous_Nms_rad: float = 0.05,
                            n_modes: int = 2, damping_ratio: float = 0.01,
                            payload_mass_kg: float = 0.0,
                            geometric_stiffening: bool = False) -> FlexibleLinkArm:
@@ -110,5 +111,5 @@ def thesis_dsp_single_link(hub_inertia_kgm2: float = 0.01, hub_viscous_nms_rad: 
                         damping_ratios=(damping_ratio,) * n_modes if damping_ratio else ())
     return FlexibleLinkArm(FlexibleArmParameters(
         links=(link,), hub_inertias_kgm2=(hub_inertia_kgm2,), payload_mass_kg=payload_mass_kg,
-        gravity_m_s2=0.0, joint_viscous_nms_rad=(hub_viscous_nms_rad,),
+        gravity_m_s2=0.0, joint_viscous_nms_rad=(hub_viscous_Nms_rad,),
         geometric_stiffening=geometric_stiffening))

@@ -34,13 +34,15 @@ def planar3r_rigid(lengths=LENGTHS, masses=MASSES, g=9.81) -> RigidArm:
     return RigidArm.from_dh(links, gravity=(0.0, -g, 0.0))
 
 
-@register_robot("planar3r_elastic", "planar three-link elastic-joint arm in a vertical plane")
+@register_robot("planar3r_elastic", "planar three-link elastic-joint arm in a vertical plane",
+                renamed={"stiffness": "stiffness_Nm_rad", "g": "gravity_m_s2"})
 def planar3r_elastic(stiffness_scale: float = 1.0,
-                     stiffness: list[float] = list(STIFFNESS),  # noqa: B006 - pydantic copies defaults
+                     stiffness_Nm_rad: list[float] = list(STIFFNESS),  # noqa: B006 - pydantic copies defaults
                      motor_inertia: list[float] = list(MOTOR_INERTIA),  # noqa: B006
-                     g: float = 9.81) -> ElasticJointRobot:
-    """K_c = stiffness_scale * stiffness (N m/rad), D_m = motor_inertia (kg m^2)."""
+                     gravity_m_s2: float = 9.81) -> ElasticJointRobot:
+    """K_c = stiffness_scale * stiffness_Nm_rad (N m/rad), D_m = motor_inertia (kg m^2)."""
     if stiffness_scale <= 0:
         raise ParameterError(f"stiffness_scale: must be positive, got {stiffness_scale}")
-    return ElasticJointRobot(planar3r_rigid(g=g), stiffness=stiffness_scale * np.asarray(stiffness, float),
+    return ElasticJointRobot(planar3r_rigid(g=gravity_m_s2),
+                             stiffness=stiffness_scale * np.asarray(stiffness_Nm_rad, float),
                              motor_inertia=motor_inertia)
