@@ -6,6 +6,7 @@ import pytest
 from flexarm.errors import ScenarioError
 from flexarm.registry import ROBOTS
 from flexarm.scenario import build, load_scenario
+from flexarm.sweep import make_plan, validate_plan
 
 #: The unit suffixes of SI quantities (the scenario fields' style, `period_s`).
 UNIT_SUFFIXES = ("_Nm_rad", "_Nms_rad", "_m_s2", "_kg", "_kgm2", "_m", "_s", "_hz", "_deg")
@@ -72,3 +73,10 @@ def test_renamed_parameter_keeps_its_meaning():
     default = ROBOTS.get("ge_elastic_2link").build("plant.params")
     q = [0.3, -0.2]
     assert new.rigid.gravity(q) == pytest.approx(default.rigid.gravity(q) * 3.0 / 9.81)
+
+
+@pytest.mark.parametrize("vary", ["plant.params.stiffness=[500, 1000]",
+                                  "plant.params.stiffness*=uniform(0.8, 1.2)"])
+def test_former_name_in_a_sweep(vary):
+    with pytest.raises(ScenarioError, match=r"plant\.params\.stiffness: renamed to stiffness_Nm_rad"):
+        validate_plan(make_plan("demo/ge_pd_regulation", [vary], samples=2))

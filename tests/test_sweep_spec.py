@@ -33,7 +33,8 @@ def test_grid_values(text, expected):
     ("plant.params.stiffness_Nm_rad=range(1, 0, 1)", ["plant.params.stiffness_Nm_rad", "empty range"]),
     ("plant.params.stiffness_Nm_rad=[]", ["plant.params.stiffness_Nm_rad", "empty list"]),
     ("plant.params.stiffness_Nm_rad=", ["plant.params.stiffness_Nm_rad", "empty"]),
-    ("plant.params.stiffness_Nm_rad=linspace(1, 2, 0)", ["plant.params.stiffness_Nm_rad", "number of points"]),
+    ("plant.params.stiffness_Nm_rad=linspace(1, 2, 0)",
+     ["plant.params.stiffness_Nm_rad", "number of points"]),
     ("plant.params.stiffness_Nm_rad=uniform(2, 1)", ["plant.params.stiffness_Nm_rad", "a < b"]),
     ("plant.params.stiffness_Nm_rad=normal(1, 0)", ["plant.params.stiffness_Nm_rad", "sigma > 0"]),
     ("plant.params.stiffness_Nm_rad=loguniform(0, 1)", ["plant.params.stiffness_Nm_rad", "0 < a < b"]),
@@ -91,7 +92,8 @@ def test_grid_times_samples_layout():
     (["controller.gains.kp[2]=[1.0]"], None, ["controller.gains.kp", "no element 2"]),
     (["controller.gains.kq*=[1.0]"], None, ["controller.gains.kq", "no value"]),
     # normal(100, 200) draws a negative stiffness among 20 samples (run 17 with seed 0)
-    (["plant.params.stiffness_Nm_rad=normal(100, 200)"], 20, ["plant.params.stiffness_Nm_rad", "must be positive"]),
+    (["plant.params.stiffness_Nm_rad=normal(100, 200)"], 20,
+     ["plant.params.stiffness_Nm_rad", "must be positive"]),
     (["plant.params.stiffness_Nm_rad=uniform(1, 2)"], None, ["--samples", "required"]),
     (["plant.params.stiffness_Nm_rad=[1]", "plant.params.stiffness_Nm_rad=[2]"], None, ["already varied"]),
 ])
@@ -108,7 +110,8 @@ def test_valid_plan_passes_validation():
 
 def test_cli_refuses_bad_spec_without_running(tmp_path):
     out = tmp_path / "sweep"
-    res = CliRunner().invoke(app, ["sweep", SCENARIO, "--vary", "plant.params.stiffness_Nm_rad=normal(100, 200)",
+    res = CliRunner().invoke(app, ["sweep", SCENARIO,
+                                   "--vary", "plant.params.stiffness_Nm_rad=normal(100, 200)",
                                    "--samples", "20", "--out", str(out)])
     assert res.exit_code == 2
     text = " ".join(res.output.split())  # Rich wraps long lines

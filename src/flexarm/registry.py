@@ -48,6 +48,14 @@ class Entry:
     def parameters(self) -> dict[str, inspect.Parameter]:
         return dict(inspect.signature(self.factory).parameters)
 
+    def check_renamed(self, where: str, names) -> None:
+        """ScenarioError naming the new name of each former parameter name among ``names``
+        (``renamed={old: new}`` given at registration)."""
+        renamed = self.extra.get("renamed", {})
+        if old := [k for k in names if k in renamed]:
+            raise ScenarioError(f"{self.kind} '{self.name}': " + "; ".join(
+                f"{where}.{k}: renamed to {renamed[k]}" for k in old))
+
     def build(self, where: str, /, **kwargs):
         """Call the factory with validated keyword arguments.
 
@@ -55,10 +63,7 @@ class Entry:
         """
         import pydantic  # here: listing names needs no validation machinery
 
-        renamed = self.extra.get("renamed", {})  # former parameter name -> current name
-        if old := [k for k in kwargs if k in renamed]:
-            raise ScenarioError(f"{self.kind} '{self.name}': " + "; ".join(
-                f"{where}.{k}: renamed to {renamed[k]}" for k in old))
+        self.check_renamed(where, kwargs)
         try:
             return _validated(self.factory)(**kwargs)
         except pydantic.ValidationError as exc:

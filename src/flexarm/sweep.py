@@ -25,7 +25,8 @@ existing scheduler by address.
 Examples
 --------
 >>> plan = make_plan("demo/ge_pd_regulation",
-...                  ["plant.params.stiffness_Nm_rad=[500, 1000]", "controller.gains.kp[0]*=uniform(0.8, 1.2)"],
+...                  ["plant.params.stiffness_Nm_rad=[500, 1000]",
+...                   "controller.gains.kp[0]*=uniform(0.8, 1.2)"],
 ...                  samples=2, seed=1)
 >>> len(plan.rows), plan.columns
 (4, ['plant.params.stiffness_Nm_rad', 'controller.gains.kp[0]*'])
@@ -104,10 +105,12 @@ class SweepPlan:
 
 # -- plan ---------------------------------------------------------------------------------
 
-def _factory_default(registry, name: str | None, param: str):
+def _factory_default(registry, name: str | None, param: str, where: str):
     if name is None:
         raise KeyError(param)
-    default = registry.get(name).parameters().get(param, inspect.Parameter.empty)
+    entry = registry.get(name)
+    entry.check_renamed(where, [param])
+    default = entry.parameters().get(param, inspect.Parameter.empty)
     default = getattr(default, "default", inspect.Parameter.empty)
     if default is inspect.Parameter.empty:
         raise KeyError(param)
@@ -125,13 +128,13 @@ def base_value(base: dict, target: str):
     section, _, name = target.rpartition(".")
     nominal = (base["controller"].get("nominal") or {})
     lookups = {
-        "plant.params": lambda: _factory_default(ROBOTS, base["plant"]["robot"], name),
-        "controller.gains": lambda: _factory_default(CONTROLLERS, base["controller"]["type"], name),
-        "reference.params": lambda: _factory_default(REFERENCES, base["reference"]["type"], name),
+        "plant.params": lambda: _factory_default(ROBOTS, base["plant"]["robot"], name, section),
+        "controller.gains": lambda: _factory_default(CONTROLLERS, base["controller"]["type"], name, section),
+        "reference.params": lambda: _factory_default(REFERENCES, base["reference"]["type"], name, section),
         "controller.nominal.params": lambda: (
             base_value(base, f"plant.params.{name}")
             if nominal.get("robot") in (None, base["plant"]["robot"])
-            else _factory_default(ROBOTS, nominal.get("robot"), name)),
+            else _factory_default(ROBOTS, nominal.get("robot"), name, section)),
     }
     if section in lookups:
         with contextlib.suppress(KeyError):
@@ -147,6 +150,8 @@ def _resolved(base: dict, v: Variation):
         raise ScenarioError(
             f"--vary '{v.text}': {v.field} has no value in the scenario and no default, so it "
             "cannot be scaled or indexed; set it with FIELD=SPEC") from None
+    except ScenarioError as exc:  # a former field name
+        raise ScenarioError(f"--vary '{v.text}': {exc}") from None
     if v.index is not None:
         if not isinstance(value, list) or v.index >= len(value):
             size = f"a list of {len(value)}" if isinstance(value, list) else f"the value {value!r}"

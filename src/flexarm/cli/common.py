@@ -68,7 +68,8 @@ def parse_set(items: list[str]) -> dict:
             fail(f"--set '{item}': expected FIELD=VALUE, e.g. plant.params.stiffness_Nm_rad=50")
         key, _, raw = item.partition("=")
         if not _FIELD_PATH.match(key.strip()):
-            fail(f"--set {item[:80]!r}: FIELD must be a dotted scenario path such as plant.params.stiffness_Nm_rad")
+            fail(f"--set {item[:80]!r}: FIELD must be a dotted scenario path such as "
+                 "plant.params.stiffness_Nm_rad")
         try:
             overrides[key.strip()] = json.loads(raw)
         except (json.JSONDecodeError, RecursionError):

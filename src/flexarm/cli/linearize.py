@@ -141,7 +141,8 @@ def plot_loop(loop, title: str, out_dir: Path) -> list[Path]:
 def linearize_cmd(
     scenario: str = typer.Argument(..., help="Shipped scenario (group/name[:variant]) or a TOML file."),
     at_s: float = typer.Option(0.0, "--at", help="Freeze the reference at this time (s) as the set point."),
-    sets: list[str] = typer.Option([], "--set", help="Override a field: --set plant.params.stiffness_Nm_rad=50"),
+    sets: list[str] = typer.Option([], "--set",
+                                   help="Override a field: --set plant.params.stiffness_Nm_rad=50"),
     plot: bool = typer.Option(False, "--plot", help="Write pole_zero.png and bode.png to --out."),
     out_dir: Path | None = typer.Option(None, "--out", help="Folder of the plots (default "
                                         "results/linearize/<scenario>)."),

@@ -62,7 +62,8 @@ def run_cmd(
     fmt: str = typer.Option("parquet", "--format", help="Time series file: parquet, csv or mat (MATLAB)."),
     plot: bool = typer.Option(False, "--plot", help="Also write result.png (needs --out, else "
                               "./result.png)."),
-    sets: list[str] = typer.Option([], "--set", help="Override a field: --set plant.params.stiffness_Nm_rad=50"),
+    sets: list[str] = typer.Option([], "--set",
+                                   help="Override a field: --set plant.params.stiffness_Nm_rad=50"),
     as_json: bool = typer.Option(False, "--json", help="Print JSON on stdout."),
 ):
     """Run one scenario and print its metrics (and the paper's values where it has them)."""
