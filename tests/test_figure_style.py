@@ -191,3 +191,189 @@ def test_diverged_curve_is_cut_where_it_leaves_the_axes():
     assert drawn_line.get_xdata()[-1] < np.log(2) / 5 + 0.011  # stops at exp(5t) - 1 = 1
     assert np.max(drawn_line.get_ydata()) <= 1
     plt.close(fig)
+
+
+# --------------------------------------------------------------------------- every study figure
+# Each figure function of reproduce/ and report/ drawn on synthetic inputs of the shapes its
+# study passes (cheap: no simulation), and held to the same layout rules.
+from types import SimpleNamespace  # noqa: E402
+
+import pandas as pd  # noqa: E402
+
+from flexarm.report import maps  # noqa: E402
+from flexarm.reproduce import bischof2017, deluca1998, liu2018, thesis, vivas2005  # noqa: E402
+
+T = np.linspace(0.0, 3.0, 601)
+
+
+def _res(signals, t=T, success=True, **kw):
+    return Result(t[: len(next(iter(signals.values())))], signals, {}, success=success, **kw)
+
+
+def _liu_runs():
+    def run(label, scale, stop=None):
+        k = len(T) if stop is None else int(np.searchsorted(T, stop))
+        e = scale * np.sin(8 * T[:k])[:, None] * np.array([[1.0, 0.6]])
+        if stop is not None:
+            e = e + 1e-3 * np.exp(30 * T[:k])[:, None]
+        return liu2018.Run(label, label, T[:k], e, 2e3 * e, {}, stop, None, None)
+    return {"BA-OFT": run("BA-OFT", 1e-3), "TA-OFT": run("TA-OFT", 5e-3),
+            "TA-OFT+SF": run("TA-OFT+SF", 0, 0.4)}
+
+
+def _liu(path):
+    liu2018.figure_errors(_liu_runs(), "errors", path)
+    liu2018.figure_torques(_liu_runs(), "torques", path)
+
+
+def _thesis(path):
+    sig = {"theta": np.column_stack([np.sin(T), 0.5 * np.sin(T)]), "ref": np.ones((len(T), 2)),
+           "e": 0.01 * np.column_stack([np.cos(T), np.sin(T)]), "tip_deflection": 1e-3 * np.ones((len(T), 2)),
+           "u": np.column_stack([np.cos(3 * T), np.sin(3 * T)])}
+    thesis.plot_two_link(_res(sig), 1.0, "two-link", path)
+    one = {k: v[:, :1] for k, v in sig.items()}
+    thesis.plot_dsp([("sgn", _res(one)), ("sat", _res({k: 0.9 * v for k, v in one.items()}))], path)
+
+
+class _Circle:
+    """A circular set point (no corner) starting at 0.2 s."""
+    t_start = 0.2
+
+    def __call__(self, t):
+        return np.array([0.05 * np.cos(t), 0.05 * np.sin(t), 0.0, 0.0])
+
+
+def _vivas(path):
+    centre = np.array([0.0, 0.0, 0.0])
+    ref = _Circle()
+    built = SimpleNamespace(reference=ref, plant=SimpleNamespace(kinematics=SimpleNamespace(centre=centre)))
+    runs = {}
+    for i, v in enumerate(("pid", "ctc", "pfc")):
+        pose = np.array([ref(t) for t in T]) + 1e-5 * (i + 1) * np.sin(9 * T)[:, None]
+        runs[v] = (_res({"pose": pose, "q": 0.01 * np.sin(T)[:, None] * np.ones((1, 4)) * (i + 1),
+                         "u": np.cos(T)[:, None] * np.ones((1, 4))}), built)
+    vivas2005._path_figure("circle", SimpleNamespace(label="circle", figure="Fig. 9"), runs, path)
+    q = runs["pfc"][0]["q"][:300]
+    runs["pfc_paper"] = (_res({"pose": runs["pfc"][0]["pose"][:300],
+                               "q": q + np.exp(5 * T[:300])[:, None] * 1e-3,
+                               "u": runs["pfc"][0]["u"][:300]}, success=False), built)
+    vivas2005._load_figure(runs, 1.0, np.zeros(4), path)
+
+
+def _bischof(path):
+    path_ref = SimpleNamespace(span=(0.0, 1.0), position=lambda v: np.array([[v, v ** 2, 0.3]]), n_position=3,
+                               evaluate=lambda v: np.array([[v, v, 0.3, 0.1 * v]]))
+    reference = SimpleNamespace(path=path_ref)
+    lam = T / T[-1]
+    res = _res({"ee_position": np.column_stack([lam, lam ** 2, 0.3 + 0 * lam]), "ctrl.eta": lam,
+                "ctrl.eta_d": lam, "ctrl.xi": 1e-3 * np.column_stack([np.sin(T), np.cos(T)]) + 1e-6,
+                "ctrl.phi": 0.1 * lam[:, None], "ctrl.lam": lam, "ctrl.phi_err": 1e-3 * np.sin(T),
+                "u": np.cos(T)[:, None] * np.arange(1, 7)}, metrics={"controller_us_per_step": 5.0})
+    bischof2017.figure_path_3d({"PFC": res, "PID": res}, reference, path)
+    bischof2017.figure_time_series(res, reference, "PFC", path)
+    bischof2017.figure_stiffness({1.0: res, 0.3: res}, path)
+    runs = {(c, s): res for c in bischof2017.PLANAR for s in (1.0, 0.3, 0.1)}
+    runs[next(iter(bischof2017.PLANAR)), 0.1] = RuntimeError("left the tube")
+    bischof2017.figure_planar(runs, path)
+
+
+def _deluca(path):
+    e = 0.1 * np.exp(-3 * T)[:, None] * np.array([[1.0, -0.5]])
+    out = {"t": T, "e": e, "u": np.cos(T)[:, None] * np.ones((1, 2)),
+           "x": np.sin(T)[:, None] * np.arange(1, 5),
+           "ctrl.xi": np.sin(T)[:, None] * np.arange(1, 5)}
+    deluca1998.figure_transients(path, out, e * 1.0001, (T, e * 1.01), "transients")
+    deluca1998.figure_comparison(path, [("DL-E1", {"continuous": (T, e), "static": (T, 2 * e)}),
+                                        ("DL-E2", {"continuous": (T, e), "dynamic": (T, 3 * e)})])
+    deluca1998.figure_signals(path, out, 2)
+
+
+def _flexible_sigs():
+    t = np.linspace(0.0, 3.5, 700)
+    yd = np.column_stack([0.8 * np.clip((t - 1) / 1.5, 0, 1)] * 2)
+
+    def sig(n, err):
+        return {"t": t[:n], "tip": yd[:n] + err[:, None], "yd": yd[:n],
+                "deflection": 0.05 * np.sin(4 * t[:n]) + err,
+                "u": np.column_stack([4 * np.sin(3 * t[:n]) + 10 * err, 2 * np.sin(3 * t[:n])]),
+                "e": -err[:, None] * np.ones((1, 2)), "p_err": np.abs(err)}
+    return {"regulator": sig(700, 1e-5 * np.sin(t)), "joint PD": sig(700, 0.02 * np.sin(2 * t)),
+            "causal inversion": sig(260, 1e-4 * np.exp(12 * t[:260]))}
+
+
+def _flexible(path):
+    sigs = _flexible_sigs()
+    dlf.figure_rest_to_rest(sigs, path)
+    dlf.figure_errors(sigs, path)
+    t = np.linspace(-1.0, 2.5, 351)
+    traj = SimpleNamespace(t=t + dlf.MOTION_START_S, tau=np.exp(-np.abs(t - 0.5))[:, None] * np.ones((1, 2)),
+                           delta=np.exp(-np.abs(t - 0.5))[:, None] * np.ones((1, 3)))
+    dlf.figure_preactuation(traj, (3.0, 2.0), path)
+    dlf.figure_explosion(t, np.exp(10 * t), traj, 10.0, path)
+    dlf.figure_periodic(sigs, path)
+
+
+def _maps(path):
+    rng = np.random.default_rng(0)
+    grid = pd.DataFrame([{"k*": k, "m*": m, "success": bool(k * m < 3), "rms_e_total": 1e-3 * k * m}
+                         for k in (0.5, 1, 2) for m in (0.5, 1, 2) for _ in range(2)])
+    maps.robustness_maps(grid, "k*", "m*", ["rms_e_total"], path.parent, grid_columns=("k*", "m*"))
+    mc = pd.DataFrame({"plant.params.k": rng.uniform(10, 100, 30), "plant.params.m": rng.uniform(1, 2, 30),
+                       "rms_e_total": rng.uniform(1e-3, 1e-2, 30)})
+    mc["success"] = mc["plant.params.k"] > 20
+    maps.robustness_maps(mc, "plant.params.k", "plant.params.m", ["rms_e_total"], path.parent)
+
+
+#: Every figure function of reproduce/ and report/, and the synthetic drawing that calls it.
+DRAWERS = {
+    "reproduce/liu2018.py:figure_errors": _liu, "reproduce/liu2018.py:figure_torques": _liu,
+    "reproduce/thesis.py:plot_two_link": _thesis, "reproduce/thesis.py:plot_dsp": _thesis,
+    "reproduce/vivas2005.py:_path_figure": _vivas, "reproduce/vivas2005.py:_load_figure": _vivas,
+    **{f"reproduce/bischof2017.py:{f}": _bischof
+       for f in ("figure_path_3d", "figure_time_series", "figure_stiffness", "figure_planar")},
+    **{f"reproduce/deluca1998.py:{f}": _deluca
+       for f in ("figure_transients", "figure_comparison", "figure_signals")},
+    **{f"reproduce/deluca1998_flexible.py:{f}": _flexible
+       for f in ("figure_rest_to_rest", "figure_errors", "figure_preactuation", "figure_explosion",
+                 "figure_periodic")},
+    "report/maps.py:robustness_maps": _maps,
+}
+
+
+def _figure_functions() -> set[str]:
+    """``"<dir>/<file>:<function>"`` of every function in reproduce/ and report/ calling ``style.save``."""
+    import ast
+    src = Path(flexarm.__file__).parent
+    found = set()
+    for p in sorted([*src.glob("reproduce/*.py"), *src.glob("report/*.py")]):
+        for node in ast.walk(ast.parse(p.read_text())):
+            if isinstance(node, ast.FunctionDef) and any(
+                    isinstance(c, ast.Call) and isinstance(c.func, ast.Attribute) and c.func.attr == "save"
+                    and isinstance(c.func.value, ast.Name) and c.func.value.id == "style"
+                    for c in ast.walk(node)):
+                found.add(f"{p.parent.name}/{p.name}:{node.name}")
+    return found
+
+
+def test_every_study_figure_is_checked():
+    assert _figure_functions() == set(DRAWERS)  # a new figure function must be drawn below
+
+
+@pytest.mark.parametrize("drawer", sorted(set(DRAWERS.values()), key=lambda f: f.__name__),
+                         ids=lambda f: f.__name__)
+def test_study_figures_follow_the_house_style(drawer, drawn, tmp_path):
+    drawer(tmp_path / "fig.png")
+    assert drawn
+    for fig, problems, _ in drawn:
+        assert problems == [], fig.get_suptitle()
+
+
+def test_diverged_study_runs_are_marked(drawn, tmp_path):
+    liu2018.figure_errors(_liu_runs(), "errors", tmp_path / "e.png")
+    dlf.figure_errors(_flexible_sigs(), tmp_path / "f.png")
+    for fig, _, _ in drawn:
+        for ax in fig.axes:
+            assert any(t.get_text().startswith(("diverged", "off scale")) for t in ax.texts)
+            assert np.isfinite(ax.get_ylim()).all()
+    lo, hi = drawn[0][2][drawn[0][0].axes[0]]
+    assert hi < 0.1  # scaled by the runs that finished (5e-3 rad), not by the diverged one

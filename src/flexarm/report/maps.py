@@ -23,12 +23,16 @@ from flexarm.sim.plotting import literal  # noqa: E402
 
 
 def _unit(metric: str) -> str:
+    """Unit of a metric's colour scale: "1" when dimensionless, said when not recorded."""
     unit = metric_unit(metric)
-    return f" [{unit}]" if unit and unit != "-" else ""
+    return "1" if unit == "-" else (unit or "unit not recorded")
 
 
 def _label(column: str) -> str:
-    return f"{column} (factor)" if column.endswith("*") else column
+    """Axis label of a swept field: a scale factor is dimensionless; a plain field is in the
+    unit its scenario file gives it (the sweep table carries no units)."""
+    return style.label(f"{column} (factor)", "1") if column.endswith("*") else \
+        style.label(column, "scenario unit")
 
 
 def _fmt(v) -> str:
@@ -72,7 +76,6 @@ def _scatter(ax, df, x, y, column, cmap, norm):
     im = ax.scatter(ok[x], ok[y], c=ok[column], cmap=cmap, s=18, norm=norm, label="run")
     if len(bad):
         ax.scatter(bad[x], bad[y], marker="x", color="red", s=30, label=f"failed ({len(bad)})")
-        ax.legend(loc="best", fontsize=7)
     for axis, col in (("x", x), ("y", y)):
         if _log_scale(df[col]):
             getattr(ax, f"set_{axis}scale")("log")
@@ -118,9 +121,9 @@ def robustness_maps(df, x: str, y: str, metrics: list[str], out_dir, grid_column
     region = "finished" + "".join(f", {r}" for r in requirements)
     panels = [("success", None)] + [(m, m) for m in metrics]
     for name, metric in panels:
-        fig, ax = plt.subplots(figsize=(6.4, 4.8))
+        fig, ax = style.figure(height_in=5.0)
         if metric is None:
-            label = "success rate" if gridded else "success"
+            label = style.label("success rate" if gridded else "success", "1")
             if gridded:
                 rate = df.assign(_ok=good).groupby([x, y])["_ok"].mean().to_dict()
                 im = _heatmap(ax, df, x, y, rate, "RdYlGn", Normalize(0.0, 1.0))
@@ -129,7 +132,7 @@ def robustness_maps(df, x: str, y: str, metrics: list[str], out_dir, grid_column
                               Normalize(0.0, 1.0))
             ax.set_title(f"{title}\nsuccess region ({region}): {n_ok}/{n_runs} runs", fontsize=9)
         else:
-            label = metric + _unit(metric)
+            label = style.label(metric, _unit(metric))
             ok = df[df["success"]]
             finite = ok[metric].to_numpy(float)
             finite = finite[np.isfinite(finite)]
@@ -145,7 +148,7 @@ def robustness_maps(df, x: str, y: str, metrics: list[str], out_dir, grid_column
         fig.colorbar(im, ax=ax, label=label)
         ax.set_xlabel(_label(x))
         ax.set_ylabel(_label(y))
-        fig.tight_layout()
+        style.figure_legend(fig)
         safe = "".join(ch if ch.isalnum() or ch in "_-" else "_" for ch in name).strip("_")
         path = out / f"map_{safe}.png"
         style.save(fig, path)

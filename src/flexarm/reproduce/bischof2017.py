@@ -19,7 +19,6 @@ from __future__ import annotations
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from flexarm.errors import DivergenceError, WorkspaceError  # noqa: E402
@@ -112,30 +111,34 @@ def path_metrics(result, reference, window=FORCE_WINDOW, settled_s=SETTLED_S) ->
 
 # -- figures ------------------------------------------------------------------------------
 
-def _shade(ax, window=FORCE_WINDOW):
-    ax.axvspan(*window, color="0.9", zorder=0)
+def _shade(ax, text=None):
+    style.shade(ax, [FORCE_WINDOW], text)
+
+
+def _legend_right(ax):
+    """A panel's own legend, right of its axes (outside the data)."""
+    ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), frameon=False)
 
 
 def figure_path_3d(results, reference, path_png):
     """Fig. 2: the path and the TCP paths of both controllers in 3-D."""
     lam = np.linspace(*reference.path.span, 400)
     sig = np.array([reference.path.position(v)[0] for v in lam])
-    fig = plt.figure(figsize=(6.5, 5.5))
-    ax = fig.add_subplot(projection="3d")
+    fig, ax = style.figure(height_in=5.8, subplot_kw={"projection": "3d"})
     ax.plot(*sig.T, "k--", lw=1.2, label=r"path $\sigma_t(\lambda)$")
-    for (name, res), c in zip(results.items(), ("C0", "C3"), strict=False):
+    colors = style.controller_colors(results)
+    for name, res in results.items():
         p = res["ee_position"]
-        ax.plot(*p.T, color=c, lw=1.5, label=f"TCP, {name}")
-        ax.scatter(*p[0], color=c, s=15)
+        ax.plot(*p.T, color=colors[name], lw=1.5, label=f"TCP, {name}")
+        ax.scatter(*p[0], color=colors[name], s=15)
     res = next(iter(results.values()))
     during = (res.t >= FORCE_WINDOW[0]) & (res.t < FORCE_WINDOW[1])
-    ax.plot(*res["ee_position"][during].T, color="orange", lw=5, alpha=0.5, label="during the force")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.set_zlabel("z [m]")
+    ax.plot(*res["ee_position"][during].T, color="0.3", lw=5, alpha=0.35, label="during the force")
+    ax.set_xlabel(style.label("x", "m"))
+    ax.set_ylabel(style.label("y", "m"))
+    ax.set_zlabel(style.label("z", "m"))
     ax.set_title("Path and end-effector position (cf. paper Fig. 2)")
-    ax.legend(loc="upper left", fontsize=8)
-    fig.tight_layout()
+    style.figure_legend(fig, ncol=2)
     style.save(fig, path_png)
     return path_png
 
@@ -143,15 +146,15 @@ def figure_path_3d(results, reference, path_png):
 def figure_time_series(res, reference, name, path_png):
     """Figs. 3/4: eta_1 vs eta_1,d, xi_1 and xi_3, phi vs phi_d, motor torques."""
     t = res.t
-    fig, axes = plt.subplots(5, 1, figsize=(7.5, 11), sharex=True)
+    fig, axes = style.figure(5, 1, height_in=10.5, sharex=True)
     ax = axes[0]
     ax.plot(t, res["ctrl.eta"], label=r"$\eta_1$")
     ax.plot(t, res["ctrl.eta_d"], "--", label=r"$\eta_{1,d}$")
-    ax.set_ylabel(r"$\eta_1$ [m]")
+    ax.set_ylabel(style.label(r"$\eta_1$", "m"))
     ax = axes[1]
     ax.plot(t, 1e3 * res["ctrl.xi"][:, 0], label=r"$\xi_1$")
     ax.plot(t, 1e3 * res["ctrl.xi"][:, 1], label=r"$\xi_3$")
-    ax.set_ylabel(r"$\xi$ [mm]")
+    ax.set_ylabel(style.label(r"$\xi$", "mm"))
     ax = axes[2]
     ax.plot(t, res["ctrl.phi"][:, 0], label=r"$\varphi$")
     m_t = reference.path.n_position
@@ -159,35 +162,32 @@ def figure_time_series(res, reference, name, path_png):
     ax.plot(t, phi_path, "--", label=r"$\varphi_d=\sigma_{r,1}(\lambda^*)$")
     if "ctrl.lam_d" in res:
         ax.plot(t, res["ctrl.phi_d"][:, 0], ":", label=r"commanded $\sigma_{r,1}(\lambda_d(t))$")
-    ax.set_ylabel(r"$\varphi$ [rad]")
+    ax.set_ylabel(style.label(r"$\varphi$", "rad"))
     for ax, idx in ((axes[3], range(3)), (axes[4], range(3, 6))):
         for i in idx:
             ax.plot(t, res["u"][:, i], label=rf"$\tau_{i + 1}$")
-        ax.set_ylabel(r"$\tau$ [Nm]")
-    axes[-1].set_xlabel("t [s]")
-    for ax in axes:
-        _shade(ax)
-        ax.grid(alpha=0.3)
-        ax.legend(loc="best", fontsize=8, ncol=3)
-    axes[0].set_title(f"{name}, elastic-joint Racer 1.4 (shaded: force window)", fontsize=10)
-    fig.tight_layout()
+        ax.set_ylabel(style.label(r"$\tau$", "N m"))
+    axes[-1].set_xlabel(style.label("t", "s"))
+    for k, ax in enumerate(axes):
+        _shade(ax, "force window" if k == 0 else None)
+        _legend_right(ax)
+    axes[0].set_title(f"{name}, elastic-joint Racer 1.4")
     style.save(fig, path_png)
     return path_png
 
 
 def figure_stiffness(runs, path_png):
     """E4: transversal error of the PFC for scaled joint stiffness."""
-    fig, ax = plt.subplots(figsize=(7.5, 3.5))
+    fig, ax = style.figure(height_in=3.8)
     for scale, res in runs.items():
-        ax.plot(res.t, 1e3 * np.linalg.norm(res["ctrl.xi"], axis=1), label=f"K_c x {scale:g}")
-    _shade(ax)
-    ax.set_xlabel("t [s]")
-    ax.set_ylabel(r"$|\xi|$ [mm]")
+        ax.plot(res.t, 1e3 * np.linalg.norm(res["ctrl.xi"], axis=1), label=f"$K_c$ x {scale:g}")
+    _shade(ax, "force window")
+    ax.set_xlabel(style.label("t", "s"))
+    ax.set_ylabel(style.label(r"$|\xi|$", "mm"))
     ax.set_yscale("log")
     ax.grid(alpha=0.3, which="both")
-    ax.legend()
     ax.set_title(r"PFC, joint stiffness scaled ($\varepsilon D_b$ / sqrt(scale))")
-    fig.tight_layout()
+    style.figure_legend(fig, ncol=4)
     style.save(fig, path_png)
     return path_png
 
@@ -232,30 +232,34 @@ def run_planar_comparison(ctx: StudyContext, scales=PLANAR_SCALES, duration_s=No
 
 def figure_planar(runs, path_png):
     """E5: max |xi| after the transient vs stiffness, and xi(t) at the lowest stiffness."""
-    fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(11, 4))
+    fig, (ax0, ax1) = style.figure(1, 2, height_in=3.8)
     scales = sorted({s for _, s in runs})
+    colors = style.controller_colors(PLANAR)
     for ctrl, marker in zip(PLANAR, ("o", "s"), strict=True):
         vals = [1e3 * planar_metrics(runs[ctrl, s])["max_xi"] for s in scales]
-        ax0.loglog(scales, vals, marker=marker, label=ctrl)
-        failed = [s for s in scales if isinstance(runs[ctrl, s], Exception)]
-        for s in failed:
-            top = np.nanmax(vals) if np.isfinite(vals).any() else 1.0
-            ax0.annotate(f"{ctrl}: left the path tube", (s, top), fontsize=8, rotation=90, va="top")
+        ax0.loglog(scales, vals, marker=marker, color=colors[ctrl], label=ctrl)
         shown = [s for s in scales if not isinstance(runs[ctrl, s], Exception)]
         if shown:
             res = runs[ctrl, shown[0]]
-            ax1.plot(res.t, 1e3 * res["ctrl.xi"][:, 0], label=f"{ctrl}, K_c x {shown[0]:g}")
-    ax0.set_xlabel("joint stiffness scale K_c / K_c,nominal")
-    ax0.set_ylabel(r"max $|\xi_1|$ for t >= 0.5 s [mm]")
+            ax1.plot(res.t, 1e3 * res["ctrl.xi"][:, 0], color=colors[ctrl], label=ctrl)
+            ax1.annotate(f"$K_c$ x {shown[0]:g}", (res.t[-1], 1e3 * res["ctrl.xi"][-1, 0]),
+                         xytext=(-4, 4), textcoords="offset points", ha="right", color=colors[ctrl],
+                         fontsize=9)
+    for ctrl in PLANAR:  # a stiffness where the law left the path tube has no value: marked there
+        for s in scales:
+            if isinstance(runs[ctrl, s], Exception):
+                ax0.axvline(s, color=style.DIVERGED_COLOR, lw=0.8, ls="--")
+                ax0.annotate(f"{ctrl}: left the path tube", (s, 0.5), xycoords=("data", "axes fraction"),
+                             rotation=90, va="center", ha="right", fontsize=8, color=style.DIVERGED_COLOR)
+    ax0.set_xlabel(style.label("joint stiffness scale $K_c / K_{c,nominal}$", "1"))
+    ax0.set_ylabel(style.label(r"max $|\xi_1|$, t >= 0.5 s", "mm"))
     ax0.grid(alpha=0.3, which="both")
-    ax0.legend()
-    ax0.set_title("Planar 3R elastic arm: path accuracy vs stiffness")
-    ax1.set_xlabel("t [s]")
-    ax1.set_ylabel(r"$\xi_1$ [mm]")
-    ax1.grid(alpha=0.3)
-    ax1.legend()
-    ax1.set_title("transversal error at the lowest stiffness each law survives")
-    fig.tight_layout()
+    ax0.set_title("(a) path accuracy vs stiffness", loc="left")
+    ax1.set_xlabel(style.label("t", "s"))
+    ax1.set_ylabel(style.label(r"$\xi_1$", "mm"))
+    ax1.set_title("(b) at the lowest stiffness each law survives", loc="left")
+    fig.suptitle("Planar 3R elastic arm")
+    style.figure_legend(fig)
     style.save(fig, path_png)
     return path_png
 

@@ -24,7 +24,6 @@ import math
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from flexarm.control.dynamic_linearization import DynamicLinearizationLaw  # noqa: E402
@@ -136,66 +135,65 @@ def sampled_runs(ctx, report, name, exp, duration_s):
 def figure_transients(path, out, ideal, sampled, title):
     """Error transients of the dynamic law against the designed linear response."""
     n = out["e"].shape[1]
-    fig, axes = plt.subplots(2, 1, figsize=(7.5, 6.0), sharex=True)
+    fig, axes = style.figure(2, 1, sharex=True)
+    colors = style.controller_colors([f"joint {i + 1}" for i in range(n)])
     for i in range(n):
-        axes[0].plot(out["t"], out["e"][:, i], lw=2.0, label=f"e{i + 1}, continuous-time loop")
+        c = colors[f"joint {i + 1}"]
+        axes[0].plot(out["t"], out["e"][:, i], lw=2.0, color=c, label=f"joint {i + 1}")
         axes[0].plot(out["t"], ideal[:, i], "k--", lw=1.0,
                      label="designed linear response" if i == 0 else None)
         if sampled is not None:
-            axes[0].plot(sampled[0], sampled[1][:, i], ":", lw=1.5, label=f"e{i + 1}, 1 kHz sampled")
-    axes[0].set_ylabel("link error e = q_d - q (rad)")
-    axes[0].legend(fontsize=8, ncol=2)
-    axes[0].grid(True, alpha=0.3)
-    for i in range(n):
-        axes[1].semilogy(out["t"], np.maximum(np.abs(out["e"][:, i] - ideal[:, i]), 1e-16),
+            axes[0].plot(sampled[0], sampled[1][:, i], ":", lw=1.5, color="0.35",
+                         label="1 kHz sampled loop" if i == 0 else None)
+        axes[1].semilogy(out["t"], np.maximum(np.abs(out["e"][:, i] - ideal[:, i]), 1e-16), color=c,
                          label=f"joint {i + 1}")
-    axes[1].axhline(EXACT_BAND_RAD, color="r", ls="--", lw=1, label="1e-6 rad band")
-    axes[1].set_ylabel("|e - e_designed| (rad)")
-    axes[1].set_xlabel("time (s)")
-    axes[1].legend(fontsize=8)
+    axes[0].set_ylabel(style.label("link error $e = q_d - q$", "rad"))
+    axes[0].set_title("solid: continuous-time loop", loc="left")
+    axes[1].axhline(EXACT_BAND_RAD, color=style.DIVERGED_COLOR, ls="--", lw=1, label="1e-6 rad band")
+    axes[1].set_ylabel(style.label("$|e - e_{designed}|$", "rad"))
+    axes[1].set_xlabel(style.label("time", "s"))
     axes[1].grid(True, which="both", alpha=0.3)
-    fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
+    fig.suptitle(title)
+    style.figure_legend(fig, ncol=4)
     style.save(fig, path)
 
 
 def figure_comparison(path, panels):
     """|e| (norm over joints) of the three controllers, one panel per experiment."""
-    fig, axes = plt.subplots(len(panels), 1, figsize=(7.5, 3.0 * len(panels)), squeeze=False)
+    fig, axes = style.figure(len(panels), 1, height_in=2.4 * len(panels) + 0.8, squeeze=False)
+    colors = style.controller_colors([label for _, curves in panels for label in curves])
     for ax, (title, curves) in zip(axes[:, 0], panels, strict=True):
         for label, (t, e) in curves.items():
             line = dict(ls="--", lw=2.0, zorder=3) if "continuous" in label else dict(lw=1.2)
-            ax.semilogy(t, np.maximum(np.linalg.norm(e, axis=1), 1e-14), label=label, **line)
-        ax.set_ylabel("||q_d - q|| (rad)")
-        ax.set_title(title, fontsize=9)
+            ax.semilogy(t, np.maximum(np.linalg.norm(e, axis=1), 1e-14), label=label, color=colors[label],
+                        **line)
+        ax.set_ylabel(style.label("$\\|q_d - q\\|$", "rad"))
+        ax.set_title(title, loc="left")
         ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=8)
-    axes[-1, 0].set_xlabel("time (s)")
-    fig.tight_layout()
+    axes[-1, 0].set_xlabel(style.label("time", "s"))
+    style.figure_legend(fig)
     style.save(fig, path)
 
 
 def figure_signals(path, out, n):
     """DL-E2 signals of the dynamic law: torque, joint twist, compensator states."""
-    fig, axes = plt.subplots(3, 1, figsize=(7.5, 7.0), sharex=True)
+    fig, axes = style.figure(3, 1, height_in=7.5, sharex=True)
     x = out["x"]
     for i in range(n):
-        axes[0].plot(out["t"], out["u"][:, i], label=f"tau{i + 1}")
-        axes[1].plot(out["t"], x[:, n + i] - x[:, i], label=f"theta{i + 1} - q{i + 1}")
-    axes[0].set_ylabel("motor torque (N m)")
-    axes[1].set_ylabel("joint twist (rad)")
+        axes[0].plot(out["t"], out["u"][:, i], label=rf"$\tau_{i + 1}$")
+        axes[1].plot(out["t"], x[:, n + i] - x[:, i], label=rf"$\theta_{i + 1} - q_{i + 1}$")
+    axes[0].set_ylabel(style.label("motor torque", "N m"))
+    axes[1].set_ylabel(style.label("joint twist", "rad"))
     names = [f"zeta{a + 1},{j + 1}" for a in range(1, n) for j in range(2 * a)]
     names += [f"chi{a + 1},{j + 1}" for a in range(n - 1) for j in range(2 * (n - 1 - a))]
     for k, label in enumerate(names):
         scale = np.abs(out["ctrl.xi"][:, k]).max() or 1.0
         axes[2].plot(out["t"], out["ctrl.xi"][:, k] / scale, label=f"{label} / {scale:.3g}")
-    axes[2].set_ylabel("compensator state (normalized)")
-    axes[2].set_xlabel("time (s)")
+    axes[2].set_ylabel(style.label("compensator state / its max", "1"))
+    axes[2].set_xlabel(style.label("time", "s"))
     for ax in axes:
-        ax.legend(fontsize=7, ncol=2)
-        ax.grid(True, alpha=0.3)
-    fig.suptitle("DL-E2: 2R rest-to-rest, dynamic linearization (continuous time)", fontsize=10)
-    fig.tight_layout()
+        ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), frameon=False)
+    fig.suptitle("DL-E2: 2R rest-to-rest, dynamic linearization (continuous time)")
     style.save(fig, path)
 
 

@@ -23,7 +23,6 @@ from __future__ import annotations
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from flexarm.analysis.iterative_learning import IterativeLearningTipController  # noqa: E402
@@ -102,9 +101,10 @@ def _summary(report, exp, ctrl, sig, diverged_at=None, settled=True):
 
 
 # -- figures ------------------------------------------------------------------------------
-def _shade(ax, t0=0.0, t1=MOTION_S):
-    ax.axvspan(ax.get_xlim()[0], t0, color="0.92", zorder=0)
-    ax.axvspan(t1, ax.get_xlim()[1], color="0.92", zorder=0)
+def _shade(ax, t0=0.0, t1=MOTION_S, text="pre- and post-actuation"):
+    lo, hi = ax.get_xlim()
+    style.shade(ax, [(lo, t0), (t1, hi)], text)
+    ax.set_xlim(lo, hi)
 
 
 def figure_rest_to_rest(sigs: dict, path):
@@ -143,19 +143,27 @@ def figure_rest_to_rest(sigs: dict, path):
 
 
 def figure_errors(sigs: dict, path):
-    """Tip position error on a log scale for the three approaches."""
-    fig, ax = plt.subplots(figsize=(7.5, 3.8))
-    for name, s in sigs.items():
-        ax.semilogy(s["t"] - MOTION_START_S, np.maximum(1e3 * s["p_err"], 1e-9), label=name)
+    """Tip position error on a log scale for the three approaches; a run that stopped early
+    (diverged) is marked where it leaves the axes."""
+    fig, ax = style.figure(height_in=4.0)
+    colors = style.controller_colors(sigs)
     ax.set_ylim(1e-7, 1e4)
-    ax.set_xlabel("time from motion start [s]")
-    ax.set_ylabel("tip position error [mm]")
+    ax.set_yscale("log")
+    end = max(s["t"][-1] for s in sigs.values())
+    for name, s in sigs.items():
+        tt, err = s["t"] - MOTION_START_S, np.maximum(1e3 * s["p_err"], 1e-9)
+        if s["t"][-1] >= end:
+            ax.plot(tt, err, color=colors[name], label=name)
+        else:
+            style.plot_diverged(ax, tt, err, label=f"{name} (diverged)", color=colors[name],
+                                t_diverged=tt[-1])
+    ax.set_xlabel(style.label("time from motion start", "s"))
+    ax.set_ylabel(style.label("tip position error", "mm"))
     ax.set_xlim(-MOTION_START_S, first_end(sigs))
     _shade(ax)
     ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=8)
     ax.set_title("Tip error: causal inversion explodes, joint PD leaves mm-level error, regulator ~um")
-    fig.tight_layout()
+    style.figure_legend(fig, ncol=4)
     style.save(fig, path)
     return path
 
@@ -168,7 +176,7 @@ def figure_preactuation(traj_lin, rates, path):
     """|tau_d| of the linear model on a log scale with the exp(sigma t) slopes of the zeros."""
     t = traj_lin.t - MOTION_START_S
     tau = np.abs(traj_lin.tau).max(axis=1)
-    fig, ax = plt.subplots(figsize=(7.5, 3.8))
+    fig, ax = style.figure(height_in=4.0)
     ax.semilogy(t, np.maximum(tau, 1e-16), label="$\\max_i |\\tau_{d,i}|$ (bounded inverse)")
     k0 = np.searchsorted(t, -0.3)
     k1 = np.searchsorted(t, 1.3)
@@ -179,18 +187,17 @@ def figure_preactuation(traj_lin, rates, path):
     ax.set_ylim(1e-12, 30)
     ax.set_xlim(t[0], t[-1])
     _shade(ax, 0.0, 1.0)
-    ax.set_xlabel("time from motion start [s]")
-    ax.set_ylabel("feedforward torque [N m]")
+    ax.set_xlabel(style.label("time from motion start", "s"))
+    ax.set_ylabel(style.label("feedforward torque", "N m"))
     ax.set_title("Pre- and post-actuation of the bounded inverse (published linear model, T = 1 s)")
     ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
+    style.figure_legend(fig, ncol=2)
     style.save(fig, path)
     return path
 
 
 def figure_explosion(t, delta_causal, traj_lin, sigma, path):
-    fig, ax = plt.subplots(figsize=(7.5, 3.8))
+    fig, ax = style.figure(height_in=4.0)
     ax.semilogy(t, np.maximum(delta_causal, 1e-12), label="causal inversion, $\\max|\\delta|$")
     ax.semilogy(
         traj_lin.t - MOTION_START_S,
@@ -205,36 +212,34 @@ def figure_explosion(t, delta_causal, traj_lin, sigma, path):
         label=f"exp({sigma:.2f} t), largest unstable zero",
     )
     ax.set_ylim(1e-8, 1e18)
-    ax.set_xlabel("time from motion start [s]")
-    ax.set_ylabel("modal deformation [1]")
+    ax.set_xlabel(style.label("time from motion start", "s"))
+    ax.set_ylabel(style.label("modal deformation", "1"))
     ax.set_title("Control explosion of the causal tip inverse (published linear model)")
     ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
+    style.figure_legend(fig, ncol=2)
     style.save(fig, path)
     return path
 
 
 def figure_periodic(sigs, path):
-    fig, axes = plt.subplots(3, 1, figsize=(7.5, 7.5), sharex=True)
+    fig, axes = style.figure(3, 1, height_in=7.5, sharex=True)
+    colors = style.controller_colors(sigs)
     first = next(iter(sigs.values()))
     axes[0].plot(
         first["t"], np.degrees(first["yd"][:, 1]), color="k", lw=2.5, alpha=0.35, label="desired $y_{2d}$"
     )
     for name, s in sigs.items():
-        axes[0].plot(s["t"], np.degrees(s["tip"][:, 1]), label=name)
-        axes[1].semilogy(s["t"], np.maximum(1e3 * s["p_err"], 1e-9), label=name)
-        axes[2].plot(s["t"], s["u"][:, 0], label=f"{name} $\\tau_1$")
-    axes[0].set_ylabel("tip angle $y_2$ [deg]")
-    axes[1].set_ylabel("tip position error [mm]")
+        axes[0].plot(s["t"], np.degrees(s["tip"][:, 1]), color=colors[name], label=name)
+        axes[1].semilogy(s["t"], np.maximum(1e3 * s["p_err"], 1e-9), color=colors[name], label=name)
+        axes[2].plot(s["t"], s["u"][:, 0], color=colors[name], label=name)
+    axes[0].set_ylabel(style.label("tip angle $y_2$", "deg"))
+    axes[1].set_ylabel(style.label("tip position error", "mm"))
     axes[1].set_ylim(1e-6, 1e3)
-    axes[2].set_ylabel("joint torque [N m]")
-    axes[2].set_xlabel("time [s]")
-    for ax in axes:
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
+    axes[1].grid(alpha=0.3, which="both")
+    axes[2].set_ylabel(style.label("joint torque $\\tau_1$", "N m"))
+    axes[2].set_xlabel(style.label("time", "s"))
     fig.suptitle("Periodic go-and-return: harmonic (nonlinear-regulation) state trajectory vs joint PD")
-    fig.tight_layout()
+    style.figure_legend(fig)
     style.save(fig, path)
     return path
 

@@ -23,7 +23,6 @@ from dataclasses import dataclass
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from flexarm import metrics as fm  # noqa: E402
@@ -237,47 +236,58 @@ def _band(ax):
         ax.axhline(s, color="0.5", lw=0.6, ls=":")
 
 
+def _curves(ax, runs, column, j):
+    """One curve per controller; a diverged run drawn up to where it leaves the limits set by
+    the runs that finished, and marked there."""
+    for z, (label, r) in enumerate(runs.items()):
+        y = getattr(r, column)[:, j]
+        kw = {"lw": 1.0, "color": COLORS.get(label), "label": label, "zorder": len(runs) - z}
+        if r.diverged_at is None:
+            ax.plot(r.t, y, **kw)
+        else:
+            style.plot_diverged(ax, r.t, y, t_diverged=r.diverged_at, **kw)
+
+
+def _finished_limit(runs, column, j, floor):
+    """Half-height of the y-limits: the largest |value| of the runs that finished (``floor`` if none)."""
+    ok = [np.nanmax(np.abs(getattr(r, column)[:, j])) for r in runs.values() if r.diverged_at is None]
+    return 1.1 * max([floor, *[v for v in ok if np.isfinite(v)]])
+
+
 def figure_errors(runs: dict[str, Run], title: str, path):
-    fig, axes = plt.subplots(2, 1, figsize=(7.5, 6), sharex=True)
+    fig, axes = style.figure(2, 1, sharex=True)
     for j, ax in enumerate(axes):
-        for z, (label, r) in enumerate(runs.items()):
-            tag = f" (diverged {r.diverged_at:.2f} s)" if r.diverged_at is not None else ""
-            ax.plot(r.t, r.e[:, j], lw=1.0, color=COLORS.get(label), label=label + tag,
-                    zorder=len(runs) - z)  # the study's controller (listed first) on top
+        lim = _finished_limit(runs, "e", j, 2e-3)
+        ax.set_ylim(-lim, lim)
+        _curves(ax, runs, "e", j)
         _band(ax)
-        ax.set_ylabel(f"$e_{j + 1}$ (rad)")
-        ax.set_title(f"({'ab'[j]}) link {j + 1}", loc="left", fontsize=9)
-        ax.grid(alpha=0.3)
-        lim = max(np.nanmax(np.abs(r.e[:, j])) for r in runs.values())
-        ax.set_ylim(-min(lim, 2.0) * 1.1, min(lim, 2.0) * 1.1)
-    axes[0].legend(fontsize=8, loc="upper right")
-    axes[-1].set_xlabel("t (s)")
-    fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
+        ax.set_ylabel(style.label(f"$e_{j + 1}$", "rad"))
+        ax.set_title(f"({'ab'[j]}) link {j + 1}; dotted: the +-1e-3 rad band", loc="left")
+    axes[-1].set_xlabel(style.label("t", "s"))
+    fig.suptitle(title)
+    style.figure_legend(fig)
     style.save(fig, path)
     return path
 
 
 def figure_torques(runs: dict[str, Run], title: str, path):
-    fig, axes = plt.subplots(2, 1, figsize=(7.5, 6), sharex=True)
+    fig, axes = style.figure(2, 1, sharex=True)
     for j, ax in enumerate(axes):
-        big = False
-        for z, (label, r) in enumerate(runs.items()):
-            ax.plot(r.t, r.u[:, j], lw=1.0, color=COLORS.get(label), label=label,
-                    zorder=len(runs) - z)
-            big |= bool(np.nanmax(np.abs(r.u[:, j])) > 20 * TORQUE_LIMITS_NM[j])
-        for s in (-1, 1):
-            ax.axhline(s * TORQUE_LIMITS_NM[j], color="k", lw=0.8, ls="--")
+        finished = [r for r in runs.values() if r.diverged_at is None]
+        big = any(np.nanmax(np.abs(r.u[:, j])) > 20 * TORQUE_LIMITS_NM[j] for r in finished)
         if big:  # unbounded laws reach 1e5-1e6 N m: keep the bounded ones readable
             ax.set_yscale("symlog", linthresh=TORQUE_LIMITS_NM[j])
-        ax.set_ylabel(rf"$\tau_{j + 1}$ (N m)")
+        lim = _finished_limit(runs, "u", j, TORQUE_LIMITS_NM[j])
+        ax.set_ylim(-lim, lim)
+        for s in (-1, 1):
+            ax.axhline(s * TORQUE_LIMITS_NM[j], color="k", lw=0.8, ls="--")
+        _curves(ax, runs, "u", j)
+        ax.set_ylabel(style.label(rf"$\tau_{j + 1}$", "N m"))
         ax.set_title(f"({'ab'[j]}) joint {j + 1}; dashed: actuator limit "
-                     f"{TORQUE_LIMITS_NM[j]:.0f} N m", loc="left", fontsize=9)
-        ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8, loc="upper right")
-    axes[-1].set_xlabel("t (s)")
-    fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
+                     f"{TORQUE_LIMITS_NM[j]:.0f} N m", loc="left")
+    axes[-1].set_xlabel(style.label("t", "s"))
+    fig.suptitle(title)
+    style.figure_legend(fig)
     style.save(fig, path)
     return path
 

@@ -14,7 +14,6 @@ import json
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from flexarm.analysis.closed_loop import terminal_closed_loop  # noqa: E402
@@ -162,63 +161,63 @@ def switching_time(result) -> float | None:
 def plot_two_link(result, t_switch, title, path):
     """Thesis-style panels: joint angles with command, errors, tip deflections, torques."""
     t = result.t
-    fig, ax = plt.subplots(2, 2, figsize=(10, 6.5), sharex=True)
-    colors = ("tab:blue", "tab:red")
+    fig, ax = style.figure(2, 2, height_in=6.2, sharex=True)
+    colors = style.controller_colors(["link 1", "link 2"])
     th, ref = np.rad2deg(result["theta"]), np.rad2deg(result["ref"])
-    e, d, u = np.rad2deg(result["e"]), result["tip_deflection"], result["u"]
+    e, d, u = np.rad2deg(result["e"]), 1e3 * result["tip_deflection"], result["u"]
     for i in range(2):
-        c = colors[i]
-        ax[0, 0].plot(t, th[:, i], color=c, label=f"theta{i + 1}")
-        ax[0, 0].plot(t, ref[:, i], color=c, ls="--", lw=1, label=f"theta_c{i + 1}")
-        ax[0, 1].plot(t, -e[:, i], color=c, label=f"theta_c{i + 1} - theta{i + 1}")
-        ax[1, 0].plot(t, d[:, i], color=c, lw=0.8, label=f"d_e{i + 1} = delta{i + 1}(L{i + 1})")
-        ax[1, 1].plot(t, u[:, i], color=c, lw=0.8, label=f"u{i + 1}")
-    labels = (("joint angle [deg]", "tracking error [deg]"),
-              ("tip deflection [m]", "joint torque [N m]"))
+        c = colors[f"link {i + 1}"]
+        ax[0, 0].plot(t, th[:, i], color=c, label=f"link {i + 1}")
+        ax[0, 0].plot(t, ref[:, i], color=c, ls="--", lw=1, label="command $\\theta_c$" if i == 0 else None)
+        ax[0, 1].plot(t, -e[:, i], color=c, label=f"link {i + 1}")
+        ax[1, 0].plot(t, d[:, i], color=c, lw=0.8, label=f"link {i + 1}")
+        ax[1, 1].plot(t, u[:, i], color=c, lw=0.8, label=f"link {i + 1}")
+    labels = ((style.label("joint angle $\\theta$", "deg"),
+               style.label("error $\\theta_c - \\theta$", "deg")),
+              (style.label("tip deflection $\\delta(L)$", "mm"), style.label("joint torque", "N m")))
     for r in range(2):
         for c in range(2):
             a = ax[r, c]
             a.set_ylabel(labels[r][c])
-            a.grid(True, alpha=0.3)
             if t_switch is not None:
                 a.axvline(t_switch, color="k", ls=":", lw=1,
                           label="stabilizer closed" if (r, c) == (0, 0) else None)
-            a.legend(fontsize=7, loc="best")
-    ax[1, 0].set_xlabel("t [s]")
-    ax[1, 1].set_xlabel("t [s]")
-    fig.suptitle(title, fontsize=10)
-    fig.subplots_adjust(left=0.095, right=0.985, bottom=0.08, top=0.93, wspace=0.3, hspace=0.12)
+    ax[1, 0].set_xlabel(style.label("t", "s"))
+    ax[1, 1].set_xlabel(style.label("t", "s"))
+    fig.suptitle(title)
+    style.figure_legend(fig, ncol=4)
     style.save(fig, path)
 
 
 def plot_dsp(runs, path):
     """Chapter-5 figure: joint angle vs command, relay/saturation torque, tip deflection."""
-    fig, ax = plt.subplots(3, 2, figsize=(11, 7.5), gridspec_kw={"width_ratios": [2, 1]})
-    for (label, result), c in zip(runs, ("tab:blue", "tab:orange", "tab:green"), strict=False):
+    fig, ax = style.figure(3, 2, height_in=8.0, gridspec_kw={"width_ratios": [2, 1]})
+    colors = style.controller_colors([label for label, _ in runs])
+    for i, (label, result) in enumerate(runs):
+        c = colors[label]
         t = result.t
         zoom = t >= t[-1] - 0.25
         th, ref = np.rad2deg(result["theta"][:, 0]), np.rad2deg(result["ref"][:, 0])
-        ax[0, 0].plot(t, th, color=c, label=f"theta ({label})")
-        ax[0, 0].plot(t, ref, color=c, ls="--", lw=1, label=f"theta_c ({label})")
+        ax[0, 0].plot(t, th, color=c, label=label)
+        ax[0, 0].plot(t, ref, color="k", ls="--", lw=1, label="command $\\theta_c$" if i == 0 else None)
         ax[0, 1].plot(t[zoom], th[zoom] - ref[zoom], color=c, lw=0.8, label=label)
         ax[1, 0].step(t, result["u"][:, 0], where="post", color=c, lw=0.5, label=label)
         ax[1, 1].step(t[zoom], result["u"][zoom, 0], where="post", color=c, lw=0.8, label=label)
         ax[2, 0].plot(t, 1e3 * result["tip_deflection"][:, 0], color=c, lw=0.8, label=label)
         ax[2, 1].plot(t[zoom], 1e3 * result["tip_deflection"][zoom, 0], color=c, lw=0.8,
                       label=label)
-    ylabels = ("joint angle [deg]", "motor torque [N m]", "tip deflection [mm]")
+    ylabels = (style.label("joint angle $\\theta$", "deg"), style.label("motor torque", "N m"),
+               style.label("tip deflection", "mm"))
     for r in range(3):
         ax[r, 0].set_ylabel(ylabels[r])
-        for c in range(2):
-            ax[r, c].grid(True, alpha=0.3)
-            ax[r, c].legend(fontsize=7, loc="best")
-    ax[0, 1].set_ylabel("theta - theta_c [deg]")
-    ax[0, 1].set_title("last 0.25 s (terminal chatter)", fontsize=9)
-    ax[2, 0].set_xlabel("t [s]")
-    ax[2, 1].set_xlabel("t [s]")
+        ax[r, 1].set_ylabel(ylabels[r])
+    ax[0, 1].set_ylabel(style.label("$\\theta - \\theta_c$", "deg"))
+    ax[0, 1].set_title("last 0.25 s (terminal chatter)")
+    ax[2, 0].set_xlabel(style.label("t", "s"))
+    ax[2, 1].set_xlabel(style.label("t", "s"))
     fig.suptitle("Chapter 5: single flexible link, discrete VSC at 2 kHz, theta* = 46 deg "
-                 "(sgn vs sat)", fontsize=10)
-    fig.subplots_adjust(left=0.07, right=0.98, bottom=0.07, top=0.93, wspace=0.2, hspace=0.25)
+                 "(sgn vs sat)")
+    style.figure_legend(fig)
     style.save(fig, path)
 
 

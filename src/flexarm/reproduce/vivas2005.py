@@ -24,7 +24,6 @@ from dataclasses import dataclass
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from flexarm.analysis.closed_loop import sampled_closed_loop  # noqa: E402
@@ -145,7 +144,7 @@ def contour_error(result, reference, t_start: float) -> np.ndarray:
 
 def _path_figure(name, spec, runs, path):
     """Figs. 9-13 shape: (a) set point and obtained paths with a zoom, (b) tracking errors."""
-    fig, (ax_a, ax_b) = plt.subplots(1, 2, figsize=(11, 4.4))
+    fig, (ax_a, ax_b) = style.figure(1, 2, height_in=4.0)
     first = next(iter(runs.values()))
     result, built = first
     ref = built.reference
@@ -178,59 +177,63 @@ def _path_figure(name, spec, runs, path):
     half = max(1.5e3 * err_max, 0.02)  # mm
     zoom.set_xlim(ref_xy[k, 0] - half, ref_xy[k, 0] + half)
     zoom.set_ylim(ref_xy[k, 1] - half, ref_xy[k, 1] + half)
-    zoom.set_title(f"zoom, {2 * half * 1e3:.0f} µm wide", fontsize=7)
-    zoom.tick_params(labelsize=6)
+    zoom.set_title(f"zoom, {2 * half * 1e3:.0f} µm wide", fontsize=8)
+    zoom.tick_params(labelsize=7)
+    zoom.grid(False)
     ax_a.indicate_inset_zoom(zoom, edgecolor="0.4")
     ax_a.set_aspect("equal", adjustable="datalim")
-    ax_a.set_xlabel("x - x_c [mm]")
-    ax_a.set_ylabel("y - y_c [mm]")
-    ax_a.set_title(f"(a) {spec.label}: set point and obtained paths")
-    ax_a.legend(loc="upper left", fontsize=7)
+    ax_a.set_xlabel(style.label("$x - x_c$", "mm"))
+    ax_a.set_ylabel(style.label("$y - y_c$", "mm"))
+    ax_a.set_title(f"(a) {spec.label}: paths", loc="left")
     if corner:
         tc = (ref.t_vertices[1] - t0) * 1e3
-        ax_b.axvspan(tc - CORNER_WINDOW_S * 1e3, tc + CORNER_WINDOW_S * 1e3, color="0.9",
+        ax_b.axvspan(tc - CORNER_WINDOW_S * 1e3, tc + CORNER_WINDOW_S * 1e3, color="0.92", zorder=0,
                      label="corner +-250 ms")
-    ax_b.set_xlabel("time from path start [ms]")
-    ax_b.set_ylabel("tracking error ||p_d - p|| [µm]")
-    ax_b.set_title(f"(b) tracking errors (paper: {spec.figure}b)")
-    ax_b.grid(True, alpha=0.3)
-    ax_b.legend(fontsize=7)
-    fig.suptitle(f"Vivas & Poignet 2005 {spec.figure} (simulated H4, mismatch M1)", fontsize=10)
-    fig.tight_layout()
+    ax_b.set_xlabel(style.label("time from path start", "ms"))
+    ax_b.set_ylabel(style.label("tracking error $\\|p_d - p\\|$", "µm"))
+    ax_b.set_title(f"(b) tracking errors (paper: {spec.figure}b)", loc="left")
+    fig.suptitle(f"Vivas & Poignet 2005 {spec.figure} (simulated H4, mismatch M1)")
+    style.figure_legend(fig, ncol=6)
     style.save(fig, path)
 
 
 def _load_figure(runs, t_step, q_d, path):
-    """Figs. 14-19 shape: disturbance rejection q_d - q and torques, one column per controller.
+    """Figs. 14-19 shape: disturbance rejection q_d - q and torques, one row per controller.
 
-    The compared controllers share their axes; a diverged run gets its own.
+    The compared controllers share their axes; a diverged run gets its own, marked where it stopped.
     """
-    fig, axes = plt.subplots(2, len(runs), figsize=(4 * len(runs), 6), sharex=True, squeeze=False)
+    fig, axes = style.figure(len(runs), 2, height_in=2.0 * len(runs) + 1.0, sharex=True, squeeze=False)
+    colors = style.controller_colors([f"motor {i + 1}" for i in range(4)])
     t0 = t_step - 0.1
-    shared = [col for col, (res, _) in enumerate(runs.values()) if res.success]
-    for col, (variant, (res, _)) in enumerate(runs.items()):
+    shared = [row for row, (res, _) in enumerate(runs.values()) if res.success]
+    for row, (variant, (res, _)) in enumerate(runs.items()):
         keep = (res.t >= t0) & (res.t <= t0 + LOAD_WINDOW_S)
         tm = (res.t[keep] - t0) * 1e3
         for i in range(4):
-            axes[0, col].plot(tm, q_d[i] - res["q"][keep, i], lw=1, label=f"motor {i + 1}")
-            axes[1, col].step(tm, res["u"][keep, i], where="post", lw=1, label=f"motor {i + 1}")
-        status = "" if res.success else f" (diverged at {(res.t[-1] - t0) * 1e3:.0f} ms)"
-        axes[0, col].set_title(f"{CONTROLLERS[variant]}: disturbance rejection{status}", fontsize=9)
-        axes[1, col].set_title(f"{CONTROLLERS[variant]}: control torques", fontsize=9)
-        for row in range(2):
-            axes[row, col].axvline(100, color="k", ls=":", lw=0.8)
-            axes[row, col].grid(True, alpha=0.3)
-        axes[1, col].set_xlabel("time [ms] (4 kg load at 100 ms)")
-    for row in range(2):
-        lims = np.array([axes[row, c].get_ylim() for c in shared])
-        for c in shared:
-            axes[row, c].set_ylim(lims[:, 0].min(), lims[:, 1].max())
-    axes[0, 0].set_ylabel("q_d - q [rad]")
-    axes[1, 0].set_ylabel("torque [N m]")
-    axes[0, 0].legend(fontsize=7)
-    fig.suptitle("Vivas & Poignet 2005 Figs. 14-19: 4 kg load on the nacelle (simulated H4, M1)",
-                 fontsize=10)
-    fig.tight_layout()
+            c = colors[f"motor {i + 1}"]
+            axes[row, 0].plot(tm, q_d[i] - res["q"][keep, i], lw=1, color=c, label=f"motor {i + 1}")
+            axes[row, 1].step(tm, res["u"][keep, i], where="post", lw=1, color=c, label=f"motor {i + 1}")
+        axes[row, 0].set_title(f"{CONTROLLERS[variant]}: disturbance rejection", loc="left")
+        axes[row, 1].set_title(f"{CONTROLLERS[variant]}: control torques", loc="left")
+        for col in range(2):
+            axes[row, col].axvline(100, color="k", ls=":", lw=0.8,
+                                   label="4 kg load applied" if row == col == 0 else None)
+            if not res.success:
+                t_stop = (res.t[-1] - t0) * 1e3
+                axes[row, col].axvline(t_stop, color=style.DIVERGED_COLOR, lw=1)
+                axes[row, col].annotate(f"diverged, t = {t_stop:.0f} ms", (t_stop, 1),
+                                        xycoords=("data", "axes fraction"), ha="right", va="top",
+                                        color=style.DIVERGED_COLOR, fontsize=9)
+        axes[row, 0].set_ylabel(style.label("$q_d - q$", "rad"))
+        axes[row, 1].set_ylabel(style.label("torque", "N m"))
+    for col in range(2):
+        if shared:
+            lims = np.array([axes[r, col].get_ylim() for r in shared])
+            for r in shared:
+                axes[r, col].set_ylim(lims[:, 0].min(), lims[:, 1].max())
+        axes[-1, col].set_xlabel(style.label("time", "ms"))
+    fig.suptitle("Vivas & Poignet 2005 Figs. 14-19: 4 kg load on the nacelle (simulated H4, M1)")
+    style.figure_legend(fig, ncol=5)
     style.save(fig, path)
 
 
