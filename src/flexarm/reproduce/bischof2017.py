@@ -257,7 +257,7 @@ def figure_planar(runs, path_png):
     ax0.set_title("(a) path accuracy vs stiffness", loc="left")
     ax1.set_xlabel(style.label("t", "s"))
     ax1.set_ylabel(style.label(r"$\xi_1$", "mm"))
-    ax1.set_title("(b) at the lowest stiffness each law survives", loc="left")
+    ax1.set_title("(b) lowest stiffness each law survives", loc="left")
     fig.suptitle("Planar 3R elastic arm")
     style.figure_legend(fig)
     style.save(fig, path_png)

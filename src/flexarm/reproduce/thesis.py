@@ -168,7 +168,7 @@ def plot_two_link(result, t_switch, title, path):
     for i in range(2):
         c = colors[f"link {i + 1}"]
         ax[0, 0].plot(t, th[:, i], color=c, label=f"link {i + 1}")
-        ax[0, 0].plot(t, ref[:, i], color=c, ls="--", lw=1, label="command $\\theta_c$" if i == 0 else None)
+        ax[0, 0].plot(t, ref[:, i], color=c, ls="--", lw=1, label="command $\\theta_c$" if i == 1 else None)
         ax[0, 1].plot(t, -e[:, i], color=c, label=f"link {i + 1}")
         ax[1, 0].plot(t, d[:, i], color=c, lw=0.8, label=f"link {i + 1}")
         ax[1, 1].plot(t, u[:, i], color=c, lw=0.8, label=f"link {i + 1}")
