@@ -141,10 +141,10 @@ def figure_transients(path, out, ideal, sampled, title):
         c = colors[f"joint {i + 1}"]
         axes[0].plot(out["t"], out["e"][:, i], lw=2.0, color=c, label=f"joint {i + 1}")
         axes[0].plot(out["t"], ideal[:, i], "k--", lw=1.0,
-                     label="designed linear response" if i == 0 else None)
+                     label="designed linear response" if i == n - 1 else None)
         if sampled is not None:
             axes[0].plot(sampled[0], sampled[1][:, i], ":", lw=1.5, color="0.35",
-                         label="1 kHz sampled loop" if i == 0 else None)
+                         label="1 kHz sampled loop" if i == n - 1 else None)
         axes[1].semilogy(out["t"], np.maximum(np.abs(out["e"][:, i] - ideal[:, i]), 1e-16), color=c,
                          label=f"joint {i + 1}")
     axes[0].set_ylabel(style.label("link error $e = q_d - q$", "rad"))
@@ -154,7 +154,7 @@ def figure_transients(path, out, ideal, sampled, title):
     axes[1].set_xlabel(style.label("time", "s"))
     axes[1].grid(True, which="both", alpha=0.3)
     fig.suptitle(title)
-    style.figure_legend(fig, ncol=4)
+    style.figure_legend(fig, ncol=3)
     style.save(fig, path)
 
 
@@ -171,7 +171,7 @@ def figure_comparison(path, panels):
         ax.set_title(title, loc="left")
         ax.grid(True, which="both", alpha=0.3)
     axes[-1, 0].set_xlabel(style.label("time", "s"))
-    style.figure_legend(fig)
+    style.figure_legend(fig, ncol=2)  # the labels are long
     style.save(fig, path)
 
 
