@@ -222,19 +222,34 @@ def figure_explosion(t, delta_causal, traj_lin, sigma, path):
 
 
 def figure_periodic(sigs, path):
+    """Tip angle, tip error and joint torque of the periodic motion; a run that stopped early
+    (diverged) is marked where it leaves the axes scaled by the runs that finished."""
     fig, axes = style.figure(3, 1, height_in=7.5, sharex=True)
     colors = style.controller_colors(sigs)
     first = next(iter(sigs.values()))
     axes[0].plot(
         first["t"], np.degrees(first["yd"][:, 1]), color="k", lw=2.5, alpha=0.35, label="desired $y_{2d}$"
     )
-    for name, s in sigs.items():
-        axes[0].plot(s["t"], np.degrees(s["tip"][:, 1]), color=colors[name], label=name)
-        axes[1].semilogy(s["t"], np.maximum(1e3 * s["p_err"], 1e-9), color=colors[name], label=name)
-        axes[2].plot(s["t"], s["u"][:, 0], color=colors[name], label=name)
+    end = max(s["t"][-1] for s in sigs.values())
+    panels = [lambda s: np.degrees(s["tip"][:, 1]), lambda s: np.maximum(1e3 * s["p_err"], 1e-9),
+              lambda s: s["u"][:, 0]]
+    axes[1].set_yscale("log")
+    for k, (ax, signal) in enumerate(zip(axes, panels, strict=True)):
+        finished = [signal(s) for s in sigs.values() if s["t"][-1] >= end]
+        if k == 1:
+            ax.set_ylim(1e-6, 1e3)
+        elif finished:
+            lo, hi = min(v.min() for v in finished), max(v.max() for v in finished)
+            pad = 0.08 * (hi - lo or 1.0)
+            ax.set_ylim(lo - pad, hi + pad)
+        for name, s in sigs.items():
+            if s["t"][-1] >= end:
+                ax.plot(s["t"], signal(s), color=colors[name], label=name)
+            else:
+                style.plot_diverged(ax, s["t"], signal(s), label=f"{name} (diverged)", color=colors[name],
+                                    t_diverged=s["t"][-1])
     axes[0].set_ylabel(style.label("tip angle $y_2$", "deg"))
     axes[1].set_ylabel(style.label("tip position error", "mm"))
-    axes[1].set_ylim(1e-6, 1e3)
     axes[1].grid(alpha=0.3, which="both")
     axes[2].set_ylabel(style.label("joint torque $\\tau_1$", "N m"))
     axes[2].set_xlabel(style.label("time", "s"))

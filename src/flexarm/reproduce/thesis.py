@@ -212,7 +212,7 @@ def plot_dsp(runs, path):
         ax[r, 0].set_ylabel(ylabels[r])
         ax[r, 1].set_ylabel(ylabels[r])
     ax[0, 1].set_ylabel(style.label("$\\theta - \\theta_c$", "deg"))
-    ax[0, 1].set_title("last 0.25 s (terminal chatter)")
+    ax[0, 1].set_title("last 0.25 s (chatter)")
     ax[2, 0].set_xlabel(style.label("t", "s"))
     ax[2, 1].set_xlabel(style.label("t", "s"))
     fig.suptitle("Chapter 5: single flexible link, discrete VSC at 2 kHz, theta* = 46 deg "
