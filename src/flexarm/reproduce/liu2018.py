@@ -279,6 +279,10 @@ def figure_torques(runs: dict[str, Run], title: str, path):
             ax.set_yscale("symlog", linthresh=TORQUE_LIMITS_NM[j])
         lim = _finished_limit(runs, "u", j, TORQUE_LIMITS_NM[j])
         ax.set_ylim(-lim, lim)
+        if big:  # a tick every few decades (every decade is unreadable at 560 px)
+            k0, k1 = np.log10(TORQUE_LIMITS_NM[j]), np.log10(lim)
+            decades = 10.0 ** np.arange(np.ceil(k0), k1, max(1, int(np.ceil((k1 - k0) / 3))))
+            ax.set_yticks(np.concatenate([-decades[::-1], [0.0], decades]))
         for s in (-1, 1):
             ax.axhline(s * TORQUE_LIMITS_NM[j], color="k", lw=0.8, ls="--")
         _curves(ax, runs, "u", j)
