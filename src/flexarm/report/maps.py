@@ -60,13 +60,14 @@ def _heatmap(ax, df, x, y, values, cmap, norm):
     shown = np.ma.masked_invalid(grid)
     cm = plt.get_cmap(cmap).with_extremes(bad="0.8")
     im = ax.imshow(shown, origin="lower", aspect="auto", cmap=cm, norm=norm)
+    ax.grid(False)  # cell borders, not grid lines
     ax.set_xticks(range(len(xs)), [_fmt(v) for v in xs], rotation=45 if len(xs) > 6 else 0)
     ax.set_yticks(range(len(ys)), [_fmt(v) for v in ys])
     if len(xs) * len(ys) <= 144:
         for (i, j), v in np.ndenumerate(grid):
             dark = np.isfinite(v) and cmap == "viridis" and im.norm(v) < 0.6
             ax.text(j, i, "failed" if not np.isfinite(v) else f"{v:.3g}", ha="center", va="center",
-                    fontsize=7, color="w" if dark else "k")
+                    fontsize=9, color="w" if dark else "k")
     return im
 
 
