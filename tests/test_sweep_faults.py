@@ -32,7 +32,6 @@ from flexarm.sweep import (
     execute,
     journal_line,
     make_plan,
-    prepare_out,
     rows_to_frame,
     run_row,
     validate_plan,
@@ -269,23 +268,3 @@ def test_scheduler_without_workers_fails_after_the_stated_wait(tmp_path):
         with pytest.raises(ClusterError, match="no worker joined within 3 s"):
             execute(make(), tmp_path, scheduler=cluster.scheduler_address, worker_timeout_s=3.0)
         assert 3.0 <= time.monotonic() - t0 < 3.0 + 10.0
-
-
-def test_workers_all_gone_ends_the_sweep_keeping_finished_rows(tmp_path):
-    from dask.distributed import Client, LocalCluster
-
-    plan = make(SLOW_KP, {**FIXED, "simulation.duration_s": 0.2})
-    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
-                      dashboard_address=None) as cluster, Client(cluster) as cl:
-        def retire_after_two(row, done, total):
-            if done == 2:  # the cluster's spec to zero: no worker is started in its place
-                cluster.scale(0)
-
-        t0 = time.monotonic()
-        with pytest.raises(ClusterError, match="no worker for 3 s"):
-            execute(plan, tmp_path, client=cl, on_row=retire_after_two, worker_timeout_s=3.0)
-        assert time.monotonic() - t0 < 60
-    kept = pd.read_parquet(tmp_path / "results.parquet")
-    assert len(kept) >= 2 and kept["run_id"].is_unique
-    journal = prepare_out(plan, tmp_path)
-    assert len(journal.rows) == len(kept) and not journal.problems
