@@ -162,11 +162,17 @@ def test_bad_sweeps_are_refused_before_any_run(no_sweep_runs, tmp_path, extra, w
     assert not (tmp_path / "s").exists()
 
 
-@pytest.mark.skipif(os.geteuid() == 0, reason="root writes into read-only folders")
-def test_unwritable_out_folder(tmp_path):
+def test_unwritable_out_folder(tmp_path, monkeypatch):
     locked = tmp_path / "ro"
     locked.mkdir()
     locked.chmod(0o500)
+    if os.geteuid() == 0:  # root writes into read-only folders: the operating system's refusal, simulated
+        import flexarm.cli.common as common
+
+        def refuse(*args, **kwargs):
+            raise PermissionError(13, "Permission denied")
+
+        monkeypatch.setattr(common.tempfile, "TemporaryFile", refuse)
     try:
         res, err = invoke("run", SCENARIO, *FAST, "--out", str(locked / "x"))
         assert res.exit_code == 2 and "cannot write there (Permission denied)" in err
