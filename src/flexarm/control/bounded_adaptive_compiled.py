@@ -64,7 +64,13 @@ def _ba_oft_kernel(qd, dqd, ddqd, q, theta, g, s, w, log, ddy_d):
     eps = g[3]
     period = g[4]
     grav = g[5]
-    e = qd - q
+    # one scratch array for the small vectors (e, xi, u, x1, z_d, the slow-manifold
+    # parameters, dq_d - xi): an allocation costs as much as a few dozen flops here
+    buf = np.empty(20)
+    e, xi, u, x1, z_d = buf[0:2], buf[2:4], buf[4:6], buf[6:10], buf[10:12]
+    p6, dq_r = buf[12:18], buf[18:20]
+    for i in range(2):
+        e[i] = qd[i] - q[i]
     if s[_ST] < 0.5:  # first sample: r(0) = -U e(0), x1_hat(0) = x1(0), x2_hat(0) = 0
         for i in range(2):
             s[_R + i] = -g[26 + i] * e[i]
@@ -74,16 +80,13 @@ def _ba_oft_kernel(qd, dqd, ddqd, q, theta, g, s, w, log, ddy_d):
             s[_R + i] = (g[28 + i] * s[_R + i] + g[30 + i] * s[_EP + i]
                          + g[32 + i] * (e[i] - s[_EP + i]))
             s[_EP + i] = e[i]
-    xi = np.empty(2)
     for i in range(2):
         xi[i] = g[26 + i] * e[i] + s[_R + i]
+        dq_r[i] = dqd[i] - xi[i]
     if measured:
-        y1 = ge_regressor(q, dqd - xi, dqd, ddqd, grav)
+        y1 = ge_regressor(q, dq_r, dqd, ddqd, grav)
     else:
         y1 = ge_regressor(qd, dqd, dqd, ddqd, grav)
-    u = np.empty(2)
-    x1 = np.empty(4)
-    z_d = np.empty(2)
     for i in range(2):
         ff = 0.0
         bnd = 0.0
@@ -103,11 +106,10 @@ def _ba_oft_kernel(qd, dqd, ddqd, q, theta, g, s, w, log, ddy_d):
         w[i] = sat_e
         z_d[i] = ff
     if slow_manifold:  # h_0 = J (M + J)^-1 (C dq + G + M J^-1 u_s), Eq. (18), at P_hat
-        p6 = np.empty(6)
         p6[:5] = s[_P:_P + 5]
         p6[5] = grav
         m = ge_mass_matrix(q, p6)
-        rhs = ge_bias(q, dqd - xi, p6)
+        rhs = ge_bias(q, dq_r, p6)
         for i in range(2):
             rhs[i] += m[i, 0] * log[6] / g[24] + m[i, 1] * log[7] / g[25]
         a00, a01, a10, a11 = m[0, 0] + g[24], m[0, 1], m[1, 0], m[1, 1] + g[25]
@@ -198,15 +200,17 @@ def ba_oft_loop_kernel(t, y, s, params, log, ref_fn):
     g, ref = block(params, 0), block(params, 1)
     log[_N_LOG:_N_LOG + 5] = s[_P:_P + 5]
     r = ref_fn(t, ref, 2)
-    ddy_d = np.zeros((2, 5))
+    scratch = np.zeros(12)  # the kernel's work vector (2), ddY_d (2, 5) without the corrective term
+    work = scratch[:2]
+    ddy_d = scratch[2:].reshape((2, 5))
     if g[87] > 0.5:
-        ddy_d = desired_regressor_dd(t, ref_fn, ref, g[90], g[5])
+        ddy_d[:, :] = desired_regressor_dd(t, ref_fn, ref, g[90], g[5])
         for i in range(2):
             bound = 0.0
             for j in range(5):
                 bound += abs(ddy_d[i, j]) * g[66 + j]
             log[_N_LOG + 5 + i] = bound
-    return _ba_oft_kernel(r[0], r[1], r[2], y[0:2], y[2:4], g, s, np.empty(2), log[:_N_LOG], ddy_d)
+    return _ba_oft_kernel(r[0], r[1], r[2], y[0:2], y[2:4], g, s, work, log[:_N_LOG], ddy_d)
 
 
 def pack_gains(c: BoundedAdaptiveOFT) -> np.ndarray:

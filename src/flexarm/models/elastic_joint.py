@@ -209,14 +209,14 @@ def elastic_initial_state(plant, q=None, dq=None, theta="static", dtheta=None):
 def elastic_rhs(x, u, w, p, forward_fn):
     """Numba right-hand side of the reduced elastic-joint model on a closed-form arm
     with forward dynamics ``forward_fn(q, dq, tau, p_rigid)``."""
-    # Element-wise loops: no temporaries besides the link torque and ddq.
+    # Element-wise loops: no temporaries besides ddq (the link torque is held in out's ddq slot).
     n = x.shape[0] // 4
     q = x[0:n]
     dq = x[2 * n:3 * n]
     rp = p[5 * n + 1:]
     vc = p[5 * n]
     out = np.empty(4 * n)
-    tau_link = np.empty(n)
+    tau_link = out[2 * n:3 * n]
     for i in range(n):
         tau_j = p[i] * (x[n + i] - x[i]) + p[2 * n + i] * (x[3 * n + i] - x[2 * n + i])
         tau_link[i] = tau_j + w[i]

@@ -45,6 +45,7 @@ def closed_loop(x0, n_samples, period, h, w_all, ch_index, ch_res, ch_src, limit
     prev = np.empty(ny)
     log = np.zeros(n_log)
     pending = np.zeros((delay + 1, nu))
+    u = np.empty(nu)
     x = x0.copy()
     status = 0
     n_done = n_samples
@@ -73,7 +74,8 @@ def closed_loop(x0, n_samples, period, h, w_all, ch_index, ch_res, ch_src, limit
             break
         for i in range(nu):  # limits, then the delay line
             pending[delay, i] = min(max(u_cmd[i], -limits[i]), limits[i])
-        u = pending[0].copy()
+        for i in range(nu):
+            u[i] = pending[0, i]
         for d in range(delay):
             pending[d] = pending[d + 1]
         xs[k] = x
@@ -82,7 +84,11 @@ def closed_loop(x0, n_samples, period, h, w_all, ch_index, ch_res, ch_src, limit
         us[k] = u
         logs[k] = log
         x = rk4_hold_steps(x, u, w_all[k * nsub:(k + 1) * nsub], p, h, f)  # input held, w per substep
-        if not np.abs(x).max() <= max_state:
+        bounded = True  # max |x| <= max_state, False for NaN too (no temporary array)
+        for i in range(nx):
+            if not abs(x[i]) <= max_state:
+                bounded = False
+        if not bounded:
             status = 1
             n_done = k + 1
             break
