@@ -6,8 +6,9 @@ shared machine do not count; best of 3 repeats of N steps along a recorded close
 trajectory, so the estimators see realistic inputs), the study's computing cycle (Table 1,
 Celeron 1007U; not comparable across platforms) and the ratio, then the compiled BA-OFT
 against the Python reference, and the whole closed loop per step: the simulator with either
-controller, and the fully compiled loop (``simulate_compiled``) with the projected cost of a
-1000-run Monte Carlo of the 10 s weak scenario.
+controller in the Python loop, and the compiled loop (:mod:`flexarm.sim.compiled_loop`, which
+``simulate`` runs for the compiled BA-OFT) with the projected CPU of a 1000-run Monte Carlo of
+the 10 s weak scenario (``bench_sweep.py`` measures it).
 Targets (issue 3): BA-OFT <= 50 us in plain Python, compiled <= 5 us.
 """
 
@@ -20,7 +21,6 @@ import time
 import numpy as np
 
 from flexarm.control.bounded_adaptive_compiled import CompiledBoundedAdaptiveOFT
-from flexarm.reproduce.liu2018 import simulate_compiled
 from flexarm.scenario import build, load_scenario
 from flexarm.sim import simulate
 
@@ -80,16 +80,19 @@ def main(steps: int) -> None:
               f"{1e6 * t_nb:.2f} us/step, speed-up {t_py / t_nb:.0f}x  (targets 50 us / 5 us)")
     for label, ctrl in (("Python", b.controller), ("compiled", fast)):
         t0 = time.process_time()
-        res = simulate(b.plant, ctrl, b.reference, 1.0, b.x0)
+        res = simulate(b.plant, ctrl, b.reference, 1.0, b.x0, compiled_loop=False)
         cpu = (time.process_time() - t0) / len(res.t)
-        print(f"simulate, 1 s (10 000 steps, compiled plant), {label} BA-OFT: "
+        print(f"simulate, Python loop, 1 s (10 000 steps, compiled plant), {label} BA-OFT: "
               f"{1e6 * cpu:.1f} us CPU/step")
-    simulate_compiled(b.plant, fast, b.reference, 0.01, b.x0)  # compile
+    simulate(b.plant, fast, b.reference, 0.01, b.x0)  # load (or compile) the compiled loop
     t0 = time.process_time()
-    out = simulate_compiled(b.plant, fast, b.reference, 1.0, b.x0)
-    cpu = (time.process_time() - t0) / len(out["t"])
-    print(f"simulate_compiled, 1 s: {1e6 * cpu:.2f} us CPU/step; 1000 runs x 10 s on 2 workers "
-          f"~ {1000 * 1e5 * cpu / 2:.0f} s (target of the sweep issue: 120 s)")
+    res = simulate(b.plant, fast, b.reference, 1.0, b.x0)
+    cpu = (time.process_time() - t0) / len(res.t)
+    if not res.meta["compiled_loop"]:
+        raise SystemExit("the compiled BA-OFT did not run the compiled loop")
+    print(f"simulate, compiled loop, 1 s: {1e6 * cpu:.2f} us CPU/step (whole call: loop, logs, "
+          f"metrics); 1000 runs x 10 s on 2 workers projected ~ {1000 * 1e5 * cpu / 2:.0f} s of "
+          "CPU per worker (measured on Dask: benchmarks/bench_sweep.py)")
 
 
 if __name__ == "__main__":

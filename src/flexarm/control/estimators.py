@@ -22,6 +22,8 @@ the estimate at the current one (no one-sample lag).
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import scipy.linalg
 
@@ -51,12 +53,21 @@ def first_order_hold_matrices(A: np.ndarray, B: np.ndarray, period_s: float):
 
     Returns ``(Phi, G0, G1)`` such that, for ``u(t_k + s) = u_k + (u_{k+1} - u_k) s / T``,
     ``z_{k+1} = Phi z_k + G0 u_k + G1 (u_{k+1} - u_k)`` (from one matrix exponential of
-    the system augmented with the input ramp).
+    the system augmented with the input ramp). Kept per process by value (a sweep builds
+    the same estimators for every run; the exponential is most of a controller's build).
     """
+    A, B = np.asarray(A, float), np.asarray(B, float)
+    mats = _first_order_hold(A.tobytes(), A.shape, B.tobytes(), float(period_s))
+    return tuple(m.copy() for m in mats)
+
+
+@functools.lru_cache(maxsize=256)
+def _first_order_hold(a_bytes: bytes, shape: tuple, b_bytes: bytes, period_s: float):
+    A = np.frombuffer(a_bytes).reshape(shape)
     n = A.shape[0]
     aug = np.zeros((n + 2, n + 2))
     aug[:n, :n] = A
-    aug[:n, n] = B
+    aug[:n, n] = np.frombuffer(b_bytes)
     aug[n, n + 1] = 1.0 / period_s
     e = scipy.linalg.expm(aug * period_s)
     return e[:n, :n], e[:n, n], e[:n, n + 1]
