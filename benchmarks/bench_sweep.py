@@ -1,11 +1,14 @@
 """Sweep benchmark (issue 8): Monte Carlo of the weak-flexibility Liu 2018 scenario on Dask.
 
-Target of the issue: 1000 runs of 10 s in under 120 s on this 2-core machine, and a
-speed-up of at least 1.7x from 1 to 2 workers. The script times the same plan on a
-LocalCluster of 1 and of 2 workers (after a warm-up run on every worker: imports and numba
-compilation are not counted), prints runs per second, the CPU per run, how busy the workers
-were, the speed-up, and the time of the full sweep (measured with ``--runs 1000``, else
-projected from the measured rate, and said so).
+Targets: 1000 runs of 10 s (10 kHz control) in under 60 s on 2 workers of this 2-core
+machine (issue 12; 120 s in issue 8), the workers loading the compiled kernels from the cache
+rather than compiling them, and a speed-up of at least 1.7x from 1 to 2 workers. The script
+times the same plan on a LocalCluster of 1 and of 2 workers (after one short run on every
+worker, whose kernel-loading time and the numba cache files it added are printed: imports
+and loading are not counted in the sweep's time), prints runs per second, the CPU per run,
+how busy the workers were and the load average of the machine, the speed-up, and the time
+of the full sweep (measured with ``--runs 1000``, else extrapolated from the measured rate,
+and said so).
 
 The runs use ``ba_oft_compiled`` (the same BA-OFT law in one numba kernel per step, held
 equal to ``ba_oft`` by its module's tests) through the standard simulator; the in-process
@@ -20,6 +23,7 @@ import argparse
 import os
 import tempfile
 import time
+from pathlib import Path
 
 import pandas as pd
 
@@ -37,19 +41,35 @@ def timed_sweep(plan, fixed: dict, n_workers: int) -> float:
     Also prints the CPU the workers got: sum of the runs' CPU time / (wall x workers). Below
     1 the workers waited for the CPU (other processes on the machine) or for Dask.
     """
-    warm = make_plan(plan.scenario, VARY, samples=n_workers, seed=99,
+    warm = make_plan(plan.scenario, VARY, samples=1, seed=99,
                      overrides=dict(fixed, **{"simulation.duration_s": 0.01}))
     with dask_client(n_workers=n_workers) as client, tempfile.TemporaryDirectory() as tmp:
-        client.gather([client.submit(run_row, warm.base, r, warm.scenario, pure=False)
-                       for r in warm.rows])
+        before = cache_files()
+        # every worker runs one short row: imports, and loads the kernels from the cache
+        first = client.run(run_row, warm.base, warm.rows[0], warm.scenario)
+        new = cache_files() - before
+        loads = ", ".join(f"{row['compile_s']:.2f}" for row in first.values())
+        print(f"  {n_workers} worker(s) started; first run's compile_s (loading kernels) per worker: "
+              f"{loads} s; new files in the numba cache: {len(new)}"
+              + (" (the workers compiled)" if new else " (the workers loaded the cache)"))
+        load0 = os.getloadavg()[0]
         t0 = time.perf_counter()
         outcome = execute(plan, tmp, client=client)
         wall = time.perf_counter() - t0
         cpu = pd.read_parquet(outcome.table)["cpu_time_s"]
     print(f"  {n_workers} worker(s): {len(plan.rows)} runs in {wall:.1f} s = "
           f"{len(plan.rows) / wall:.3f} runs/s ({outcome.n_failed} failed); CPU per run "
-          f"{cpu.mean():.2f} s; workers busy {cpu.sum() / (wall * n_workers):.0%} of the wall time")
+          f"{cpu.mean():.3f} s; workers busy {cpu.sum() / (wall * n_workers):.0%} of the wall time; "
+          f"load average {load0:.1f} before, {os.getloadavg()[0]:.1f} after")
     return wall
+
+
+def cache_files() -> set:
+    """The files of numba's cache (what a worker that compiles adds to)."""
+    import numba
+
+    root = Path(numba.config.CACHE_DIR)
+    return {p for p in root.rglob("*") if p.is_file()} if root.is_dir() else set()
 
 
 def in_process(scenario: str, overrides: dict, label: str) -> None:
@@ -70,6 +90,8 @@ def main():
     ap.add_argument("--duration", type=float, default=10.0, help="simulated seconds per run")
     ap.add_argument("--scenario", default=SCENARIO)
     ap.add_argument("--controller", default=CONTROLLER, help="controller.type of the sweep's runs")
+    ap.add_argument("--workers", type=int, nargs="+", default=[1, 2],
+                    help="cluster sizes to time (default 1 2; the 1000-run figure is on 2)")
     args = ap.parse_args()
 
     duration = {"simulation.duration_s": args.duration}
@@ -83,13 +105,15 @@ def main():
     plan = make_plan(args.scenario, VARY, samples=args.runs, seed=0, overrides=fixed)
     validate_plan(plan)
     print(f"load average before the sweeps: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
-    walls = {n: timed_sweep(plan, fixed, n) for n in (1, 2)}
-    speedup = walls[1] / walls[2]
+    walls = {n: timed_sweep(plan, fixed, n) for n in args.workers}
+    if 1 in walls and 2 in walls:
+        print(f"speed-up 1 -> 2 workers: {walls[1] / walls[2]:.2f}x (target >= 1.7x)")
+    if 2 not in walls:
+        return
     rate = args.runs / walls[2]
-    print(f"speed-up 1 -> 2 workers: {speedup:.2f}x (target >= 1.7x)")
     full = 1000 / rate
-    how = "measured" if args.runs == 1000 else f"projected from {args.runs} runs"
-    print(f"1000 runs of {args.duration:g} s on 2 workers: {full:.0f} s ({how}; target < 120 s)")
+    how = "measured" if args.runs == 1000 else f"EXTRAPOLATED from {args.runs} runs, not measured"
+    print(f"1000 runs of {args.duration:g} s on 2 workers: {full:.0f} s ({how}; target < 60 s)")
 
 
 if __name__ == "__main__":

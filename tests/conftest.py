@@ -1,4 +1,5 @@
-"""Shared fixtures: seeded random states, the Ge arm, its Pinocchio twin."""
+"""Shared fixtures: seeded random states, the Ge arm, its Pinocchio twin, the studies' quick
+reproductions."""
 
 import numpy as np
 import pytest
@@ -12,6 +13,25 @@ PHYS = PhysicalTwoLink(m1=4.9, m2=5.0, l1=0.504, l2=0.5, lc1=0.25, lc2=0.25, I1=
 @pytest.fixture
 def rng():
     return np.random.default_rng(20261214)
+
+
+@pytest.fixture(scope="session")
+def quick_study(tmp_path_factory):
+    """``quick_study(sid) -> (report, context)``: the study's quick reproduction, made once a
+    session (each takes up to minutes) and shared by the tests that read it: its report, the
+    files in ``context.out_dir`` and the runs it made (``context.runs``). Read, never modify."""
+    from flexarm.registry import STUDIES
+    from flexarm.reproduce.study import StudyContext
+
+    done = {}
+
+    def get(sid: str):
+        if sid not in done:
+            ctx = StudyContext(tmp_path_factory.mktemp(f"quick_{sid}"), quick=True)
+            done[sid] = (STUDIES.get(sid).factory(ctx), ctx)
+        return done[sid]
+
+    return get
 
 
 @pytest.fixture(scope="session")

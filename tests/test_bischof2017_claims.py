@@ -20,7 +20,6 @@ from flexarm.reproduce.bischof2017 import (
     coupling_prediction,
     path_metrics,
 )
-from flexarm.reproduce.study import StudyContext
 from flexarm.scenario import list_scenarios, run_scenario
 
 CUT = {"simulation.duration_s": 2.05}
@@ -69,10 +68,8 @@ def test_path_invariance_under_tangential_channel_disturbance(runs):
     assert np.any((t >= FORCE_WINDOW[0]) & (t < FORCE_WINDOW[1]))
 
 
-def test_quick_reproduction_smoke(tmp_path):
-    from flexarm.registry import STUDIES
-
-    report = STUDIES.get("bischof2017").factory(StudyContext(out_dir=tmp_path, quick=True))
+def test_quick_reproduction_smoke(quick_study):
+    report, _ = quick_study("bischof2017")
     assert report.records and all(f.is_file() for f in report.figures)
     keys = {(r.experiment, r.controller, r.metric) for r in report.records}
     assert ("E1 as-printed", "PFC", "controller cost per step") in keys

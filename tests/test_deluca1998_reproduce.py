@@ -5,8 +5,6 @@ import json
 import numpy as np
 import pytest
 
-from flexarm.registry import STUDIES
-from flexarm.reproduce.study import StudyContext
 from flexarm.scenario import list_scenarios, run_scenario
 
 SCENARIOS = [s for s in list_scenarios() if s.startswith("deluca1998/") and ":" not in s]
@@ -25,8 +23,8 @@ def test_scenario_variants_run(name):
     assert len(res.t) == 50 and np.all(np.isfinite(res["x"])) and np.all(np.isfinite(res.meta["x_final"]))
 
 
-def test_reproduce_quick(tmp_path):
-    report = STUDIES.get("deluca1998").factory(StudyContext(tmp_path, quick=True))
+def test_reproduce_quick(quick_study):
+    report, _ = quick_study("deluca1998")
     records = [r.as_dict() for r in report.records]
     json.dumps(records)  # the --json payload is serializable
     fields = {"study", "experiment", "controller", "metric", "unit", "paper", "ours", "ratio"}

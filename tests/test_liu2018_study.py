@@ -105,8 +105,8 @@ def test_strong_sweep_claim_does_not_hold_at_k10():
     assert np.max(np.abs(r.e[r.t > 0.5])) > 0.5
 
 
-def test_quick_reproduction_writes_records_figures_and_claims(tmp_path: Path):
-    report = liu.reproduce(StudyContext(out_dir=tmp_path, quick=True))
+def test_quick_reproduction_writes_records_figures_and_claims(quick_study):
+    report, _ = quick_study("liu2018")  # liu.reproduce, as registered
     rows = [r.as_dict() for r in report.records]
     assert {"study", "experiment", "controller", "metric", "unit", "paper", "ours", "ratio"} \
         == set(rows[0])

@@ -107,21 +107,10 @@ def _same_metrics(a: dict, b: dict):
         np.testing.assert_allclose(va, vb, rtol=1e-12, atol=0, equal_nan=True, err_msg=key)
 
 
-@pytest.fixture(scope="module")
-def quick_runs(tmp_path_factory):
-    """Each study's quick reproduction, with the runs it made."""
-    out = {}
-    for sid in STUDIES.names():
-        ctx = StudyContext(tmp_path_factory.mktemp(sid), quick=True)
-        STUDIES.get(sid).factory(ctx)
-        out[sid] = ctx.runs
-    return out
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize("sid", [s for s in STUDIES.names() if s != "demo"])
-def test_study_metrics_equal_flexarm_run(quick_runs, sid):
-    runs = quick_runs[sid]
+def test_study_metrics_equal_flexarm_run(quick_study, sid):
+    runs = quick_study(sid)[1].runs  # the study's own tests share its quick reproduction
     assert runs, f"{sid}: no run went through StudyContext.run"
     for run in (runs[0], runs[-1]):
         if run["metrics"].get("diverged_at_s") is not None:

@@ -5,15 +5,12 @@ import math
 
 import pytest
 
-from flexarm.registry import STUDIES
-from flexarm.reproduce.study import StudyContext
 from flexarm.scenario import load_scenario
 
 
 @pytest.fixture(scope="module")
-def report(tmp_path_factory):
-    out = tmp_path_factory.mktemp("thesis")
-    return STUDIES.get("thesis").factory(StudyContext(out, quick=True))
+def report(quick_study):
+    return quick_study("thesis")[0]
 
 
 def test_records_cover_every_case_and_metric(report):

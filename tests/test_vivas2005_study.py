@@ -10,7 +10,6 @@ from flexarm.control.task_space_pid import TaskSpacePID
 from flexarm.errors import WorkspaceError
 from flexarm.models.parallel_h4_truth import h4_nominal
 from flexarm.paths.cartesian import CircleReference
-from flexarm.registry import STUDIES
 from flexarm.reproduce import vivas2005 as study
 from flexarm.reproduce.study import StudyContext
 from flexarm.scenario import list_scenarios, load_scenario
@@ -21,8 +20,8 @@ EXACT_M0 = {"plant.params.mismatch": "M0", "sensors.encoder_counts_per_rev": {},
             "sensors.differentiate": {}}
 
 
-def test_quick_reproduction_reports_table2_with_paper_values(tmp_path):
-    report = STUDIES.get("vivas2005").factory(StudyContext(tmp_path, quick=True))
+def test_quick_reproduction_reports_table2_with_paper_values(quick_study):
+    report, _ = quick_study("vivas2005")
     table2 = [r for r in report.records if r.metric == "mean tracking error (Table 2)"]
     assert len(table2) == len(study.TRACKING) * len(study.CONTROLLERS)
     pid_w1 = next(r for r in table2 if r.experiment == "circle_w1" and r.controller == "PID")

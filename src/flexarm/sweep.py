@@ -20,7 +20,8 @@ A sweep varies fields of one scenario (see :mod:`flexarm.sweep_spec` for ``--var
    (those are never journaled as failures).
 
 Runs go to a Dask ``LocalCluster`` (``n_workers`` processes, one thread each) or to an
-existing scheduler by address.
+existing scheduler by address, a few consecutive rows a task (:func:`batches`); a row
+lost with its worker takes the other rows of its task with it (all run again on resume).
 
 Examples
 --------
@@ -58,13 +59,13 @@ from flexarm.errors import ClusterError, DivergenceError, FlexarmError, Scenario
 from flexarm.metrics import METRIC_UNITS
 from flexarm.registry import CONTROLLERS, REFERENCES, ROBOTS
 from flexarm.scenario import apply_overrides, build, load_scenario, parse_scenario
+from flexarm.sweep_defaults import CONNECT_TIMEOUT_S, JOURNAL_FILE, PLAN_FILE, TABLE_FILE, WORKER_TIMEOUT_S
 from flexarm.sweep_spec import Variation, check_distinct, get_path, parse_vary
 
 #: Columns that measure the machine, not the run: excluded when tables are compared.
-TIMING_COLUMNS = ("wall_time", "real_time_factor", "controller_us_per_step", "cpu_time_s")
+TIMING_COLUMNS = ("wall_time", "real_time_factor", "controller_us_per_step", "cpu_time_s", "compile_s")
 #: Columns every row has besides the varied values and the metrics.
 ROW_COLUMNS = ("run_id", "seed", "success", "error", "diverged_at_s")
-PLAN_FILE, JOURNAL_FILE, TABLE_FILE = "plan.json", "runs.jsonl", "results.parquet"
 #: Most runs one sweep may plan (its plan.json holds every row).
 MAX_SWEEP_RUNS = 100_000
 
@@ -335,6 +336,28 @@ def run_row(base: dict, row: dict, scenario_name: str = "sweep") -> dict:
     return out
 
 
+def run_rows(base: dict, rows: list[dict], scenario_name: str = "sweep") -> list[dict]:
+    """:func:`run_row` for each of ``rows``: one Dask task for a few runs (see :func:`batches`)."""
+    return [run_row(base, row, scenario_name) for row in rows]
+
+
+#: Most runs in one Dask task: a lost worker loses at most these (they run again on resume).
+MAX_BATCH = 8
+#: Tasks per worker a sweep is cut into at least, so that the workers finish together.
+TASKS_PER_WORKER = 4
+
+
+def batches(rows: list[dict], n_workers: int) -> list[list[dict]]:
+    """``rows`` cut into consecutive tasks of at most :data:`MAX_BATCH` runs, at least
+    :data:`TASKS_PER_WORKER` tasks per worker (a small sweep runs one row a task).
+
+    One task a run costs the scheduler a round trip and the base scenario's pickling per
+    run, a few ms beside a run of ~0.15 s (``benchmarks/bench_sweep.py``).
+    """
+    size = max(1, min(MAX_BATCH, len(rows) // (TASKS_PER_WORKER * max(n_workers, 1))))
+    return [rows[i:i + size] for i in range(0, len(rows), size)]
+
+
 # -- collect ------------------------------------------------------------------------------
 
 #: Keys every journal line holds besides the varied values and the metrics.
@@ -468,10 +491,6 @@ def deterministic(df):
     return df.drop(columns=[c for c in TIMING_COLUMNS if c in df.columns])
 
 
-#: Default bound on reaching a scheduler and its handshake, s (``--connect-timeout``).
-CONNECT_TIMEOUT_S = 10.0
-#: How long a sweep waits with no worker (none joined, or all gone) before it stops, s.
-WORKER_TIMEOUT_S = 60.0
 #: Largest first handshake frame a Dask scheduler sends, bytes (its handshake is ~100 bytes).
 _HANDSHAKE_MAX_BYTES = 1 << 20
 
@@ -717,8 +736,9 @@ def execute(plan: SweepPlan, out_dir, *, scheduler: str | None = None, n_workers
                        else dask_client(scheduler, n_workers, connect_timeout_s, worker_timeout_s))
                 with ctx as cl, (out / JOURNAL_FILE).open("a") as fh:
                     prefix = f"flexarm-run-{plan.fingerprint[:16]}"
-                    futures = {cl.submit(run_row, plan.base, r, plan.scenario, key=f"{prefix}-{r['run_id']}",
-                                         retries=0): r for r in todo}
+                    futures = {cl.submit(run_rows, plan.base, batch, plan.scenario, retries=0,
+                                         key=f"{prefix}-{batch[0]['run_id']}-{len(batch)}"): batch
+                               for batch in batches(todo, len(cl.nthreads()))}
                     last_flush = time.perf_counter()
                     watch = _WorkerWatch(cl, worker_timeout_s)
                     remaining = set(futures)
@@ -735,18 +755,20 @@ def execute(plan: SweepPlan, out_dir, *, scheduler: str | None = None, n_workers
                                 remaining.discard(fut)
                                 planned = futures[fut]
                                 if fut.status != "finished":  # the worker or the connection was lost
-                                    lost[planned["run_id"]] = _lost_row_error(fut)
+                                    error = _lost_row_error(fut)
+                                    lost.update((r["run_id"], error) for r in planned)
                                     fut.release()
                                     continue
-                                row = fut.result()
+                                done = fut.result()
                                 fut.release()
-                                fh.write(journal_line(row, plan.fingerprint))
-                                fh.flush()
-                                os.fsync(fh.fileno())
-                                rows.append(row)
-                                n_new += 1
-                                if on_row is not None:
-                                    on_row(row, len(rows), total)
+                                for row in done:  # each journaled before it is reported
+                                    fh.write(journal_line(row, plan.fingerprint))
+                                    fh.flush()
+                                    os.fsync(fh.fileno())
+                                    rows.append(row)
+                                    n_new += 1
+                                    if on_row is not None:
+                                        on_row(row, len(rows), total)
                             if time.perf_counter() - last_flush > flush_every_s:
                                 _write_table(out, rows, plan.columns)
                                 last_flush = time.perf_counter()
@@ -862,4 +884,4 @@ def summarize(df, metrics: list[str] | None = None, requirements=()) -> dict:
 __all__ = ["Journal", "SweepOutcome", "SweepPlan", "TIMING_COLUMNS", "check_address", "check_columns",
            "check_numeric", "dask_client", "deterministic", "execute", "load_results", "make_plan",
            "meets_requirements", "parse_requirements", "prepare_out", "probe_scheduler", "read_journal",
-           "run_row", "summarize", "sweep_lock", "validate_plan"]
+           "run_row", "run_rows", "summarize", "sweep_lock", "validate_plan"]

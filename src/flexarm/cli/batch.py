@@ -13,9 +13,9 @@ import typer
 from rich.table import Table
 
 from flexarm.atomic import write_text_atomic
-from flexarm.sweep import CONNECT_TIMEOUT_S, WORKER_TIMEOUT_S
-from flexarm.sweep import JOURNAL_FILE as JOURNAL_NAME
-from flexarm.sweep import TABLE_FILE as TABLE_NAME
+from flexarm.sweep_defaults import CONNECT_TIMEOUT_S, WORKER_TIMEOUT_S
+from flexarm.sweep_defaults import JOURNAL_FILE as JOURNAL_NAME
+from flexarm.sweep_defaults import TABLE_FILE as TABLE_NAME
 
 DEFAULT_OUT = Path("results")
 
