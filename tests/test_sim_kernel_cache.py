@@ -84,14 +84,20 @@ def test_modules_from_older_sources_are_pruned(tmp_path, monkeypatch):
     kernels, nb = tmp_path / "kernels", tmp_path / "numba" / "kernels_0123"
     kernels.mkdir()
     nb.mkdir(parents=True)
-    old, other = "flexarm_kernels_aaaa_0001", "flexarm_kernels_bbbb_0001"
-    for stem in (old, other):
-        (kernels / f"{stem}.py").write_text("")
-        (nb / f"{stem}.loop-30.py311.nbi").write_text("")
+    # combination aaaa from four older source versions (written at t = 1..4), bbbb from one
+    versions = [f"flexarm_kernels_aaaa_000{i}" for i in range(1, 5)]
+    other = "flexarm_kernels_bbbb_0001"
+    for i, stem in enumerate([*versions, other], start=1):
+        for f in (kernels / f"{stem}.py", nb / f"{stem}.loop-30.py311.nbi"):
+            f.write_text("")
+            os.utime(f, (i, i))
     monkeypatch.setattr(numba.config, "CACHE_DIR", str(tmp_path / "numba"))
     _prune(kernels, "aaaa")
-    assert sorted(p.name for p in tmp_path.rglob("*.py*")) == [
-        f"{other}.loop-30.py311.nbi", f"{other}.py"]
+    # the two most recent other versions of aaaa stay (switching checkouts does not
+    # recompile), the older ones go with their numba files; other combinations are untouched
+    kept = sorted(p.name for p in tmp_path.rglob("*.py*"))
+    assert kept == sorted(f"{stem}{ext}" for stem in (*versions[2:], other)
+                          for ext in (".py", ".loop-30.py311.nbi"))
 
 
 def test_an_unwritable_cache_warns_and_still_runs(tmp_path, monkeypatch):

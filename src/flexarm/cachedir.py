@@ -63,6 +63,24 @@ def sources_digest() -> str:
     return h.hexdigest()
 
 
+#: Versions of the sources whose cached files are kept besides the current one: a user who
+#: switches between a few checkouts (or installs) does not recompile at every switch, and
+#: editing the sources grows the cache by at most this many versions of each file.
+KEEP_OTHER_VERSIONS = 2
+
+
+def stale(paths, keep: int = KEEP_OTHER_VERSIONS) -> list:
+    """The ``paths`` (cached files of other source versions) but the ``keep`` most recently
+    written: what to delete. (Cached files are never rewritten, and reading them does not
+    mark them: a mark would change the files numba's index checks.)"""
+    def written(p):
+        try:
+            return p.stat().st_mtime
+        except OSError:
+            return 0.0
+    return sorted(paths, key=written, reverse=True)[keep:]
+
+
 def write_once(path, text: str) -> None:
     """Write ``path`` atomically unless it exists (concurrent writers write the same text)."""
     import tempfile
@@ -88,7 +106,7 @@ def cached_json(name: str, compute):
         pass
     value = compute()
     try:
-        for old in path.parent.glob(f"{name}-*.json"):  # from other sources
+        for old in stale(p for p in path.parent.glob(f"{name}-*.json") if p != path):  # other sources
             old.unlink(missing_ok=True)
         write_once(path, json.dumps(value))
     except OSError:
