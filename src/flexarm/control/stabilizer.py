@@ -29,11 +29,14 @@ from abc import abstractmethod
 from dataclasses import dataclass
 
 import control
+import numba
 import numpy as np
 from scipy.linalg import solve_continuous_lyapunov
 
 from flexarm.control.base import Controller
 from flexarm.errors import ParameterError, ShapeError, TrajectoryError
+from flexarm.kernel import Kernel, block, pack_blocks
+from flexarm.models.flexible_link import FlexibleLinkArm, joint_space_terms_at
 from flexarm.models.flexible_link_linearization import ElasticLinearization
 
 
@@ -280,6 +283,69 @@ def make_switch(mode, time_s, angle_tol_deg, rate_tol_deg_s) -> SwitchingLogic:
         f"stabilizer: expected 'at_time', 'neighbourhood', 'open' or 'none', got '{mode}'")
 
 
+# Compiled step (the compiled loop, :mod:`flexarm.sim.compiled_loop`). Kernel state:
+# z_s (n), e_prev (n), started, closed. Head block: period, stabilizer present, switch mode
+# (0 at a time, 1 neighbourhood, 2 never), switch time, angle and rate tolerances, n.
+_SWITCH_MODES = ("at_time", "neighbourhood", "never")
+
+
+@numba.njit(inline="always")  # takes functions: see flexarm.kernel
+def stabilized_joint_step(t, y, s, params, log, law_fn, ref_fn):
+    """:meth:`StabilizedJointController.step` in the compiled loop's protocol.
+
+    ``y = [theta, dtheta, delta, ddelta]``; ``params = pack_blocks(head, law gains, nominal
+    arm, L, theta*, p*, reference)``; ``law_fn(e, de, dtheta, z, ddref, a0, G_inv, gains,
+    second, law_log) -> u`` is the law's :meth:`~StabilizedJointController.joint_law`, which
+    also writes the second block of its stabilizer state (``second``) and its own log.
+    Logs ``z_s, u_s, stabilizer_closed`` and the law's log, as :meth:`~StabilizedJointController.log`.
+    """
+    head, gains, arm, gain_L = block(params, 0), block(params, 1), block(params, 2), block(params, 3)
+    theta_star, p_star, ref = block(params, 4), block(params, 5), block(params, 6)
+    n = int(head[6])
+    m = (y.shape[0] - 2 * n) // 2
+    theta, dtheta = y[:n], y[n:2 * n]
+    delta, ddelta = y[2 * n:2 * n + m], y[2 * n + m:]
+    r = ref_fn(t, ref, n)
+    e = theta - r[0]
+    de = dtheta - r[1]
+    z = s[:n]
+    if s[2 * n] > 0.5:  # z_s' = e (3.3), trapezoidal (5.8); z_s(0) = 0
+        step = 0.5 * head[0]
+        for i in range(n):
+            z[i] = z[i] + step * (e[i] + s[n + i])
+    s[n:2 * n] = e
+    s[2 * n] = 1.0
+    x = np.concatenate((theta, delta, dtheta, ddelta))
+    a0, _, G_inv = joint_space_terms_at(x, arm)
+    second = np.empty(n)
+    u = law_fn(e, de, dtheta, z, r[2], a0, G_inv, gains, second, log[2 * n + 1:])
+    us = np.zeros(n)
+    if head[1] > 0.5:
+        if s[2 * n + 1] < 0.5:  # SwitchingLogic.update, latching
+            if head[2] == 0.0:
+                hit = t >= head[3] - 1e-12
+            elif head[2] == 1.0:
+                hit = (np.max(np.abs(theta - theta_star)) <= head[4]
+                       and np.max(np.abs(dtheta)) <= head[5])
+            else:
+                hit = False
+            if hit:
+                s[2 * n + 1] = 1.0
+        if s[2 * n + 1] > 0.5:
+            xs = np.concatenate((theta - theta_star, second, delta - p_star, ddelta, z))
+            w = np.zeros(n)
+            for i in range(n):  # w = -L x_s (3.18) / u_s of (4.14)
+                for j in range(xs.shape[0]):
+                    w[i] -= gain_L[i * xs.shape[0] + j] * xs[j]
+            for i in range(n):
+                for j in range(n):
+                    us[i] += G_inv[i, j] * w[j]
+    log[:n] = z
+    log[n:2 * n] = us
+    log[2 * n] = s[2 * n + 1]
+    return u + us
+
+
 class StabilizedJointController(Controller):
     """Skeleton shared by the thesis' joint-angle laws: ``u = u_joint + (D_11*)^-1 w``.
 
@@ -389,6 +455,40 @@ class StabilizedJointController(Controller):
             return u, e  # z_s' = e (3.3)
 
         return law
+
+    def compiled_law(self):
+        """``(law_fn, gains, log_name)`` of :func:`stabilized_joint_step`, or None (no
+        compiled form: the readable loop runs)."""
+        return None
+
+    def compiled_kernel(self, ref):
+        """Kernel of the compiled loop (:func:`stabilized_joint_step`) for a reference with a
+        compiled C2 form and a :class:`~flexarm.models.flexible_link.FlexibleLinkArm` nominal
+        model, else None. Its state starts as after :meth:`reset`; this object's own state
+        (``z``, the switch) is not advanced by a compiled run."""
+        reference = ref.compiled(2) if hasattr(ref, "compiled") else None
+        law = self.compiled_law()
+        if reference is None or law is None or not isinstance(self.nominal, FlexibleLinkArm):
+            return None
+        (ref_fn, ref_packed), (law_fn, gains, log_name) = reference, law
+        n = self.nominal.n
+        stab = self.stabilizer is not None
+        mode = switch_time = angle_tol = rate_tol = 0.0
+        gain_L = theta_star = p_star = np.zeros(0)
+        if stab:
+            if self._theta_star is None:
+                self._terminal(ref)
+            sw = self.switch
+            mode = float(_SWITCH_MODES.index(
+                "never" if sw.never else "at_time" if sw.at_time_s is not None else "neighbourhood"))
+            switch_time = sw.at_time_s or 0.0
+            angle_tol, rate_tol = sw.angle_tol or 0.0, sw.rate_tol or 0.0
+            gain_L, theta_star, p_star = self.stabilizer.L, self._theta_star, self._p_star
+        head = [self.period_s, float(stab), mode, switch_time, angle_tol, rate_tol, n]
+        params = pack_blocks(head, gains, self.nominal.compiled_rhs()[1], gain_L, theta_star,
+                             p_star, ref_packed)
+        log_names = [("z_s", n), ("u_s", n), ("stabilizer_closed", ()), (log_name, n)]
+        return Kernel(stabilized_joint_step, (law_fn, ref_fn)), np.zeros(2 * n + 2), params, log_names
 
     def internal_state(self) -> np.ndarray:
         """``[z_s, e_prev]`` (the integral and the previous error of its trapezoidal rule)."""

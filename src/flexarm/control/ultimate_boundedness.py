@@ -16,8 +16,10 @@ stabilizer design).
 
 from __future__ import annotations
 
+import math
 from typing import Literal
 
+import numba
 import numpy as np
 
 from flexarm.control.stabilizer import (
@@ -28,6 +30,32 @@ from flexarm.control.stabilizer import (
 )
 from flexarm.errors import ParameterError
 from flexarm.registry import register_controller
+
+
+@numba.njit(cache=True)
+def ubc_joint_law(e, de, dtheta, z, ddref, a0, G_inv, g, second, log):
+    """:meth:`UltimateBoundednessControl.joint_law` for the compiled loop; ``g = [K, delta,
+    k0 (n), k1 (n), k2 (n), (r12, r22, r23) per joint]``; writes dtheta to ``second`` (its
+    stabilizer state, 4.18) and v to ``log``."""
+    n = e.shape[0]
+    gain, delta = g[0], g[1]
+    k0, k1, k2, vc = g[2:2 + n], g[2 + n:2 + 2 * n], g[2 + 2 * n:2 + 3 * n], g[2 + 3 * n:]
+    norm2 = 0.0
+    for i in range(n):
+        v = vc[3 * i] * e[i] + vc[3 * i + 1] * de[i] + vc[3 * i + 2] * z[i]
+        log[i] = v
+        norm2 += v * v
+        second[i] = dtheta[i]
+    norm = math.sqrt(norm2)
+    w = np.empty(n)
+    for i in range(n):
+        u_r = -gain * log[i] / (norm + delta)  # (4.8)
+        w[i] = ddref[i] - k2[i] * de[i] - k1[i] * e[i] - k0[i] * z[i] + u_r - a0[i]
+    u = np.zeros(n)
+    for i in range(n):
+        for j in range(n):
+            u[i] += G_inv[i, j] * w[j]
+    return u
 
 
 class UltimateBoundednessControl(StabilizedJointController):
@@ -69,6 +97,11 @@ class UltimateBoundednessControl(StabilizedJointController):
 
     def stabilizer_state(self, theta_dev, dtheta, e, de, z, dp, ddp):
         return np.concatenate([theta_dev, dtheta, dp, ddp, z])  # x_a of (4.18)
+
+    def compiled_law(self):
+        gains = np.concatenate([[self.gain, self.delta], self.k0, self.k1, self.k2,
+                                self.v_coeffs.ravel()])
+        return ubc_joint_law, gains, "v"
 
     def step(self, t, y, ref):
         u = super().step(t, y, ref)

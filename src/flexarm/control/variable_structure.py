@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 from typing import Literal
 
+import numba
 import numpy as np
 
 from flexarm.control.base import Controller
@@ -36,6 +37,27 @@ def switching_function(s, boundary_layer):
     if boundary_layer is None:
         return np.sign(s)
     return np.minimum(np.maximum(s / boundary_layer, -1.0), 1.0)
+
+
+@numba.njit(cache=True)
+def vsc_joint_law(e, de, dtheta, z, ddref, a0, G_inv, g, second, log):
+    """:meth:`VariableStructureControl.joint_law` for the compiled loop; ``g = [zeta, w, k,
+    eps1]`` (eps1 = 0: the sign law); writes S (3.2) to ``second`` (its stabilizer state) and ``log``."""
+    zeta, omega, k, eps1 = g[0], g[1], g[2], g[3]
+    n = e.shape[0]
+    v = np.empty(n)
+    for i in range(n):
+        s = de[i] + 2 * zeta * omega * e[i] + omega**2 * z[i]
+        second[i] = s
+        log[i] = s
+        a_star = 2 * zeta * omega * de[i] + omega**2 * e[i] - ddref[i] + a0[i]  # (3.9)
+        sw = np.sign(s) if eps1 == 0.0 else min(max(s / eps1, -1.0), 1.0)
+        v[i] = -a_star - k * sw
+    u = np.zeros(n)
+    for i in range(n):
+        for j in range(n):
+            u[i] += G_inv[i, j] * v[j]
+    return u
 
 
 class VariableStructureControl(StabilizedJointController):
@@ -80,6 +102,10 @@ class VariableStructureControl(StabilizedJointController):
 
     def stabilizer_state(self, theta_dev, dtheta, e, de, z, dp, ddp):
         return np.concatenate([theta_dev, self._s, dp, ddp, z])  # (3.21)
+
+    def compiled_law(self):
+        eps1 = 0.0 if self.boundary_layer is None else float(self.boundary_layer)
+        return vsc_joint_law, np.array([self.zeta, self.omega, self.k, eps1]), "S"
 
     def step(self, t, y, ref):
         u = super().step(t, y, ref)

@@ -173,5 +173,16 @@ class ModalSensorArm(FlexibleLinkArm):
         y["ddelta"] = self.sensor_matrix @ y["fe_ddelta"]
         return y
 
+    def outputs_batch(self, xs) -> dict[str, np.ndarray]:
+        y = super().outputs_batch(xs)
+        y["fe_delta"], y["fe_ddelta"] = y["delta"], y["ddelta"]
+        y["delta"] = y["fe_delta"] @ self.sensor_matrix.T
+        y["ddelta"] = y["fe_ddelta"] @ self.sensor_matrix.T
+        return y
+
+    def state_indices(self, name):
+        """None for ``delta``/``ddelta`` (projections, not state components)."""
+        return None if name in ("delta", "ddelta") else super().state_indices(name)
+
     def output_units(self) -> dict[str, str]:
         return {**super().output_units(), "fe_delta": "m, rad", "fe_ddelta": "m/s, rad/s"}

@@ -524,6 +524,16 @@ def _tips_and_gravity_potential(q, P):
 
 
 @njit(cache=True)
+def _tips_batch(qs, P):
+    """Tip positions of every link for many configurations ``qs`` (N, nq), shape (N, n, 2)."""
+    n = int(P[_H_N])
+    out = np.empty((qs.shape[0], n, 2))
+    for i in range(qs.shape[0]):
+        out[i] = _tips_and_gravity_potential(qs[i], P)[0]
+    return out
+
+
+@njit(cache=True)
 def _generalized_forces(x, u, w, P, M):
     """Fill M(q) and return ``B (u + w) - h(q, dq)`` (everything but the inertia forces)."""
     n = int(P[_H_N])
@@ -620,7 +630,7 @@ def _inverse(A):
 
 
 @njit(cache=True)
-def _joint_space_terms(x, P):
+def joint_space_terms_at(x, P):
     """``(a0, G, G^-1)`` with ``ddtheta = a0 + G u``: ``a0 = -D_1 h``, ``G = D_1 B``."""
     n = int(P[_H_N])
     nq = int(P[_H_NQ])
@@ -824,7 +834,7 @@ class FlexibleLinkArm(Plant):
         ``a0 = -D_1(q) h(q, dq)`` and ``G = D_1(q) B`` (``= D_11`` for clamped modes),
         where ``D_1`` are the first n rows of ``M^-1``; ``G_inv`` is its inverse.
         """
-        return _joint_space_terms(self._vec("x", x, 2 * self.nq), self._P)
+        return joint_space_terms_at(self._vec("x", x, 2 * self.nq), self._P)
 
     # ---- kinematics and energy
     def tip_positions(self, q) -> np.ndarray:
@@ -864,6 +874,20 @@ class FlexibleLinkArm(Plant):
             "tip": tips[-1].copy(),
             "link_tips": tips.ravel(),
         }
+
+    def state_indices(self, name):
+        n, nq = self.n, self.nq
+        spans = {"theta": (0, n), "delta": (n, nq), "dtheta": (nq, nq + n), "ddelta": (nq + n, 2 * nq)}
+        return np.arange(*spans[name]) if name in spans else None
+
+    def outputs_batch(self, xs):
+        n, nq = self.n, self.nq
+        q = xs[:, :nq]
+        tips = _tips_batch(np.ascontiguousarray(q), self._P)
+        return {"theta": xs[:, :n], "dtheta": xs[:, nq:nq + n], "delta": xs[:, n:nq],
+                "ddelta": xs[:, nq + n:], "hub": xs[:, :n] + xs[:, n:nq] @ self._B[n:],
+                "tip_deflection": q @ self._phi_tip.T, "tip": tips[:, -1],
+                "link_tips": tips.reshape(len(xs), -1)}
 
     def output_units(self) -> dict[str, str]:
         return {"theta": "rad", "dtheta": "rad/s", "delta": "m", "ddelta": "m/s", "hub": "rad",

@@ -22,6 +22,7 @@ from __future__ import annotations
 import cmath
 import math
 
+import numba
 import numpy as np
 
 from flexarm.errors import ParameterError
@@ -115,6 +116,44 @@ class ThirdOrderCommandGenerator(Reference):
         out = np.multiply.outer(shape, self.theta_final - self.theta_initial)
         out[0] += self.theta_initial
         return out
+
+    def compiled(self, order=2):
+        """``(third_order_at, packed)``: the same closed form in numba (C2: order <= 2)."""
+        if order > self.smoothness:
+            return None
+        c = np.array([[z.real, z.imag] for pair in self._c for z in pair]).ravel()
+        return third_order_at, np.concatenate([
+            [self.t0, self._real_pole, self._pair.real, self._pair.imag], c,
+            self.theta_initial, self.theta_final])
+
+
+@numba.njit(cache=True)
+def third_order_at(t, packed, n):
+    """theta_c and two derivatives of a packed :class:`ThirdOrderCommandGenerator`, (3, n).
+
+    ``packed = [t0, p0, Re p1, Im p1, (Re, Im) of c_00, c_10, c_01, c_11, c_02, c_12,
+    theta_initial (n), theta_final (n)]``: derivative k of the unit step response is
+    ``Re(c_0k e^{p0 tau}) + 2 Re(c_1k e^{p1 tau})``.
+    """
+    tau = t - packed[0]
+    out = np.zeros((3, n))
+    th0 = packed[16:16 + n]
+    if tau <= 0.0:
+        out[0] = th0
+        return out
+    e0 = math.exp(packed[1] * tau)
+    mag = math.exp(packed[2] * tau)
+    e1r, e1i = mag * math.cos(packed[3] * tau), mag * math.sin(packed[3] * tau)
+    for k in range(3):
+        c = 4 + 4 * k
+        shape = packed[c] * e0 + 2.0 * (packed[c + 2] * e1r - packed[c + 3] * e1i)
+        if k == 0:
+            shape += 1.0
+        for i in range(n):
+            out[k, i] = shape * (packed[16 + n + i] - th0[i])
+    for i in range(n):
+        out[0, i] += th0[i]
+    return out
 
 
 class DiscreteCommandGenerator(Reference):

@@ -13,7 +13,8 @@ runs) or ``(fn, state, params, log_names)`` where ``fn(t, y, state, params, log)
 is a module-level ``numba.njit`` function or a :class:`~flexarm.kernel.Kernel` (never a
 closure: see :mod:`flexarm.sim.kernel_cache`), ``y`` the measurements concatenated in the order of
 ``controller.measurements``, ``state`` a float array the kernel updates in place,
-``log`` a float buffer it fills, named by ``log_names`` (a list of ``(name, size)``).
+``log`` a float buffer it fills, named by ``log_names`` (a list of ``(name, size)``; a
+size ``()`` is one scalar per sample).
 """
 
 from __future__ import annotations

@@ -294,13 +294,18 @@ def _compiled_plan(plant, controller, reference, sensors, stepper, x, n_samples,
         w_all = np.zeros((n_samples * nsub, plant.n_disturbances))
     limits = (np.full(plant.n_inputs, np.inf) if actuators.limit is None
               else np.asarray(actuators.limit, float))
-    n_log = sum(size for _, size in log_names)
+    n_log = sum(_log_width(size) for _, size in log_names)
     args = (x, n_samples, period, stepper.h, w_all, index, res, source, limits, int(delay_steps),
             cstate, cparams, n_log, p, float(max_state))
     with clock.loading():  # import the generated module, load the loop from the cache (or compile)
         loop = loop_kernel(f, fn)
         loop.compile(tuple(numba.typeof(a) for a in args))
     return loop, args, layout, log_names, nsub
+
+
+def _log_width(size) -> int:
+    """Floats of a controller-kernel log entry: ``size`` values, or one for ``()`` (a scalar)."""
+    return 1 if size == () else int(size)
 
 
 def _run_compiled(plan, plant, sensors, progress):
@@ -315,8 +320,9 @@ def _run_compiled(plan, plant, sensors, progress):
     y_logs = {name: ys[:, sl] for name, sl in layout.items() if name in sensors.signals}
     ctrl, start = {}, 0
     for name, size in log_names:
-        ctrl[name] = clog[:, start:start + size]
-        start += size
+        width = _log_width(size)
+        ctrl[name] = clog[:, start] if size == () else clog[:, start:start + width]
+        start += width
     failure = None
     if status == 1:
         t_bad = n_done * period
