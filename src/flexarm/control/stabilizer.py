@@ -298,6 +298,7 @@ def stabilized_joint_step(t, y, s, params, log, law_fn, ref_fn):
     second, law_log) -> u`` is the law's :meth:`~StabilizedJointController.joint_law`, which
     also writes the second block of its stabilizer state (``second``) and its own log.
     Logs ``z_s, u_s, stabilizer_closed`` and the law's log, as :meth:`~StabilizedJointController.log`.
+    The operations are those of the readable step (matrix products by the same BLAS calls).
     """
     head, gains, arm, gain_L = block(params, 0), block(params, 1), block(params, 2), block(params, 3)
     theta_star, p_star, ref = block(params, 4), block(params, 5), block(params, 6)
@@ -333,13 +334,8 @@ def stabilized_joint_step(t, y, s, params, log, law_fn, ref_fn):
                 s[2 * n + 1] = 1.0
         if s[2 * n + 1] > 0.5:
             xs = np.concatenate((theta - theta_star, second, delta - p_star, ddelta, z))
-            w = np.zeros(n)
-            for i in range(n):  # w = -L x_s (3.18) / u_s of (4.14)
-                for j in range(xs.shape[0]):
-                    w[i] -= gain_L[i * xs.shape[0] + j] * xs[j]
-            for i in range(n):
-                for j in range(n):
-                    us[i] += G_inv[i, j] * w[j]
+            L = np.ascontiguousarray(gain_L).reshape((n, xs.shape[0]))
+            us = G_inv @ (-L @ xs)  # (3.18) / u_s of (4.14)
     log[:n] = z
     log[n:2 * n] = us
     log[2 * n] = s[2 * n + 1]

@@ -36,26 +36,17 @@ from flexarm.registry import register_controller
 def ubc_joint_law(e, de, dtheta, z, ddref, a0, G_inv, g, second, log):
     """:meth:`UltimateBoundednessControl.joint_law` for the compiled loop; ``g = [K, delta,
     k0 (n), k1 (n), k2 (n), (r12, r22, r23) per joint]``; writes dtheta to ``second`` (its
-    stabilizer state, 4.18) and v to ``log``."""
+    stabilizer state, 4.18) and v to ``log``. Same operations as the readable law (the norm
+    and the product by the same BLAS calls), so the two agree to the last bit."""
     n = e.shape[0]
     gain, delta = g[0], g[1]
-    k0, k1, k2, vc = g[2:2 + n], g[2 + n:2 + 2 * n], g[2 + 2 * n:2 + 3 * n], g[2 + 3 * n:]
-    norm2 = 0.0
-    for i in range(n):
-        v = vc[3 * i] * e[i] + vc[3 * i + 1] * de[i] + vc[3 * i + 2] * z[i]
-        log[i] = v
-        norm2 += v * v
-        second[i] = dtheta[i]
-    norm = math.sqrt(norm2)
-    w = np.empty(n)
-    for i in range(n):
-        u_r = -gain * log[i] / (norm + delta)  # (4.8)
-        w[i] = ddref[i] - k2[i] * de[i] - k1[i] * e[i] - k0[i] * z[i] + u_r - a0[i]
-    u = np.zeros(n)
-    for i in range(n):
-        for j in range(n):
-            u[i] += G_inv[i, j] * w[j]
-    return u
+    k0, k1, k2 = g[2:2 + n], g[2 + n:2 + 2 * n], g[2 + 2 * n:2 + 3 * n]
+    vc = np.ascontiguousarray(g[2 + 3 * n:]).reshape((n, 3))
+    v = vc[:, 0] * e + vc[:, 1] * de + vc[:, 2] * z
+    second[:] = dtheta
+    log[:] = v
+    u_r = -gain * v / (math.sqrt(np.dot(v, v)) + delta)  # (4.8); np.linalg.norm's own formula
+    return G_inv @ (ddref - k2 * de - k1 * e - k0 * z + u_r - a0)
 
 
 class UltimateBoundednessControl(StabilizedJointController):

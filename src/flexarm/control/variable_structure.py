@@ -42,22 +42,16 @@ def switching_function(s, boundary_layer):
 @numba.njit(cache=True)
 def vsc_joint_law(e, de, dtheta, z, ddref, a0, G_inv, g, second, log):
     """:meth:`VariableStructureControl.joint_law` for the compiled loop; ``g = [zeta, w, k,
-    eps1]`` (eps1 = 0: the sign law); writes S (3.2) to ``second`` (its stabilizer state) and ``log``."""
+    eps1]`` (eps1 = 0: the sign law); writes S (3.2) to ``second`` (its stabilizer state) and
+    ``log``. Same operations as the readable law (its products by the same BLAS calls), so the
+    two agree to the last bit and a diverging run diverges at the same sample."""
     zeta, omega, k, eps1 = g[0], g[1], g[2], g[3]
-    n = e.shape[0]
-    v = np.empty(n)
-    for i in range(n):
-        s = de[i] + 2 * zeta * omega * e[i] + omega**2 * z[i]
-        second[i] = s
-        log[i] = s
-        a_star = 2 * zeta * omega * de[i] + omega**2 * e[i] - ddref[i] + a0[i]  # (3.9)
-        sw = np.sign(s) if eps1 == 0.0 else min(max(s / eps1, -1.0), 1.0)
-        v[i] = -a_star - k * sw
-    u = np.zeros(n)
-    for i in range(n):
-        for j in range(n):
-            u[i] += G_inv[i, j] * v[j]
-    return u
+    s = de + 2 * zeta * omega * e + omega**2 * z
+    second[:] = s
+    log[:] = s
+    a_star = 2 * zeta * omega * de + omega**2 * e - ddref + a0  # (3.9)
+    sw = np.sign(s) if eps1 == 0.0 else np.minimum(np.maximum(s / eps1, -1.0), 1.0)
+    return G_inv @ (-a_star - k * sw)
 
 
 class VariableStructureControl(StabilizedJointController):
