@@ -6,7 +6,8 @@ import pytest
 
 from flexarm.errors import DivergenceError
 from flexarm.paths.command_generator import ThirdOrderCommandGenerator
-from flexarm.scenario import build, load_scenario, run_scenario
+from flexarm.registry import ROBOTS
+from flexarm.scenario import load_scenario, run_scenario
 
 DEG = np.pi / 180
 
@@ -75,7 +76,8 @@ def test_third_order_command_compiled_equals_closed_form():
 
 @pytest.mark.parametrize("robot", ["thesis_two_link_flexible", "thesis_two_link_fe"])
 def test_batch_outputs_equal_outputs(robot):
-    plant = build(load_scenario("thesis/vsc", {"plant.robot": robot, "plant.params": {}})).plant
+    plant = ROBOTS.get(robot).build("plant.params", n_elements=2) if robot.endswith("fe") else (
+        ROBOTS.get(robot).build("plant.params"))
     rng = np.random.default_rng(3)
     xs = 0.1 * rng.standard_normal((5, plant.n_states))
     batch = plant.outputs_batch(xs)
