@@ -16,8 +16,10 @@ stabilizer design).
 
 from __future__ import annotations
 
+import math
 from typing import Literal
 
+import numba
 import numpy as np
 
 from flexarm.control.stabilizer import (
@@ -28,6 +30,23 @@ from flexarm.control.stabilizer import (
 )
 from flexarm.errors import ParameterError
 from flexarm.registry import register_controller
+
+
+@numba.njit(cache=True)
+def ubc_joint_law(e, de, dtheta, z, ddref, a0, G_inv, g, second, log):
+    """:meth:`UltimateBoundednessControl.joint_law` for the compiled loop; ``g = [K, delta,
+    k0 (n), k1 (n), k2 (n), (r12, r22, r23) per joint]``; writes dtheta to ``second`` (its
+    stabilizer state, 4.18) and v to ``log``. Same operations as the readable law (the norm
+    and the product by the same BLAS calls), so the two agree to the last bit."""
+    n = e.shape[0]
+    gain, delta = g[0], g[1]
+    k0, k1, k2 = g[2:2 + n], g[2 + n:2 + 2 * n], g[2 + 2 * n:2 + 3 * n]
+    vc = np.ascontiguousarray(g[2 + 3 * n:]).reshape((n, 3))
+    v = vc[:, 0] * e + vc[:, 1] * de + vc[:, 2] * z
+    second[:] = dtheta
+    log[:] = v
+    u_r = -gain * v / (math.sqrt(np.dot(v, v)) + delta)  # (4.8); np.linalg.norm's own formula
+    return G_inv @ (ddref - k2 * de - k1 * e - k0 * z + u_r - a0)
 
 
 class UltimateBoundednessControl(StabilizedJointController):
@@ -69,6 +88,11 @@ class UltimateBoundednessControl(StabilizedJointController):
 
     def stabilizer_state(self, theta_dev, dtheta, e, de, z, dp, ddp):
         return np.concatenate([theta_dev, dtheta, dp, ddp, z])  # x_a of (4.18)
+
+    def compiled_law(self):
+        gains = np.concatenate([[self.gain, self.delta], self.k0, self.k1, self.k2,
+                                self.v_coeffs.ravel()])
+        return ubc_joint_law, gains, "v"
 
     def step(self, t, y, ref):
         u = super().step(t, y, ref)

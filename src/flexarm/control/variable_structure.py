@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 from typing import Literal
 
+import numba
 import numpy as np
 
 from flexarm.control.base import Controller
@@ -36,6 +37,21 @@ def switching_function(s, boundary_layer):
     if boundary_layer is None:
         return np.sign(s)
     return np.minimum(np.maximum(s / boundary_layer, -1.0), 1.0)
+
+
+@numba.njit(cache=True)
+def vsc_joint_law(e, de, dtheta, z, ddref, a0, G_inv, g, second, log):
+    """:meth:`VariableStructureControl.joint_law` for the compiled loop; ``g = [zeta, w, k,
+    eps1]`` (eps1 = 0: the sign law); writes S (3.2) to ``second`` (its stabilizer state) and
+    ``log``. Same operations as the readable law (its products by the same BLAS calls), so the
+    two agree to the last bit and a diverging run diverges at the same sample."""
+    zeta, omega, k, eps1 = g[0], g[1], g[2], g[3]
+    s = de + 2 * zeta * omega * e + omega**2 * z
+    second[:] = s
+    log[:] = s
+    a_star = 2 * zeta * omega * de + omega**2 * e - ddref + a0  # (3.9)
+    sw = np.sign(s) if eps1 == 0.0 else np.minimum(np.maximum(s / eps1, -1.0), 1.0)
+    return G_inv @ (-a_star - k * sw)
 
 
 class VariableStructureControl(StabilizedJointController):
@@ -80,6 +96,10 @@ class VariableStructureControl(StabilizedJointController):
 
     def stabilizer_state(self, theta_dev, dtheta, e, de, z, dp, ddp):
         return np.concatenate([theta_dev, self._s, dp, ddp, z])  # (3.21)
+
+    def compiled_law(self):
+        eps1 = 0.0 if self.boundary_layer is None else float(self.boundary_layer)
+        return vsc_joint_law, np.array([self.zeta, self.omega, self.k, eps1]), "S"
 
     def step(self, t, y, ref):
         u = super().step(t, y, ref)
