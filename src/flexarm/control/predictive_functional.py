@@ -23,9 +23,11 @@ import numpy as np
 import scipy.linalg
 import scipy.signal
 
+from flexarm.control import h4_task_compiled as compiled
 from flexarm.control.base import Controller
 from flexarm.control.computed_torque_task import MeasuredInverseDynamics
 from flexarm.errors import ParameterError
+from flexarm.kernel import Kernel
 from flexarm.registry import register_controller
 
 # ---------------------------------------------------------------------------
@@ -355,6 +357,16 @@ class PredictiveFunctionalControl(Controller):
         self._w = self.kv * (u - dq)
         return self.linearization.torque(q, dq, self._w)
 
+    def compiled_kernel(self, ref):
+        """The same law in the compiled loop, for a task-space reference with a compiled form
+        (a run advances the kernel's copy of the state; this object stays as it was)."""
+        reference = ref.compiled(0) if hasattr(ref, "compiled") else None
+        if reference is None:
+            return None
+        ref_fn, ref_packed = reference
+        return (Kernel(compiled.pfc_kernel, (ref_fn,)), compiled.pfc_state(self),
+                compiled.pfc_params(self, ref_packed), [("u_pfc", 4), ("y_model", 4), ("w", 4)])
+
     def log(self):
         return {"u_pfc": self.law.u.copy(), "y_model": self.law.model_output, "w": self._w.copy()}
 
@@ -500,6 +512,12 @@ class LinearizedExcitation(Controller):
         self._k += 1
         self._w = w
         return self.linearization.torque(q, dq, w)
+
+    def compiled_kernel(self, ref):
+        """The same run in the compiled loop (the reference is not used); a run advances the
+        kernel's copy of the state, this object stays as it was."""
+        return (Kernel(compiled.excitation_kernel), compiled.excitation_state(self),
+                compiled.excitation_params(self), [("w", 4)])
 
     def log(self):
         return {"w": self._w.copy()}

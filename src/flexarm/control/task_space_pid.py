@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from flexarm.control import h4_task_compiled as compiled
 from flexarm.control.base import Controller
 from flexarm.errors import check_shape, per_joint_vector
+from flexarm.kernel import Kernel, pack_blocks
 from flexarm.registry import register_controller
 
 
@@ -50,6 +52,21 @@ class TaskSpacePID(Controller):
         self.integral = self.integral + e * self.period_s
         self._e = e
         return tau
+
+    def compiled_kernel(self, ref):
+        """The same law in the compiled loop, for a task-space reference with a compiled form.
+
+        Such a run advances the kernel's copy of the state: the logs hold the trajectory,
+        this object stays as it was.
+        """
+        reference = ref.compiled(2) if hasattr(ref, "compiled") else None
+        if reference is None:
+            return None
+        ref_fn, ref_packed = reference
+        params = pack_blocks(compiled.kinematics_block(self.kinematics, self.period_s), ref_packed,
+                             self.kp, self.ki, self.kd)
+        return (Kernel(compiled.task_pid_kernel, (ref_fn,)), self.integral.copy(), params,
+                [("e_q", 4), ("integral", 4)])
 
     def internal_state(self) -> np.ndarray:
         """The error integral, rad s."""

@@ -182,6 +182,41 @@ def _fgm(q, X0, gp, tol, max_iter):
 
 
 @numba.njit(cache=True)
+def _joint_motion(X, dX, ddX, gp):
+    """(q, dq, ddq, status, failing leg) of a task-space motion: dq = J_q^-1 J_x dX,
+    ddq = J_q^-1 J_x (ddX - dJ dq) (no inversion); see :meth:`H4Kinematics.joint_motion`."""
+    q, status, leg = _igm(X, gp)
+    if status != _OK:
+        return q, q, q, status, leg
+    jx, jq = _jacobian_parts(X, q, gp)
+    dq = (jx @ dX) / jq
+    jdq = _jdot_qdot(X, q, dX, dq, gp)
+    ddq = (jx @ (ddX - jdq)) / jq
+    return q, dq, ddq, _OK, -1
+
+
+@numba.njit(cache=True)
+def _poses(qs, dqs, X0, gp, tol, max_iter, rcond):
+    """Poses and pose rates of many joint states, each forward model warm-started from the
+    previous pose; returns (X, dX, status, first failing row)."""
+    n = qs.shape[0]
+    X = np.empty((n, 4))
+    dX = np.empty((n, 4))
+    guess = X0.copy()
+    for k in range(n):
+        Xk, status, _ = _fgm(qs[k], guess, gp, tol, max_iter)
+        if status != _OK:
+            return X, dX, status, k
+        J, measure = _jacobian(Xk, qs[k], gp)
+        if measure < rcond:
+            return X, dX, _SINGULAR, k
+        X[k] = Xk
+        dX[k] = J @ dqs[k]
+        guess = Xk
+    return X, dX, _OK, -1
+
+
+@numba.njit(cache=True)
 def _dynamics_terms(q, dq, J, jdq, payload_kg, wrench, dp):
     """A(q) (24) and H(q, dq) (25) plus what the lumped model of (19) neglects.
 
@@ -232,6 +267,11 @@ def _rhs(x, u, w, p):
 
 def _fmt(v) -> str:
     return "(" + ", ".join(f"{float(a):.6g}" for a in np.ravel(v)) + ")"
+
+
+def _unreachable(where, X, leg) -> WorkspaceError:
+    return WorkspaceError(f"{where} X = {_fmt(X)} is unreachable: leg {leg + 1} needs "
+                          f"|G_i| <= sqrt(M_i^2 + N_i^2) in (11)")
 
 
 # ---------------------------------------------------------------------------
@@ -375,10 +415,7 @@ class H4Kinematics:
         X = self._pose(X)
         q, status, leg = _igm(X, self.gp)
         if status != _OK:
-            raise WorkspaceError(
-                f"{where} X = {_fmt(X)} is unreachable: leg {leg + 1} needs "
-                f"|G_i| <= sqrt(M_i^2 + N_i^2) in (11)"
-            )
+            raise _unreachable(where, X, leg)
         return q
 
     def fgm(self, q, guess=None) -> np.ndarray:
@@ -463,11 +500,11 @@ class H4Kinematics:
 
         dq = J^-1 dX and ddq = J^-1 (ddX - dJ dq), with J^-1 = J_q^-1 J_x (no inversion).
         """
-        q = self.igm(X, where)
-        jx, jq = _jacobian_parts(np.asarray(X, float), q, self.gp)
-        dq = (jx @ dX) / jq
-        jdq = _jdot_qdot(np.asarray(X, float), q, np.asarray(dX, float), dq, self.gp)
-        ddq = (jx @ (np.asarray(ddX, float) - jdq)) / jq
+        X = self._pose(X)
+        q, dq, ddq, status, leg = _joint_motion(X, np.asarray(dX, float), np.asarray(ddX, float),
+                                                self.gp)
+        if status != _OK:
+            raise _unreachable(where, X, leg)
         return q, dq, ddq
 
     def joint_reference(self, reference, t: float) -> tuple[np.ndarray, ...]:
@@ -652,6 +689,23 @@ class ParallelH4Robot(Plant):
         X = self.pose(q)
         J = self.kinematics.jacobian(X, q)
         return {"q": q.copy(), "dq": dq.copy(), "pose": X, "dpose": J @ dq}
+
+    def state_indices(self, name):
+        return {"q": np.arange(4), "dq": np.arange(4, 8)}.get(name)
+
+    def outputs_batch(self, xs):
+        """:meth:`outputs` of many states in one kernel (the same warm-started forward model);
+        where it fails, the readable path raises the error of :meth:`outputs`."""
+        xs = np.asarray(xs, float)
+        kin = self.kinematics
+        if xs.ndim != 2 or xs.shape[0] == 0:
+            return super().outputs_batch(xs)
+        X, dX, status, _ = _poses(xs[:, :4], xs[:, 4:], self._warm_pose, kin.gp, kin.fgm_tol,
+                                  kin.fgm_max_iter, kin.singular_rcond)
+        if status != _OK:
+            return super().outputs_batch(xs)
+        self._warm_pose = X[-1].copy()
+        return {"q": xs[:, :4].copy(), "dq": xs[:, 4:].copy(), "pose": X, "dpose": dX}
 
     def output_units(self):
         return {"q": "rad", "dq": "rad/s", "pose": "m, m, m, rad", "dpose": "m/s, m/s, m/s, rad/s"}

@@ -12,6 +12,7 @@ available piecewise".
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 from flexarm.errors import ParameterError, ShapeError
@@ -64,6 +65,9 @@ class CircleReference(Reference):
             out[2, :2] = -self.radius * w**2 * np.array([c, s])
         return out
 
+    def compiled(self, order=2):
+        return circle_at, np.concatenate([self.centre, [self.radius, self.omega, self.t_start]])
+
 
 class PolylineReference(Reference):
     """Straight legs through ``vertices`` at constant ``speed_m_s`` (position speed).
@@ -114,6 +118,56 @@ class PolylineReference(Reference):
         if order >= 1:
             out[1] = rate
         return out
+
+    def compiled(self, order=2):
+        return polyline_at, np.concatenate([[len(self.vertices)], self.t_vertices,
+                                            self.vertices.ravel()])
+
+
+@numba.njit(cache=True)
+def circle_at(t, packed, n):
+    """X_d, dX_d, ddX_d of :class:`CircleReference` (its ``compiled``), shape (3, 4).
+
+    ``packed = [centre (4), radius, omega, t_start]``.
+    """
+    r, omega, t_start = packed[4], packed[5], packed[6]
+    tau = t - t_start
+    phi = omega * tau if tau >= 0 else 0.0
+    w = omega if tau >= 0 else 0.0
+    c, s = np.cos(phi), np.sin(phi)
+    out = np.zeros((3, 4))
+    out[0] = packed[:4]
+    out[0, 0] += r * c
+    out[0, 1] += r * s
+    out[1, 0], out[1, 1] = r * w * -s, r * w * c
+    out[2, 0], out[2, 1] = -r * w**2 * c, -r * w**2 * s
+    return out
+
+
+@numba.njit(cache=True)
+def polyline_at(t, packed, n):
+    """X_d, dX_d (ddX_d = 0) of :class:`PolylineReference` (its ``compiled``), shape (3, 4).
+
+    ``packed = [k, t_vertices (k), vertices (k x 4, row-major)]``.
+    """
+    k = int(packed[0])
+    tv = packed[1:1 + k]
+    v = packed[1 + k:1 + 5 * k].reshape((k, 4))
+    out = np.zeros((3, 4))
+    if t < tv[0]:
+        out[0] = v[0]
+        return out
+    if t >= tv[k - 1]:
+        out[0] = v[k - 1]
+        return out
+    j = 0
+    while tv[j + 1] <= t:  # the leg holding t: tv[j] <= t < tv[j + 1]
+        j += 1
+    for i in range(4):
+        rate = (v[j + 1, i] - v[j, i]) / (tv[j + 1] - tv[j])
+        out[0, i] = v[j, i] + rate * (t - tv[j])
+        out[1, i] = rate
+    return out
 
 
 @register_reference("circle_xy", "Horizontal circle at constant angular speed (task space)")

@@ -123,7 +123,7 @@ def simulate(plant, controller, reference, duration_s, x0, *, sensors=None, actu
         if plan is not None:
             try:
                 raw = _run_compiled(plan, plant, sensors, progress)
-            except NUMERICAL_FAILURES:  # rerun readably to find and report where it failed
+            except (*NUMERICAL_FAILURES, _ControllerFault):  # rerun readably: its error, its place
                 controller.reset(0.0, y0, reference)
                 sensors.reset()
                 plan = None
@@ -204,6 +204,11 @@ def _check_sizes(plant, outputs, n_samples, stepper, automatic_substep):
 
 #: Numerical errors of a blown-up integration step, reported as divergence.
 NUMERICAL_FAILURES = (np.linalg.LinAlgError, FloatingPointError, ZeroDivisionError, OverflowError)
+
+
+class _ControllerFault(Exception):
+    """A compiled controller returned a non-finite output: the readable law says why (it may
+    raise, e.g. a WorkspaceError naming the path point)."""
 
 
 def _run_python(plant, controller, reference, x, n_samples, period, sensors, actuators, disturbance,
@@ -324,7 +329,5 @@ def _run_compiled(plan, plant, sensors, progress):
                    f"(last finite state at t = {t_bad - period:.6g} s: "
                    f"{np.array2string(xs[n_done - 1], precision=4)})", t_bad, xs[n_done - 1].copy(), n_done)
     elif status == 2:
-        t_bad = n_done * period
-        failure = (f"controller returned a non-finite output at t = {t_bad:.6g} s", t_bad,
-                   x_end.copy(), n_done)
+        raise _ControllerFault
     return logs, out_logs, y_logs, ctrl, failure, x_end, float("nan")

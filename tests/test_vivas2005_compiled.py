@@ -1,0 +1,70 @@
+"""The H4 controllers' compiled kernels equal their readable laws, sample by sample.
+
+Each case runs a Vivas & Poignet (2005) scenario through the compiled loop and through the
+readable loop (the controller's ``compiled_kernel`` hidden) and compares every signal.
+"""
+
+import numpy as np
+import pytest
+
+from flexarm.errors import DivergenceError, WorkspaceError
+from flexarm.scenario import build, load_scenario
+from flexarm.sim import simulate
+
+
+def run(name, overrides, compiled):
+    b = build(load_scenario(name, overrides))
+    if not compiled:
+        b.controller.compiled_kernel = lambda ref: None  # force the readable loop
+    sc = b.scenario
+    return simulate(b.plant, b.controller, b.reference, sc.simulation.duration_s, b.x0,
+                    sensors=b.sensors, actuators=b.actuators, disturbance=b.disturbance,
+                    substep_s=sc.simulation.substep_s, delay_steps=sc.simulation.delay_steps,
+                    tracked_output=sc.metrics.output)
+
+
+CASES = {
+    # circle (velocity step at t = 0.5 s), encoders, differenced velocities, torque limits
+    "pid_circle": ("vivas2005/circle_w4:pid", {"simulation.duration_s": 0.9}),
+    "ctc_circle": ("vivas2005/circle_w4:ctc", {"simulation.duration_s": 0.9}),
+    "pfc_circle": ("vivas2005/circle_w4:pfc_paper", {"simulation.duration_s": 0.9}),
+    # other extrapolation degrees, a one-sample delay
+    "pfc_degrees": ("vivas2005/circle_w4:pfc_paper", {
+        "simulation.duration_s": 0.9, "simulation.delay_steps": 1,
+        "controller.gains.setpoint_degree": 1, "controller.gains.error_degree": 2}),
+    # polyline through its corner (t = 2.0 s), then the 4 kg load step (t = 0.6 s)
+    "ctc_polyline": ("vivas2005/angle_v024:ctc", {"simulation.duration_s": 2.2}),
+    "pfc_load": ("vivas2005/load_4kg:pfc_paper", {"simulation.duration_s": 0.8}),
+    "pid_load": ("vivas2005/load_4kg:pid", {"simulation.duration_s": 0.8}),
+    "identification": ("vivas2005/identification", {"simulation.duration_s": 0.3}),
+}
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_compiled_kernel_equals_readable_law(case):
+    name, overrides = CASES[case]
+    fast, slow = (run(name, overrides, compiled) for compiled in (True, False))
+    assert fast.meta["compiled_loop"] and not slow.meta["compiled_loop"]
+    assert len(fast.t) == len(slow.t)
+    for key in slow.signals:
+        np.testing.assert_allclose(fast[key], slow[key], rtol=1e-9, atol=1e-9, err_msg=key)
+    np.testing.assert_allclose(fast.meta["x_final"], slow.meta["x_final"], rtol=1e-9, atol=1e-9)
+    assert np.ptp(slow["u"]) > 0.1  # the case exercises the loop
+
+
+def test_divergence_at_the_same_sample():
+    # one internal model per joint, far from the compensated process: the loop blows up
+    over = {"simulation.duration_s": 0.9,
+            "controller.gains.plant_num": [[2.7], [2.5], [2.9], [2.7]],
+            "controller.gains.plant_den": [[1.0, -52.6, 54.7], [1.0, -50.0, 50.0],
+                                           [1.0, -52.6, 54.7], [1.0, -55.0, 60.0]]}
+    errors = []
+    for compiled in (True, False):
+        with pytest.raises(DivergenceError) as info:
+            run("vivas2005/circle_w4:pfc_paper", over, compiled)
+        errors.append(info.value)
+    fast, slow = errors
+    assert fast.partial.meta["compiled_loop"] and not slow.partial.meta["compiled_loop"]
+    assert fast.t == slow.t and 0.0 < fast.t < 0.9
+    for key in ("x", "u", "ctrl.u_pfc", "ctrl.w"):
+        np.testing.assert_allclose(fast.partial[key], slow.partial[key], rtol=1e-9, atol=1e-9)
