@@ -28,10 +28,10 @@ CASES = {
     "pid_circle": ("vivas2005/circle_w4:pid", {"simulation.duration_s": 0.9}),
     "ctc_circle": ("vivas2005/circle_w4:ctc", {"simulation.duration_s": 0.9}),
     "pfc_circle": ("vivas2005/circle_w4:pfc_paper", {"simulation.duration_s": 0.9}),
-    # other extrapolation degrees, a one-sample delay
+    # a first-degree set-point extrapolation, a one-sample delay
     "pfc_degrees": ("vivas2005/circle_w4:pfc_paper", {
         "simulation.duration_s": 0.9, "simulation.delay_steps": 1,
-        "controller.gains.setpoint_degree": 1, "controller.gains.error_degree": 2}),
+        "controller.gains.setpoint_degree": 1, "controller.gains.error_degree": 1}),
     # polyline through its corner (t = 2.0 s), then the 4 kg load step (t = 0.6 s)
     "ctc_polyline": ("vivas2005/angle_v024:ctc", {"simulation.duration_s": 2.2}),
     "pfc_load": ("vivas2005/load_4kg:pfc_paper", {"simulation.duration_s": 0.8}),
@@ -53,8 +53,9 @@ def test_compiled_kernel_equals_readable_law(case):
 
 
 def test_divergence_at_the_same_sample():
-    # one internal model per joint, far from the compensated process: the loop blows up
-    over = {"simulation.duration_s": 0.9,
+    # one internal model per joint, a degree-2 error extrapolation, a one-sample delay: unstable
+    over = {"simulation.duration_s": 0.9, "simulation.delay_steps": 1,
+            "controller.gains.setpoint_degree": 1, "controller.gains.error_degree": 2,
             "controller.gains.plant_num": [[2.7], [2.5], [2.9], [2.7]],
             "controller.gains.plant_den": [[1.0, -52.6, 54.7], [1.0, -50.0, 50.0],
                                            [1.0, -52.6, 54.7], [1.0, -55.0, 60.0]]}
