@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from flexarm.errors import DivergenceError, WorkspaceError
+from flexarm.paths.cartesian import CircleReference
 from flexarm.scenario import build, load_scenario
 from flexarm.sim import simulate
 
@@ -69,3 +70,13 @@ def test_divergence_at_the_same_sample():
     assert fast.t == slow.t and 0.0 < fast.t < 0.9
     for key in ("x", "u", "ctrl.u_pfc", "ctrl.w"):
         np.testing.assert_allclose(fast.partial[key], slow.partial[key], rtol=1e-9, atol=1e-9)
+
+
+def test_unreachable_reference_raises_the_readable_error():
+    # the kernel returns NaN torques there; the simulator reruns the readable law, which names
+    # the path point (the scenario's own workspace check is bypassed: the reference is swapped)
+    b = build(load_scenario("vivas2005/circle_w4:ctc"))
+    assert b.controller.compiled_kernel(b.reference) is not None
+    far = CircleReference(b.reference.centre, 1.0, 4.0, t_start_s=0.1)
+    with pytest.raises(WorkspaceError, match="path point at t = 0 s.*unreachable: leg"):
+        simulate(b.plant, b.controller, far, 0.3, b.x0, sensors=b.sensors, substep_s=0.00025)

@@ -11,7 +11,6 @@ import numpy as np
 from flexarm.control import h4_task_compiled as compiled
 from flexarm.control.base import Controller
 from flexarm.errors import per_joint_vector
-from flexarm.kernel import Kernel, pack_blocks
 from flexarm.registry import register_controller
 
 
@@ -101,16 +100,11 @@ class TaskSpaceComputedTorque(Controller):
     def compiled_kernel(self, ref):
         """The same law in the compiled loop, for a task-space reference with a compiled form
         (a run advances the kernel's copy of the state; this object stays as it was)."""
-        reference = ref.compiled(2) if hasattr(ref, "compiled") else None
-        if reference is None:
-            return None
-        ref_fn, ref_packed = reference
         lin = self.linearization
-        params = pack_blocks(compiled.kinematics_block(self.kinematics, self.period_s), ref_packed,
-                             self.kp, self.kv, self.ki, lin.nominal.dp)
         state = np.concatenate([self.integral, compiled.linearization_state(lin)])
-        return (Kernel(compiled.computed_torque_kernel, (ref_fn,)), state, params,
-                [("e_q", 4), ("integral", 4)])
+        return compiled.loop_kernel(compiled.computed_torque_kernel, ref, 2, state, self.kinematics,
+                                    self.period_s, [self.kp, self.kv, self.ki, lin.nominal.dp],
+                                    [("e_q", 4), ("integral", 4)])
 
     def log(self):
         return {"e_q": self._e.copy(), "integral": self.integral.copy()}

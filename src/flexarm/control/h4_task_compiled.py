@@ -27,7 +27,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from flexarm.kernel import block, pack_blocks
+from flexarm.kernel import Kernel, block, pack_blocks
 from flexarm.models.parallel_h4 import _OK, _dynamics_terms, _fgm, _igm, _jacobian, _joint_motion
 
 #: State of :func:`linearized_torque`: pose guess (4), previous J (16), J known (1).
@@ -38,6 +38,18 @@ def kinematics_block(kinematics, period_s) -> np.ndarray:
     """``[gp (10), fgm_tol, fgm_max_iter, singular_rcond, period]`` of the controller's model."""
     return np.concatenate([kinematics.gp, [kinematics.fgm_tol, kinematics.fgm_max_iter,
                                            kinematics.singular_rcond, period_s]])
+
+
+def loop_kernel(fn, ref, order, state, kinematics, period_s, blocks, log_names):
+    """``compiled_kernel(ref)`` of an H4 controller: kernel ``fn`` with the compiled form of
+    the task-space reference ``ref``, ``params = pack_blocks(kin, reference, *blocks)``; None
+    for a reference without a compiled form."""
+    reference = ref.compiled(order) if hasattr(ref, "compiled") else None
+    if reference is None:
+        return None
+    ref_fn, packed = reference
+    params = pack_blocks(kinematics_block(kinematics, period_s), packed, *blocks)
+    return Kernel(fn, (ref_fn,)), state, params, log_names
 
 
 def linearization_state(lin) -> np.ndarray:
@@ -85,6 +97,20 @@ def _joint_reference(t, p, ref_fn):
     return qd, dqd, ddqd, status == _OK
 
 
+@numba.njit(cache=True)
+def _joint_pid(qd, dqd, y, kp, kd, ki, integral, period, log):
+    """K_p e + K_d (dq_d - dq) + K_i int e with e = q_d - q, ``y = [q, dq]``; then the
+    forward-Euler integral update; logs ``e_q``, ``integral``."""
+    out = np.empty(4)
+    for i in range(4):
+        e = qd[i] - y[i]
+        out[i] = kp[i] * e + kd[i] * (dqd[i] - y[4 + i]) + ki[i] * integral[i]
+        integral[i] = integral[i] + e * period
+        log[i] = e
+        log[4 + i] = integral[i]
+    return out
+
+
 @numba.njit(inline="always")  # takes functions: see flexarm.kernel
 def task_pid_kernel(t, y, integral, p, log, ref_fn):
     """:meth:`TaskSpacePID.step`; ``y = [q, dq]``, ``p = pack_blocks(kin, ref, kp, ki, kd)``,
@@ -92,15 +118,8 @@ def task_pid_kernel(t, y, integral, p, log, ref_fn):
     qd, dqd, _, ok = _joint_reference(t, p, ref_fn)
     if not ok:
         return np.full(4, np.nan)
-    kp, ki, kd, period = block(p, 2), block(p, 3), block(p, 4), block(p, 0)[13]
-    tau = np.empty(4)
-    for i in range(4):
-        e = qd[i] - y[i]
-        tau[i] = kp[i] * e + kd[i] * (dqd[i] - y[4 + i]) + ki[i] * integral[i]
-        integral[i] = integral[i] + e * period
-        log[i] = e
-        log[4 + i] = integral[i]
-    return tau
+    return _joint_pid(qd, dqd, y, block(p, 2), block(p, 4), block(p, 3), integral,
+                      block(p, 0)[13], log)
 
 
 @numba.njit(inline="always")  # takes functions: see flexarm.kernel
@@ -110,14 +129,8 @@ def computed_torque_kernel(t, y, s, p, log, ref_fn):
     qd, dqd, ddqd, ok = _joint_reference(t, p, ref_fn)
     if not ok:
         return np.full(4, np.nan)
-    kp, kv, ki, period = block(p, 2), block(p, 3), block(p, 4), block(p, 0)[13]
-    w = np.empty(4)
-    for i in range(4):
-        e = qd[i] - y[i]
-        w[i] = ddqd[i] + kv[i] * (dqd[i] - y[4 + i]) + kp[i] * e + ki[i] * s[i]
-        s[i] = s[i] + e * period
-        log[i] = e
-        log[4 + i] = s[i]
+    w = ddqd + _joint_pid(qd, dqd, y, block(p, 2), block(p, 3), block(p, 4), s[0:4],
+                          block(p, 0)[13], log)
     return linearized_torque(y[0:4], y[4:8], w, s[4:4 + LIN_SIZE], block(p, 0), block(p, 5))
 
 
@@ -135,19 +148,20 @@ def pfc_state(controller) -> np.ndarray:
                            law._errors.ravel(), [law._started]]).astype(float)
 
 
-def pfc_params(controller, ref_packed) -> np.ndarray:
-    """``pack_blocks(kin, ref, sizes, F, G, C, k0, k, v_x, fit_c, fit_e, future_s, dp, kv)``."""
+def pfc_blocks(controller) -> list:
+    """The blocks after ``kin, ref`` of :func:`pfc_kernel`'s params: ``sizes, F, G, C, k0, k,
+    v_x, fit_c, fit_e, future_s, dp, kv``."""
     law = controller.law
     sizes = [law.G.shape[1], law.dc, law.de, law.degree, law.coincidence.size]
-    return pack_blocks(kinematics_block(controller.kinematics, controller.period_s), ref_packed,
-                       sizes, law.F, law.G, law.C, law.k0, law.k, law.v_x, law._fit_c, law._fit_e,
-                       controller._future_s, controller.linearization.nominal.dp, controller.kv)
+    return [sizes, law.F, law.G, law.C, law.k0, law.k, law.v_x, law._fit_c, law._fit_e,
+            controller._future_s, controller.linearization.nominal.dp, controller.kv]
 
 
 @numba.njit(inline="always")  # takes functions: see flexarm.kernel
 def pfc_kernel(t, y, s, p, log, ref_fn):
-    """:meth:`PredictiveFunctionalControl.step` with :meth:`PFCLaw.step` (38); ``p`` from
-    :func:`pfc_params`, ``s`` from :func:`pfc_state`; logs ``u_pfc``, ``y_model``, ``w``."""
+    """:meth:`PredictiveFunctionalControl.step` with :meth:`PFCLaw.step` (38); ``p`` =
+    ``pack_blocks(kin, ref, *pfc_blocks(c))``, ``s`` from :func:`pfc_state`; logs ``u_pfc``,
+    ``y_model``, ``w``."""
     kin, ref = block(p, 0), block(p, 1)
     sizes = block(p, 2)
     n, dc, de, degree, nh = (int(sizes[0]), int(sizes[1]), int(sizes[2]), int(sizes[3]),

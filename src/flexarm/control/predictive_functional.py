@@ -360,12 +360,9 @@ class PredictiveFunctionalControl(Controller):
     def compiled_kernel(self, ref):
         """The same law in the compiled loop, for a task-space reference with a compiled form
         (a run advances the kernel's copy of the state; this object stays as it was)."""
-        reference = ref.compiled(0) if hasattr(ref, "compiled") else None
-        if reference is None:
-            return None
-        ref_fn, ref_packed = reference
-        return (Kernel(compiled.pfc_kernel, (ref_fn,)), compiled.pfc_state(self),
-                compiled.pfc_params(self, ref_packed), [("u_pfc", 4), ("y_model", 4), ("w", 4)])
+        return compiled.loop_kernel(compiled.pfc_kernel, ref, 0, compiled.pfc_state(self),
+                                    self.kinematics, self.period_s, compiled.pfc_blocks(self),
+                                    [("u_pfc", 4), ("y_model", 4), ("w", 4)])
 
     def log(self):
         return {"u_pfc": self.law.u.copy(), "y_model": self.law.model_output, "w": self._w.copy()}

@@ -7,7 +7,6 @@ import numpy as np
 from flexarm.control import h4_task_compiled as compiled
 from flexarm.control.base import Controller
 from flexarm.errors import check_shape, per_joint_vector
-from flexarm.kernel import Kernel, pack_blocks
 from flexarm.registry import register_controller
 
 
@@ -59,14 +58,9 @@ class TaskSpacePID(Controller):
         Such a run advances the kernel's copy of the state: the logs hold the trajectory,
         this object stays as it was.
         """
-        reference = ref.compiled(2) if hasattr(ref, "compiled") else None
-        if reference is None:
-            return None
-        ref_fn, ref_packed = reference
-        params = pack_blocks(compiled.kinematics_block(self.kinematics, self.period_s), ref_packed,
-                             self.kp, self.ki, self.kd)
-        return (Kernel(compiled.task_pid_kernel, (ref_fn,)), self.integral.copy(), params,
-                [("e_q", 4), ("integral", 4)])
+        return compiled.loop_kernel(compiled.task_pid_kernel, ref, 2, self.integral.copy(),
+                                    self.kinematics, self.period_s, [self.kp, self.ki, self.kd],
+                                    [("e_q", 4), ("integral", 4)])
 
     def internal_state(self) -> np.ndarray:
         """The error integral, rad s."""
