@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from flexarm.control import h4_task_compiled as compiled
 from flexarm.control.base import Controller
 from flexarm.errors import check_shape, per_joint_vector
 from flexarm.registry import register_controller
@@ -50,6 +51,16 @@ class TaskSpacePID(Controller):
         self.integral = self.integral + e * self.period_s
         self._e = e
         return tau
+
+    def compiled_kernel(self, ref):
+        """The same law in the compiled loop, for a task-space reference with a compiled form.
+
+        Such a run advances the kernel's copy of the state: the logs hold the trajectory,
+        this object stays as it was.
+        """
+        return compiled.loop_kernel(compiled.task_pid_kernel, ref, 2, self.integral.copy(),
+                                    self.kinematics, self.period_s, [self.kp, self.ki, self.kd],
+                                    [("e_q", 4), ("integral", 4)])
 
     def internal_state(self) -> np.ndarray:
         """The error integral, rad s."""

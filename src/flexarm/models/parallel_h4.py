@@ -48,6 +48,40 @@ _OK, _UNREACHABLE, _NOT_CONVERGED, _SINGULAR = 0, 1, 2, 3
 
 
 @numba.njit(cache=True)
+def _solve(a, b):
+    """a^-1 b for a small square ``a`` and ``b`` of shape (n,) or (n, k): Gaussian elimination
+    with partial pivoting, without LAPACK's per-call overhead (the right-hand side solves
+    several 4 x 4 systems); an exactly singular ``a`` gives non-finite values."""
+    n = a.shape[0]
+    m = a.copy()
+    x = b.copy().reshape((n, -1))
+    k = x.shape[1]
+    for c in range(n):
+        piv = c
+        for r in range(c + 1, n):
+            if abs(m[r, c]) > abs(m[piv, c]):
+                piv = r
+        if piv != c:
+            for j in range(n):
+                m[c, j], m[piv, j] = m[piv, j], m[c, j]
+            for j in range(k):
+                x[c, j], x[piv, j] = x[piv, j], x[c, j]
+        for r in range(c + 1, n):
+            f = m[r, c] / m[c, c]
+            for j in range(c, n):
+                m[r, j] -= f * m[c, j]
+            for j in range(k):
+                x[r, j] -= f * x[c, j]
+    for c in range(n - 1, -1, -1):
+        for j in range(k):
+            acc = x[c, j]
+            for i in range(c + 1, n):
+                acc -= m[c, i] * x[i, j]
+            x[c, j] = acc / m[c, c]
+    return x.reshape(b.shape)
+
+
+@numba.njit(cache=True)
 def _leg_vectors(X, q, gp):
     """Per leg: b = A_iB_i, PB = P_iB_i, dPB = dPB/dq_i, CA = C_iA_i, dCA = dCA/dtheta."""
     l, R, h, d = gp[0], gp[2], gp[3], gp[4]
@@ -137,7 +171,7 @@ def _jacobian(X, q, gp):
     measure = min(serial, parallel)
     if measure < 1e-15:
         return np.zeros((4, 4)), 0.0
-    return np.linalg.solve(jx, np.diag(jq)), measure
+    return _solve(jx, np.diag(jq)), measure
 
 
 @numba.njit(cache=True)
@@ -158,7 +192,7 @@ def _jdot_qdot(X, q, dX, dq, gp):
         b_pb = b[i, 0] * pb[i, 0] + b[i, 1] * pb[i, 1] + b[i, 2] * pb[i, 2]
         b_ca = b[i, 0] * ca[i, 0] + b[i, 1] * ca[i, 1]
         kappa[i] = db0 * db0 + db1 * db1 + db2 * db2 - dq[i] ** 2 * b_pb + dX[3] ** 2 * b_ca
-    return np.linalg.solve(jx, kappa)
+    return _solve(jx, kappa)
 
 
 @numba.njit(cache=True)
@@ -174,11 +208,46 @@ def _fgm(q, X0, gp, tol, max_iter):
         for i in range(4):
             e = q[i] - qn[i]
             dq[i] = jq[i] * math.atan2(math.sin(e), math.cos(e))
-        dX = np.linalg.solve(jx, dq)
+        dX = _solve(jx, dq)
         X += dX
         if np.max(np.abs(dX)) < tol:
             return X, _OK, it
     return X, _NOT_CONVERGED, max_iter
+
+
+@numba.njit(cache=True)
+def _joint_motion(X, dX, ddX, gp):
+    """(q, dq, ddq, status, failing leg) of a task-space motion: dq = J_q^-1 J_x dX,
+    ddq = J_q^-1 J_x (ddX - dJ dq) (no inversion); see :meth:`H4Kinematics.joint_motion`."""
+    q, status, leg = _igm(X, gp)
+    if status != _OK:
+        return q, q, q, status, leg
+    jx, jq = _jacobian_parts(X, q, gp)
+    dq = (jx @ dX) / jq
+    jdq = _jdot_qdot(X, q, dX, dq, gp)
+    ddq = (jx @ (ddX - jdq)) / jq
+    return q, dq, ddq, _OK, -1
+
+
+@numba.njit(cache=True)
+def _poses(qs, dqs, X0, gp, tol, max_iter, rcond):
+    """Poses and pose rates of many joint states, each forward model warm-started from the
+    previous pose; returns (X, dX, status, first failing row)."""
+    n = qs.shape[0]
+    X = np.empty((n, 4))
+    dX = np.empty((n, 4))
+    guess = X0.copy()
+    for k in range(n):
+        Xk, status, _ = _fgm(qs[k], guess, gp, tol, max_iter)
+        if status != _OK:
+            return X, dX, status, k
+        J, measure = _jacobian(Xk, qs[k], gp)
+        if measure < rcond:
+            return X, dX, _SINGULAR, k
+        X[k] = Xk
+        dX[k] = J @ dqs[k]
+        guess = Xk
+    return X, dX, _OK, -1
 
 
 @numba.njit(cache=True)
@@ -221,17 +290,22 @@ def _rhs(x, u, w, p):
         out[:] = np.nan
         return out
     jx, jq = _jacobian_parts(X, q, gp)
-    J = np.linalg.solve(jx, np.diag(jq))
+    J = _solve(jx, np.diag(jq))
     dX = J @ dq
     jdq = _jdot_qdot(X, q, dX, dq, gp)
     A, H = _dynamics_terms(q, dq, J, jdq, w[0], w[1:5], p[16:])
     out[:4] = dq
-    out[4:] = np.linalg.solve(A, u - H)
+    out[4:] = _solve(A, u - H)
     return out
 
 
 def _fmt(v) -> str:
     return "(" + ", ".join(f"{float(a):.6g}" for a in np.ravel(v)) + ")"
+
+
+def _unreachable(where, X, leg) -> WorkspaceError:
+    return WorkspaceError(f"{where} X = {_fmt(X)} is unreachable: leg {leg + 1} needs "
+                          f"|G_i| <= sqrt(M_i^2 + N_i^2) in (11)")
 
 
 # ---------------------------------------------------------------------------
@@ -375,10 +449,7 @@ class H4Kinematics:
         X = self._pose(X)
         q, status, leg = _igm(X, self.gp)
         if status != _OK:
-            raise WorkspaceError(
-                f"{where} X = {_fmt(X)} is unreachable: leg {leg + 1} needs "
-                f"|G_i| <= sqrt(M_i^2 + N_i^2) in (11)"
-            )
+            raise _unreachable(where, X, leg)
         return q
 
     def fgm(self, q, guess=None) -> np.ndarray:
@@ -463,11 +534,11 @@ class H4Kinematics:
 
         dq = J^-1 dX and ddq = J^-1 (ddX - dJ dq), with J^-1 = J_q^-1 J_x (no inversion).
         """
-        q = self.igm(X, where)
-        jx, jq = _jacobian_parts(np.asarray(X, float), q, self.gp)
-        dq = (jx @ dX) / jq
-        jdq = _jdot_qdot(np.asarray(X, float), q, np.asarray(dX, float), dq, self.gp)
-        ddq = (jx @ (np.asarray(ddX, float) - jdq)) / jq
+        X = self._pose(X)
+        q, dq, ddq, status, leg = _joint_motion(X, np.asarray(dX, float), np.asarray(ddX, float),
+                                                self.gp)
+        if status != _OK:
+            raise _unreachable(where, X, leg)
         return q, dq, ddq
 
     def joint_reference(self, reference, t: float) -> tuple[np.ndarray, ...]:
@@ -652,6 +723,23 @@ class ParallelH4Robot(Plant):
         X = self.pose(q)
         J = self.kinematics.jacobian(X, q)
         return {"q": q.copy(), "dq": dq.copy(), "pose": X, "dpose": J @ dq}
+
+    def state_indices(self, name):
+        return {"q": np.arange(4), "dq": np.arange(4, 8)}.get(name)
+
+    def outputs_batch(self, xs):
+        """:meth:`outputs` of many states in one kernel (the same warm-started forward model);
+        where it fails, the readable path raises the error of :meth:`outputs`."""
+        xs = np.asarray(xs, float)
+        kin = self.kinematics
+        if xs.ndim != 2 or xs.shape[0] == 0:
+            return super().outputs_batch(xs)
+        X, dX, status, _ = _poses(xs[:, :4], xs[:, 4:], self._warm_pose, kin.gp, kin.fgm_tol,
+                                  kin.fgm_max_iter, kin.singular_rcond)
+        if status != _OK:
+            return super().outputs_batch(xs)
+        self._warm_pose = X[-1].copy()
+        return {"q": xs[:, :4].copy(), "dq": xs[:, 4:].copy(), "pose": X, "dpose": dX}
 
     def output_units(self):
         return {"q": "rad", "dq": "rad/s", "pose": "m, m, m, rad", "dpose": "m/s, m/s, m/s, rad/s"}
