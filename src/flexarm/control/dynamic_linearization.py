@@ -24,6 +24,7 @@ import math
 import numpy as np
 
 from flexarm.control.base import Controller
+from flexarm.control.inversion_compiled import loop_kernel
 from flexarm.errors import ParameterError, ShapeError, TrajectoryError
 from flexarm.models.elastic_joint_complete import CompleteElasticJointRobot
 from flexarm.registry import register_controller
@@ -270,6 +271,16 @@ class InversionController(Controller):
                      "e": ref_derivs[0] - qd[0]}
         self.xi = self.law.chains.zoh_step(self.xi, inputs, self.period_s)
         return tau
+
+    def compiled_kernel(self, ref):
+        """Kernel of the compiled loop (:mod:`flexarm.control.inversion_compiled`) for a
+        reference with compiled derivatives up to the law's order, else None."""
+        check_reference(ref, self.law.n, self.law.order, self.law.name)
+        reference = (ref.compiled_derivatives(self.law.order)
+                     if hasattr(ref, "compiled_derivatives") else None)
+        if reference is None:
+            return None
+        return loop_kernel(self.law, self.xi, self.period_s, reference)
 
     def log(self):
         return dict(self._log)

@@ -32,6 +32,7 @@ from flexarm import taylor_compiled as jet
 from flexarm.errors import ParameterError, ShapeError, per_joint_vector
 from flexarm.models.base import Plant, RigidDynamics
 from flexarm.models.elastic_joint import ElasticJointRobot, elastic_initial_state
+from flexarm.models.planar_link_chain_compiled import complete_rhs
 from flexarm.registry import register_robot
 
 # -- Taylor-series (jet) kernels ---------------------------------------------------------------
@@ -540,6 +541,16 @@ class CompleteElasticJointRobot(Plant):
                 "tau_elastic": self.K * (theta - q),
                 "ee_position": self.chain.forward_kinematics(q)[0]}
 
+    def outputs_batch(self, xs):
+        """:meth:`outputs` of states ``xs`` (N, 4n), vectorized."""
+        n = self.n
+        q, theta = xs[:, :n], xs[:, n:2 * n]
+        phi = np.cumsum(q, axis=1)
+        length = self.data.array("link_length_m")
+        tip = np.stack([np.cos(phi) @ length, np.sin(phi) @ length, np.zeros(len(xs))], axis=1)
+        return {"q": q, "theta": theta, "dq": xs[:, 2 * n:3 * n], "dtheta": xs[:, 3 * n:],
+                "tau_elastic": self.K * (theta - q), "ee_position": tip}
+
     def output_units(self):
         return {"q": "rad", "theta": "rad", "dq": "rad/s", "dtheta": "rad/s",
                 "tau_elastic": "N m", "ee_position": "m"}
@@ -573,22 +584,15 @@ class CompleteElasticJointRobot(Plant):
         return elastic_initial_state(self, q, dq, theta, dtheta)
 
     def compiled_rhs(self):
+        """The sweep of :func:`~flexarm.models.planar_link_chain_compiled.complete_rhs` (held
+        equal to :meth:`dynamics` by the tests), its parameters packed in the order it reads."""
         args = self._kernel_args()
         params = np.concatenate([a.ravel() if isinstance(a, np.ndarray) else [a] for a in args])
-        return _packed_complete_rhs, params
+        return complete_rhs, params
 
-
-@numba.njit(cache=True)
-def _packed_complete_rhs(x, u, w, p):
-    """Numba rhs ``f(x, u, w, params)`` of the complete model with packed parameters."""
-    n = x.shape[0] // 4
-    S = p[2 * n:2 * n + n * n].copy().reshape((n, n))
-    o = 2 * n + n * n
-    c = o + 3 * n + 1
-    return _complete_rhs_kernel(x, u, w, p[0:n], p[n:2 * n], S, p[o:o + n], p[o + n:o + 2 * n],
-                                p[o + 2 * n:o + 3 * n], p[o + 3 * n], p[c:c + n],
-                                p[c + n:c + 2 * n], p[c + 2 * n:c + 3 * n], p[c + 3 * n:c + 4 * n],
-                                p[c + 4 * n:c + 5 * n], p[c + 5 * n:c + 6 * n], p[c + 6 * n])
+    def state_indices(self, name):
+        group = ("q", "theta", "dq", "dtheta")
+        return np.arange(self.n) + self.n * group.index(name) if name in group else None
 
 
 def _scaled(data: PlanarElasticArmData, inertia_scale: float,

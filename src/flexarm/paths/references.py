@@ -55,6 +55,13 @@ class Reference(ABC):
         this reference has no compiled form or is not C``order``."""
         return None
 
+    def compiled_derivatives(self, order: int):
+        """``(fn, packed)`` for compiled laws that need more than two derivatives (the
+        inversion controllers of De Luca 1998): ``fn(t, packed, n, order)`` returns
+        derivatives 0..order, shape (order + 1, n), as :meth:`evaluate`; None when this
+        reference has no such form or is not C``order``."""
+        return None
+
 
 class Constant(Reference):
     """Set point ``q_d(t) = value``."""
@@ -75,6 +82,9 @@ class Constant(Reference):
 
     def compiled(self, order=2):
         return constant_at, self.value.copy()
+
+    def compiled_derivatives(self, order):
+        return constant_derivatives_at, self.value.copy()
 
 
 class Sinusoid(Reference):
@@ -109,6 +119,9 @@ class Sinusoid(Reference):
 
     def compiled(self, order=2):
         return sinusoid_at, self.packed()
+
+    def compiled_derivatives(self, order):
+        return sinusoid_derivatives_at, self.packed()
 
     def sample(self, t, order=0):
         k = np.arange(order + 1)[None, :, None]
@@ -181,7 +194,15 @@ class PolynomialRestToRest(Reference):
     def compiled(self, order=2):
         if order > self.smoothness:
             return None
-        return rest_to_rest_at, np.concatenate([[self.t0, self.duration], self.q0, self.q1, self._coef])
+        return rest_to_rest_at, self._packed()
+
+    def compiled_derivatives(self, order):
+        if order > self.smoothness:
+            return None
+        return rest_to_rest_derivatives_at, self._packed()
+
+    def _packed(self):
+        return np.concatenate([[self.t0, self.duration], self.q0, self.q1, self._coef])
 
 
 @numba.njit(cache=True)
@@ -230,4 +251,52 @@ def rest_to_rest_at(t, packed, n):
         out[0, i] = packed[2 + i] + s[0] * dq
         out[1, i] = s[1] * dq / dur
         out[2, i] = s[2] * dq / (dur * dur)
+    return out
+
+
+@numba.njit(cache=True)
+def sinusoid_derivatives_at(t, packed, n, order):
+    """Derivatives 0..order of a packed :class:`Sinusoid`, shape (order + 1, n), by the
+    formula of :meth:`Sinusoid.evaluate`."""
+    out = np.empty((order + 1, n))
+    for k in range(order + 1):
+        for i in range(n):
+            a, om, ph = packed[i], packed[n + i], packed[2 * n + i]
+            out[k, i] = a * om ** float(k) * np.sin((om * t + ph) + k * (np.pi / 2))
+    for i in range(n):
+        out[0, i] += packed[3 * n + i]
+    return out
+
+
+@numba.njit(cache=True)
+def constant_derivatives_at(t, packed, n, order):
+    """q_d = value and zero derivatives 0..order (:meth:`Constant.compiled_derivatives`)."""
+    out = np.zeros((order + 1, n))
+    out[0] = packed[:n]
+    return out
+
+
+@numba.njit(cache=True)
+def rest_to_rest_derivatives_at(t, packed, n, order):
+    """Derivatives 0..order of :class:`PolynomialRestToRest`, shape (order + 1, n), as its
+    ``evaluate``; ``packed`` as for :func:`rest_to_rest_at`."""
+    t0, dur = packed[0], packed[1]
+    coef = packed[2 + 2 * n:]
+    r = coef.shape[0] - 1
+    tau = min(max((t - t0) / dur, 0.0), 1.0)
+    inside = 0.0 < tau < 1.0
+    out = np.empty((order + 1, n))
+    for j in range(order + 1):
+        s = 0.0
+        if j == 0 or inside:
+            for k in range(r + 1):
+                pw = r + 1 + k
+                fall = 1.0
+                for m in range(j):
+                    fall *= pw - m
+                s += tau ** (pw - j) * (coef[k] * fall)
+        for i in range(n):
+            out[j, i] = s * ((packed[2 + n + i] - packed[2 + i]) / dur ** j)
+    for i in range(n):
+        out[0, i] += packed[2 + i]
     return out
