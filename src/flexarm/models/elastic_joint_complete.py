@@ -32,7 +32,12 @@ from flexarm import taylor_compiled as jet
 from flexarm.errors import ParameterError, ShapeError, per_joint_vector
 from flexarm.models.base import Plant, RigidDynamics
 from flexarm.models.elastic_joint import ElasticJointRobot, elastic_initial_state
-from flexarm.models.planar_link_chain_compiled import complete_rhs
+from flexarm.models.planar_link_chain_compiled import (
+    chain_bias,
+    chain_gravity,
+    chain_mass_matrix,
+    complete_rhs,
+)
 from flexarm.registry import register_robot
 
 # -- Taylor-series (jet) kernels ---------------------------------------------------------------
@@ -367,6 +372,12 @@ class PlanarLinkChain(RigidDynamics):
         fact = np.array([math.factorial(k) for k in range(qd.shape[0])], float)
         h = _inverse_dynamics_jet(np.ascontiguousarray((qd / fact[:, None]).T), *self._arrays)
         return (h * fact[: h.shape[1]]).T
+
+    def compiled_terms(self):
+        """Mass matrix, bias and gravity of :mod:`~flexarm.models.planar_link_chain_compiled`
+        (for the compiled computed-torque family), with the packed chain arrays."""
+        return chain_mass_matrix, chain_bias, chain_gravity, np.concatenate(
+            [np.ravel(a) for a in self._arrays])
 
     def mass_matrix(self, q):
         q = self._q("q", q)

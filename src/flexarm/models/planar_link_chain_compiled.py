@@ -14,7 +14,9 @@ coefficient at a time into one preallocated workspace, so that nothing is evalua
   with the motor block eliminated (``J`` diagonal, ``S`` constant) and the remaining
   ``B - S J^-1 S^T`` solved by Cholesky.
 
-Coefficients are normalized (``x_k = x^(k) / k!``), as in :mod:`flexarm.taylor_compiled`;
+The helpers are ``inline="always"``: a call between compiled functions costs more than the
+few multiplications inside (inlined, the recursion runs 2-3 times faster). Coefficients
+are normalized (``x_k = x^(k) / k!``), as in :mod:`flexarm.taylor_compiled`;
 ``tests/test_deluca1998_compiled.py`` holds these kernels equal to the jet kernels.
 """
 
@@ -30,7 +32,7 @@ _Q, _PHI, _S, _C, _JX, _JY, _CX, _CY, _FX, _FY, _RX, _RY, _TX, _TY = range(14)
 _ROWS = 14
 
 
-@numba.njit(cache=True, inline='always')
+@numba.njit(cache=True, inline="always")
 def _kinematics_level(ws, k, length, com):
     """Coefficient k of the angles, their sine/cosine and the joint and centre positions."""
     n = length.shape[0]
@@ -59,7 +61,7 @@ def _kinematics_level(ws, k, length, com):
         ws[_CY, i, k] = ws[_JY, i, k] + com[i] * ws[_S, i, k]
 
 
-@numba.njit(cache=True, inline='always')
+@numba.njit(cache=True, inline="always")
 def _force_level(ws, k, mass, rotor_mass, g0):
     """Coefficient k of m (a + g0 y) of every body (needs positions up to k + 2), and of the
     force each joint carries (the bodies beyond it)."""
@@ -83,7 +85,7 @@ def _force_level(ws, k, mass, rotor_mass, g0):
         ws[_TY, i, k] = ty
 
 
-@numba.njit(cache=True, inline='always')
+@numba.njit(cache=True, inline="always")
 def _cross(ws, px, py, i, fx, fy, b, k):
     """Coefficient k of p_i x F_b (Cauchy products of the rows' series)."""
     out = 0.0
@@ -92,7 +94,7 @@ def _cross(ws, px, py, i, fx, fy, b, k):
     return out
 
 
-@numba.njit(cache=True, inline='always')
+@numba.njit(cache=True, inline="always")
 def _moment_level(ws, k, inertia, rotor_inertia, h):
     """Coefficient k of h_j = sum_{bodies beyond j} (p_b - o_j) x m_b (a_b + g0 y) + I_b ddphi_b
     into ``h`` (n,), as the readable ``_inverse_dynamics_jet``."""
@@ -107,7 +109,7 @@ def _moment_level(ws, k, inertia, rotor_inertia, h):
         h[i] = moment - _cross(ws, _JX, _JY, i, _TX, _TY, i, k)
 
 
-@numba.njit(cache=True, inline='always')
+@numba.njit(cache=True, inline="always")
 def _mass_matrix(ws, mass, inertia, rotor_mass, rotor_inertia, out):
     """B(q) at coefficient 0 of the workspace, into ``out`` (n, n): the kinetic-energy sum
     B_kl = sum over bodies b on links >= max(k, l) of m_b (p_b - o_k).(p_b - o_l) + I_b."""
@@ -131,7 +133,7 @@ def _mass_matrix(ws, mass, inertia, rotor_mass, rotor_inertia, out):
                         out[l, k] += val
 
 
-@numba.njit(cache=True, inline='always')
+@numba.njit(cache=True, inline="always")
 def _cholesky(a, low):
     """Lower Cholesky factor of the symmetric positive definite ``a`` into ``low``."""
     n = a.shape[0]
@@ -146,7 +148,7 @@ def _cholesky(a, low):
                 low[i, j] = acc / low[j, j]
 
 
-@numba.njit(cache=True, inline='always')
+@numba.njit(cache=True, inline="always")
 def _cholesky_solve(low, rhs, out):
     """Solve L L^T out = rhs."""
     n = rhs.shape[0]
@@ -213,7 +215,7 @@ def link_derivatives(q, dq, force_derivs, stiffness, length, com, mass, inertia,
     return qd, gamma, b
 
 
-@numba.njit(cache=True, inline='always')
+@numba.njit(cache=True, inline="always")
 def chain_terms(ws, q, dq, length, com, mass, inertia, rotor_mass, rotor_inertia, g0, b, bias):
     """B(q) into ``b`` (n, n) and c(q, dq) + g(q) into ``bias`` (n,); ``ws`` a zeroed
     workspace (_ROWS, n, 3)."""
@@ -226,6 +228,39 @@ def chain_terms(ws, q, dq, length, com, mass, inertia, rotor_mass, rotor_inertia
     _force_level(ws, 0, mass, rotor_mass, g0)
     _moment_level(ws, 0, inertia, rotor_inertia, bias)
     _mass_matrix(ws, mass, inertia, rotor_mass, rotor_inertia, b)
+
+
+@numba.njit(cache=True, inline="always")
+def _packed_chain_terms(q, dq, chain, b, bias):
+    """:func:`chain_terms` with the chain arrays packed as ``[length, com, mass, inertia,
+    rotor_mass, rotor_inertia, g0]`` (6n + 1 floats)."""
+    n = q.shape[0]
+    chain_terms(np.zeros((_ROWS, n, 3)), q, dq, chain[0:n], chain[n:2 * n], chain[2 * n:3 * n],
+                chain[3 * n:4 * n], chain[4 * n:5 * n], chain[5 * n:6 * n], chain[6 * n], b, bias)
+
+
+@numba.njit(cache=True)
+def chain_mass_matrix(q, chain):
+    """B(q) (n, n) of the packed chain (``PlanarLinkChain.compiled_terms``)."""
+    n = q.shape[0]
+    b = np.zeros((n, n))
+    _packed_chain_terms(q, np.zeros(n), chain, b, np.empty(n))
+    return b
+
+
+@numba.njit(cache=True)
+def chain_bias(q, dq, chain):
+    """c(q, dq) + g(q) (n,) of the packed chain."""
+    n = q.shape[0]
+    bias = np.empty(n)
+    _packed_chain_terms(q, dq, chain, np.zeros((n, n)), bias)
+    return bias
+
+
+@numba.njit(cache=True)
+def chain_gravity(q, chain):
+    """g(q) (n,) of the packed chain."""
+    return chain_bias(q, np.zeros(q.shape[0]), chain)
 
 
 @numba.njit(cache=True)
@@ -246,9 +281,7 @@ def complete_rhs(x, u, w, p):
     b, low = mats[0], mats[1]
     vec = np.empty(3 * n)  # link and motor right-hand sides, ddq
     r, ddq = vec[0:2 * n], vec[2 * n:]
-    chain_terms(np.zeros((_ROWS, n, 3)), x[0:n], x[2 * n:3 * n], p[c:c + n], p[c + n:c + 2 * n], p[c + 2 * n:c + 3 * n],
-                p[c + 3 * n:c + 4 * n], p[c + 4 * n:c + 5 * n], p[c + 5 * n:c + 6 * n], p[c + 6 * n],
-                b, r[0:n])
+    _packed_chain_terms(x[0:n], x[2 * n:3 * n], p[c:], b, r[0:n])
     out = np.empty(4 * n)
     for i in range(n):
         tau_j = stiff[i] * (x[n + i] - x[i]) + damping[i] * (x[3 * n + i] - x[2 * n + i])
