@@ -1,6 +1,7 @@
-"""The compiled complete elastic-joint model and inversion laws equal their readable forms.
+"""The compiled inversion laws and chain kernels equal their readable forms.
 
-Kernels against the jet kernels on random states; the compiled closed loop against the
+Kernels against the jet kernels on random states (the right-hand side:
+``tests/test_elastic_joint_complete_model.py``); the compiled closed loop against the
 readable loop (``InversionController.step`` and ``ComputedTorque.step`` in Python) sample by
 sample, including the divergence of the 3R rest-to-rest motion (docs/studies/deluca1998.md,
 claim 4).
@@ -25,20 +26,6 @@ ARMS = {"2r": PlanarElasticArmData.deluca_2r, "3r": PlanarElasticArmData.deluca_
 
 def relative_error(a, b):
     return np.max(np.abs(np.asarray(a) - np.asarray(b))) / (1.0 + np.max(np.abs(b)))
-
-
-@pytest.mark.parametrize("arm", sorted(ARMS))
-@pytest.mark.parametrize("coupling", [True, False])
-def test_compiled_rhs_equals_readable_model(arm, coupling):
-    plant = CompleteElasticJointRobot(ARMS[arm](), coupling=coupling, joint_damping=0.3,
-                                      motor_viscous=0.2, motor_coulomb=0.1)
-    f, p = plant.compiled_rhs()
-    rng = np.random.default_rng(3)
-    n = plant.n
-    for _ in range(50):
-        x, u, w = 2 * rng.normal(size=4 * n), rng.normal(size=n), rng.normal(size=n)
-        assert relative_error(f(x, u, w, p), plant.dynamics(0.0, x, u, w)) < 1e-13
-    assert np.all(np.isnan(f(np.full(4 * n, np.inf), np.zeros(n), np.zeros(n), p)))
 
 
 @pytest.mark.parametrize("arm", sorted(ARMS))

@@ -188,13 +188,18 @@ def test_2r_reduced_equals_foundation_closed_form(rng):
                                    rtol=1e-12, atol=1e-11)
 
 
+@pytest.mark.parametrize("coupling", [True, False])
 @pytest.mark.parametrize("arm", ARMS)
-def test_compiled_rhs_equals_python(arm, rng):
-    plant = CompleteElasticJointRobot(ARMS[arm], motor_viscous=0.1)
+def test_compiled_rhs_equals_python(arm, coupling, rng):
+    """The compiled sweep (planar_link_chain_compiled) against the jet kernel of dynamics()."""
+    plant = CompleteElasticJointRobot(ARMS[arm], coupling=coupling, joint_damping=0.3,
+                                      motor_viscous=0.1, motor_coulomb=0.2)
     f, params = plant.compiled_rhs()
-    for _ in range(3):
+    for _ in range(20):
         x, u, w = random_state(plant, rng), rng.normal(size=plant.n), rng.normal(size=plant.n)
         np.testing.assert_allclose(f(x, u, w, params), plant.dynamics(0.0, x, u, w), rtol=1e-13, atol=1e-12)
+    n = plant.n
+    assert np.all(np.isnan(f(np.full(4 * n, np.inf), np.zeros(n), np.zeros(n), params)))
 
 
 def test_static_equilibrium_and_outputs():
