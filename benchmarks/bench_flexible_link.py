@@ -1,13 +1,19 @@
 """Benchmark: the thesis' two-link flexible arm under its VSC, per plant model.
 
 Plain script (not a timed unit test). For each model -- 2 and 4 clamped-free assumed modes
-per link, finite elements with 10, 20 and 40 elements per link (geometric stiffening on,
-1 % modal damping so that the closed loop stays bounded; see the study doc) -- it prints
-the compiled right-hand side's cost, its pure-Python reference for the 2-mode model, the
-fastest mode, the RK4 substep, and the real-time factor of a 10 s closed-loop VSC run at
-1 kHz. The assumed-mode models run the full 10 s; the element models, whose RK4 substep is
-set by their stiffest element mode, run ``FE_PROBE_S`` and the 10 s figure is projected
-from the measured cost per sample (stated in the output).
+per link; finite elements with 10, 20 and 40 elements per link, with every nodal coordinate
+and reduced to their lowest ``REDUCED_MODES`` constrained modes per link
+(:class:`flexarm.models.beam_fe.ReducedElements`); geometric stiffening on, 1 % modal damping
+so that the closed loop stays bounded (see the study doc) -- it prints the compiled
+right-hand side's cost, the fastest mode, the RK4 substep, and two real-time factors of a
+10 s VSC run at 1 kHz: the closed loop's (plant, sensors and the Python VSC controller) and
+the plant integration's alone (the same inputs replayed through the compiled RK4 stepper).
+The full element models, whose RK4 substep is set by their stiffest element mode, run
+``FE_PROBE_S`` and the 10 s figure is projected from the measured cost per sample.
+
+Accuracy of the reduction: the tip deflections of the reduced and the full 10-element
+models (gravity, stiffening, undamped) over a hub-torque pulse, the full one integrated
+with omega_max h = 0.5, are compared at the end.
 
     PYTHONPATH=src python benchmarks/bench_flexible_link.py
 """
@@ -26,17 +32,20 @@ from flexarm.control.variable_structure import thesis_vsc
 from flexarm.models.flexible_link_library import thesis_two_link_fe, thesis_two_link_flexible
 from flexarm.paths.command_generator import ThirdOrderCommandGenerator
 from flexarm.sim import simulate
+from flexarm.sim.integrators import Integrator
 
 PERIOD_S = 1e-3
 DURATION_S = 10.0
 FE_PROBE_S = 0.01
 TARGET_RTF = 20.0
+REDUCED_MODES = 4
 #: RK4 substep of the 2-mode model: 2 per sample (omega_max h = 0.13 for its 258 rad/s mode;
 #: amplitude error per step (omega h)^6 / 144 = 3e-8).
 SUBSTEP_2MODE_S = 5e-4
-#: Element models: omega_max h = 1 for the stiffest element mode (RK4 is stable to 2.8; the
-#: modes below 300 rad/s then have omega h < 0.005).
+#: Element models: omega_max h <= 1 for the stiffest kept mode (RK4 is stable to 2.8; the
+#: modes below 300 rad/s then have omega h < 0.13 with 4 reduced modes, < 0.005 with all).
 FE_OMEGA_H = 1.0
+PULSE = (np.array([60.0, 20.0]), 0.1, 0.5)  # torques N m, pulse length s, run length s
 
 PURE_PYTHON_RHS = """
 import timeit, numpy as np
@@ -61,12 +70,55 @@ def rhs_us(arm, x):
     return per_call_us(lambda: f(x, u, w, P), max(50, int(2e4 / arm.nq**1.5)))
 
 
+def plant_seconds(arm, substep, x0, inputs):
+    """Wall time of integrating the plant alone over ``inputs`` (one row a period), s."""
+    stepper = Integrator(arm, PERIOD_S, substep_s=substep)
+    w = np.zeros((stepper.nsub, arm.n))
+    x = stepper.advance(0.0, x0, inputs[0], w)
+    t0 = time.perf_counter()
+    x = x0
+    for k, u in enumerate(inputs):
+        x = stepper.advance(k * PERIOD_S, x, u, w)
+    return time.perf_counter() - t0
+
+
 def models():
     yield "2 modes/link", thesis_two_link_flexible(), SUBSTEP_2MODE_S, DURATION_S
     yield "4 modes/link", thesis_two_link_flexible(n_modes=4, sensor_modes=2), None, DURATION_S
     for ne in (10, 20, 40):
         fe = thesis_two_link_fe(n_elements=ne, damping_ratio=0.01)
         yield f"FE {ne} el/link", fe, FE_OMEGA_H / fe.fastest_mode_rad_s(), FE_PROBE_S
+    for ne in (10, 20, 40):
+        fe = thesis_two_link_fe(n_elements=ne, damping_ratio=0.01, reduced_modes=REDUCED_MODES)
+        yield (f"FE {ne}, {REDUCED_MODES} modes", fe, FE_OMEGA_H / fe.fastest_mode_rad_s(),
+               DURATION_S)
+
+
+def pulse_tip_deflections(arm, substep):
+    """Tip deflections (n_samples, 2) at every period of an open-loop hub-torque pulse."""
+    u, t_on, t_end = PULSE
+    stepper = Integrator(arm, PERIOD_S, substep_s=substep)
+    w = np.zeros((stepper.nsub, arm.n))
+    x = arm.initial_state(theta=[0.0, 0.0])
+    out = []
+    for k in range(int(round(t_end / PERIOD_S))):
+        x = stepper.advance(k * PERIOD_S, x, u if k * PERIOD_S < t_on else 0.0 * u, w)
+        out.append(arm.tip_deflections(x[:arm.nq]))
+    return np.array(out)
+
+
+def reduction_accuracy():
+    full = thesis_two_link_fe(n_elements=10)
+    ref = pulse_tip_deflections(full, 0.5 / full.fastest_mode_rad_s())
+    print(f"reduction accuracy, hub-torque pulse {PULSE[0]} N m for {PULSE[1]} s, {PULSE[2]} s "
+          f"run, gravity, stiffening, undamped; full 10-element model at omega_max h = 0.5 "
+          f"(peak tip deflections {np.abs(ref).max(axis=0).round(4)} m):")
+    for n in (2, 3, 4, 6):
+        red = thesis_two_link_fe(n_elements=10, reduced_modes=n)
+        d = pulse_tip_deflections(red, FE_OMEGA_H / red.fastest_mode_rad_s())
+        err = np.abs(d - ref).max(axis=0) / np.abs(ref).max(axis=0)
+        print(f"  {n} modes/link, omega_max h = {FE_OMEGA_H:g}: max tip-deflection error "
+              f"{100 * err[0]:.3f} %, {100 * err[1]:.3f} % of the peak (links 1, 2)")
 
 
 def main():
@@ -74,7 +126,7 @@ def main():
     ref = ThirdOrderCommandGenerator(np.deg2rad([100.0, 50.0]))
     print(f"two-link flexible arm (thesis), VSC + stabilizer at t_s = 5 s, T = {PERIOD_S} s, RK4")
     print(f"{'model':>16} {'states':>6} {'RHS us':>8} {'omega_max':>10} {'substeps':>8} "
-          f"{'run s':>6} {'wall s':>7} {'RTF (10 s)':>11}")
+          f"{'run s':>6} {'wall s':>7} {'RTF loop':>10} {'RTF plant':>10}")
     rtf_fe10 = None
     for label, arm, substep, duration in models():
         ctrl = thesis_vsc(nominal, PERIOD_S)
@@ -85,18 +137,22 @@ def main():
         wall = time.perf_counter() - t0
         rhs = rhs_us(arm, res["x"][len(res.t) // 2])
         rtf = duration / wall  # per-sample cost is constant: the 10 s run has the same factor
-        if label.startswith("FE 10"):
-            rtf_fe10 = rtf
+        rtf_plant = duration / plant_seconds(arm, substep, x0, res["u"])
+        if label == f"FE 10, {REDUCED_MODES} modes":
+            rtf_fe10 = (rtf, rtf_plant)
         note = "" if duration == DURATION_S else " (projected)"
         print(f"{label:>16} {2 * arm.nq:>6} {rhs:>8.1f} {arm.fastest_mode_rad_s():>10.0f} "
-              f"{res.meta['substeps']:>8} {duration:>6.2f} {wall:>7.2f} {rtf:>10.3g}x{note}")
+              f"{res.meta['substeps']:>8} {duration:>6.2f} {wall:>7.2f} {rtf:>9.3g}x "
+              f"{rtf_plant:>9.3g}x{note}")
     env = dict(os.environ, NUMBA_DISABLE_JIT="1")
     rhs_py = float(subprocess.run([sys.executable, "-c", PURE_PYTHON_RHS], env=env, check=True,
                                   capture_output=True, text=True).stdout.split()[-1])
     print(f"pure-Python RHS of the 2-mode model (NUMBA_DISABLE_JIT): {rhs_py:.1f} us")
-    print(f"target: FE 10 el/link >= {TARGET_RTF:g}x real time: "
-          f"{'met' if rtf_fe10 >= TARGET_RTF else 'NOT met'} ({rtf_fe10:.3g}x). The explicit "
-          "RK4 step is bound by the stiffest element mode (omega_max ~ (n_elements)^2).")
+    print(f"target: FE 10 el/link ({REDUCED_MODES} modes a link) >= {TARGET_RTF:g}x real time: "
+          f"plant integration {'met' if rtf_fe10[1] >= TARGET_RTF else 'NOT met'} "
+          f"({rtf_fe10[1]:.3g}x); closed loop {rtf_fe10[0]:.3g}x (bound by the Python VSC "
+          "controller, as the 2-mode row shows)")
+    reduction_accuracy()
 
 
 if __name__ == "__main__":

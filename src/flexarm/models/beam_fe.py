@@ -25,14 +25,15 @@ mass of the beam element).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import scipy.linalg
 
 from flexarm.errors import ParameterError
-from flexarm.models.beam_modes import ModeShapes
+from flexarm.models.beam_modes import ModeShapes, modal_integrals
 from flexarm.models.flexible_link import FlexibleArmParameters, FlexibleLink, FlexibleLinkArm
+from flexarm.models.mode_families import TipBody, distal_tip_bodies
 
 
 @dataclass(frozen=True)
@@ -104,20 +105,107 @@ class HermiteElements:
         return out
 
 
+@dataclass(frozen=True)
+class ReducedElements:
+    """The lowest ``n_modes`` eigenmodes of a finite-element link carrying a rigid tip body.
+
+    ``phi_i(x) = sum_j V_ji N_j(x)`` with ``N`` the :class:`HermiteElements` of the link and
+    ``V`` the eigenvectors of ``K v = omega^2 (M + M_tip) v`` (``M``, ``K`` the consistent
+    element mass and stiffness of the clamped link, ``M_tip`` the tip body's mass, first
+    moment and inertia on the tip value and slope), scaled as :class:`TipBodyModes`
+    (``V^T (M + M_tip) V = rho L I``, ``phi_i(L)`` of alternating sign). A Ritz reduction of
+    the element model on its own constrained modes: the arm built on it has the element
+    model's kinematics, stiffening and energy on an ``n_modes``-dimensional subspace, and its
+    frequencies converge from above to the element model's as ``n_modes`` grows; the modes
+    above ``omega_{n_modes}`` (the element modes that bound an explicit step) are dropped.
+
+    Parameters
+    ----------
+    elements : HermiteElements
+    n_modes : int
+        1..2 n_elements.
+    mass_kg, flexural_rigidity_nm2 : float
+        Link mass (uniform) and EI.
+    tip : TipBody
+        The body at the tip used for the eigenproblem (e.g. the distal arm locked,
+        :func:`~flexarm.models.mode_families.distal_tip_bodies`).
+    """
+
+    elements: HermiteElements
+    n_modes: int
+    mass_kg: float
+    flexural_rigidity_nm2: float
+    tip: TipBody = TipBody()
+    _V: np.ndarray = field(init=False, repr=False, compare=False)
+    _omega: np.ndarray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        nd = self.elements.n_modes
+        if not 1 <= self.n_modes <= nd:
+            raise ParameterError(f"n_modes: must be in 1..{nd} (2 n_elements), got {self.n_modes}")
+        mi = modal_integrals(self.elements, self.mass_kg, self.flexural_rigidity_nm2, n_quad=6)
+        e = np.column_stack([mi.phi_tip, mi.dphi_tip])
+        t = self.tip
+        mt = mi.modal_mass + e @ np.array([[t.mass_kg, t.first_moment_kgm],
+                                           [t.first_moment_kgm, t.inertia_kgm2]]) @ e.T
+        lam, V = scipy.linalg.eigh(mi.modal_stiffness, mt, subset_by_index=(0, self.n_modes - 1))
+        tip_sign = np.where(mi.phi_tip @ V < 0, -1.0, 1.0) * np.where(
+            np.arange(self.n_modes) % 2, -1.0, 1.0)
+        object.__setattr__(self, "_V", V * tip_sign * np.sqrt(self.mass_kg))
+        object.__setattr__(self, "_omega", np.sqrt(lam))
+
+    @property
+    def length_m(self) -> float:
+        return self.elements.length_m
+
+    @property
+    def breakpoints(self) -> np.ndarray:
+        """Element ends, m: the modal integrals and ``S(x)`` are exact element by element."""
+        return self.elements.breakpoints
+
+    @property
+    def stiffening_pieces(self) -> np.ndarray:
+        """One piece, 16 Gauss points, for the distributed stiffening terms evaluated at every
+        right-hand side call (their cost then does not grow with the elements; the rule is
+        exact for smooth shapes to ~1e-6 and keeps the model Lagrangian, see
+        :class:`~flexarm.models.beam_modes.ForeshorteningQuadrature`)."""
+        return np.array([0.0, self.length_m])
+
+    @property
+    def omega_rad_s(self) -> np.ndarray:
+        """Frequencies of the kept modes with the joint locked (tip body attached), rad/s."""
+        return self._omega.copy()
+
+    def evaluate(self, x, derivative: int = 0) -> np.ndarray:
+        """``d^k phi_i / dx^k (x)``, shape (n_modes, len(x)); ``k`` in 0..3."""
+        return self._V.T @ self.elements.evaluate(x, derivative)
+
+
 def fe_arm_parameters(params: FlexibleArmParameters, n_elements: int,
-                      damping_ratios: tuple[float, ...] = ()) -> FlexibleArmParameters:
+                      damping_ratios: tuple[float, ...] = (), reduced_modes: int = 0,
+                      reduction_theta=None) -> FlexibleArmParameters:
     """``params`` with every flexible link (n_modes > 0) replaced by ``n_elements`` elements.
 
     ``damping_ratios`` (optional) are those of the link's own clamped eigenmodes
     (``modal_damping="eigenmodes"``, the last ratio repeated for the higher modes).
+    ``reduced_modes > 0`` keeps that many :class:`ReducedElements` modes per link instead of
+    the ``2 n_elements`` nodal coordinates, each link's tip body being the distal arm locked
+    at the joint angles ``reduction_theta`` (rad; default the stretched arm).
     Rigid links (0 modes) stay rigid.
     """
+    tips = distal_tip_bodies(params, reduction_theta)
+
+    def shapes(k, lk):
+        fe = HermiteElements(lk.length_m, n_elements)
+        if not reduced_modes:
+            return fe
+        return ReducedElements(fe, reduced_modes, lk.mass_kg, lk.flexural_rigidity_nm2, tips[k])
+
     links = tuple(
         lk if lk.n_modes == 0 else FlexibleLink(
-            lk.length_m, lk.mass_kg, lk.flexural_rigidity_nm2, n_modes=2 * n_elements,
-            damping_ratios=tuple(damping_ratios), modes=HermiteElements(lk.length_m, n_elements),
-            modal_damping="eigenmodes")
-        for lk in params.links)
+            lk.length_m, lk.mass_kg, lk.flexural_rigidity_nm2, n_modes=sh.n_modes,
+            damping_ratios=tuple(damping_ratios), modes=sh, modal_damping="eigenmodes")
+        for k, lk in enumerate(params.links) for sh in [shapes(k, lk)])
     return replace(params, links=links)
 
 

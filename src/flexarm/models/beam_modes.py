@@ -232,16 +232,20 @@ def foreshortening_quadrature(shapes: ModeShapes, n_points: int | None = None,
                               n_exact: int = 16) -> ForeshorteningQuadrature:
     """Points, weights, ``phi`` and ``S(x)`` of a family for the stiffening terms.
 
-    ``n_points`` Gauss points per piece (default 16 for a single piece, 6 per finite
-    element, which integrates the polynomial integrands of cubic elements, of degree <= 10,
-    exactly); ``S`` is integrated with ``n_exact`` Gauss points per piece (exact for
-    finite elements, to round-off for the smooth families).
+    The points are ``n_points`` Gauss points per piece of ``shapes.stiffening_pieces`` when
+    the family has it (a coarser rule than its elements: see
+    :class:`flexarm.models.beam_fe.ReducedElements`), else per ``breakpoints`` piece
+    (default 16 for a single piece, 6 per finite element, which integrates the polynomial
+    integrands of cubic elements, of degree <= 10, exactly); ``S`` is integrated with
+    ``n_exact`` Gauss points per ``breakpoints`` piece (exact for finite elements, to
+    round-off for the smooth families).
     """
     L = float(shapes.length_m)
     m = shapes.n_modes
     ends = np.asarray(getattr(shapes, "breakpoints", (0.0, L)), float)
+    pieces = np.asarray(getattr(shapes, "stiffening_pieces", ends), float)
     if n_points is None:
-        n_points = 16 if ends.size == 2 else 6
+        n_points = 16 if pieces.size == 2 else 6
     xg, wg = np.polynomial.legendre.leggauss(n_points)
     xe, we = np.polynomial.legendre.leggauss(n_exact)
 
@@ -254,12 +258,12 @@ def foreshortening_quadrature(shapes: ModeShapes, n_points: int | None = None,
     for i in range(1, ends.size):
         s_ends[i] = s_ends[i - 1] + s_integral(ends[i - 1], ends[i])
     xs, ws, S = [], [], []
-    for i in range(ends.size - 1):
-        a, b = ends[i], ends[i + 1]
+    for a, b in zip(pieces[:-1], pieces[1:], strict=True):
         for xi, wi in zip(a + 0.5 * (b - a) * (xg + 1.0), 0.5 * (b - a) * wg, strict=True):
+            i = min(int(np.searchsorted(ends, xi, side="right")) - 1, ends.size - 2)
             xs.append(xi)
             ws.append(wi)
-            S.append(s_ends[i] + s_integral(a, xi))
+            S.append(s_ends[i] + s_integral(ends[i], xi))
     x = np.array(xs)
     return ForeshorteningQuadrature(
         x=x, weights=np.array(ws), phi=np.asarray(shapes.evaluate(x, 0)).reshape(m, x.size).T.copy(),

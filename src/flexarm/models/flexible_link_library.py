@@ -70,18 +70,22 @@ def thesis_two_link_fe(payload_mass_kg: float = 4.0, payload_inertia_kgm2: float
                        damping_ratio: float = 0.0,
                        tip_slope_coupling: bool = True,
                        geometric_stiffening: bool = True,
-                       sensor_modes: int = 2) -> ModalSensorArm:
+                       sensor_modes: int = 2, reduced_modes: int = 0) -> ModalSensorArm:
     """The arm of ``thesis_two_link_flexible`` with each link cut into ``n_elements``
     Euler-Bernoulli elements (2 n_elements nodal coordinates per link), with geometric
     stiffening by default (a reference model); ``damping_ratio`` applies to every clamped
     eigenmode of each link. Its ``delta``/``ddelta`` outputs are the coordinates of the
     deflection on ``sensor_modes`` clamped-free modes per link (the thesis controllers'
-    model), its nodal coordinates are ``fe_delta``/``fe_ddelta``."""
+    model), its nodal coordinates are ``fe_delta``/``fe_ddelta``. ``reduced_modes > 0``: each
+    link keeps only its lowest ``reduced_modes`` element eigenmodes with the distal arm
+    (stretched, locked) as a tip body (:class:`~flexarm.models.beam_fe.ReducedElements`), whose
+    coordinates are then ``fe_delta``; 0 keeps every nodal coordinate."""
     params = _thesis_parameters(payload_mass_kg, payload_inertia_kgm2, 1, gravity_m_s2, 0.0,
                                 tip_slope_coupling, geometric_stiffening)
     sensors = tuple(ClampedFreeModes(lk.length_m, sensor_modes) for lk in params.links)
     return ModalSensorArm(fe_arm_parameters(params, n_elements,
-                                            (damping_ratio,) if damping_ratio else ()), sensors)
+                                            (damping_ratio,) if damping_ratio else (),
+                                            reduced_modes), sensors)
 
 
 # Chapter-5 link: the thesis gives only "1 m long, 1 inch wide" on a DC-motor shaft. We take
