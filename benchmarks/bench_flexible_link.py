@@ -36,7 +36,7 @@ from flexarm.sim.integrators import Integrator
 
 PERIOD_S = 1e-3
 DURATION_S = 10.0
-FE_PROBE_S = 0.01
+FE_PROBE_S = 0.003
 TARGET_RTF = 20.0
 REDUCED_MODES = 4
 #: RK4 substep of the 2-mode model: 2 per sample (omega_max h = 0.13 for its 258 rad/s mode;

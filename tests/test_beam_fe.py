@@ -171,3 +171,68 @@ def test_many_mode_plant_read_on_fewer_orthogonal_modes_is_a_selection():
     x = np.zeros(2 * arm.nq)
     x[2:arm.nq] = np.arange(1, 9) * 1e-3
     np.testing.assert_allclose(arm.outputs(x)["delta"], [1e-3, 2e-3, 5e-3, 6e-3], atol=1e-12)
+
+
+def test_reduced_elements_are_the_element_links_own_modes_with_the_tip_body():
+    """V^T (M + M_tip) V = rho L I, K diagonal with the element eigenvalues, clamped root."""
+    from flexarm.models.beam_fe import ReducedElements
+    from flexarm.models.mode_families import TipBody, TipBodyModes
+
+    tip = TipBody(10.0, 6.5, 7.5)
+    fam = ReducedElements(HermiteElements(1.0, 12), 4, 5.0, 1000.0, tip)
+    mi = modal_integrals(fam, 5.0, 1000.0, n_quad=6)
+    e = np.column_stack([mi.phi_tip, mi.dphi_tip])
+    mt = mi.modal_mass + e @ np.array([[10.0, 6.5], [6.5, 7.5]]) @ e.T
+    np.testing.assert_allclose(mt, 5.0 * np.eye(4), atol=1e-9)
+    np.testing.assert_allclose(mi.modal_stiffness, 5.0 * np.diag(fam.omega_rad_s**2), rtol=1e-9,
+                               atol=1e-9 * mi.modal_stiffness.max())
+    np.testing.assert_allclose(fam.evaluate([0.0], 0), 0.0, atol=1e-14)
+    np.testing.assert_allclose(fam.evaluate([0.0], 1), 0.0, atol=1e-14)
+    exact = TipBodyModes(1.0, 4, 5.0, tip).omega_rad_s(1000.0)  # elements converge from above
+    assert np.all(fam.omega_rad_s >= exact) and np.all(fam.omega_rad_s <= exact * (1 + 2e-4))
+    with pytest.raises(ParameterError, match="n_modes"):
+        ReducedElements(HermiteElements(1.0, 2), 5, 5.0, 1000.0)
+
+
+@pytest.fixture(scope="module")
+def full_fe_frequencies():
+    fe = thesis_two_link_fe(n_elements=10, gravity_m_s2=0.0)
+    return fe.clamped_joint_frequencies(THETA)[:4], free_frequencies(fe)
+
+
+def test_reduced_fe_converges_to_the_full_element_model(full_fe_frequencies):
+    """Ritz reduction on the element model's constrained modes: from above (locked joints),
+    monotone in the mode count, 4 modes a link within 0.02 % (locked and free joints)."""
+    locked, free = full_fe_frequencies
+    prev = np.inf
+    for n in (2, 3, 4):
+        red = thesis_two_link_fe(n_elements=10, gravity_m_s2=0.0, reduced_modes=n)
+        w = red.clamped_joint_frequencies(THETA)[:4]
+        assert np.all(w >= locked * (1 - 1e-9)) and np.all(w <= prev * (1 + 1e-9))
+        prev = w
+    np.testing.assert_allclose(prev, locked, rtol=2e-4)
+    np.testing.assert_allclose(free_frequencies(red), free, rtol=2e-4)
+    assert red.nq == 2 + 2 * 4 and red.fastest_mode_rad_s() < 3e3  # the element model: 70e3
+
+
+def test_reduced_fe_energy_conserved_and_kinetic_energy_brute_force(flexible_kinetic_energy):
+    """Undamped, unforced, gravity, stiffening: drift < 1e-7 over 10 s (RK4, omega_max h =
+    0.05); kinetic energy against the brute-force integral (the kernel's 16-point stiffening
+    rule against exact element integrals: 1e-7)."""
+    fe = thesis_two_link_fe(n_elements=10, reduced_modes=2)
+    rng = np.random.default_rng(5)
+    for _ in range(2):
+        scale = np.r_[np.ones(2), np.full(fe.nq - 2, 0.02)]
+        q, dq = rng.normal(size=fe.nq) * scale, rng.normal(size=fe.nq) * scale
+        assert fe.kinetic_energy(q, dq) == pytest.approx(flexible_kinetic_energy(fe, q, dq),
+                                                         rel=1e-7)
+    x = fe.initial_state(theta=np.deg2rad([60.0, -30.0]), dtheta=[0.5, -0.5])
+    f, P = fe.compiled_rhs()
+    step = compiled_rk4_hold(f)
+    n = int(np.ceil(0.5 * fe.fastest_mode_rad_s() / 0.05))
+    E = [fe.energy(x)]
+    for _ in range(20):
+        x = step(x, np.zeros(2), np.zeros((n, 2)), P, 0.5 / n)
+        E.append(fe.energy(x))
+    E = np.array(E)
+    assert np.max(np.abs(E - E[0])) / np.max(np.abs(E)) < 1e-7
