@@ -68,6 +68,21 @@ def test_tip_body_modes_converge_to_fe_on_the_thesis_arm(fe_reference, n_modes, 
     np.testing.assert_allclose(free_frequencies(am)[:n_free], free[:n_free], rtol=1e-2)
 
 
+@pytest.mark.parametrize("n_modes,free_tol", [(2, 0.016), (3, 6e-4)])
+def test_free_joint_tip_bodies_fit_free_joints_and_not_locked_ones(fe_reference, n_modes,
+                                                                   free_tol):
+    """Why 2 modes a link cannot give both: each link's own eigenproblem depends on the joint
+    condition. With joint 2 free (the distal arm pivoting on link 1's tip) the free-joint
+    frequencies are within 1.6 % (the rest is joint 1's hub, free here, clamped in the
+    basis), 0.06 % with 3 modes, while the locked ones are up to 14 % high; the locked-joint
+    bodies (above) do the reverse, 28 % on the fourth free frequency."""
+    locked, free = fe_reference
+    am = thesis_two_link_flexible(n_modes=n_modes, gravity_m_s2=0.0, mode_family="tip_body",
+                                  tip_body_joint="free")
+    np.testing.assert_allclose(free_frequencies(am), free, rtol=free_tol)
+    assert np.max(am.clamped_joint_frequencies(THETA)[:4] / locked[:4] - 1) > 0.05
+
+
 def test_clamped_free_modes_are_not_within_one_percent(fe_reference):
     """The reason for the tip-body family (issue 15): 2 cantilever modes are 4-45 % high."""
     locked, _ = fe_reference

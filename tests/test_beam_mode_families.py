@@ -128,6 +128,13 @@ def test_distal_tip_bodies_of_the_thesis_arm():
     assert b1.inertia_kgm2 == pytest.approx(0.8 + 5.0 / 3.0 + 5.0)
     assert distal_tip_bodies(arm.params)[0].first_moment_kgm == pytest.approx(2.5 + 4.0)
     assert (b2.mass_kg, b2.first_moment_kgm, b2.inertia_kgm2) == (4.0, 0.0, 1.0)
+    # joint 2 free: the distal arm pivots on link 1's tip, effective mass M - S^2 / J
+    f1, f2 = distal_tip_bodies(arm.params, joint="free")
+    assert f1.mass_kg == pytest.approx(10.0 - 6.5**2 / (0.8 + 5.0 / 3.0 + 5.0))
+    assert (f1.first_moment_kgm, f1.inertia_kgm2) == (0.0, 0.0)
+    assert (f2.mass_kg, f2.inertia_kgm2) == (4.0, 1.0)
+    with pytest.raises(ParameterError, match="tip_body_joint"):
+        distal_tip_bodies(arm.params, joint="loose")
 
 
 def test_bad_family_input_is_rejected_with_named_field():

@@ -38,6 +38,7 @@ def thesis_two_link_flexible(payload_mass_kg: float = 4.0, payload_inertia_kgm2:
                              mode_family: str = "clamped_free",
                              mode_theta_deg: tuple[float, float] = (0.0, 0.0),
                              tip_body_first_moment: bool = True,
+                             tip_body_joint: str = "locked",
                              geometric_stiffening: bool = False,
                              sensor_modes: int = 0) -> FlexibleLinkArm:
     """Thesis Appendix A: m1 = m2 = 5 kg (OCR "bkg", spec R16), EI = 1000 N m^2, L = 1 m,
@@ -46,9 +47,11 @@ def thesis_two_link_flexible(payload_mass_kg: float = 4.0, payload_inertia_kgm2:
     (thesis: frictionless, spec O7).
 
     ``mode_family`` (:data:`flexarm.models.mode_families.FAMILIES`): the thesis' clamped-free
-    modes by default; ``tip_body`` takes each link's tip body (distal arm locked, rigid) at
+    modes by default; ``tip_body`` takes each link's tip body (the distal arm, rigid) at
     the joint angles ``mode_theta_deg`` (only joint 2 matters), with or without its first
-    moment. ``geometric_stiffening`` is off by default: the thesis' model (2.1)-(2.3) has no
+    moment, with joint 2 locked (the distal arm rigidly on link 1's tip) or free
+    (``tip_body_joint="free"``: pivoting on it; see ``distal_tip_bodies``).
+    ``geometric_stiffening`` is off by default: the thesis' model (2.1)-(2.3) has no
     foreshortening. ``sensor_modes > 0``: the ``delta`` outputs are the deflection's
     coordinates on that many clamped-free modes per link (a many-mode plant read by a
     controller designed on fewer modes, as ``thesis_two_link_fe``)."""
@@ -56,7 +59,7 @@ def thesis_two_link_flexible(payload_mass_kg: float = 4.0, payload_inertia_kgm2:
                                 damping_ratio, tip_slope_coupling, geometric_stiffening)
     if mode_family != "clamped_free":
         params = with_mode_family(params, mode_family, np.deg2rad(mode_theta_deg),
-                                  tip_body_first_moment)
+                                  tip_body_first_moment, tip_body_joint)
     if sensor_modes:
         return ModalSensorArm(params, tuple(ClampedFreeModes(lk.length_m, sensor_modes)
                                             for lk in params.links))

@@ -317,7 +317,7 @@ class PolynomialModes:
 
 # ----------------------------------------------------------------------------------------
 def distal_tip_bodies(params: FlexibleArmParameters, theta=None,
-                      first_moment: bool = True) -> tuple[TipBody, ...]:
+                      first_moment: bool = True, joint: str = "locked") -> tuple[TipBody, ...]:
     """The rigid body beyond each link tip, from the arm's data at joint angles ``theta``.
 
     For link k the body is everything distal of its tip with the joints locked and the
@@ -327,11 +327,19 @@ def distal_tip_bodies(params: FlexibleArmParameters, theta=None,
     ``first_moment=False``), and inertia about the tip point. Only ``theta[k+1:]`` (the
     relative angles of the distal joints) matters; default: the stretched arm.
 
+    ``joint="free"``: joint k+1 turns freely (no torque), so the body pivots on link k's tip:
+    it opposes the tip's transverse acceleration with the effective mass ``M - S^2 / J``
+    (its rotation about the pin, ``J alpha = -S a``, takes the rest) and no first moment or
+    rotary inertia (the boundary condition of the free-joint eigenproblem). The last link's
+    body, the payload, is attached rigidly either way.
+
     Returns
     -------
     tuple of TipBody, one per link (the last link's is the payload).
     """
     n = len(params.links)
+    if joint not in ("locked", "free"):
+        raise ParameterError(f"tip_body_joint: expected 'locked' or 'free', got {joint!r}")
     theta = np.zeros(n) if theta is None else np.asarray(theta, float)
     if theta.shape != (n,):
         raise ParameterError(f"theta: expected {n} joint angles (rad), got shape {theta.shape}")
@@ -352,7 +360,10 @@ def distal_tip_bodies(params: FlexibleArmParameters, theta=None,
             add(lk.mass_kg, r + 0.5 * lk.length_m * e, lk.mass_kg * lk.length_m**2 / 12.0)
             r = r + lk.length_m * e
         add(params.payload_mass_kg, r, params.payload_inertia_kgm2)
-        bodies.append(TipBody(M, S if first_moment else 0.0, J))
+        if joint == "free" and k < n - 1:
+            bodies.append(TipBody(M - S**2 / J if J > 0 else M))
+        else:
+            bodies.append(TipBody(M, S if first_moment else 0.0, J))
     return tuple(bodies)
 
 
@@ -372,13 +383,13 @@ def link_modes(family: str, length_m: float, n_modes: int, mass_kg: float,
 
 
 def with_mode_family(params: FlexibleArmParameters, family: str, theta=None,
-                     first_moment: bool = True) -> FlexibleArmParameters:
+                     first_moment: bool = True, joint: str = "locked") -> FlexibleArmParameters:
     """``params`` with every link's mode family set to ``family``.
 
     ``tip_body`` modes take each link's tip body from :func:`distal_tip_bodies` at ``theta``
-    (``first_moment`` as there); ``pinned`` modes use the link's own hub inertia.
+    (``first_moment`` and ``joint`` as there); ``pinned`` modes use the link's own hub inertia.
     """
-    tips = distal_tip_bodies(params, theta, first_moment)
+    tips = distal_tip_bodies(params, theta, first_moment, joint)
     links = tuple(
         replace(lk, modes=link_modes(family, lk.length_m, lk.n_modes, lk.mass_kg,
                                      lk.flexural_rigidity_nm2, tips[k],
