@@ -16,7 +16,10 @@ def test_fe_truth_variant_has_fe_plant_and_two_mode_nominal(name):
     sc = load_scenario(name)
     b = build(sc)
     arm = getattr(b.plant, "arm", b.plant)
-    assert max(lk.n_modes for lk in arm.params.links) >= 8  # nodal coordinates, >= 4 elements
+    shapes = [lk.shapes() for lk in arm.params.links if lk.n_modes]
+    # elements (nodal coordinates, or the link's own element eigenmodes), >= 4 a link
+    assert all(len(sh.breakpoints) >= 5 for sh in shapes)
+    assert max(lk.n_modes for lk in arm.params.links) >= 4
     assert arm.params.geometric_stiffening is True
     nominal = build_plant(sc.controller.nominal, "controller.nominal")
     nominal_arm = getattr(nominal, "arm", nominal)
