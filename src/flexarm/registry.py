@@ -151,7 +151,7 @@ class Registry:
 ROBOTS = Registry("robot", ("flexarm.models",))
 CONTROLLERS = Registry("controller", ("flexarm.control",))
 REFERENCES = Registry("reference", ("flexarm.paths",))
-STEPS = Registry("build step", ("flexarm.steps",))
+STEPS = Registry("build step", ("flexarm.steps", "flexarm.tuning"))
 #: A study's id is its scenario group (scenarios/<id>/); two ids changed to match in 0.1.
 STUDIES = Registry("study", ("flexarm.reproduce",),
                    renamed={"thesis-vsc-ubc": "thesis", "deluca1998-flexible": "deluca1998_flexible"})
@@ -162,7 +162,8 @@ register_reference = REFERENCES.register
 register_step = STEPS.register
 register_study = STUDIES.register
 
-_PACKAGES = ("flexarm.models", "flexarm.control", "flexarm.paths", "flexarm.steps", "flexarm.reproduce")
+_PACKAGES = ("flexarm.models", "flexarm.control", "flexarm.paths", "flexarm.steps", "flexarm.tuning",
+             "flexarm.reproduce")
 _loaded: set[str] = set()
 #: Modules that failed to import in :func:`load_all`, with the error (tested to be empty).
 IMPORT_ERRORS: dict[str, str] = {}

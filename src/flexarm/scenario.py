@@ -166,6 +166,12 @@ class Scenario(_Strict):
     simulation: SimulationSpec
     metrics: MetricsSpec = MetricsSpec()
     published: list[PublishedValue] = Field(default_factory=list)
+    #: Controller families (registered controller types) that cannot run on this scenario's
+    #: plant, each with its one-line reason (the comparison matrix lists them); no effect on a run.
+    not_applicable: dict[str, str] = Field(default_factory=dict)
+    #: The comparison matrix's Monte Carlo variations of the plant (``flexarm sweep --vary``
+    #: texts, e.g. ``plant.params.stiffness_Nm_rad*=uniform(0.5, 1.5)``); no effect on a run.
+    robustness_vary: list[str] = Field(default_factory=list)
 
     @field_validator("steps", mode="before")
     @classmethod
@@ -288,6 +294,11 @@ def parse_scenario(data: dict, source: str = "<dict>") -> Scenario:
         raise ScenarioError(f"{source}: " + "; ".join(problems)) from None
 
 
+def scenario_file_data(name_or_path) -> dict:
+    """The TOML table of a shipped scenario or file as written (variants included, unvalidated)."""
+    return _read_toml(_resolve(name_or_path)[0])
+
+
 def load_scenario(name_or_path, overrides: dict[str, Any] | None = None) -> Scenario:
     """Load a shipped scenario (``group/name[:variant]``) or a TOML file, with overrides."""
     if isinstance(name_or_path, Scenario):
@@ -375,6 +386,17 @@ def build_plant(spec: PlantSpec | NominalSpec, where: str):
     return _construct(where, lambda: entry.build(f"{where}.params", **spec.params))
 
 
+def build_nominal(sc: Scenario):
+    """The controller's nominal model: ``controller.nominal`` over the plant (see NominalSpec)."""
+    nominal_spec = sc.controller.nominal
+    if nominal_spec is None:
+        return build_plant(sc.plant, "plant")
+    if nominal_spec.robot in (None, sc.plant.robot):
+        merged = NominalSpec(robot=sc.plant.robot, params={**sc.plant.params, **nominal_spec.params})
+        return build_plant(merged, "controller.nominal")
+    return build_plant(nominal_spec, "controller.nominal")
+
+
 def _steps(sc: Scenario, stage: str):
     """The scenario's build steps of one stage, as (where, entry, params)."""
     out = []
@@ -397,14 +419,7 @@ def build(scenario: Scenario) -> Built:
     for where, entry, params in _steps(sc, "scenario"):
         sc = entry.build(f"{where}.params", scenario=sc, **params)
     plant = build_plant(sc.plant, "plant")
-    nominal_spec = sc.controller.nominal
-    if nominal_spec is None:
-        nominal = build_plant(sc.plant, "plant")
-    elif nominal_spec.robot in (None, sc.plant.robot):
-        merged = NominalSpec(robot=sc.plant.robot, params={**sc.plant.params, **nominal_spec.params})
-        nominal = build_plant(merged, "controller.nominal")
-    else:
-        nominal = build_plant(nominal_spec, "controller.nominal")
+    nominal = build_nominal(sc)
     entry = _lookup(CONTROLLERS, sc.controller.type, "controller.type")
     controller = _construct("controller", lambda: entry.build(
         "controller.gains", nominal=nominal, period_s=sc.controller.period_s, **sc.controller.gains))
@@ -545,5 +560,6 @@ def published_comparison(scenario: Scenario, result) -> list[dict]:
 
 _CODE_VERSION = code_version()
 
-__all__ = ["Built", "ParameterError", "Scenario", "StepSpec", "build", "list_scenarios", "load_scenario",
-           "parse_scenario", "published_comparison", "run_scenario"]
+__all__ = ["Built", "ParameterError", "Scenario", "StepSpec", "build", "build_nominal", "list_scenarios",
+           "load_scenario",
+           "parse_scenario", "published_comparison", "run_scenario", "scenario_file_data"]
