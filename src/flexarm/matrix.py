@@ -29,11 +29,10 @@ from flexarm.scenario import Scenario, list_scenarios, load_scenario, run_scenar
 
 GROUP = "matrix"
 RESULTS_FILE = "matrix.json"
+#: Monte Carlo runs per pair of ``flexarm compare all`` by default.
+DEFAULT_SAMPLES = 8
 #: Duration of a quick run (smoke tests, ``--quick``), s.
 QUICK_DURATION_S = 0.3
-#: A sweep run counts as robust when it finishes with its total RMS error under this times
-#: the pair's nominal RMS error (the plants' tasks differ in scale: a relative threshold).
-ROBUST_DEGRADATION = 2.0
 #: Every family of the matrix (registered controller types): each plant row runs it or
 #: names it in ``not_applicable`` with the reason (:func:`check_pairs`).
 FAMILIES = ("pd_gravity", "computed_torque", "singular_perturbation", "ba_oft", "ba_oft_cc", "ba_oft_fc",
@@ -109,7 +108,7 @@ def check_same_conditions(plant: str, scenarios: list[Scenario]) -> None:
     for sc in scenarios[1:]:
         dump = sc.model_dump()
         for section in ("plant", "reference", "disturbances", "sensors", "actuators", "simulation",
-                        "metrics", "robustness_vary"):
+                        "metrics", "robustness_vary", "robust_rms_rad"):
             if dump[section] != base[section]:
                 raise ScenarioError(f"{sc.name}: [{section}] differs from {scenarios[0].name}; a "
                                     "matrix variant sets only [controller] and steps")
@@ -151,9 +150,16 @@ def pair_row(plant: str, family: str, sc: Scenario, result, error: str) -> dict:
         "time_at_limit_s": time_at_limit(result, sc.actuators.torque_limit) if ok else math.nan,
         "settling_s": _scalar_max(m.get("adjusting_time", [])) if ok else math.nan,
         "us_per_step": m.get("controller_us_per_step", math.nan) if ok else math.nan,
-        "loop": ("compiled loop" if meta.get("compiled_loop") else
-                 "compiled terms" if meta.get("compiled") else "python") if meta else "",
+        "loop": loop_name(meta),
     }
+
+
+def loop_name(meta: dict) -> str:
+    """Which loop ran (``Result.meta``): ``compiled`` (the whole loop), ``terms`` (the Python
+    loop on compiled model terms) or ``python``."""
+    if not meta:
+        return ""
+    return "compiled" if meta.get("compiled_loop") else "terms" if meta.get("compiled") else "python"
 
 
 def run_pair(plant: str, family: str, overrides: dict | None = None) -> tuple[dict, object]:
@@ -172,9 +178,9 @@ def robustness_plans(plant: str, fams: list[str], samples: int, seed: int, overr
     from flexarm.sweep import make_plan
 
     base = load_scenario(f"{GROUP}/{plant}:{fams[0]}", overrides)
-    if not base.robustness_vary:
-        raise ScenarioError(f"{GROUP}/{plant}: robustness_vary is empty; the robust column needs "
-                            "the plant's Monte Carlo variations")
+    if not base.robustness_vary or base.robust_rms_rad is None:
+        raise ScenarioError(f"{GROUP}/{plant}: robustness_vary and robust_rms_rad: the robust column "
+                            "needs the plant's Monte Carlo variations and the RMS error of a success")
     plans = {fam: make_plan(f"{GROUP}/{plant}:{fam}", list(base.robustness_vary), samples=samples,
                             seed=seed, overrides=overrides) for fam in fams}
     perturbed = {fam: perturbed_plants(plan) for fam, plan in plans.items()}
@@ -192,12 +198,12 @@ def perturbed_plants(plan) -> list[tuple[int, dict]]:
             for row in plan.rows]
 
 
-def robust_rate(df, nominal_rms: float) -> float:
-    """Share of sweep runs finishing with RMS error below ROBUST_DEGRADATION x nominal."""
-    if not math.isfinite(nominal_rms) or not len(df):
+def robust_rate(df, robust_rms_rad: float) -> float:
+    """Share of sweep runs finishing with total RMS error below the row's ``robust_rms_rad``."""
+    if not len(df):
         return math.nan
     rms = df["rms_e_total"].fillna(math.inf)
-    return float(np.mean(df["success"] & (rms < ROBUST_DEGRADATION * nominal_rms)))
+    return float(np.mean(df["success"] & (rms < robust_rms_rad)))
 
 
 def _read(path: Path) -> dict:
@@ -250,8 +256,10 @@ def run_matrix(out_dir, plant_ids: list[str] | None = None, *, quick: bool = Fal
                         client_cm = dask_client(scheduler, n_workers)
                         client = client_cm.__enter__()
                     row.update(_robustness(plans[fam], out / "robustness" / plant / fam, client,
-                                           row["rms_e_total"]))
+                                           scenarios[fam].robust_rms_rad))
                 row["fingerprint"] = fp
+                if result is not None:
+                    save_series(out, plant, fam, result)
                 done[key] = row
                 write_text_atomic(path, json.dumps(state, indent=1, default=_json_default))
                 rows.append(row)
@@ -268,13 +276,59 @@ def run_matrix(out_dir, plant_ids: list[str] | None = None, *, quick: bool = Fal
             "json": str(path)}
 
 
-def _robustness(plan, folder: Path, client, nominal_rms: float) -> dict:
+def _series_path(out: Path, plant: str, family: str) -> Path:
+    return out / "series" / plant / f"{family}.npz"
+
+
+def save_series(out: Path, plant: str, family: str, result) -> Path:
+    """The run's ``t``, ``e``, ``u`` for the per-plant figures (kept for resumed pairs)."""
+    path = _series_path(out, plant, family)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("wb") as fh:
+        np.savez(fh, t=result.t, e=result["e"], u=result["u"])
+    return path
+
+
+def load_series(out: Path, plant: str, family: str) -> dict | None:
+    path = _series_path(out, plant, family)
+    if not path.is_file():
+        return None
+    with np.load(path) as data:
+        return {k: data[k] for k in ("t", "e", "u")}
+
+
+def write_figures(out_dir, content: dict) -> list[Path]:
+    """Heat maps of the matrix and each plant's error and torque figures."""
+    from flexarm.matrix_figures import plot_heatmaps, plot_plant_series
+    from flexarm.sim import figure_style as style
+
+    out = Path(out_dir)
+    rows, unfit = content["rows"], content["not_applicable"]
+    ids = list(dict.fromkeys([r["plant"] for r in rows] + [u["plant"] for u in unfit]))
+    fams = [f for f in FAMILIES if any(r["family"] == f for r in rows)]
+    figures = []
+    with style.quick_mode(content["options"]["quick"]):
+        if rows:
+            figures += plot_heatmaps(rows, unfit, ids, fams, out)
+        for plant in ids:
+            plant_rows = [r for r in rows if r["plant"] == plant]
+            series = {r["family"]: s for r in plant_rows
+                      if (s := load_series(out, plant, r["family"])) is not None}
+            if series:
+                limit = load_scenario(plant_rows[0]["scenario"]).actuators.torque_limit
+                figures += plot_plant_series(plant, plant_rows, series, limit,
+                                             out / f"matrix_{plant}_errors.png",
+                                             out / f"matrix_{plant}_torques.png")
+    return figures
+
+
+def _robustness(plan, folder: Path, client, robust_rms_rad: float) -> dict:
     from flexarm.sweep import execute, load_results, validate_plan
 
     validate_plan(plan)
     execute(plan, folder, client=client)
     df = load_results(folder)
-    return {"robust_rate": robust_rate(df, nominal_rms), "n_sweep": int(len(df)),
+    return {"robust_rate": robust_rate(df, robust_rms_rad), "n_sweep": int(len(df)),
             "finished_rate": float(df["success"].mean()),
             "sweep_seeds": [int(s) for s in df.sort_values("run_id")["seed"]]}
 
@@ -287,5 +341,6 @@ def _json_default(value):
     return str(value)
 
 
-__all__ = ["COLUMNS", "FAMILIES", "GROUP", "check_pairs", "check_plant", "families", "fingerprint", "pairs", "perturbed_plants",
-           "plants", "robustness_plans", "run_matrix", "run_pair"]
+__all__ = ["COLUMNS", "DEFAULT_SAMPLES", "FAMILIES", "GROUP", "check_pairs", "check_plant", "families",
+           "fingerprint", "load_series", "loop_name", "pairs", "perturbed_plants", "plants",
+           "robustness_plans", "run_matrix", "run_pair", "write_figures"]

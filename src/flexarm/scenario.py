@@ -172,6 +172,9 @@ class Scenario(_Strict):
     #: The comparison matrix's Monte Carlo variations of the plant (``flexarm sweep --vary``
     #: texts, e.g. ``plant.params.stiffness_Nm_rad*=uniform(0.5, 1.5)``); no effect on a run.
     robustness_vary: list[str] = Field(default_factory=list)
+    #: The matrix's robust-success threshold: a perturbed run counts as a success when it
+    #: finishes with its total RMS error below this, rad (no effect on a run).
+    robust_rms_rad: float | None = Field(default=None, gt=0)
 
     @field_validator("steps", mode="before")
     @classmethod

@@ -227,9 +227,14 @@ def bench_cmd(
 
 
 def compare_cmd(
-    out_dir: Path = typer.Option(DEFAULT_OUT, "--out", help="Writes <out>/compare/ (figures, JSON, sweeps)."),
-    samples: int = typer.Option(20, "--samples", min=0, help="Monte Carlo runs per controller for "
-                                "the robustness columns (0: none)."),
+    target: str | None = typer.Argument(None, help="'all': the comparison matrix, every family on "
+                                        "every plant (matrix/* scenarios); omitted: the Ge-arm ranking."),
+    plant: list[str] = typer.Option([], "--plant", help="One row of the comparison matrix (a "
+                                    "matrix/<plant> scenario); repeatable."),
+    out_dir: Path = typer.Option(DEFAULT_OUT, "--out", help="Writes <out>/compare/ (figures, JSON, "
+                                 "sweeps), or <out>/matrix/ for the matrix (resumed when rerun)."),
+    samples: int | None = typer.Option(None, "--samples", min=0, help="Monte Carlo runs per controller "
+                                       "for the robustness columns (0: none; default 20, matrix 8)."),
     seed: int = typer.Option(0, "--seed", help="Seed of the robustness sweeps."),
     scheduler: str | None = typer.Option(None, "--scheduler", help="Dask scheduler for the sweeps."),
     workers: int = typer.Option(2, "--workers", min=1, help="Processes of the LocalCluster."),
@@ -240,11 +245,21 @@ def compare_cmd(
                                     "under the same conditions (e.g. your plugin controller); repeatable."),
     as_json: bool = typer.Option(False, "--json", help="Print JSON on stdout."),
 ):
-    """Rank every controller family on the same elastic-joint arm (compare/* scenarios)."""
+    """Rank every controller family on the same elastic-joint arm (compare/* scenarios), or
+    with 'all' / --plant every family on every plant it fits (the comparison matrix)."""
     from flexarm.cli.common import console, emit_json, fail, fit_table, format_value, out, progress_task
     from flexarm.compare import ROBUST_RMS_RAD, family, run_comparison
     from flexarm.errors import FlexarmError
     from flexarm.sim.result import jsonable
+
+    if target is not None and target != "all":
+        fail(f"compare: unknown argument {target!r} (expected 'all', or --plant NAME)")
+    if target == "all" or plant:
+        if extra or robust_rms is not None:
+            fail("compare all / --plant: --with and --robust-rms belong to the Ge-arm ranking")
+        return matrix_cmd(None if target == "all" else plant, out_dir, samples, seed, scheduler, workers,
+                          quick, as_json)
+    samples = 20 if samples is None else samples
 
     folder = out_dir / "compare"
     on_row = row_saver(folder / "compare.json", None if as_json else lambda row: (
@@ -278,6 +293,54 @@ def compare_cmd(
     out.print(table)
     for na in content["not_applicable"]:
         console.print(f"[yellow]not applicable[/] {na['family']}: {na['reason']}")
+    for f in content["figures"]:
+        console.print(f"  figure: {f}")
+
+
+def matrix_cmd(plants, out_dir: Path, samples, seed, scheduler, workers, quick, as_json):
+    """``flexarm compare all`` / ``--plant``: run the matrix rows, print each pair as it is done."""
+    from flexarm import matrix
+    from flexarm.cli.common import console, emit_json, fail, fit_table, format_value, out
+    from flexarm.errors import FlexarmError
+
+    samples = matrix.DEFAULT_SAMPLES if samples is None else samples
+    folder = out_dir / "matrix"
+
+    def on_row(row, skipped):
+        if as_json:
+            return
+        what = "[red]diverged[/]" if not row["success"] else (
+            f"RMS e {format_value(row['rms_e_total'])} rad, max |u| {format_value(row['max_abs_u'])} N m"
+            + (f", robust {format_value(row.get('robust_rate'))}" if "robust_rate" in row else ""))
+        kept = " (done before, kept)" if skipped else ""
+        console.print(f"{row['plant']} / {row['family']}: {what}{kept}")
+
+    try:
+        content = matrix.run_matrix(folder, plants, quick=quick, samples=samples, seed=seed,
+                                    scheduler=scheduler, n_workers=workers, on_row=on_row)
+        content["figures"] = [str(f) for f in matrix.write_figures(folder, content)]
+    except FlexarmError as exc:
+        fail(str(exc))
+    content.pop("results")
+    if as_json:
+        emit_json(content)
+        return
+    cols = [("family", "family"), ("RMS e [rad]", "rms_e_total"), ("max|e| [rad]", "max_abs_e"),
+            ("max|u| [N m]", "max_abs_u"), ("at limit [s]", "time_at_limit_s"),
+            ("settle [s]", "settling_s"), ("us/step", "us_per_step"), ("loop", "loop")]
+    if samples:
+        cols.insert(6, ("robust", "robust_rate"))
+    for plant in dict.fromkeys(r["plant"] for r in content["rows"]):
+        table = fit_table(f"comparison matrix: {plant}", [c for c, _ in cols], text=("family", "loop"))
+        for row in (r for r in content["rows"] if r["plant"] == plant):
+            cells = [format_value(row.get(key)) for _, key in cols]
+            if not row["success"]:
+                cells[1] = "[red]diverged[/]"
+            table.add_row(*cells)
+        out.print(table)
+    for na in content["not_applicable"]:
+        console.print(f"[yellow]n/a[/] {na['plant']} / {na['family']}: {na['reason']}")
+    console.print(f"  table: {content['json']}")
     for f in content["figures"]:
         console.print(f"  figure: {f}")
 
