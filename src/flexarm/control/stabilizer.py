@@ -94,9 +94,10 @@ class PolePlacementStabilizer:
 
 def _separate(poles, rel):
     """Spread poles that occur more than once by ``rel`` relative (conjugate pairs kept)."""
-    out = []
-    for p in poles:
-        k = sum(1 for q in out if abs(q - p) <= 1e-9 * max(1.0, abs(p)))
+    out, seen = [], []
+    for p in poles:  # count the copies among the poles as given, not the already spread ones
+        k = sum(1 for q in seen if abs(q - p) <= 1e-9 * max(1.0, abs(p)))
+        seen.append(p)
         out.append(p * (1.0 + rel * k))
     return np.array(out)
 

@@ -857,6 +857,9 @@ class FlexibleLinkArm(Plant):
         return {
             "theta": x[:n].copy(),
             "dtheta": x[nq:nq + n].copy(),
+            # the joint (hub) angles under the name rigid-arm laws read (as the FLEXARM's)
+            "q": x[:n].copy(),
+            "dq": x[nq:nq + n].copy(),
             "delta": x[n:nq].copy(),
             "ddelta": x[nq + n:].copy(),
             "hub": x[:n] + self._B[n:].T @ x[n:nq],
@@ -866,8 +869,8 @@ class FlexibleLinkArm(Plant):
         }
 
     def output_units(self) -> dict[str, str]:
-        return {"theta": "rad", "dtheta": "rad/s", "delta": "m", "ddelta": "m/s", "hub": "rad",
-                "tip_deflection": "m", "tip": "m", "link_tips": "m"}
+        return {"theta": "rad", "dtheta": "rad/s", "q": "rad", "dq": "rad/s", "delta": "m",
+                "ddelta": "m/s", "hub": "rad", "tip_deflection": "m", "tip": "m", "link_tips": "m"}
 
     # ---- equilibria and linearization
     def equilibrium(self, theta, *, tol: float = 1e-12, max_iter: int = 30):
