@@ -18,6 +18,8 @@ DIMENSIONLESS = {"damping_ratio", "gear_ratio", "output_alpha", "coupling", "n_m
 PAPER_SYMBOLS = {"p", "m1", "m2", "l1", "l2", "lc1", "lc2", "I1", "I2", "J2", "h3", "EI",
                  "forearm_l", "arm_L", "motor_offset_R", "half_length_h", "half_length_d",
                  "workspace_centre_z", "tip_body_first_moment"}
+#: A derived nominal model's source: the robot it is derived from and that robot's parameters.
+DERIVED = {"robot", "params"}
 #: Per-joint drive terms shared by the elastic-joint robots, not yet suffixed (listed in the docs).
 DRIVE_TERMS = {"motor_inertia", "joint_damping", "motor_viscous", "motor_coulomb"}
 #: Former names, each of which must be gone and rejected.
@@ -26,7 +28,7 @@ FORMER = {"stiffness", "g", "zeta", "payload_kg", "payload_mass", "payload_inert
 
 def _conforms(name: str) -> bool:
     return (name.endswith(UNIT_SUFFIXES) or name.endswith("_scale")
-            or name in DIMENSIONLESS | PAPER_SYMBOLS | DRIVE_TERMS)
+            or name in DIMENSIONLESS | PAPER_SYMBOLS | DRIVE_TERMS | DERIVED)
 
 
 @pytest.mark.parametrize("entry", ROBOTS.entries(), ids=lambda e: e.name)

@@ -150,6 +150,11 @@ class PolynomialRestToRest(Reference):
         )
         self._pow = np.arange(r + 1, 2 * r + 2)
 
+    @property
+    def final_value(self) -> np.ndarray:
+        """``q1``, the rest at the end (the terminal command a stabilizer designs for)."""
+        return self.q1.copy()
+
     def _shape(self, tau, order):
         """s and its tau-derivatives 0..order, shape (len(tau), order + 1), tau in [0, 1]."""
         tau = np.atleast_1d(tau)
