@@ -1,7 +1,8 @@
 """The comparison matrix's flexible-link and H4 rows: pairs, the rigid limit, tuning rules, runs.
 
 Rows: ``matrix/thesis_flexible``, ``matrix/thesis_flexible_fe``, ``matrix/h4``,
-``matrix/flexible_forearm`` (issue 16). Runs are cut just past each row's first event (the
+``matrix/flexible_forearm`` and the periodic tasks ``matrix/h4_periodic``,
+``matrix/flexible_forearm_periodic`` (issue 16). Runs are cut just past each row's first event (the
 start of the move), so they are quick; the full rows are measured by
 ``flexarm compare --plant NAME``.
 """
@@ -13,7 +14,7 @@ from flexarm import matrix
 from flexarm.models.derived_flexible import FrozenModeArm
 from flexarm.models.flexible_link import FlexibleLinkArm
 from flexarm.registry import ROBOTS
-from flexarm.scenario import build, load_scenario
+from flexarm.scenario import build, build_nominal, load_scenario
 from flexarm.tuning import rule_for, tuned
 from flexarm.tuning.elastic_joint import matched
 
@@ -24,11 +25,14 @@ RUNS = {
     "h4": {"h4_task_pid", "h4_computed_torque", "h4_pfc"},
     "flexible_forearm": {"pd_gravity", "computed_torque", "state_trajectory_regulator", "joint_pd_tracking"},
 }
+RUNS["h4_periodic"] = RUNS["h4"]
+RUNS["flexible_forearm_periodic"] = RUNS["flexible_forearm"]
 #: Rules of this row set (the elastic-joint rules pd_gravity, computed_torque are tested with theirs).
 OWN_RULES = {"thesis_vsc", "thesis_ubc", "state_trajectory_regulator", "joint_pd_tracking",
              "h4_task_pid", "h4_computed_torque", "h4_pfc"}
-#: Time just past each row's first event (the move starts at 0.5, 0.2 and 1.0 s), s.
-PAST_FIRST_EVENT_S = {"thesis_flexible": 0.6, "thesis_flexible_fe": 0.6, "h4": 0.3, "flexible_forearm": 1.1}
+#: Time just past each row's first event (the start of the move or the circle), s.
+PAST_FIRST_EVENT_S = {"thesis_flexible": 0.6, "thesis_flexible_fe": 0.6, "h4": 0.3, "flexible_forearm": 1.1,
+                      "h4_periodic": 0.6, "flexible_forearm_periodic": 0.2}
 
 
 @pytest.mark.parametrize("plant", sorted(RUNS))
@@ -74,22 +78,23 @@ def test_rule_places_the_poles_it_states(plant, family):
     assert matched(poles, target, rtol=0.01), (np.sort_complex(poles), np.sort_complex(target))
 
 
-def test_thesis_ubc_rule_holds_the_robust_term_in_the_loop():
-    """The k's differ from the target's coefficients by the robust term (K/delta) v: the
-    thesis' 700, 200, 21 give its published poles -6.95, -7.04 +- 7.05 j by the same loop."""
+def test_ubc_loop_read_from_the_law_is_the_stabilizers_design_model():
+    """Two implementations of the linearized UBC joint loop (4.15): central differences of
+    the law itself (the rule's poles) and the stabilizer's closed-form K_ja (its rigid poles),
+    on the thesis' own gains 700, 200, 21, K = 20, delta = 0.5."""
     from flexarm.tuning.flexible_link import joint_law_poles
 
-    sc = load_scenario("thesis/ubc")
-    poles = np.sort_complex(joint_law_poles(build(sc).controller))
-    np.testing.assert_allclose(poles[::2], [-7.04 - 7.05j, -7.04 + 7.05j, -6.95], atol=0.01)
-    tuned_gains = tuned(load_scenario("matrix/thesis_flexible:thesis_ubc")).controller.gains
-    assert abs(tuned_gains["k2"] - 25.0) > 0.5  # (2 zeta + 1/2) w = 25 without the robust term
+    ctrl = build(load_scenario("thesis/ubc")).controller
+    assert matched(joint_law_poles(ctrl), ctrl.stabilizer.rigid_poles, rtol=1e-6)
+    # the robust term is in the loop: the tuned k's are not the target's coefficients
+    gains = tuned(load_scenario("matrix/thesis_flexible:thesis_ubc")).controller.gains
+    assert abs(gains["k2"] - 25.0) > 0.5  # (2 zeta + 1/2) w = 25 without it
 
 
 @pytest.mark.parametrize("family", sorted(RUNS["thesis_flexible_fe"]))
 def test_fe_truth_row_keeps_the_assumed_mode_nominal(family):
     b = build(tuned(load_scenario(f"matrix/thesis_flexible_fe:{family}")))
-    nominal = b.controller.nominal
+    nominal = build_nominal(b.scenario)  # what the controller was given
     arm = nominal.rigid.flexible if hasattr(nominal, "rigid") else nominal
     assert type(arm) is FlexibleLinkArm and arm.n_modes == (2, 2)
     assert b.plant.n_states > arm.n_states  # the finite elements: more coordinates than 2 modes a link

@@ -109,7 +109,7 @@ def ubc_gains(omega_rad_s: float, zeta: float, gain: float, delta: float) -> tup
 class UBCRule(TuningRule):
     """Thesis UBC (4.2), (4.8): ``k0, k1, k2`` from :func:`ubc_gains`. The robust gain ``K``
     and ``delta`` stay the scenario's (thesis: 20, 0.5). Source: thesis (4.2)-(4.15); the
-    thesis' own 700, 200, 21 give -6.95, -7.04 +- 7.05 j.
+    thesis' own 700, 200, 21 give -7.33, -7.41 +- 6.37 j (printed: -6.95, -7.04 +- 7.05 j).
     """
 
     def gains(self, scenario, omega_rad_s, zeta):

@@ -7,8 +7,9 @@ bandwidth,
 
     (s + w/2)(s^2 + 2 zeta w s + w^2) = s^3 + (2 zeta + 1/2) w s^2 + (1 + zeta) w^2 s + w^3/2,
 
-a slower integral than the pair (the thesis' own UBC design has it at 0.7 of its pair's
-natural frequency, -6.95 against -7.04 +- 7.05 j). A pole at ``w`` would make ``zeta = 1`` a
+a slower integral than the pair (the thesis' own UBC design has it at 0.75 of its pair's
+natural frequency: -7.33 and -7.41 +- 6.37 j by the linearized loop (4.15), printed as
+-6.95 and -7.04 +- 7.05 j). A pole at ``w`` would make ``zeta = 1`` a
 triple root per joint, which the thesis stabilizer's pole placement cannot take.
 """
 
