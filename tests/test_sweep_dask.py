@@ -18,7 +18,16 @@ import pytest
 from typer.testing import CliRunner
 
 from flexarm.cli import app
-from flexarm.sweep import dask_client, deterministic, execute, load_results, make_plan, validate_plan
+from flexarm.sweep import (
+    MAX_BATCH,
+    batches,
+    dask_client,
+    deterministic,
+    execute,
+    load_results,
+    make_plan,
+    validate_plan,
+)
 
 SCENARIO = "demo/ge_pd_regulation"
 # Short, uncompiled runs (no numba warm-up in fresh workers); no torque limit so that the
@@ -49,6 +58,15 @@ def reference_table(client, tmp_path_factory):
     outcome = execute(plan(), out, client=client)
     assert (outcome.n_runs, outcome.n_skipped) == (20, 0)
     return pd.read_parquet(outcome.table)
+
+
+def test_batches_cover_the_plan_once_in_order():
+    rows = [{"run_id": i} for i in range(1000)]
+    tasks = batches(rows, n_workers=2)
+    assert [r for t in tasks for r in t] == rows
+    assert {len(t) for t in tasks} == {MAX_BATCH} and len(tasks) == 1000 // MAX_BATCH
+    assert [len(t) for t in batches(rows[:20], 2)] == [2] * 10  # >= 4 tasks a worker
+    assert [len(t) for t in batches(rows[:7], 2)] == [1] * 7  # a small sweep: a row a task
 
 
 def test_same_seed_same_table(client, reference_table, tmp_path):
