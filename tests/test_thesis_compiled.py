@@ -67,11 +67,15 @@ def test_compiled_thesis_loop_diverges_like_the_readable_loop():
     np.testing.assert_allclose(errors[0].partial["u"], errors[1].partial["u"], rtol=1e-9, atol=1e-9)
 
 
-def test_third_order_command_compiled_equals_closed_form():
+def test_third_order_command_compiled_and_sampled_equal_closed_form():
     g = ThirdOrderCommandGenerator([100 * DEG, -50 * DEG], theta_initial=[0.1, 0.2], t0_s=0.5)
     fn, packed = g.compiled(2)
-    for t in np.linspace(0.0, 8.0, 161):
+    times = np.linspace(0.0, 8.0, 161)
+    sampled = g.sample(times, 2)  # vectorized (the logged reference)
+    for t, row in zip(times, sampled, strict=True):
         np.testing.assert_allclose(fn(t, packed, 2), g.evaluate(t, 2), rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(row, g.evaluate(t, 2), rtol=1e-12, atol=1e-15)
+    assert g.compiled(3) is None  # C2 only
 
 
 @pytest.mark.parametrize("robot", ["thesis_two_link_flexible", "thesis_two_link_fe"])

@@ -12,7 +12,7 @@ linearized plant (3.24) ``M21 dtheta'' + M22 dp'' + P_ptheta dtheta + P_pp dp = 
 ``F`` is block-triangular, so its elastic eigenvalues are the locked-joint frequencies
 ``det(M22 lam^2 + P_pp) = 0``. The stabilizer keeps the joint-law poles and shifts every
 elastic pole left by a constant (thesis: -0.5 for VSC, -1 for UBC), with ``L`` from
-python-control's ``place`` (Yang-Tits).
+SciPy's ``place_poles`` (Yang-Tits; what python-control's ``place`` calls).
 
 :class:`StabilizedJointController` is the shared controller skeleton: full-state
 measurement, the integral state ``z_s`` (3.3/4.3, trapezoidal as in 5.8), the nominal
@@ -28,7 +28,6 @@ import warnings
 from abc import abstractmethod
 from dataclasses import dataclass
 
-import control
 import numba
 import numpy as np
 from scipy.linalg import solve_continuous_lyapunov
@@ -79,11 +78,16 @@ class PolePlacementStabilizer:
             raise ParameterError(f"stabilizer shift: must be negative (1/s), got {shift}")
         rigid = np.asarray(rigid_poles, complex)
         elastic = np.asarray(elastic_poles, complex)
+        # python-control's place is this call; made directly, a run does not import
+        # python-control (and matplotlib with it), 3 s of a process's start here
+        from scipy.signal import place_poles
+
         requested = _separate(np.concatenate([rigid, elastic + shift]), separation)
         with warnings.catch_warnings():
             # YT's robustness iteration may not converge; the spectrum is checked below.
             warnings.filterwarnings("ignore", message="Convergence was not reached")
-            L = np.real(control.place(F, E, requested))
+            L = np.real(place_poles(np.asarray(F, float), np.asarray(E, float), requested,
+                                    method="YT").gain_matrix)
         achieved = np.linalg.eigvals(F - E @ L)
         err = _spectrum_distance(achieved, requested)
         scale = np.max(np.abs(requested))

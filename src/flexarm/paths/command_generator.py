@@ -117,6 +117,22 @@ class ThirdOrderCommandGenerator(Reference):
         out[0] += self.theta_initial
         return out
 
+    def sample(self, t, order=0):
+        """Derivatives at many times, shape (len(t), order + 1, n), vectorized."""
+        if order > self.smoothness:
+            return super().sample(t, order)  # raises the smoothness error
+        tau = np.asarray(t, float) - self.t0
+        after = tau > 0.0
+        e0 = np.exp(self._real_pole * np.where(after, tau, 0.0))
+        e1 = np.exp(self._pair * np.where(after, tau, 0.0))
+        shape = np.stack([(c0 * e0).real + 2.0 * (c1 * e1).real for c0, c1 in self._c[:order + 1]],
+                         axis=1)
+        shape[:, 0] += 1.0
+        shape[~after] = 0.0
+        out = shape[:, :, None] * (self.theta_final - self.theta_initial)
+        out[:, 0] += self.theta_initial
+        return out
+
     def compiled(self, order=2):
         """``(third_order_at, packed)``: the same closed form in numba (C2: order <= 2)."""
         if order > self.smoothness:
