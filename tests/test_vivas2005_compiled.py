@@ -24,17 +24,21 @@ def run(name, overrides, compiled):
                     tracked_output=sc.metrics.output)
 
 
+#: The circle's velocity step moved to t = 0.1 s (short runs that still cross it).
+EARLY = {"simulation.duration_s": 0.5, "reference.params.t_start_s": 0.1}
+
 CASES = {
-    # circle (velocity step at t = 0.5 s), encoders, differenced velocities, torque limits
-    "pid_circle": ("vivas2005/circle_w4:pid", {"simulation.duration_s": 0.9}),
-    "ctc_circle": ("vivas2005/circle_w4:ctc", {"simulation.duration_s": 0.9}),
-    "pfc_circle": ("vivas2005/circle_w4:pfc_paper", {"simulation.duration_s": 0.9}),
+    # circle (velocity step), encoders, differenced velocities, torque limits
+    "pid_circle": ("vivas2005/circle_w4:pid", EARLY),
+    "ctc_circle": ("vivas2005/circle_w4:ctc", EARLY),
+    "pfc_circle": ("vivas2005/circle_w4:pfc_paper", EARLY),
     # a first-degree set-point extrapolation, a one-sample delay
     "pfc_degrees": ("vivas2005/circle_w4:pfc_paper", {
-        "simulation.duration_s": 0.9, "simulation.delay_steps": 1,
+        **EARLY, "simulation.delay_steps": 1,
         "controller.gains.setpoint_degree": 1, "controller.gains.error_degree": 1}),
-    # polyline through its corner (t = 2.0 s), then the 4 kg load step (t = 0.6 s)
-    "ctc_polyline": ("vivas2005/angle_v024:ctc", {"simulation.duration_s": 2.2}),
+    # polyline through its corner (t = 1.5 s), then the 4 kg load step (t = 0.6 s)
+    "ctc_polyline": ("vivas2005/angle_v024:ctc", {"simulation.duration_s": 1.6,
+                                                   "reference.params.t_start_s": 0.0}),
     "pfc_load": ("vivas2005/load_4kg:pfc_paper", {"simulation.duration_s": 0.8}),
     "pid_load": ("vivas2005/load_4kg:pid", {"simulation.duration_s": 0.8}),
     "identification": ("vivas2005/identification", {"simulation.duration_s": 0.3}),
