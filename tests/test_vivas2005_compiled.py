@@ -9,6 +9,7 @@ import pytest
 
 from flexarm.errors import DivergenceError, WorkspaceError
 from flexarm.paths.cartesian import CircleReference
+from flexarm.paths.references import Sinusoid
 from flexarm.scenario import build, load_scenario
 from flexarm.sim import simulate
 
@@ -84,3 +85,9 @@ def test_unreachable_reference_raises_the_readable_error():
     far = CircleReference(b.reference.centre, 1.0, 4.0, t_start_s=0.1)
     with pytest.raises(WorkspaceError, match="path point at t = 0 s.*unreachable: leg"):
         simulate(b.plant, b.controller, far, 0.3, b.x0, sensors=b.sensors, substep_s=0.00025)
+
+
+def test_a_reference_that_is_not_a_pose_runs_the_readable_law():
+    # a compiled kernel would read 4 values per row of a 2-dimensional reference
+    b = build(load_scenario("vivas2005/circle_w4:pfc_paper"))
+    assert b.controller.compiled_kernel(Sinusoid([0.1, 0.1], 1.0)) is None

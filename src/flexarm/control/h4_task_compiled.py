@@ -43,8 +43,9 @@ def kinematics_block(kinematics, period_s) -> np.ndarray:
 def loop_kernel(fn, ref, order, state, kinematics, period_s, blocks, log_names):
     """``compiled_kernel(ref)`` of an H4 controller: kernel ``fn`` with the compiled form of
     the task-space reference ``ref``, ``params = pack_blocks(kin, reference, *blocks)``; None
-    for a reference without a compiled form."""
-    reference = ref.compiled(order) if hasattr(ref, "compiled") else None
+    for a reference without a compiled form or not of poses (the readable law names the error)."""
+    reference = (ref.compiled(order) if getattr(ref, "n", None) == 4 and hasattr(ref, "compiled")
+                 else None)
     if reference is None:
         return None
     ref_fn, packed = reference
