@@ -1,63 +1,131 @@
-"""Per-evaluation costs of the De Luca 1998 elastic-joint laws (plain script, prints ratios).
+"""Costs of the De Luca 1998 elastic-joint model and laws, readable and compiled (prints ratios).
 
-Run: ``PYTHONPATH=src python benchmarks/bench_deluca1998.py``
+Run: ``PYTHONPATH=src python benchmarks/bench_deluca1998.py [--repeat N]``.
+
+Per arm: microseconds per call of the plant right-hand side and the recursion (R5), the
+readable jet kernels against the compiled sweep of
+:mod:`flexarm.models.planar_link_chain_compiled` (called in a numba loop, so the Python
+call is not counted). Then every shipped ``deluca1998/planar*`` scenario and variant for
+its full duration (up to its divergence, for the ones that diverge) through
+``run_scenario``, compiled loop and readable loop: microseconds per control period and the
+real-time factor, in process CPU time (other processes on a shared machine do not count)
+and in wall time, compilation excluded (the first run loads or compiles the kernels).
 """
 
+from __future__ import annotations
+
+import argparse
+import os
 import time
 
+import numba
 import numpy as np
 
-from flexarm.control.dynamic_linearization import DynamicLinearizationLaw, InversionController
-from flexarm.control.static_linearization import StaticLinearizationLaw
-from flexarm.models.elastic_joint_complete import CompleteElasticJointRobot, PlanarElasticArmData
-from flexarm.paths.references import Sinusoid
-from flexarm.sim import simulate
+from flexarm.errors import DivergenceError
+from flexarm.models.elastic_joint_complete import (
+    CompleteElasticJointRobot,
+    PlanarElasticArmData,
+    _complete_rhs_kernel,
+    _link_derivatives,
+)
+from flexarm.models.planar_link_chain_compiled import link_derivatives
+from flexarm.scenario import list_scenarios, load_scenario, run_scenario
 
 
-def per_call_us(fn, repeat=2000):
-    fn()
-    t0 = time.perf_counter()
+@numba.njit
+def _rhs_calls(f, x, u, w, p, count):
+    acc = 0.0
+    for _ in range(count):
+        acc += f(x, u, w, p)[0]
+    return acc
+
+
+@numba.njit
+def _jet_rhs_calls(x, u, w, args, count):
+    acc = 0.0
+    for _ in range(count):
+        acc += _complete_rhs_kernel(x, u, w, *args)[0]
+    return acc
+
+
+@numba.njit
+def _recursion_calls(f, q, dq, fd, stiffness, chain, count):
+    acc = 0.0
+    for _ in range(count):
+        acc += f(q, dq, fd, stiffness, *chain)[1][0]
+    return acc
+
+
+def best_us(loop, args, count, repeat):
+    """Best CPU microseconds per call of ``loop(*args, count)`` (``count`` calls) over
+    ``repeat`` passes."""
+    loop(*args, 1)
+    best = np.inf
     for _ in range(repeat):
-        fn()
-    return 1e6 * (time.perf_counter() - t0) / repeat
+        t0 = time.process_time()
+        loop(*args, count)
+        best = min(best, (time.process_time() - t0) / count)
+    return 1e6 * best
+
+
+def kernels(repeat):
+    print(f"{'arm':4s} {'kernel':34s} {'jets us':>9s} {'compiled us':>12s} {'ratio':>7s}")
+    rng = np.random.default_rng(0)
+    for name, data in (("2R", PlanarElasticArmData.deluca_2r()), ("3R", PlanarElasticArmData.deluca_3r())):
+        plant = CompleteElasticJointRobot(data)
+        n = plant.n
+        x, u, w = plant.initial_state(q=rng.normal(size=n)), np.zeros(n), np.zeros(n)
+        f, p = plant.compiled_rhs()
+        stiff, chain = data.array("stiffness_Nm_rad"), data.chain_arrays()
+        jets = plant._kernel_args()
+        a = best_us(_jet_rhs_calls, (x, u, w, jets), 2000, repeat)
+        b = best_us(_rhs_calls, (f, x, u, w, p), 40000, repeat)
+        print(f"{name:4s} {'plant right-hand side':34s} {a:9.2f} {b:12.2f} {a / b:7.1f}")
+        for m, label in ((1, "recursion (R5), static law"), (2 * n - 1, "recursion (R5), dynamic law")):
+            q, dq, fd = rng.normal(size=n), rng.normal(size=n), rng.normal(size=(n, m + 1))
+            args = (q, dq, fd, stiff, chain)
+            a = best_us(_recursion_calls, (_link_derivatives, *args), 500, repeat)
+            b = best_us(_recursion_calls, (link_derivatives, *args), 5000, repeat)
+            print(f"{name:4s} {label:34s} {a:9.2f} {b:12.2f} {a / b:7.1f}")
+
+
+def timed_run(name, compiled_loop):
+    """(loop ran compiled, simulated s, CPU s, wall s, note) of one run_scenario; run twice,
+    the second timed (the first loads or compiles the kernels). CPU s is the whole call
+    (loading the file, building, the loop, the metrics); wall s is the loop's
+    (``metrics["wall_time"]``, compilation excluded)."""
+    over = {"simulation.compiled_loop": compiled_loop}
+    for _ in range(2):
+        t0 = time.process_time()
+        try:
+            res, note = run_scenario(load_scenario(name), over), ""
+        except DivergenceError as exc:
+            res, note = exc.partial, f"diverges at {exc.t:.3f} s"
+        cpu = time.process_time() - t0
+    simulated = len(res.t) * res.meta["period_s"]
+    return res.meta["compiled_loop"], simulated, cpu, res.metrics["wall_time"], note
+
+
+def loops():
+    print(f"\n{'scenario':55s} {'loop':9s} {'us/period':>10s} {'RTF cpu':>8s} {'RTF wall':>9s}  note")
+    names = [n for n in list_scenarios() if n.startswith("deluca1998/planar")]
+    for name in names:
+        for compiled in (True, False):
+            used, simulated, cpu, wall, note = timed_run(name, compiled)
+            steps = simulated / load_scenario(name).controller.period_s
+            print(f"{name:55s} {'compiled' if used else 'readable':9s} {1e6 * cpu / steps:10.1f} "
+                  f"{simulated / cpu:8.1f} {simulated / wall:9.1f}  {note}", flush=True)
 
 
 def main():
-    rng = np.random.default_rng(0)
-    print(f"{'arm':4s} {'item':38s} {'us/call':>10s} {'ratio':>8s}")
-    for name, data in (("2R", PlanarElasticArmData.deluca_2r()), ("3R", PlanarElasticArmData.deluca_3r())):
-        bench_arm(name, data, rng)
-
-
-def bench_arm(name, data, rng):
-    """Print the per-call costs for one arm."""
-    plant = CompleteElasticJointRobot(data)
-    n = plant.n
-    dyn, sta = DynamicLinearizationLaw(plant), StaticLinearizationLaw(plant)
-    x = plant.initial_state(q=rng.normal(size=n))
-    xi = rng.normal(size=dyn.n_compensator)
-    ref = Sinusoid(np.full(n, 0.3), 2.0)
-    rd, rs = ref.evaluate(0.3, dyn.order), ref.evaluate(0.3, 4)
-    u, w = np.zeros(n), np.zeros(n)
-    f, p = plant.compiled_rhs()
-    costs = {
-        "plant rhs (Python entry)": per_call_us(lambda: plant.dynamics(0.0, x, u, w)),
-        "plant rhs (compiled, as the simulator)": per_call_us(lambda: f(x, u, w, p)),
-        "link derivatives q..q^(2N+1) (R5, jets)": per_call_us(lambda: dyn.link_derivatives(x, xi)),
-        "dynamic law, full evaluation": per_call_us(lambda: dyn.track(x, xi, rd)),
-        "static law (S = 0), full evaluation": per_call_us(lambda: sta.track(x, None, rs)),
-    }
-    base = costs["static law (S = 0), full evaluation"]
-    for item, us in costs.items():
-        print(f"{name:4s} {item:38s} {us:10.1f} {us / base:8.2f}")
-    x0 = plant.initial_state(q=ref(0.0))
-    simulate(plant, InversionController(DynamicLinearizationLaw(plant), 1e-3), ref, 0.01, x0)
-    # 0.3 s: the 3R sampled loop diverges later (docs/studies/deluca1998.md, claim 4)
-    t0 = time.perf_counter()
-    res = simulate(plant, InversionController(DynamicLinearizationLaw(plant), 1e-3), ref, 0.3, x0)
-    wall = time.perf_counter() - t0
-    print(f"{name:4s} {'1 kHz closed loop (dynamic law)':38s} {1e6 * wall / len(res.t):10.1f} "
-          f"{'':8s} us per sample; real-time factor {0.3 / wall:.2f}")
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument("--no-loops", action="store_true", help="kernels only")
+    args = parser.parse_args()
+    print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")
+    kernels(args.repeat)
+    if not args.no_loops:
+        loops()
 
 
 if __name__ == "__main__":
