@@ -6,10 +6,11 @@ Per arm: microseconds per call of the plant right-hand side and the recursion (R
 readable jet kernels against the compiled sweep of
 :mod:`flexarm.models.planar_link_chain_compiled` (called in a numba loop, so the Python
 call is not counted). Then every shipped ``deluca1998/planar*`` scenario and variant for
-its full duration (up to its divergence, for the ones that diverge) through
-``run_scenario``, compiled loop and readable loop: microseconds per control period and the
-real-time factor, in process CPU time (other processes on a shared machine do not count)
-and in wall time, compilation excluded (the first run loads or compiles the kernels).
+its full duration (up to its divergence, for the ones that diverge; the readable loop for
+the first ``--readable-s`` seconds) through ``run_scenario``, compiled loop and readable
+loop: microseconds per control period and the real-time factor, in process CPU time (other
+processes on a shared machine do not count) and in wall time, compilation excluded (the
+first run loads or compiles the kernels).
 """
 
 from __future__ import annotations
@@ -89,12 +90,14 @@ def kernels(repeat):
             print(f"{name:4s} {label:34s} {a:9.2f} {b:12.2f} {a / b:7.1f}")
 
 
-def timed_run(name, compiled_loop):
+def timed_run(name, compiled_loop, duration_s=None):
     """(loop ran compiled, simulated s, CPU s, wall s, note) of one run_scenario; run twice,
     the second timed (the first loads or compiles the kernels). CPU s is the whole call
     (loading the file, building, the loop, the metrics); wall s is the loop's
     (``metrics["wall_time"]``, compilation excluded)."""
     over = {"simulation.compiled_loop": compiled_loop}
+    if duration_s is not None:
+        over["simulation.duration_s"] = min(duration_s, load_scenario(name).simulation.duration_s)
     for _ in range(2):
         t0 = time.process_time()
         try:
@@ -106,12 +109,12 @@ def timed_run(name, compiled_loop):
     return res.meta["compiled_loop"], simulated, cpu, res.metrics["wall_time"], note
 
 
-def loops():
+def loops(readable_s):
     print(f"\n{'scenario':55s} {'loop':9s} {'us/period':>10s} {'RTF cpu':>8s} {'RTF wall':>9s}  note")
     names = [n for n in list_scenarios() if n.startswith("deluca1998/planar")]
     for name in names:
         for compiled in (True, False):
-            used, simulated, cpu, wall, note = timed_run(name, compiled)
+            used, simulated, cpu, wall, note = timed_run(name, compiled, None if compiled else readable_s)
             steps = simulated / load_scenario(name).controller.period_s
             print(f"{name:55s} {'compiled' if used else 'readable':9s} {1e6 * cpu / steps:10.1f} "
                   f"{simulated / cpu:8.1f} {simulated / wall:9.1f}  {note}", flush=True)
@@ -121,11 +124,13 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--no-loops", action="store_true", help="kernels only")
+    parser.add_argument("--readable-s", type=float, default=0.5,
+                        help="simulated seconds of the readable loop (the compiled one runs in full)")
     args = parser.parse_args()
     print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")
     kernels(args.repeat)
     if not args.no_loops:
-        loops()
+        loops(args.readable_s)
 
 
 if __name__ == "__main__":

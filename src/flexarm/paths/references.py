@@ -256,14 +256,18 @@ def rest_to_rest_at(t, packed, n):
 
 @numba.njit(cache=True)
 def sinusoid_derivatives_at(t, packed, n, order):
-    """Derivatives 0..order of a packed :class:`Sinusoid`, shape (order + 1, n), by the
-    formula of :meth:`Sinusoid.evaluate`."""
+    """Derivatives 0..order of a packed :class:`Sinusoid`, shape (order + 1, n):
+    a om^k sin(om t + ph + k pi/2), the sine taken once per joint (the phase shifts cycle
+    sin, cos, -sin, -cos)."""
     out = np.empty((order + 1, n))
-    for k in range(order + 1):
-        for i in range(n):
-            a, om, ph = packed[i], packed[n + i], packed[2 * n + i]
-            out[k, i] = a * om ** float(k) * np.sin((om * t + ph) + k * (np.pi / 2))
     for i in range(n):
+        a, om, ph = packed[i], packed[n + i], packed[2 * n + i]
+        sn, cs = np.sin(om * t + ph), np.cos(om * t + ph)
+        scale = a
+        for k in range(order + 1):
+            phase = k % 4
+            out[k, i] = scale * (sn if phase == 0 else cs if phase == 1 else -sn if phase == 2 else -cs)
+            scale *= om
         out[0, i] += packed[3 * n + i]
     return out
 
@@ -285,6 +289,9 @@ def rest_to_rest_derivatives_at(t, packed, n, order):
     r = coef.shape[0] - 1
     tau = min(max((t - t0) / dur, 0.0), 1.0)
     inside = 0.0 < tau < 1.0
+    powers = np.empty(2 * r + 2)  # tau^e once per exponent (by pow, as evaluate: the sum cancels)
+    for e in range(2 * r + 2):
+        powers[e] = tau ** e
     out = np.empty((order + 1, n))
     for j in range(order + 1):
         s = 0.0
@@ -294,7 +301,7 @@ def rest_to_rest_derivatives_at(t, packed, n, order):
                 fall = 1.0
                 for m in range(j):
                     fall *= pw - m
-                s += tau ** (pw - j) * (coef[k] * fall)
+                s += powers[pw - j] * (coef[k] * fall)
         for i in range(n):
             out[j, i] = s * ((packed[2 + n + i] - packed[2 + i]) / dur ** j)
     for i in range(n):
