@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from flexarm.models.beam_fe import HermiteElements
+from flexarm.models.beam_fe import HermiteElements, ReducedElements
 from flexarm.models.flexible_link import FlexibleArmParameters, FlexibleLink, FlexibleLinkArm
 
 L, MASS, EI = 1.0, 5.0, 1000.0
@@ -52,7 +52,9 @@ def test_reference_coefficient_is_the_published_one():
     assert southwell_coefficient_ritz() == pytest.approx(0.1933, abs=2e-4)
 
 
-@pytest.mark.parametrize("shapes", [None, HermiteElements(L, 6)], ids=["2 modes", "FE 6"])
+@pytest.mark.parametrize("shapes", [None, HermiteElements(L, 6),
+                                    ReducedElements(HermiteElements(L, 10), 4, MASS, EI)],
+                         ids=["2 modes", "FE 6", "FE 10 reduced to 4"])
 def test_spinning_beam_stiffening_coefficient(shapes):
     arm = spinning_link(shapes)
     w0 = first_frequency(arm, 0.0)
