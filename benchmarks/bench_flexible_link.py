@@ -36,7 +36,7 @@ from flexarm.sim.integrators import Integrator
 
 PERIOD_S = 1e-3
 DURATION_S = 10.0
-FE_PROBE_S = 0.003
+FE_PROBE_S = 0.002
 TARGET_RTF = 20.0
 REDUCED_MODES = 4
 #: RK4 substep of the 2-mode model: 2 per sample (omega_max h = 0.13 for its 258 rad/s mode;
@@ -131,7 +131,7 @@ def main():
     for label, arm, substep, duration in models():
         ctrl = thesis_vsc(nominal, PERIOD_S)
         x0 = arm.initial_state(theta=[0.0, 0.0])
-        simulate(arm, ctrl, ref, 2 * PERIOD_S, x0, tracked_output="theta", substep_s=substep)
+        simulate(arm, ctrl, ref, PERIOD_S, x0, tracked_output="theta", substep_s=substep)
         t0 = time.perf_counter()
         res = simulate(arm, ctrl, ref, duration, x0, tracked_output="theta", substep_s=substep)
         wall = time.perf_counter() - t0

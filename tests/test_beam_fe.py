@@ -90,21 +90,31 @@ def test_clamped_free_modes_are_not_within_one_percent(fe_reference):
     assert np.all(cf / locked[:4] - 1 > 0.04)
 
 
+#: The element model, and 10 elements reduced to 2 modes a link (whose stiffening terms use a
+#: 16-point rule a link against the brute force's exact element integrals: 1e-7).
+MODELS = [(dict(n_elements=5), 1e-8), (dict(n_elements=10, reduced_modes=2), 1e-7)]
+
+
 @pytest.mark.parametrize("stiffening", [False, True])
-def test_fe_kinetic_energy_equals_brute_force_integral(flexible_kinetic_energy, stiffening):
-    fe = thesis_two_link_fe(n_elements=5, geometric_stiffening=stiffening)
+@pytest.mark.parametrize("model,rel", MODELS, ids=["elements", "reduced"])
+def test_fe_kinetic_energy_equals_brute_force_integral(flexible_kinetic_energy, stiffening,
+                                                       model, rel):
+    fe = thesis_two_link_fe(**model, geometric_stiffening=stiffening)
     rng = np.random.default_rng(4)
     for _ in range(3):
         scale = np.r_[np.ones(2), np.full(fe.nq - 2, 0.02)]
         q, dq = rng.normal(size=fe.nq) * scale, rng.normal(size=fe.nq) * scale
         assert fe.kinetic_energy(q, dq) == pytest.approx(flexible_kinetic_energy(fe, q, dq),
-                                                         rel=1e-8)
+                                                         rel=rel)
 
 
-def test_fe_energy_conserved_undamped_unforced_with_gravity():
+@pytest.mark.parametrize("model", [dict(n_elements=2), dict(n_elements=10, reduced_modes=2)],
+                         ids=["elements", "reduced"])
+def test_fe_energy_conserved_undamped_unforced_with_gravity(model):
     """Relative drift < 1e-7 over 10 s; fixed-step RK4 with omega_max h = 0.05 (2 elements a
-    link: 2300 rad/s), from the static deflection with the joints swinging."""
-    fe = thesis_two_link_fe(n_elements=2)
+    link: 2300 rad/s; 10 reduced to 2 modes: 313 rad/s), from the static deflection with the
+    joints swinging."""
+    fe = thesis_two_link_fe(**model)
     x = fe.initial_state(theta=np.deg2rad([60.0, -30.0]), dtheta=[0.5, -0.5])
     f, P = fe.compiled_rhs()
     step = compiled_rk4_hold(f)
@@ -228,26 +238,3 @@ def test_reduced_fe_converges_to_the_full_element_model(full_fe_frequencies):
     np.testing.assert_allclose(prev, locked, rtol=2e-4)
     np.testing.assert_allclose(free_frequencies(red), free, rtol=2e-4)
     assert red.nq == 2 + 2 * 4 and red.fastest_mode_rad_s() < 3e3  # the element model: 70e3
-
-
-def test_reduced_fe_energy_conserved_and_kinetic_energy_brute_force(flexible_kinetic_energy):
-    """Undamped, unforced, gravity, stiffening: drift < 1e-7 over 10 s (RK4, omega_max h =
-    0.05); kinetic energy against the brute-force integral (the kernel's 16-point stiffening
-    rule against exact element integrals: 1e-7)."""
-    fe = thesis_two_link_fe(n_elements=10, reduced_modes=2)
-    rng = np.random.default_rng(5)
-    for _ in range(2):
-        scale = np.r_[np.ones(2), np.full(fe.nq - 2, 0.02)]
-        q, dq = rng.normal(size=fe.nq) * scale, rng.normal(size=fe.nq) * scale
-        assert fe.kinetic_energy(q, dq) == pytest.approx(flexible_kinetic_energy(fe, q, dq),
-                                                         rel=1e-7)
-    x = fe.initial_state(theta=np.deg2rad([60.0, -30.0]), dtheta=[0.5, -0.5])
-    f, P = fe.compiled_rhs()
-    step = compiled_rk4_hold(f)
-    n = int(np.ceil(0.5 * fe.fastest_mode_rad_s() / 0.05))
-    E = [fe.energy(x)]
-    for _ in range(20):
-        x = step(x, np.zeros(2), np.zeros((n, 2)), P, 0.5 / n)
-        E.append(fe.energy(x))
-    E = np.array(E)
-    assert np.max(np.abs(E - E[0])) / np.max(np.abs(E)) < 1e-7

@@ -12,8 +12,8 @@ from flexarm.sweep import make_plan, validate_plan
 UNIT_SUFFIXES = ("_Nm_rad", "_Nms_rad", "_m_s2", "_kg", "_kgm2", "_m", "_s", "_hz", "_deg")
 #: Names of no physical unit: ratios, counts, switches, choices.
 DIMENSIONLESS = {"damping_ratio", "gear_ratio", "output_alpha", "coupling", "n_modes", "n_elements",
-                 "sensor_modes", "reduced_modes", "tip_body_joint", "mode_type", "mode_family", "geometric_stiffening",
-                 "tip_slope_coupling", "force_frame", "force_model", "mismatch"}
+                 "sensor_modes", "reduced_modes", "tip_body_joint", "mode_type", "mode_family",
+                 "geometric_stiffening", "tip_slope_coupling", "force_frame", "force_model", "mismatch"}
 #: The paper's symbols, kept as printed (units in the factory's docstring).
 PAPER_SYMBOLS = {"p", "m1", "m2", "l1", "l2", "lc1", "lc2", "I1", "I2", "J2", "h3", "EI",
                  "forearm_l", "arm_L", "motor_offset_R", "half_length_h", "half_length_d",
