@@ -62,6 +62,17 @@ ALTERNATIVE_CASES = (
     ("thesis/ubc:robust_higher_payload", "alt_ubc_higher_payload",
      "U4r UBC, payload +50 %, shift -2 (alternative)"),
 )
+#: The cases that finish on the finite-element truth plant (10 elements a link reduced to 4
+#: modes; the controllers keep their 2-mode models; the others diverge, see the study doc).
+FE_TRUTH_CASES = (
+    ("thesis/vsc:fe_truth_lower_payload", "fe_vsc_lower_payload",
+     "V3 VSC, payload -50 %, FE truth plant"),
+    ("thesis/ubc:fe_truth", "fe_ubc_nominal", "U1 UBC, nominal, FE truth plant"),
+    ("thesis/ubc:fe_truth_lower_payload", "fe_ubc_lower_payload",
+     "U3 UBC, payload -50 %, FE truth plant"),
+    ("thesis/ubc:fe_truth_higher_payload", "fe_ubc_higher_payload",
+     "U4 UBC, payload +50 %, FE truth plant"),
+)
 DSP_CASES = (("thesis/dsp", "sgn"), ("thesis/dsp:saturation", "sat"),
              ("thesis/dsp:as_printed", "sgn, generator as printed"))
 #: Quick runs (smoke tests): this much simulated time.
@@ -306,7 +317,7 @@ def reproduce(ctx: StudyContext) -> StudyReport:
     out.mkdir(parents=True, exist_ok=True)
     summaries = {}
     designed = {}
-    cases = TWO_LINK_CASES + ALTERNATIVE_CASES
+    cases = TWO_LINK_CASES + ALTERNATIVE_CASES + FE_TRUTH_CASES
     with ctx.task("thesis two-link cases (VSC, UBC)", len(cases)) as task:
         for name, tag, label in cases:
             result, b = ctx.run(name, QUICK if ctx.quick else None)
