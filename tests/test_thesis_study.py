@@ -18,8 +18,10 @@ def report(tmp_path_factory):
 
 def test_records_cover_every_case_and_metric(report):
     exps = {r.experiment for r in report.records}
-    # V0-V6, U0-U5, V1n, U1n and the alternative configuration V1r, V3r, V4r, U1r, U3r, U4r
-    assert sum(e.startswith(("V", "U")) for e in exps) == 21
+    # V0-V6, U0-U5, V1n, U1n, the alternative configuration V1r, V3r, V4r, U1r, U3r, U4r, and
+    # the cases that finish on the finite-element truth plant (V3, U1, U3, U4)
+    assert sum(e.startswith(("V", "U")) for e in exps) == 25
+    assert sum(e.endswith("FE truth plant") for e in exps) == 4
     metrics = {r.metric.split("[")[0] for r in report.records}
     for m in ("max_abs_dtheta_deg_s", "max_abs_u", "max_abs_e_deg", "max_abs_tip_deflection",
               "elastic_pole_1.im", "rigid_pole_1.re", "closed_elastic_pole_1.re",
