@@ -86,12 +86,12 @@ def models():
     yield "2 modes/link", thesis_two_link_flexible(), SUBSTEP_2MODE_S, DURATION_S
     yield "4 modes/link", thesis_two_link_flexible(n_modes=4, sensor_modes=2), None, DURATION_S
     for ne in (10, 20, 40):
-        fe = thesis_two_link_fe(n_elements=ne, damping_ratio=0.01)
-        yield f"FE {ne} el/link", fe, FE_OMEGA_H / fe.fastest_mode_rad_s(), FE_PROBE_S
-    for ne in (10, 20, 40):
         fe = thesis_two_link_fe(n_elements=ne, damping_ratio=0.01, reduced_modes=REDUCED_MODES)
         yield (f"FE {ne}, {REDUCED_MODES} modes", fe, FE_OMEGA_H / fe.fastest_mode_rad_s(),
                DURATION_S)
+    for ne in (10, 20, 40):
+        fe = thesis_two_link_fe(n_elements=ne, damping_ratio=0.01)
+        yield f"FE {ne} el/link", fe, FE_OMEGA_H / fe.fastest_mode_rad_s(), FE_PROBE_S
 
 
 def pulse_tip_deflections(arm, substep):
@@ -143,7 +143,7 @@ def main():
         note = "" if duration == DURATION_S else " (projected)"
         print(f"{label:>16} {2 * arm.nq:>6} {rhs:>8.1f} {arm.fastest_mode_rad_s():>10.0f} "
               f"{res.meta['substeps']:>8} {duration:>6.2f} {wall:>7.2f} {rtf:>9.3g}x "
-              f"{rtf_plant:>9.3g}x{note}")
+              f"{rtf_plant:>9.3g}x{note}", flush=True)
     env = dict(os.environ, NUMBA_DISABLE_JIT="1")
     rhs_py = float(subprocess.run([sys.executable, "-c", PURE_PYTHON_RHS], env=env, check=True,
                                   capture_output=True, text=True).stdout.split()[-1])
