@@ -217,6 +217,8 @@ def test_reduced_elements_are_the_element_links_own_modes_with_the_tip_body():
     assert np.all(fam.omega_rad_s >= exact) and np.all(fam.omega_rad_s <= exact * (1 + 2e-4))
     with pytest.raises(ParameterError, match="n_modes"):
         ReducedElements(HermiteElements(1.0, 2), 5, 5.0, 1000.0)
+    with pytest.raises(ParameterError, match="reduced_modes"):
+        thesis_two_link_fe(n_elements=2, reduced_modes=5)
 
 
 @pytest.fixture(scope="module")

@@ -193,6 +193,9 @@ def fe_arm_parameters(params: FlexibleArmParameters, n_elements: int,
     at the joint angles ``reduction_theta`` (rad; default the stretched arm).
     Rigid links (0 modes) stay rigid.
     """
+    if not 0 <= reduced_modes <= 2 * n_elements:
+        raise ParameterError(f"reduced_modes: must be in 0..{2 * n_elements} (0: every nodal "
+                             f"coordinate; at most 2 n_elements), got {reduced_modes}")
     tips = distal_tip_bodies(params, reduction_theta)
 
     def shapes(k, lk):
