@@ -36,7 +36,7 @@ from flexarm.sim.integrators import Integrator
 
 PERIOD_S = 1e-3
 DURATION_S = 10.0
-FE_PROBE_S = 0.003
+FE_PROBE_S = 0.002
 TARGET_RTF = 20.0
 REDUCED_MODES = 4
 #: RK4 substep of the 2-mode model: 2 per sample (omega_max h = 0.13 for its 258 rad/s mode;
@@ -86,12 +86,12 @@ def models():
     yield "2 modes/link", thesis_two_link_flexible(), SUBSTEP_2MODE_S, DURATION_S
     yield "4 modes/link", thesis_two_link_flexible(n_modes=4, sensor_modes=2), None, DURATION_S
     for ne in (10, 20, 40):
-        fe = thesis_two_link_fe(n_elements=ne, damping_ratio=0.01)
-        yield f"FE {ne} el/link", fe, FE_OMEGA_H / fe.fastest_mode_rad_s(), FE_PROBE_S
-    for ne in (10, 20, 40):
         fe = thesis_two_link_fe(n_elements=ne, damping_ratio=0.01, reduced_modes=REDUCED_MODES)
         yield (f"FE {ne}, {REDUCED_MODES} modes", fe, FE_OMEGA_H / fe.fastest_mode_rad_s(),
                DURATION_S)
+    for ne in (10, 20, 40):
+        fe = thesis_two_link_fe(n_elements=ne, damping_ratio=0.01)
+        yield f"FE {ne} el/link", fe, FE_OMEGA_H / fe.fastest_mode_rad_s(), FE_PROBE_S
 
 
 def pulse_tip_deflections(arm, substep):
@@ -131,7 +131,7 @@ def main():
     for label, arm, substep, duration in models():
         ctrl = thesis_vsc(nominal, PERIOD_S)
         x0 = arm.initial_state(theta=[0.0, 0.0])
-        simulate(arm, ctrl, ref, 2 * PERIOD_S, x0, tracked_output="theta", substep_s=substep)
+        simulate(arm, ctrl, ref, PERIOD_S, x0, tracked_output="theta", substep_s=substep)
         t0 = time.perf_counter()
         res = simulate(arm, ctrl, ref, duration, x0, tracked_output="theta", substep_s=substep)
         wall = time.perf_counter() - t0
@@ -143,7 +143,7 @@ def main():
         note = "" if duration == DURATION_S else " (projected)"
         print(f"{label:>16} {2 * arm.nq:>6} {rhs:>8.1f} {arm.fastest_mode_rad_s():>10.0f} "
               f"{res.meta['substeps']:>8} {duration:>6.2f} {wall:>7.2f} {rtf:>9.3g}x "
-              f"{rtf_plant:>9.3g}x{note}")
+              f"{rtf_plant:>9.3g}x{note}", flush=True)
     env = dict(os.environ, NUMBA_DISABLE_JIT="1")
     rhs_py = float(subprocess.run([sys.executable, "-c", PURE_PYTHON_RHS], env=env, check=True,
                                   capture_output=True, text=True).stdout.split()[-1])
