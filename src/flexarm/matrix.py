@@ -30,7 +30,7 @@ from flexarm.scenario import Scenario, list_scenarios, load_scenario, run_scenar
 GROUP = "matrix"
 RESULTS_FILE = "matrix.json"
 #: Monte Carlo runs per pair of ``flexarm compare all`` by default.
-DEFAULT_SAMPLES = 8
+DEFAULT_SAMPLES = 4
 #: Duration of a quick run (smoke tests, ``--quick``), s.
 QUICK_DURATION_S = 0.3
 #: Every family of the matrix (registered controller types): each plant row runs it or
@@ -41,7 +41,7 @@ FAMILIES = ("pd_gravity", "computed_torque", "singular_perturbation", "ba_oft", 
             "task_space_ctc", "state_trajectory_regulator", "joint_pd_tracking")
 #: The scalar columns of a row, with units (the heat map's panels).
 COLUMNS = {"rms_e_total": "rad", "max_abs_e": "rad", "max_abs_u": "N m", "time_at_limit_s": "s",
-           "settling_s": "s", "robust_rate": "-", "us_per_step": "us"}
+           "settling_s": "s", "robust_rate": "-", "us_per_step": "us", "loop_us_per_step": "us"}
 
 
 def plants() -> list[str]:
@@ -149,7 +149,10 @@ def pair_row(plant: str, family: str, sc: Scenario, result, error: str) -> dict:
         "max_abs_u": _scalar_max(m.get("max_abs_u", [])) if ok else math.nan,
         "time_at_limit_s": time_at_limit(result, sc.actuators.torque_limit) if ok else math.nan,
         "settling_s": _scalar_max(m.get("adjusting_time", [])) if ok else math.nan,
+        # the controller alone (NaN in the compiled loop, which does not time it apart) and
+        # the whole sampled step (sensors, controller, plant integration), us
         "us_per_step": m.get("controller_us_per_step", math.nan) if ok else math.nan,
+        "loop_us_per_step": 1e6 * m["wall_time"] / len(result.t) if ok and len(result.t) else math.nan,
         "loop": loop_name(meta),
     }
 

@@ -30,7 +30,8 @@ PANELS = {
     "time_at_limit_s": ("time at the torque limits", "s", "viridis_r"),
     "settling_s": ("settling time (|e| stays in the band)", "s", "viridis_r"),
     "robust_rate": ("robust success rate over the perturbed plants", "1", "viridis"),
-    "us_per_step": ("controller cost per step", "us", "viridis_r"),
+    "loop_us_per_step": ("cost of one sampled step (whole loop; which loop ran under the value)", "us",
+                         "viridis_r"),
 }
 
 
@@ -82,8 +83,8 @@ def plot_heatmap(rows, unfit, plants, families, column, path) -> Path:
                         fontsize=8, color="0.3")
             else:
                 dark = norm(v) > 0.55 if cmap.endswith("_r") else norm(v) < 0.45
-                ax.text(j, i, _cell_text(v), ha="center", va="center", fontsize=8,
-                        color="w" if dark else "k")
+                text = _cell_text(v) + (f"\n{r['loop']}" if column == "loop_us_per_step" else "")
+                ax.text(j, i, text, ha="center", va="center", fontsize=8, color="w" if dark else "k")
     ax.set_xticks(range(len(plants)), plants, rotation=20, ha="right")
     ax.set_yticks(range(len(families)), families)
     ax.tick_params(length=0)

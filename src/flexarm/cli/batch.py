@@ -234,7 +234,7 @@ def compare_cmd(
     out_dir: Path = typer.Option(DEFAULT_OUT, "--out", help="Writes <out>/compare/ (figures, JSON, "
                                  "sweeps), or <out>/matrix/ for the matrix (resumed when rerun)."),
     samples: int | None = typer.Option(None, "--samples", min=0, help="Monte Carlo runs per controller "
-                                       "for the robustness columns (0: none; default 20, matrix 8)."),
+                                       "for the robustness columns (0: none; default 20, matrix 4)."),
     seed: int = typer.Option(0, "--seed", help="Seed of the robustness sweeps."),
     scheduler: str | None = typer.Option(None, "--scheduler", help="Dask scheduler for the sweeps."),
     workers: int = typer.Option(2, "--workers", min=1, help="Processes of the LocalCluster."),
@@ -325,15 +325,23 @@ def matrix_cmd(plants, out_dir: Path, samples, seed, scheduler, workers, quick, 
     if as_json:
         emit_json(content)
         return
-    cols = [("family", "family"), ("RMS e [rad]", "rms_e_total"), ("max|e| [rad]", "max_abs_e"),
-            ("max|u| [N m]", "max_abs_u"), ("at limit [s]", "time_at_limit_s"),
-            ("settle [s]", "settling_s"), ("us/step", "us_per_step"), ("loop", "loop")]
+    cols = [("family", "family"), ("RMS e", "rms_mrad"), ("max|e|", "max_e_mrad"),
+            ("max|u|", "max_abs_u"), ("at lim", "time_at_limit_s"), ("settle", "settling_s"),
+            ("us/step", "loop_us_per_step"), ("loop", "loop")]
     if samples:
         cols.insert(6, ("robust", "robust_rate"))
+
+    def cell(v):
+        return f"{v:.3g}" if isinstance(v, float) and v == v else format_value(v)
+
     for plant in dict.fromkeys(r["plant"] for r in content["rows"]):
-        table = fit_table(f"comparison matrix: {plant}", [c for c, _ in cols], text=("family", "loop"))
+        table = fit_table(f"comparison matrix: {plant} (e in mrad, u in N m, s at the torque limits, "
+                          "settling s, robust share, us per sampled step)", [c for c, _ in cols],
+                          text=("family", "loop"))
+        table.columns[0].no_wrap = True
         for row in (r for r in content["rows"] if r["plant"] == plant):
-            cells = [format_value(row.get(key)) for _, key in cols]
+            row = {**row, "rms_mrad": 1e3 * row["rms_e_total"], "max_e_mrad": 1e3 * row["max_abs_e"]}
+            cells = [cell(row.get(key)) for _, key in cols]
             if not row["success"]:
                 cells[1] = "[red]diverged[/]"
             table.add_row(*cells)

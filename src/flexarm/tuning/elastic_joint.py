@@ -26,13 +26,19 @@ wrong gain name shows as poles off target.
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import fsolve
+from scipy.optimize import least_squares
 
 from flexarm.errors import ParameterError, ScenarioError
 from flexarm.models.derived import RigidLimit
 from flexarm.models.linearization import central_jacobian
 from flexarm.scenario import build, build_nominal
 from flexarm.tuning import TuningRule, register_rule, target_pair, tune_params
+
+#: Starts of the diagonal-PD placement after the decoupled guess (the equations have several
+#: solutions; a start far from them may stall).
+PLACEMENT_STARTS = 50
+#: Newton steps to the rigid loop's rest point (quadratic convergence from q_d(0)).
+NEWTON_STEPS = 4
 
 
 class _HeldReference:
@@ -56,8 +62,10 @@ def start_configuration(scenario) -> np.ndarray:
 
 
 def rigid_loop_matrix(controller, model: RigidLimit, q0) -> np.ndarray:
-    """``A`` of ``x = (q, dq)`` under the controller on the rigid-limit model, about ``(q0, 0)``:
-    the measurements read ``theta = q``, ``dtheta = dq`` (the limit ``K -> infinity``)."""
+    """``A`` of ``x = (q, dq)`` under the controller on the rigid-limit model, the reference
+    held at ``q0``, about the loop's rest point near ``q0`` (Newton on ``ddq(q, 0) = 0``: a law
+    may hold the arm a little off ``q0``, e.g. PD + gravity by ``K^-1 g`` of the finite K it
+    compensates); the measurements read ``theta = q``, ``dtheta = dq`` (``K -> infinity``)."""
     n, ref = model.n, _HeldReference(q0)
 
     def f(x):
@@ -66,14 +74,24 @@ def rigid_loop_matrix(controller, model: RigidLimit, q0) -> np.ndarray:
         u = controller.step(0.0, {"q": q, "dq": dq, "theta": q, "dtheta": dq}, ref)
         return np.concatenate([dq, np.linalg.solve(model.mass_matrix(q), u - model.bias(q, dq))])
 
-    return central_jacobian(f, np.concatenate([q0, np.zeros(n)]), 1e-6)
+    x = np.concatenate([q0, np.zeros(n)])
+    for _ in range(NEWTON_STEPS):
+        acc = f(x)[n:]
+        x[:n] -= np.linalg.solve(central_jacobian(f, x, 1e-6)[n:, :n], acc)
+    return central_jacobian(f, x, 1e-6)
 
 
 def matched(poles, target, rtol: float = 0.01) -> bool:
-    """Every pole within ``rtol`` (relative) of its target, poles paired in sorted order."""
-    key = lambda p: (round(p.real, 6), round(p.imag, 6))  # noqa: E731
-    a, b = sorted(np.asarray(poles, complex), key=key), sorted(np.asarray(target, complex), key=key)
-    return len(a) == len(b) and all(abs(x - y) <= rtol * abs(y) for x, y in zip(a, b, strict=True))
+    """The poles are the target's within ``rtol``: every coefficient of the monic characteristic
+    polynomial ``prod (s - p_i)`` within ``rtol`` of the target's (relative).
+
+    The rules' targets are repeated roots (``(s + omega)^(2n)`` at ``zeta = 1``), which a
+    relative model change ``d`` moves by ``d^(1/m)`` for multiplicity m (1e-3 moves a 4-fold
+    pole by ~18 %) while the loop's response moves by ``d``: the polynomial is the
+    well-conditioned statement of "these poles".
+    """
+    a, b = np.poly(np.asarray(poles, complex)), np.poly(np.asarray(target, complex))
+    return a.shape == b.shape and bool(np.all(np.abs(a - b) <= rtol * np.abs(b)))
 
 
 class RigidLoopRule(TuningRule):
@@ -110,33 +128,50 @@ class SingularPerturbationRule(RigidLoopRule):
                 "kf": kf.tolist(), "ki": 0.0}
 
 
+def pd_loop_matrix(b0, g0, kp, kd) -> np.ndarray:
+    """``A`` of ``b0 e'' + K_D e' + (K_P + g0) e = 0`` (diagonal K_P, K_D), ``x = (e, e')``."""
+    n, binv = len(kp), np.linalg.inv(b0)
+    return np.block([[np.zeros((n, n)), np.eye(n)],
+                     [-binv @ (np.diag(kp) + g0), -binv @ np.diag(kd)]])
+
+
+def place_diagonal_pd(b0, g0, omega_rad_s: float, zeta: float, family: str):
+    """Diagonal ``K_P``, ``K_D`` with ``det(b0 s^2 + K_D s + K_P + g0) = det(b0) p(s)^n``,
+    ``p(s) = s^2 + 2 zeta omega s + omega^2`` (2n equations in 2n gains, solved by least
+    squares from the decoupled guess ``K_P,i = omega^2 b0_ii - g0_ii``, ``K_D,i = 2 zeta omega
+    b0_ii``, then from seeded starts about it until one solves them)."""
+    n = len(b0)
+    target = np.poly(np.tile(target_pair(omega_rad_s, zeta), n)).real
+
+    def residual(log_gains):
+        a = pd_loop_matrix(b0, g0, np.exp(log_gains[:n]), np.exp(log_gains[n:]))
+        return (np.poly(a).real[1:] - target[1:]) / target[1:]
+
+    guess = np.log(np.concatenate([np.maximum(omega_rad_s ** 2 * np.diag(b0) - np.diag(g0), 1e-6),
+                                   2 * zeta * omega_rad_s * np.diag(b0)]))
+    rng = np.random.default_rng(0)  # further starts, the same on every machine
+    for start in [guess] + [guess + rng.normal(0.0, 1.5, guess.size) for _ in range(PLACEMENT_STARTS)]:
+        sol = least_squares(residual, start, xtol=1e-15, ftol=1e-15, gtol=1e-15).x
+        if np.abs(residual(sol)).max() < 1e-10:
+            return np.exp(sol[:n]), np.exp(sol[n:])
+    raise ParameterError(f"tune {family}: no diagonal PD places the rigid loop at omega = "
+                         f"{omega_rad_s} rad/s, zeta = {zeta} (from {PLACEMENT_STARTS + 1} starts)")
+
+
+def rigid_operating_point(scenario):
+    """``(M0 + J, dg/dq)`` of the nominal's rigid limit at ``q_d(0)``."""
+    model = RigidLimit(build_nominal(scenario))
+    q0 = start_configuration(scenario)
+    return model.mass_matrix(q0), central_jacobian(model.gravity, q0)
+
+
 @register_rule("pd_gravity")
 class PDGravityRule(RigidLoopRule):
     """Diagonal motor PD placing the coupled rigid loop's poles (module docstring)."""
 
     def gains(self, scenario, omega_rad_s, zeta):
-        model = RigidLimit(build_nominal(scenario))
-        q0, n = start_configuration(scenario), model.n
-        b0 = model.mass_matrix(q0)
-        g0 = central_jacobian(model.gravity, q0)
-        pair = np.poly(target_pair(omega_rad_s, zeta)).real
-        target = np.poly1d([1.0])
-        for _ in range(n):
-            target = target * np.poly1d(pair)
-        binv = np.linalg.inv(b0)
-
-        def residual(log_gains):
-            kp, kd = np.exp(log_gains[:n]), np.exp(log_gains[n:])
-            a = np.block([[np.zeros((n, n)), np.eye(n)], [-binv @ (np.diag(kp) + g0), -binv @ np.diag(kd)]])
-            return (np.poly(a).real[1:] - target.coeffs[1:]) / target.coeffs[1:]
-
-        guess = np.log(np.concatenate([np.maximum(omega_rad_s ** 2 * np.diag(b0) - np.diag(g0), 1e-6),
-                                       2 * zeta * omega_rad_s * np.diag(b0)]))
-        sol, info, ok, msg = fsolve(residual, guess, full_output=True, xtol=1e-13)
-        if ok != 1 or np.abs(residual(sol)).max() > 1e-9:
-            raise ParameterError(f"tune pd_gravity: no diagonal motor PD places the rigid loop at "
-                                 f"omega = {omega_rad_s} rad/s, zeta = {zeta} ({msg.strip()})")
-        return {"kp": np.exp(sol[:n]).tolist(), "kd": np.exp(sol[n:]).tolist()}
+        kp, kd = place_diagonal_pd(*rigid_operating_point(scenario), omega_rad_s, zeta, "pd_gravity")
+        return {"kp": kp.tolist(), "kd": kd.tolist()}
 
 
 class LinearizationRule(TuningRule):
@@ -162,4 +197,5 @@ register_rule("static_linearization")(type("StaticLinearizationRule", (Lineariza
 register_rule("dynamic_linearization")(type("DynamicLinearizationRule", (LinearizationRule,), {}))
 
 __all__ = ["ComputedTorqueRule", "LinearizationRule", "PDGravityRule", "RigidLoopRule",
-           "SingularPerturbationRule", "matched", "rigid_loop_matrix", "start_configuration"]
+           "SingularPerturbationRule", "matched", "pd_loop_matrix", "place_diagonal_pd",
+           "rigid_loop_matrix", "rigid_operating_point", "start_configuration"]
