@@ -5,6 +5,7 @@ What it collects (each written by its own command into the folder):
 * reproductions: ``<study>/report.json`` (``flexarm reproduce``): paper vs ours, claims,
   notes, figures;
 * the cross-study comparison: ``compare/compare.json`` (``flexarm compare``);
+* the comparison matrix: ``matrix/matrix.json`` and its figures (``flexarm compare all``);
 * benchmarks: ``bench/bench.json`` (``flexarm bench``);
 * sweeps: every folder with ``plan.json`` and ``runs.jsonl`` (``flexarm sweep``), summarized
   from its table, with its robustness maps.
@@ -182,6 +183,44 @@ def compare_section(path: Path) -> str:
     return "\n".join(parts)
 
 
+#: Columns of the matrix tables (row keys of ``matrix.json``) and their headers.
+MATRIX_HEADERS = {
+    "family": "family", "rms_e_total": "total RMS error [rad]", "max_abs_e": "max |e| [rad]",
+    "max_abs_u": "max |u| [N m]", "time_at_limit_s": "time at the torque limits [s]",
+    "settling_s": "settling time [s]", "robust_rate": "robust runs [share]",
+    "loop_us_per_step": "cost per sampled step [us]", "us_per_step": "controller cost [us/step]",
+    "loop": "loop that ran", "error": "error",
+}
+
+
+def matrix_section(path: Path) -> str:
+    """Per plant, each family's row of the comparison matrix; the pairs that do not apply,
+    with their reasons; the heat maps and each plant's error and torque figures."""
+    data = json.loads(path.read_text())
+    rows = list(data.get("rows", {}).values())
+    opts = data.get("options", {})
+    cols = [c for c in MATRIX_HEADERS if c != "error" and (c != "robust_rate" or opts.get("samples"))]
+    parts = [f"<p>Every controller family on every plant it fits, each tuned by the rule of its "
+             f"scenario (flexarm.tuning: one rigid/slow-loop bandwidth and damping for every plant; "
+             f"the <code>ge</code> row keeps each study's tuning and equals the comparison above). "
+             f"Robustness: {opts.get('samples', 0)} perturbed plants per pair (seed "
+             f"{opts.get('seed', 0)}), the same for every family of a plant.</p>"]
+    for plant in dict.fromkeys(r["plant"] for r in rows):
+        mine = [r for r in rows if r["plant"] == plant]
+        parts.append(f"<h3>{_e(plant)}</h3>")
+        parts.append(table(cols + ["error"], mine, text_columns=("family", "loop", "error"),
+                           bad=lambda r: not r["success"], headers=MATRIX_HEADERS))
+        parts.extend(figure(f) for f in sorted(path.parent.glob(f"matrix_{plant}_*.png")))
+    na = data.get("not_applicable", [])
+    if na:
+        parts.append("<h4>Pairs that do not apply</h4>")
+        parts.append(table(["plant", "family", "reason"], na, text_columns=("plant", "family", "reason")))
+    heat = [f for f in sorted(path.parent.glob("matrix_*.png")) if not any(
+        f.name.startswith(f"matrix_{p}_") for p in {r["plant"] for r in rows})]
+    parts.extend(figure(f) for f in heat)
+    return "\n".join(parts)
+
+
 def bench_section(path: Path) -> str:
     data = json.loads(path.read_text())
     cols = ["scenario", "controller", "robot", "period_us", "substeps", "controller_us_per_step",
@@ -251,6 +290,14 @@ def collect(root, include_quick: bool = False) -> list[tuple[str, str, str]]:
     sections.append(("compare", "Cross-study comparison",
                      compare_section(cmp_file) if cmp_file.is_file()
                      else '<p class="empty">none found (run flexarm compare)</p>'))
+    matrix_file = root / "matrix" / "matrix.json"
+    if matrix_file.is_file() and not include_quick and json.loads(matrix_file.read_text()).get(
+            "options", {}).get("quick"):
+        left_out.append("matrix")
+        matrix_file = root / "matrix" / "missing"
+    sections.append(("matrix", "Comparison matrix: every family on every plant",
+                     matrix_section(matrix_file) if matrix_file.is_file()
+                     else '<p class="empty">none found (run flexarm compare all)</p>'))
     bench_file = root / "bench" / "bench.json"
     sections.append(("bench", "Benchmarks",
                      bench_section(bench_file) if bench_file.is_file()
@@ -286,4 +333,4 @@ def write_report(root, out_file=None, include_quick: bool = False) -> Path:
     return path
 
 
-__all__ = ["collect", "render", "write_report"]
+__all__ = ["collect", "matrix_section", "render", "write_report"]
