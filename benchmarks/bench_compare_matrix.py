@@ -15,8 +15,12 @@ Run: .venv/bin/python benchmarks/bench_compare_matrix.py [--plant NAME ...] [--s
 from __future__ import annotations
 
 import argparse
+import os
 import tempfile
 import time
+from pathlib import Path
+
+import pandas as pd
 
 from flexarm import matrix
 
@@ -38,24 +42,30 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args()
     plants = args.plant or matrix.plants()
-    total = 0.0
+    total = total_cpu = 0.0
     for plant in plants:
         warm_up(plant)
         with tempfile.TemporaryDirectory() as tmp:
-            t0 = time.perf_counter()
+            t0, cpu0 = time.perf_counter(), time.process_time()
             content = matrix.run_matrix(tmp, [plant], samples=args.samples, n_workers=args.workers)
             matrix.write_figures(tmp, content)
-            wall = time.perf_counter() - t0
+            wall, cpu = time.perf_counter() - t0, time.process_time() - cpu0
+            sweep_cpu = sum(float(pd.read_parquet(f)["cpu_time_s"].sum())
+                            for f in Path(tmp).glob("robustness/*/*/results.parquet"))
         total += wall
+        total_cpu += cpu + sweep_cpu
         rows = content["rows"]
-        print(f"{plant}: {len(rows)} pairs, {args.samples} Monte Carlo runs each, {wall:.1f} s "
-              f"({wall / ROW_TARGET_S:.2f} x the {ROW_TARGET_S:.0f} s target)")
+        print(f"{plant}: {len(rows)} pairs, {args.samples} Monte Carlo runs each, {wall:.1f} s wall "
+              f"({wall / ROW_TARGET_S:.2f} x the {ROW_TARGET_S:.0f} s target); CPU {cpu:.1f} s here + "
+              f"{sweep_cpu:.1f} s in the sweep workers (on {args.workers} idle cores: about "
+              f"{cpu + sweep_cpu / args.workers:.0f} s)")
         for r in rows:
             print(f"  {r['family']:<24} loop {r['loop']:<9} {r['loop_us_per_step']:9.1f} us per step, "
                   f"controller {r['us_per_step']:9.1f} us"
                   + ("" if r["success"] else "  diverged"))
-    print(f"all {len(plants)} rows: {total:.1f} s ({total / ALL_TARGET_S:.2f} x the "
-          f"{ALL_TARGET_S:.0f} s target)")
+    print(f"all {len(plants)} rows: {total:.1f} s wall ({total / ALL_TARGET_S:.2f} x the "
+          f"{ALL_TARGET_S:.0f} s target), {total_cpu:.1f} CPU s; load average "
+          f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores at the end")
 
 
 if __name__ == "__main__":

@@ -102,10 +102,13 @@ def test_every_family_of_a_row_meets_the_same_perturbed_plants():
             assert matrix.perturbed_plants(plans[fam]) == first, (plant, fam)
 
 
+#: The row of the resume test: the rule-tuned Ge row runs in the compiled loop (the fastest).
+RESUME_PLANT = "ge_tuned"
+
+
 def test_an_interrupted_matrix_resumes(tmp_path):
     """Stopped after two pairs, the rerun keeps them and runs the rest; a pair whose recorded
-    fingerprint no longer matches its scenario runs again. Two Monte Carlo runs per pair:
-    every family's sweep draws the same seeds."""
+    fingerprint no longer matches its scenario runs again."""
     seen = []
 
     def stop_after_two(row, skipped):
@@ -114,24 +117,22 @@ def test_an_interrupted_matrix_resumes(tmp_path):
             raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
-        matrix.run_matrix(tmp_path, ["planar2r_reduced"], quick=True, samples=2, on_row=stop_after_two)
+        matrix.run_matrix(tmp_path, [RESUME_PLANT], quick=True, on_row=stop_after_two)
     first_two = [f for f, _ in seen]
     state = json.loads((tmp_path / matrix.RESULTS_FILE).read_text())
-    assert sorted(state["rows"]) == sorted(f"planar2r_reduced/{f}" for f in first_two)
+    assert sorted(state["rows"]) == sorted(f"{RESUME_PLANT}/{f}" for f in first_two)
 
     seen.clear()
-    content = matrix.run_matrix(tmp_path, ["planar2r_reduced"], quick=True, samples=2,
+    content = matrix.run_matrix(tmp_path, [RESUME_PLANT], quick=True,
                                 on_row=lambda row, skipped: seen.append((row["family"], skipped)))
     assert {f for f, skipped in seen if skipped} == set(first_two)
-    assert {f for f, _ in seen} == RUNS["planar2r_reduced"]
-    seeds = {tuple(r["sweep_seeds"]) for r in content["rows"]}
-    assert len(seeds) == 1 and len(next(iter(seeds))) == 2
+    assert {f for f, _ in seen} == RUNS[RESUME_PLANT]
 
     state = json.loads((tmp_path / matrix.RESULTS_FILE).read_text())
-    state["rows"][f"planar2r_reduced/{first_two[0]}"]["fingerprint"] = "stale"
+    state["rows"][f"{RESUME_PLANT}/{first_two[0]}"]["fingerprint"] = "stale"
     (tmp_path / matrix.RESULTS_FILE).write_text(json.dumps(state))
     seen.clear()
-    matrix.run_matrix(tmp_path, ["planar2r_reduced"], quick=True, samples=2,
+    matrix.run_matrix(tmp_path, [RESUME_PLANT], quick=True,
                       on_row=lambda row, skipped: seen.append((row["family"], skipped)))
     assert [f for f, skipped in seen if not skipped] == [first_two[0]]
     assert all(math.isfinite(r["rms_e_total"]) for r in content["rows"] if r["success"])
