@@ -247,7 +247,7 @@ def compare_cmd(
 ):
     """Rank every controller family on the same elastic-joint arm (compare/* scenarios), or
     with 'all' / --plant every family on every plant it fits (the comparison matrix)."""
-    from flexarm.cli.common import console, emit_json, fail, fit_table, format_value, out, progress_task
+    from flexarm.cli.common import console, emit_json, fail, format_value, out, progress_task
     from flexarm.compare import ROBUST_RMS_RAD, family, run_comparison
     from flexarm.errors import FlexarmError
     from flexarm.sim.result import jsonable
@@ -283,24 +283,31 @@ def compare_cmd(
             ("ctrl us/step", "controller_us_per_step")]
     if samples:
         cols += [("robust", "robust_rate"), ("RMS q95 [rad]", "rms_q95")]
-    table = fit_table("cross-study comparison on ge_elastic_2link (ranked by RMS error)",
-                      [c for c, _ in cols], text=("controller",))
-    for row in content["rows"]:
-        cells = [format_value(row[key]) for _, key in cols]
-        if not row["success"]:
-            cells[2] = "[red]diverged[/]"
-        table.add_row(*cells)
-    out.print(table)
+    out.print(results_table("cross-study comparison on ge_elastic_2link (ranked by RMS error)", cols,
+                            content["rows"], ("controller",), 2, format_value))
     for na in content["not_applicable"]:
         console.print(f"[yellow]not applicable[/] {na['family']}: {na['reason']}")
     for f in content["figures"]:
         console.print(f"  figure: {f}")
 
 
+def results_table(title: str, cols, rows, text, diverged_column: int, fmt):
+    """A table of result rows (``cols``: (header, key)); a failed run's ``diverged_column`` says so."""
+    from flexarm.cli.common import fit_table
+
+    table = fit_table(title, [c for c, _ in cols], text=text)
+    for row in rows:
+        cells = [fmt(row.get(key)) for _, key in cols]
+        if not row["success"]:
+            cells[diverged_column] = "[red]diverged[/]"
+        table.add_row(*cells)
+    return table
+
+
 def matrix_cmd(plants, out_dir: Path, samples, seed, scheduler, workers, quick, as_json):
     """``flexarm compare all`` / ``--plant``: run the matrix rows, print each pair as it is done."""
     from flexarm import matrix
-    from flexarm.cli.common import console, emit_json, fail, fit_table, format_value, out
+    from flexarm.cli.common import console, emit_json, fail, format_value, out
     from flexarm.errors import FlexarmError
 
     samples = matrix.DEFAULT_SAMPLES if samples is None else samples
@@ -335,16 +342,12 @@ def matrix_cmd(plants, out_dir: Path, samples, seed, scheduler, workers, quick, 
         return f"{v:.3g}" if isinstance(v, float) and v == v else format_value(v)
 
     for plant in dict.fromkeys(r["plant"] for r in content["rows"]):
-        table = fit_table(f"comparison matrix: {plant} (e in mrad, u in N m, s at the torque limits, "
-                          "settling s, robust share, us per sampled step)", [c for c, _ in cols],
-                          text=("family", "loop"))
+        rows = [{**r, "rms_mrad": 1e3 * r["rms_e_total"], "max_e_mrad": 1e3 * r["max_abs_e"]}
+                for r in content["rows"] if r["plant"] == plant]
+        table = results_table(f"comparison matrix: {plant} (e in mrad, u in N m, s at the torque limits, "
+                              "settling s, robust share, us per sampled step)", cols, rows,
+                              ("family", "loop"), 1, cell)
         table.columns[0].no_wrap = True
-        for row in (r for r in content["rows"] if r["plant"] == plant):
-            row = {**row, "rms_mrad": 1e3 * row["rms_e_total"], "max_e_mrad": 1e3 * row["max_abs_e"]}
-            cells = [cell(row.get(key)) for _, key in cols]
-            if not row["success"]:
-                cells[1] = "[red]diverged[/]"
-            table.add_row(*cells)
         out.print(table)
     for na in content["not_applicable"]:
         console.print(f"[yellow]n/a[/] {na['plant']} / {na['family']}: {na['reason']}")
