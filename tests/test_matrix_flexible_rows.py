@@ -32,7 +32,7 @@ OWN_RULES = {"thesis_vsc", "thesis_ubc", "state_trajectory_regulator", "joint_pd
              "h4_task_pid", "h4_computed_torque", "h4_pfc"}
 #: Time just past each row's first event (the start of the move or the circle), s.
 PAST_FIRST_EVENT_S = {"thesis_flexible": 0.6, "thesis_flexible_fe": 0.6, "h4": 0.3, "flexible_forearm": 1.1,
-                      "h4_periodic": 0.6, "flexible_forearm_periodic": 0.2}
+                      "h4_periodic": 0.6, "flexible_forearm_periodic": 1.1}
 
 
 @pytest.mark.parametrize("plant", sorted(RUNS))
