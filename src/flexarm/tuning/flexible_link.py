@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 
+import control
 import numpy as np
 import scipy.optimize
 
@@ -188,8 +189,6 @@ class RegulatorRule(TuningRule):
                 "dq_weight": m ** 2 * omega_rad_s ** 2 * (4 * zeta ** 2 - 2)}
 
     def _lqr_poles(self, scenario, inertia) -> np.ndarray:
-        import control
-
         g, n = scenario.controller.gains, inertia.shape[0]
         A = np.block([[np.zeros((n, n)), np.eye(n)], [np.zeros((n, 2 * n))]])
         B = np.vstack([np.zeros((n, n)), np.linalg.inv(inertia)])
