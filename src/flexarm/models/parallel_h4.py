@@ -48,40 +48,6 @@ _OK, _UNREACHABLE, _NOT_CONVERGED, _SINGULAR = 0, 1, 2, 3
 
 
 @numba.njit(cache=True)
-def _solve(a, b):
-    """a^-1 b for a small square ``a`` and ``b`` of shape (n,) or (n, k): Gaussian elimination
-    with partial pivoting, without LAPACK's per-call overhead (the right-hand side solves
-    several 4 x 4 systems); an exactly singular ``a`` gives non-finite values."""
-    n = a.shape[0]
-    m = a.copy()
-    x = b.copy().reshape((n, -1))
-    k = x.shape[1]
-    for c in range(n):
-        piv = c
-        for r in range(c + 1, n):
-            if abs(m[r, c]) > abs(m[piv, c]):
-                piv = r
-        if piv != c:
-            for j in range(n):
-                m[c, j], m[piv, j] = m[piv, j], m[c, j]
-            for j in range(k):
-                x[c, j], x[piv, j] = x[piv, j], x[c, j]
-        for r in range(c + 1, n):
-            f = m[r, c] / m[c, c]
-            for j in range(c, n):
-                m[r, j] -= f * m[c, j]
-            for j in range(k):
-                x[r, j] -= f * x[c, j]
-    for c in range(n - 1, -1, -1):
-        for j in range(k):
-            acc = x[c, j]
-            for i in range(c + 1, n):
-                acc -= m[c, i] * x[i, j]
-            x[c, j] = acc / m[c, c]
-    return x.reshape(b.shape)
-
-
-@numba.njit(cache=True)
 def _leg_vectors(X, q, gp):
     """Per leg: b = A_iB_i, PB = P_iB_i, dPB = dPB/dq_i, CA = C_iA_i, dCA = dCA/dtheta."""
     l, R, h, d = gp[0], gp[2], gp[3], gp[4]
@@ -171,7 +137,7 @@ def _jacobian(X, q, gp):
     measure = min(serial, parallel)
     if measure < 1e-15:
         return np.zeros((4, 4)), 0.0
-    return _solve(jx, np.diag(jq)), measure
+    return np.linalg.solve(jx, np.diag(jq)), measure
 
 
 @numba.njit(cache=True)
@@ -192,7 +158,7 @@ def _jdot_qdot(X, q, dX, dq, gp):
         b_pb = b[i, 0] * pb[i, 0] + b[i, 1] * pb[i, 1] + b[i, 2] * pb[i, 2]
         b_ca = b[i, 0] * ca[i, 0] + b[i, 1] * ca[i, 1]
         kappa[i] = db0 * db0 + db1 * db1 + db2 * db2 - dq[i] ** 2 * b_pb + dX[3] ** 2 * b_ca
-    return _solve(jx, kappa)
+    return np.linalg.solve(jx, kappa)
 
 
 @numba.njit(cache=True)
@@ -208,7 +174,7 @@ def _fgm(q, X0, gp, tol, max_iter):
         for i in range(4):
             e = q[i] - qn[i]
             dq[i] = jq[i] * math.atan2(math.sin(e), math.cos(e))
-        dX = _solve(jx, dq)
+        dX = np.linalg.solve(jx, dq)
         X += dX
         if np.max(np.abs(dX)) < tol:
             return X, _OK, it
@@ -290,12 +256,12 @@ def _rhs(x, u, w, p):
         out[:] = np.nan
         return out
     jx, jq = _jacobian_parts(X, q, gp)
-    J = _solve(jx, np.diag(jq))
+    J = np.linalg.solve(jx, np.diag(jq))
     dX = J @ dq
     jdq = _jdot_qdot(X, q, dX, dq, gp)
     A, H = _dynamics_terms(q, dq, J, jdq, w[0], w[1:5], p[16:])
     out[:4] = dq
-    out[4:] = _solve(A, u - H)
+    out[4:] = np.linalg.solve(A, u - H)
     return out
 
 
