@@ -14,6 +14,9 @@ is a module-level ``numba.njit`` function or a :class:`~flexarm.kernel.Kernel` (
 closure: see :mod:`flexarm.sim.kernel_cache`), ``y`` the measurements concatenated in the order of
 ``controller.measurements``, ``state`` a float array the kernel updates in place,
 ``log`` a float buffer it fills, named by ``log_names`` (a list of ``(name, size)``).
+A kernel returns non-finite values where its readable law would fail: the loop stops and
+:func:`flexarm.sim.simulate` reruns the readable loop, which reports the failure (or raises
+the law's own error) at the same sample.
 """
 
 from __future__ import annotations
