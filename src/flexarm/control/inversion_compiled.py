@@ -74,7 +74,7 @@ def inversion_loop_kernel(t, y, xi, p, log, ref_fn):
     ``InversionController.log``, xi before the update, q^(2)..q^(r-1) and e = q_d - q.
     """
     flags = block(p, _FLAGS)
-    n, dynamic, order = int(flags[0]), flags[1] > 0.5, int(flags[2])
+    n, dynamic, order, eps_c = int(flags[0]), flags[1] > 0.5, int(flags[2]), flags[3]
     stiff, refl, bv, fc = block(p, _K), block(p, _J), block(p, _BV), block(p, _FC)
     s = block(p, _S).reshape((n, n))
     kappa = block(p, _KAPPA).reshape((n, order))
@@ -115,7 +115,7 @@ def inversion_loop_kernel(t, y, xi, p, log, ref_fn):
     if not dynamic:
         for i in range(n):
             tau[i] = (refl[i] * wbar[i] / stiff[i] + stiff[i] * (theta[i] - q[i])
-                      + bv[i] * dtheta[i] + fc[i] * np.tanh(dtheta[i] / flags[3]))
+                      + bv[i] * dtheta[i] + fc[i] * np.tanh(dtheta[i] / eps_c))
         return tau
     nu = np.empty(n)
     for a in range(n - 1, -1, -1):  # (R1)-(R2), hierarchical thanks to Property 2.1
@@ -131,7 +131,7 @@ def inversion_loop_kernel(t, y, xi, p, log, ref_fn):
         for j in range(n):
             coupling += s[j, i] * qd[j, 2]
         tau[i] = (refl[i] * u + coupling + stiff[i] * (theta[i] - qd[i, 0]) + bv[i] * dtheta[i]
-                  + fc[i] * np.tanh(dtheta[i] / flags[3]))
+                  + fc[i] * np.tanh(dtheta[i] / eps_c))
     new = np.empty(m_xi)
     for c in range(2 * n - 2):  # exact ZOH of each chain with its input held
         length, start = lengths[c], starts[c]
