@@ -25,7 +25,14 @@ import numpy as np
 
 from flexarm.atomic import write_text_atomic
 from flexarm.errors import DivergenceError, ScenarioError
-from flexarm.scenario import Scenario, list_scenarios, load_scenario, run_scenario, scenario_file_data
+from flexarm.scenario import (
+    Scenario,
+    list_scenarios,
+    load_scenario,
+    run_scenario,
+    scenario_file_data,
+    scenario_files,
+)
 
 GROUP = "matrix"
 RESULTS_FILE = "matrix.json"
@@ -46,8 +53,7 @@ COLUMNS = {"rms_e_total": "rad", "max_abs_e": "rad", "max_abs_u": "N m", "time_a
 
 def plants() -> list[str]:
     """Plant ids: the ``matrix/*.toml`` files (base names)."""
-    return [n.removeprefix(f"{GROUP}/") for n in list_scenarios()
-            if n.startswith(f"{GROUP}/") and ":" not in n]
+    return [n.removeprefix(f"{GROUP}/") for n in scenario_files(GROUP)]
 
 
 def check_plant(plant: str) -> str:

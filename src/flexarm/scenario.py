@@ -191,16 +191,28 @@ def _scenario_root():
 
 
 def list_scenarios() -> list[str]:
-    """Names of the shipped scenarios, ``group/name`` and ``group/name:variant``."""
+    """Names of the shipped scenarios, ``group/name`` and ``group/name:variant``.
+
+    A file whose base has no ``[controller]`` (a comparison-matrix row, ``matrix/*``: shared
+    conditions, one variant per controller) lists its variants only: its base alone is no
+    scenario.
+    """
     root = Path(str(_scenario_root()))
     names = []
     for path in sorted(root.rglob("*.toml")):
         name = path.relative_to(root).with_suffix("").as_posix()
-        names.append(name)
         with path.open("rb") as fh:
             data = tomllib.load(fh)
+        if "controller" in data:
+            names.append(name)
         names.extend(f"{name}:{v}" for v in sorted(data.get("variants", {})))
     return names
+
+
+def scenario_files(group: str) -> list[str]:
+    """Base names (``group/name``) of every shipped scenario file of a group."""
+    folder = Path(str(_scenario_root())) / group
+    return [f"{group}/{p.stem}" for p in sorted(folder.glob("*.toml"))]
 
 
 def _is_file(path: Path) -> bool:
@@ -565,4 +577,5 @@ _CODE_VERSION = code_version()
 
 __all__ = ["Built", "ParameterError", "Scenario", "StepSpec", "build", "build_nominal", "list_scenarios",
            "load_scenario",
-           "parse_scenario", "published_comparison", "run_scenario", "scenario_file_data"]
+           "parse_scenario", "published_comparison", "run_scenario", "scenario_file_data",
+           "scenario_files"]
