@@ -6,8 +6,10 @@ fresh folder (nothing resumed), with the default Monte Carlo samples, after one 
 warm-up run of every pair (numba compilation and imports are not counted: the kernels are
 compiled once per machine), and prints per row: wall seconds, pairs run, the loop each pair
 ran (``compiled`` loop, ``terms``: the Python loop on compiled model terms, ``python``) and
-the cost of one sampled step (and of the controller alone where the
-loop times it apart), then the total against the 10-minute target.
+the cost of one sampled step (and of the controller alone where the loop times it apart),
+then the total against the 10-minute target. Wall time on a shared machine depends on its
+load: the CPU seconds (this process, and the sweep workers' runs) are printed beside it, with
+the load average.
 
 Run: .venv/bin/python benchmarks/bench_compare_matrix.py [--plant NAME ...] [--samples N]
 """

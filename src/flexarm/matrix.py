@@ -16,6 +16,7 @@ each row is done.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import math
@@ -105,7 +106,7 @@ def check_pairs(plant: str) -> dict[str, str]:
     return table
 
 
-def check_same_conditions(plant: str, scenarios: list[Scenario]) -> None:
+def check_same_conditions(scenarios: list[Scenario]) -> None:
     """Every variant of a row keeps the base's plant, task, sensors, actuators, disturbance,
     simulation and metrics (a variant sets only ``[controller]`` and ``steps``)."""
     if not scenarios:
@@ -216,6 +217,7 @@ def robust_rate(df, robust_rms_rad: float) -> float:
 
 
 def _read(path: Path) -> dict:
+    """The saved matrix, ``{}`` when there is none or it cannot be read (then every pair runs)."""
     if not path.is_file():
         return {}
     try:
@@ -242,14 +244,14 @@ def run_matrix(out_dir, plant_ids: list[str] | None = None, *, quick: bool = Fal
     done = _read(path).get("rows", {})
     state = {"rows": done, "options": options}
     results, rows, unfit = {}, [], []
-    client_cm = None
-    try:
+    with contextlib.ExitStack() as stack:
+        client = None
         for plant in ids:
             table = check_pairs(plant)
             fams = [f for f, why in table.items() if not why]
             unfit += [{"plant": plant, "family": f, "reason": why} for f, why in table.items() if why]
             scenarios = {f: load_scenario(f"{GROUP}/{plant}:{f}", overrides) for f in fams}
-            check_same_conditions(plant, list(scenarios.values()))
+            check_same_conditions(list(scenarios.values()))
             plans = robustness_plans(plant, fams, samples, seed, overrides) if samples > 0 and fams else {}
             for fam in fams:
                 key, fp = f"{plant}/{fam}", fingerprint(scenarios[fam], options)
@@ -260,10 +262,9 @@ def run_matrix(out_dir, plant_ids: list[str] | None = None, *, quick: bool = Fal
                     continue
                 row, result = run_pair(plant, fam, overrides)
                 if plans:
-                    if client_cm is None:
+                    if client is None:  # one cluster for every sweep, started when first needed
                         from flexarm.sweep import dask_client
-                        client_cm = dask_client(scheduler, n_workers)
-                        client = client_cm.__enter__()
+                        client = stack.enter_context(dask_client(scheduler, n_workers))
                     row.update(_robustness(plans[fam], out / "robustness" / plant / fam, client,
                                            scenarios[fam].robust_rms_rad))
                 row["fingerprint"] = fp
@@ -276,9 +277,6 @@ def run_matrix(out_dir, plant_ids: list[str] | None = None, *, quick: bool = Fal
                     results[(plant, fam)] = result
                 if on_row is not None:
                     on_row(row, False)
-    finally:
-        if client_cm is not None:
-            client_cm.__exit__(None, None, None)
     state["not_applicable"] = unfit
     write_text_atomic(path, json.dumps(state, indent=1, default=_json_default))
     return {"rows": rows, "not_applicable": unfit, "options": options, "results": results,

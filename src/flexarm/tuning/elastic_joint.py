@@ -193,9 +193,16 @@ class LinearizationRule(TuningRule):
         return np.full(law.n * law.order, -omega, complex)
 
 
-register_rule("static_linearization")(type("StaticLinearizationRule", (LinearizationRule,), {}))
-register_rule("dynamic_linearization")(type("DynamicLinearizationRule", (LinearizationRule,), {}))
+@register_rule("static_linearization")
+class StaticLinearizationRule(LinearizationRule):
+    """``(s + omega)^4`` per joint (Spong 1987)."""
 
-__all__ = ["ComputedTorqueRule", "LinearizationRule", "PDGravityRule", "RigidLoopRule",
+
+@register_rule("dynamic_linearization")
+class DynamicLinearizationRule(LinearizationRule):
+    """``(s + omega)^(2N + 2)`` per joint (De Luca 1998)."""
+
+__all__ = ["ComputedTorqueRule", "DynamicLinearizationRule", "LinearizationRule", "PDGravityRule",
+           "RigidLoopRule", "StaticLinearizationRule",
            "SingularPerturbationRule", "matched", "pd_loop_matrix", "place_diagonal_pd",
            "rigid_loop_matrix", "rigid_operating_point", "start_configuration"]
