@@ -212,6 +212,8 @@ def robust_rate(df, robust_rms_rad: float) -> float:
     """Share of sweep runs finishing with total RMS error below the row's ``robust_rms_rad``."""
     if not len(df):
         return math.nan
+    if "rms_e_total" not in df:  # no run finished: the table has no metric columns
+        return 0.0
     rms = df["rms_e_total"].fillna(math.inf)
     return float(np.mean(df["success"] & (rms < robust_rms_rad)))
 
