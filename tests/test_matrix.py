@@ -136,3 +136,11 @@ def test_an_interrupted_matrix_resumes(tmp_path):
                       on_row=lambda row, skipped: seen.append((row["family"], skipped)))
     assert [f for f, skipped in seen if not skipped] == [first_two[0]]
     assert all(math.isfinite(r["rms_e_total"]) for r in content["rows"] if r["success"])
+
+
+def test_robust_rate_counts_finished_runs_under_the_threshold():
+    import pandas as pd
+
+    df = pd.DataFrame({"success": [True, True, False, True], "rms_e_total": [0.01, 0.2, math.nan, 0.04]})
+    assert matrix.robust_rate(df, 0.05) == 0.5
+    assert matrix.robust_rate(pd.DataFrame({"success": [False, False]}), 0.05) == 0.0

@@ -352,4 +352,4 @@ def _json_default(value):
 
 __all__ = ["COLUMNS", "DEFAULT_SAMPLES", "FAMILIES", "GROUP", "check_pairs", "check_plant", "families",
            "fingerprint", "load_series", "loop_name", "pairs", "perturbed_plants", "plants",
-           "robustness_plans", "run_matrix", "run_pair", "write_figures"]
+           "robust_rate", "robustness_plans", "run_matrix", "run_pair", "write_figures"]
