@@ -29,9 +29,8 @@ PANELS = {
     "max_abs_u": ("max |u| over joints", "N m", "viridis_r"),
     "time_at_limit_s": ("time at the torque limits", "s", "viridis_r"),
     "settling_s": ("settling time (|e| stays in the band)", "s", "viridis_r"),
-    "robust_rate": ("robust success rate over the perturbed plants", "1", "viridis"),
-    "loop_us_per_step": ("cost of one sampled step (whole loop; which loop ran under the value)", "us",
-                         "viridis_r"),
+    "robust_rate": ("robust share of the perturbed plants", "1", "viridis"),
+    "loop_us_per_step": ("cost of one sampled step", "us", "viridis_r"),
 }
 
 
@@ -90,9 +89,10 @@ def plot_heatmap(rows, unfit, plants, families, column, path) -> Path:
     ax.tick_params(length=0)
     for side in ("top", "right"):
         ax.spines[side].set_visible(True)
-    fig.colorbar(im, ax=ax, label=style.label(title, unit), shrink=0.9)
-    ax.set_title(f"{title}: n/a = family does not apply (reason in the table), hatched = diverged",
-                 fontsize=9)
+    fig.colorbar(im, ax=ax, label=style.label(column, unit), shrink=0.9)
+    loop = "; under each value the loop that ran" if column == "loop_us_per_step" else ""
+    ax.set_title(f"{style.label(title, unit)}{loop}\nn/a: the family does not apply (reason in the "
+                 "table); hatched: the run diverged", fontsize=9)
     return style.save(fig, path)
 
 
