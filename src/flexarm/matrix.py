@@ -16,6 +16,7 @@ each row is done.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import math
@@ -25,7 +26,14 @@ import numpy as np
 
 from flexarm.atomic import write_text_atomic
 from flexarm.errors import DivergenceError, ScenarioError
-from flexarm.scenario import Scenario, list_scenarios, load_scenario, run_scenario, scenario_file_data
+from flexarm.scenario import (
+    Scenario,
+    list_scenarios,
+    load_scenario,
+    run_scenario,
+    scenario_file_data,
+    scenario_files,
+)
 
 GROUP = "matrix"
 RESULTS_FILE = "matrix.json"
@@ -46,8 +54,7 @@ COLUMNS = {"rms_e_total": "rad", "max_abs_e": "rad", "max_abs_u": "N m", "time_a
 
 def plants() -> list[str]:
     """Plant ids: the ``matrix/*.toml`` files (base names)."""
-    return [n.removeprefix(f"{GROUP}/") for n in list_scenarios()
-            if n.startswith(f"{GROUP}/") and ":" not in n]
+    return [n.removeprefix(f"{GROUP}/") for n in scenario_files(GROUP)]
 
 
 def check_plant(plant: str) -> str:
@@ -99,7 +106,7 @@ def check_pairs(plant: str) -> dict[str, str]:
     return table
 
 
-def check_same_conditions(plant: str, scenarios: list[Scenario]) -> None:
+def check_same_conditions(scenarios: list[Scenario]) -> None:
     """Every variant of a row keeps the base's plant, task, sensors, actuators, disturbance,
     simulation and metrics (a variant sets only ``[controller]`` and ``steps``)."""
     if not scenarios:
@@ -205,11 +212,14 @@ def robust_rate(df, robust_rms_rad: float) -> float:
     """Share of sweep runs finishing with total RMS error below the row's ``robust_rms_rad``."""
     if not len(df):
         return math.nan
+    if "rms_e_total" not in df:  # no run finished: the table has no metric columns
+        return 0.0
     rms = df["rms_e_total"].fillna(math.inf)
     return float(np.mean(df["success"] & (rms < robust_rms_rad)))
 
 
 def _read(path: Path) -> dict:
+    """The saved matrix, ``{}`` when there is none or it cannot be read (then every pair runs)."""
     if not path.is_file():
         return {}
     try:
@@ -236,14 +246,14 @@ def run_matrix(out_dir, plant_ids: list[str] | None = None, *, quick: bool = Fal
     done = _read(path).get("rows", {})
     state = {"rows": done, "options": options}
     results, rows, unfit = {}, [], []
-    client_cm = None
-    try:
+    with contextlib.ExitStack() as stack:
+        client = None
         for plant in ids:
             table = check_pairs(plant)
             fams = [f for f, why in table.items() if not why]
             unfit += [{"plant": plant, "family": f, "reason": why} for f, why in table.items() if why]
             scenarios = {f: load_scenario(f"{GROUP}/{plant}:{f}", overrides) for f in fams}
-            check_same_conditions(plant, list(scenarios.values()))
+            check_same_conditions(list(scenarios.values()))
             plans = robustness_plans(plant, fams, samples, seed, overrides) if samples > 0 and fams else {}
             for fam in fams:
                 key, fp = f"{plant}/{fam}", fingerprint(scenarios[fam], options)
@@ -254,10 +264,9 @@ def run_matrix(out_dir, plant_ids: list[str] | None = None, *, quick: bool = Fal
                     continue
                 row, result = run_pair(plant, fam, overrides)
                 if plans:
-                    if client_cm is None:
+                    if client is None:  # one cluster for every sweep, started when first needed
                         from flexarm.sweep import dask_client
-                        client_cm = dask_client(scheduler, n_workers)
-                        client = client_cm.__enter__()
+                        client = stack.enter_context(dask_client(scheduler, n_workers))
                     row.update(_robustness(plans[fam], out / "robustness" / plant / fam, client,
                                            scenarios[fam].robust_rms_rad))
                 row["fingerprint"] = fp
@@ -270,9 +279,6 @@ def run_matrix(out_dir, plant_ids: list[str] | None = None, *, quick: bool = Fal
                     results[(plant, fam)] = result
                 if on_row is not None:
                     on_row(row, False)
-    finally:
-        if client_cm is not None:
-            client_cm.__exit__(None, None, None)
     state["not_applicable"] = unfit
     write_text_atomic(path, json.dumps(state, indent=1, default=_json_default))
     return {"rows": rows, "not_applicable": unfit, "options": options, "results": results,
@@ -346,4 +352,4 @@ def _json_default(value):
 
 __all__ = ["COLUMNS", "DEFAULT_SAMPLES", "FAMILIES", "GROUP", "check_pairs", "check_plant", "families",
            "fingerprint", "load_series", "loop_name", "pairs", "perturbed_plants", "plants",
-           "robustness_plans", "run_matrix", "run_pair", "write_figures"]
+           "robust_rate", "robustness_plans", "run_matrix", "run_pair", "write_figures"]
