@@ -4,7 +4,8 @@ Rows: ``matrix/thesis_flexible``, ``matrix/thesis_flexible_fe``, ``matrix/h4``,
 ``matrix/flexible_forearm`` and the periodic tasks ``matrix/h4_periodic``,
 ``matrix/flexible_forearm_periodic`` (issue 16). Runs are cut just past each row's first event (the
 start of the move), so they are quick; the full rows are measured by
-``flexarm compare --plant NAME``.
+``flexarm compare --plant NAME``. The rules' poles on these rows are held to their targets by
+``tests/test_matrix.py`` (every rule-tuned pair of every plant).
 """
 
 import numpy as np
@@ -15,7 +16,7 @@ from flexarm.models.derived_flexible import FrozenModeArm
 from flexarm.models.flexible_link import FlexibleLinkArm
 from flexarm.registry import ROBOTS
 from flexarm.scenario import build, build_nominal, load_scenario
-from flexarm.tuning import rule_for, tuned
+from flexarm.tuning import tuned
 from flexarm.tuning.elastic_joint import matched
 
 #: Families that run on each row (the rest of matrix.FAMILIES is listed with a reason).
@@ -27,12 +28,9 @@ RUNS = {
 }
 RUNS["h4_periodic"] = RUNS["h4"]
 RUNS["flexible_forearm_periodic"] = RUNS["flexible_forearm"]
-#: Rules of this row set (the elastic-joint rules pd_gravity, computed_torque are tested with theirs).
-OWN_RULES = {"thesis_vsc", "thesis_ubc", "state_trajectory_regulator", "joint_pd_tracking",
-             "h4_task_pid", "h4_computed_torque", "h4_pfc"}
 #: Time just past each row's first event (the start of the move or the circle), s.
-PAST_FIRST_EVENT_S = {"thesis_flexible": 0.6, "thesis_flexible_fe": 0.6, "h4": 0.3, "flexible_forearm": 1.1,
-                      "h4_periodic": 0.6, "flexible_forearm_periodic": 1.1}
+PAST_FIRST_EVENT_S = {"thesis_flexible": 0.52, "thesis_flexible_fe": 0.52, "h4": 0.23, "flexible_forearm": 1.03,
+                      "h4_periodic": 0.53, "flexible_forearm_periodic": 1.03}
 
 
 @pytest.mark.parametrize("plant", sorted(RUNS))
@@ -64,18 +62,6 @@ def test_rigid_limit_of_the_thesis_arm_is_the_rigid_two_link_arm():
         N = dM - 2 * arm.coriolis_matrix(q, dq)
         np.testing.assert_allclose(N, -N.T, atol=1e-6)
         np.testing.assert_allclose(arm.coriolis_matrix(q, dq) @ dq, arm.coriolis(q, dq), atol=1e-6)
-
-
-def _own_pairs():
-    return [(p, f) for p in sorted(RUNS) for f in sorted(RUNS[p] & OWN_RULES)]
-
-
-@pytest.mark.parametrize("plant, family", _own_pairs())
-def test_rule_places_the_poles_it_states(plant, family):
-    sc = tuned(load_scenario(f"matrix/{plant}:{family}"))
-    rule = rule_for(family)
-    poles, target = rule.poles(sc), rule.target_poles(sc)
-    assert matched(poles, target, rtol=0.01), (np.sort_complex(poles), np.sort_complex(target))
 
 
 def test_ubc_loop_read_from_the_law_is_the_stabilizers_design_model():
