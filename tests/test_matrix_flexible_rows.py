@@ -29,8 +29,8 @@ RUNS = {
 RUNS["h4_periodic"] = RUNS["h4"]
 RUNS["flexible_forearm_periodic"] = RUNS["flexible_forearm"]
 #: Time just past each row's first event (the start of the move or the circle), s.
-PAST_FIRST_EVENT_S = {"thesis_flexible": 0.52, "thesis_flexible_fe": 0.52, "h4": 0.23, "flexible_forearm": 1.03,
-                      "h4_periodic": 0.53, "flexible_forearm_periodic": 1.03}
+PAST_FIRST_EVENT_S = {"thesis_flexible": 0.52, "thesis_flexible_fe": 0.52, "h4": 0.23, "h4_periodic": 0.53,
+                      "flexible_forearm": 1.03, "flexible_forearm_periodic": 1.03}
 
 
 @pytest.mark.parametrize("plant", sorted(RUNS))
