@@ -38,7 +38,7 @@ def test_every_family_runs_or_says_why(plant):
     table = matrix.check_pairs(plant)
     assert {f for f, why in table.items() if not why} == RUNS[plant]
     assert set(table) == set(matrix.FAMILIES)
-    matrix.check_same_conditions(plant, [load_scenario(f"matrix/{plant}:{f}") for f in RUNS[plant]])
+    matrix.check_same_conditions([load_scenario(f"matrix/{plant}:{f}") for f in RUNS[plant]])
 
 
 def test_rigid_limit_of_the_thesis_arm_is_the_rigid_two_link_arm():
