@@ -880,14 +880,16 @@ class FlexibleLinkArm(Plant):
 
     def state_indices(self, name):
         n, nq = self.n, self.nq
-        spans = {"theta": (0, n), "delta": (n, nq), "dtheta": (nq, nq + n), "ddelta": (nq + n, 2 * nq)}
+        spans = {"theta": (0, n), "q": (0, n), "delta": (n, nq), "dtheta": (nq, nq + n), "dq": (nq, nq + n),
+                 "ddelta": (nq + n, 2 * nq)}
         return np.arange(*spans[name]) if name in spans else None
 
     def outputs_batch(self, xs):
         n, nq = self.n, self.nq
         q = xs[:, :nq]
         tips = _tips_batch(np.ascontiguousarray(q), self._P)
-        return {"theta": xs[:, :n], "dtheta": xs[:, nq:nq + n], "delta": xs[:, n:nq],
+        return {"theta": xs[:, :n], "dtheta": xs[:, nq:nq + n], "q": xs[:, :n], "dq": xs[:, nq:nq + n],
+                "delta": xs[:, n:nq],
                 "ddelta": xs[:, nq + n:], "hub": xs[:, :n] + xs[:, n:nq] @ self._B[n:],
                 "tip_deflection": q @ self._phi_tip.T, "tip": tips[:, -1],
                 "link_tips": tips.reshape(len(xs), -1)}
