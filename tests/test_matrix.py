@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -144,3 +145,19 @@ def test_robust_rate_counts_finished_runs_under_the_threshold():
     df = pd.DataFrame({"success": [True, True, False, True], "rms_e_total": [0.01, 0.2, math.nan, 0.04]})
     assert matrix.robust_rate(df, 0.05) == 0.5
     assert matrix.robust_rate(pd.DataFrame({"success": [False, False]}), 0.05) == 0.0
+
+
+def test_cli_compare_plant(tmp_path):
+    from typer.testing import CliRunner
+
+    from flexarm.cli import app
+
+    bad = CliRunner().invoke(app, ["compare", "--plant", "nope", "--out", str(tmp_path)])
+    assert bad.exit_code == 2 and "unknown plant 'nope'" in bad.output and "ge_tuned" in bad.output
+    res = CliRunner().invoke(app, ["compare", "--plant", "ge_tuned", "--quick", "--samples", "0", "--json",
+                                   "--out", str(tmp_path)])
+    assert res.exit_code == 0, res.output
+    content = json.loads(res.stdout)
+    assert {r["family"] for r in content["rows"]} == RUNS["ge_tuned"]
+    assert {u["family"] for u in content["not_applicable"]} == set(matrix.FAMILIES) - RUNS["ge_tuned"]
+    assert all(Path(f).is_file() for f in content["figures"])
