@@ -267,8 +267,9 @@ def run_matrix(out_dir, plant_ids: list[str] | None = None, *, quick: bool = Fal
                     if client is None:  # one cluster for every sweep, started when first needed
                         from flexarm.sweep import dask_client
                         client = stack.enter_context(dask_client(scheduler, n_workers))
-                    row.update(_robustness(plans[fam], out / "robustness" / plant / fam, client,
-                                           scenarios[fam].robust_rms_rad))
+                    # one folder per plan: other samples or seed sweep beside, not over, it
+                    folder = out / "robustness" / plant / f"{fam}-{plans[fam].fingerprint[:8]}"
+                    row.update(_robustness(plans[fam], folder, client, scenarios[fam].robust_rms_rad))
                 row["fingerprint"] = fp
                 if result is not None:
                     save_series(out, plant, fam, result)
