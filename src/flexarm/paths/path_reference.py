@@ -134,6 +134,12 @@ class PathReference(Reference):
     def _evaluate(self, t, order):
         return self.tangential.evaluate(t, order)
 
+    def positions(self, t) -> np.ndarray:
+        """Desired tool positions ``sigma(lam_d(t))`` at many times, shape (len(t), n_position), m
+        (the target of a run's task-space error, :func:`flexarm.sim.loop.tracking_error`)."""
+        m = self.path.n_position
+        return np.stack([self.pose(ti, 0)[1][0, :m] for ti in np.asarray(t, float)])
+
     def pose(self, t: float, order: int = 2) -> tuple[float, np.ndarray]:
         """Time-parametrized path point for trajectory tracking.
 

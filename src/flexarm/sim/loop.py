@@ -54,7 +54,7 @@ def simulate(plant, controller, reference, duration_s, x0, *, sensors=None, actu
     reference : Reference or object
         Passed to ``controller.step``; when it has ``evaluate`` (a joint reference) its
         position and first two derivatives are logged as ``ref``, ``ref_d1``, ``ref_d2``
-        and ``e = ref - <tracked_output>``.
+        and ``e = ref - <tracked_output>`` (a task-space path: :func:`tracking_error`).
     duration_s : float
     x0 : (n_states,) array
     sensors : SensorSuite, optional
@@ -156,8 +156,9 @@ def simulate(plant, controller, reference, duration_s, x0, *, sensors=None, actu
         signals["ref"], signals["ref_d1"], signals["ref_d2"] = (
             ref_log[:, 0], ref_log[:, 1], ref_log[:, 2])
         units["ref"] = units.get(tracked_output, "")
-        if tracked_output in signals and signals[tracked_output].shape == signals["ref"].shape:
-            signals["e"] = signals["ref"] - signals[tracked_output]
+        e = tracking_error(reference, signals, tracked_output, t_arr)
+        if e is not None:
+            signals["e"] = e
             units["e"] = units["ref"]
             if n_done > 1:
                 metrics.update(tracking_metrics(t_arr, signals["e"], signals["u"], adjusting_band))
@@ -183,6 +184,21 @@ def simulate(plant, controller, reference, duration_s, x0, *, sensors=None, actu
                          message=message)
         raise DivergenceError(message, t=t_fail, state=state, partial=partial)
     return Result(t_arr, signals, units, labels, full_meta, metrics)
+
+
+def tracking_error(reference, signals: dict, tracked_output: str, t) -> np.ndarray | None:
+    """The run's error ``e``: ``ref - <tracked_output>`` where the two have one shape; for a
+    task-space path (a reference with ``positions(t)``, the
+    :class:`~flexarm.paths.path_reference.PathReference`) tracked by ``ee_position``, the tool
+    point's offset from the desired point ``sigma(lam_d(t))`` in the path's position
+    coordinates (m); None otherwise."""
+    out = signals.get(tracked_output)
+    if out is None:
+        return None
+    if tracked_output == "ee_position" and hasattr(reference, "positions"):
+        target = reference.positions(t)
+        return target - out[:, :target.shape[1]]
+    return signals["ref"] - out if out.shape == signals["ref"].shape else None
 
 
 def _check_sizes(plant, outputs, n_samples, stepper, automatic_substep):

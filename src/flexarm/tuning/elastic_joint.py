@@ -61,12 +61,14 @@ def start_configuration(scenario) -> np.ndarray:
     return np.asarray(ref.evaluate(0.0, 0)[0], float)
 
 
-def rigid_loop_matrix(controller, model: RigidLimit, q0) -> np.ndarray:
+def rigid_loop_matrix(controller, model: RigidLimit, q0, ref=None) -> np.ndarray:
     """``A`` of ``x = (q, dq)`` under the controller on the rigid-limit model, the reference
-    held at ``q0``, about the loop's rest point near ``q0`` (Newton on ``ddq(q, 0) = 0``: a law
-    may hold the arm a little off ``q0``, e.g. PD + gravity by ``K^-1 g`` of the finite K it
-    compensates); the measurements read ``theta = q``, ``dtheta = dq`` (``K -> infinity``)."""
-    n, ref = model.n, _HeldReference(q0)
+    held at ``q0`` (or ``ref`` at t = 0, e.g. a task-space path at rest), about the loop's rest
+    point near ``q0`` (Newton on ``ddq(q, 0) = 0``: a law may hold the arm a little off ``q0``,
+    e.g. PD + gravity by ``K^-1 g`` of the finite K it compensates); the measurements read
+    ``theta = q``, ``dtheta = dq`` (``K -> infinity``)."""
+    n = model.n
+    ref = _HeldReference(q0) if ref is None else ref
 
     def f(x):
         q, dq = x[:n], x[n:]
