@@ -27,6 +27,7 @@ RUNS = {
                          "static_linearization", "dynamic_linearization"},
     "planar2r_complete": {"pd_gravity", "computed_torque", "singular_perturbation",
                           "static_linearization", "dynamic_linearization"},
+    "planar2r_path": {"path_following_sp", "task_space_ctc"},
 }
 
 
@@ -94,7 +95,7 @@ def test_ge_row_reproduces_the_compare_ranking(tmp_path):
 
 
 def test_every_family_of_a_row_meets_the_same_perturbed_plants():
-    for plant in ("ge", "planar2r_complete"):
+    for plant in ("ge", "planar2r_complete", "planar2r_path"):
         fams = [f for f, why in matrix.pairs(plant).items() if not why]
         plans = matrix.robustness_plans(plant, fams, samples=4, seed=3)
         first = matrix.perturbed_plants(plans[fams[0]])
