@@ -61,3 +61,4 @@ def test_pair_runs_past_its_first_event(family):
     np.testing.assert_allclose(result["e"][::50], target - fk, atol=1e-12)
     assert np.max(np.abs(result["e"][0])) < 1e-9  # the row starts on the path, at rest
     assert row["max_abs_e"] > 1e-6  # and the move has begun
+    assert row["e_unit"] == "m"

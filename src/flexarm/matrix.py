@@ -161,6 +161,8 @@ def pair_row(plant: str, family: str, sc: Scenario, result, error: str) -> dict:
         "us_per_step": m.get("controller_us_per_step", math.nan) if ok else math.nan,
         "loop_us_per_step": 1e6 * m["wall_time"] / len(result.t) if ok and len(result.t) else math.nan,
         "loop": loop_name(meta),
+        # the error's unit: rad on the joint rows, m on a task-space path (planar2r_path)
+        "e_unit": (result.units.get("e") if result is not None else None) or "rad",
     }
 
 

@@ -128,7 +128,9 @@ def plot_plant_series(plant: str, rows, series: dict, torque_limit, path_errors,
             style.plot_diverged(ax, s["t"], err, label=f"{r['family']} (diverged)",
                                 color=colors[r["family"]], t_diverged=s["t"][-1])
     ax.set_xlabel(style.label("time", "s"))
-    ax.set_ylabel(style.label("|e| = |q_d - q| (norm over joints)", "rad"))
+    unit = next((r.get("e_unit") for r in rows if r.get("e_unit")), "rad")
+    what = "|e| = |q_d - q| (norm over joints)" if unit == "rad" else "|e| (task-space norm)"
+    ax.set_ylabel(style.label(what, unit))
     ax.set_title(f"{plant}: tracking error, one curve per family")
     style.figure_legend(fig, ncol=3)
     figures.append(style.save(fig, path_errors))

@@ -317,7 +317,8 @@ def matrix_cmd(plants, out_dir: Path, samples, seed, scheduler, workers, quick, 
         if as_json:
             return
         what = "[red]diverged[/]" if not row["success"] else (
-            f"RMS e {format_value(row['rms_e_total'])} rad, max |u| {format_value(row['max_abs_u'])} N m"
+            f"RMS e {format_value(row['rms_e_total'])} {row.get('e_unit', 'rad')}, "
+            f"max |u| {format_value(row['max_abs_u'])} N m"
             + (f", robust {format_value(row.get('robust_rate'))}" if "robust_rate" in row else ""))
         kept = " (done before, kept)" if skipped else ""
         console.print(f"{row['plant']} / {row['family']}: {what}{kept}")
@@ -344,7 +345,8 @@ def matrix_cmd(plants, out_dir: Path, samples, seed, scheduler, workers, quick, 
     for plant in dict.fromkeys(r["plant"] for r in content["rows"]):
         rows = [{**r, "rms_mrad": 1e3 * r["rms_e_total"], "max_e_mrad": 1e3 * r["max_abs_e"]}
                 for r in content["rows"] if r["plant"] == plant]
-        table = results_table(f"comparison matrix: {plant} (e in mrad, u in N m, s at the torque limits, "
+        unit = rows[0].get("e_unit", "rad")
+        table = results_table(f"comparison matrix: {plant} (e in m{unit}, u in N m, s at the torque limits, "
                               "settling s, robust share, us per sampled step)", cols, rows,
                               ("family", "loop"), 1, cell)
         table.columns[0].no_wrap = True

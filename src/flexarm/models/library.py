@@ -39,7 +39,13 @@ def planar2r_elastic(
     stiffness_Nm_rad: float | list[float] = 1.0e4, motor_inertia: float | list[float] = 0.1,
     joint_damping: float | list[float] = 0.0, gravity_m_s2: float = 9.81,
 ) -> ElasticJointRobot:
-    """The same physical arm as a Pinocchio RigidArm (vertical plane, gravity along -y)."""
+    """The same physical arm as a Pinocchio RigidArm (vertical plane, gravity along -y).
+
+    Defaults: links 4.9 / 5.0 kg, 0.504 / 0.5 m long, centres of mass 0.25 m from the joint
+    axes, 0.1 kg m^2 about them; K = 1e4 N m/rad, J = 0.1 kg m^2 per joint: the physical data
+    whose lumped parameters (p3 = 0.63, p4 = 3.745, p5 = 1.25 exactly; p1 = 1.676, p2 = 0.4125)
+    are the Ge arm's P within 2 % (the comparison matrix's task-space row ``matrix/planar2r_path``).
+    """
     phys = PhysicalTwoLink(m1, m2, l1, l2, lc1, lc2, I1, I2)
     return ElasticJointRobot(phys.rigid_arm(g=gravity_m_s2), stiffness=stiffness_Nm_rad,
                              motor_inertia=motor_inertia,
