@@ -84,12 +84,19 @@ def plot_heatmap(rows, unfit, plants, families, column, path) -> Path:
                 dark = norm(v) > 0.55 if cmap.endswith("_r") else norm(v) < 0.45
                 text = _cell_text(v) + (f"\n{r['loop']}" if column == "loop_us_per_step" else "")
                 ax.text(j, i, text, ha="center", va="center", fontsize=8, color="w" if dark else "k")
-    ax.set_xticks(range(len(plants)), plants, rotation=20, ha="right")
+    # an error panel may hold task-space rows (e in m): their plant is marked with its unit
+    e_units = {r["plant"]: r.get("e_unit") or unit for r in rows} if unit == "rad" else {}
+    marked = {p: e_units[p] for p in plants if e_units.get(p, unit) != unit}
+    bar_unit = " / ".join([unit, *sorted(set(marked.values()))])
+    if marked:
+        unit = f"{unit}; {', '.join(sorted(set(marked.values())))} on the plants marked so"
+    ax.set_xticks(range(len(plants)), [f"{p} [{marked[p]}]" if p in marked else p for p in plants],
+                  rotation=20, ha="right")
     ax.set_yticks(range(len(families)), families)
     ax.tick_params(length=0)
     for side in ("top", "right"):
         ax.spines[side].set_visible(True)
-    fig.colorbar(im, ax=ax, label=style.label(column, unit), shrink=0.9)
+    fig.colorbar(im, ax=ax, label=style.label(column, bar_unit), shrink=0.9)
     loop = "; under each value the loop that ran" if column == "loop_us_per_step" else ""
     ax.set_title(f"{style.label(title, unit)}{loop}\nn/a: the family does not apply (reason in the "
                  "table); hatched: the run diverged", fontsize=9)
