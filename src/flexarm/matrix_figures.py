@@ -87,9 +87,9 @@ def plot_heatmap(rows, unfit, plants, families, column, path) -> Path:
     # an error panel may hold task-space rows (e in m): their plant is marked with its unit
     e_units = {r["plant"]: r.get("e_unit") or unit for r in rows} if unit == "rad" else {}
     marked = {p: e_units[p] for p in plants if e_units.get(p, unit) != unit}
-    bar_unit = " / ".join([unit, *sorted(set(marked.values()))])
+    bar_unit = f"{unit}, or as marked on the plant" if marked else unit
     if marked:
-        unit = f"{unit}; {', '.join(sorted(set(marked.values())))} on the plants marked so"
+        unit = f"{unit}; the plants marked [...] in their own units"
     ax.set_xticks(range(len(plants)), [f"{p} [{marked[p]}]" if p in marked else p for p in plants],
                   rotation=20, ha="right")
     ax.set_yticks(range(len(families)), families)
