@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from flexarm.errors import TrajectoryError
-from flexarm.paths.references import Constant, PolynomialRestToRest, Sinusoid
+from flexarm.errors import ParameterError, TrajectoryError
+from flexarm.paths.references import MAX_REST_ORDER, Constant, PolynomialRestToRest, Sinusoid
 
 
 @pytest.mark.parametrize("ref", [
@@ -49,3 +49,12 @@ def test_every_module_imports():
 
     load_all()
     assert IMPORT_ERRORS == {}
+
+
+def test_rest_order_beyond_what_float64_evaluates_is_refused():
+    """The highest accepted order still lands on q1 at rest; one more is refused by name."""
+    ref = PolynomialRestToRest([0.0], [1.0], 1.0, rest_order=MAX_REST_ORDER)
+    end = ref.evaluate(1.0, 2)
+    assert abs(end[0][0] - 1.0) < 1e-9 and abs(end[1][0]) < 1e-9 and abs(end[2][0]) < 1e-9
+    with pytest.raises(ParameterError, match="rest_order: at most"):
+        PolynomialRestToRest([0.0], [1.0], 1.0, rest_order=MAX_REST_ORDER + 1)

@@ -131,6 +131,11 @@ class Sinusoid(Reference):
         return out
 
 
+#: Highest ``rest_order`` of :class:`PolynomialRestToRest`: its coefficients reach 1.3e12 at
+#: r = 15 and 3e16 at r = 20, where s(1) = 1 is already lost to rounding.
+MAX_REST_ORDER = 15
+
+
 class PolynomialRestToRest(Reference):
     """Rest-to-rest motion from ``q0`` to ``q1`` in ``duration_s`` starting at ``t0_s``.
 
@@ -146,6 +151,9 @@ class PolynomialRestToRest(Reference):
             raise ParameterError(f"duration_s: must be positive, got {duration_s}")
         if rest_order < 1:
             raise ParameterError(f"rest_order: must be at least 1, got {rest_order}")
+        if rest_order > MAX_REST_ORDER:
+            raise ParameterError(f"rest_order: at most {MAX_REST_ORDER} (the polynomial's coefficients "
+                                 f"pass 1e12 there; float64 cannot evaluate it beyond), got {rest_order}")
         self.duration = float(duration_s)
         self.t0 = float(t0_s)
         self.r = int(rest_order)
