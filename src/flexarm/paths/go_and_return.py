@@ -2,12 +2,10 @@
 
 from __future__ import annotations
 
-from math import comb
-
 import numpy as np
 
 from flexarm.errors import ParameterError
-from flexarm.paths.references import Reference
+from flexarm.paths.references import Reference, rest_to_rest_polynomial
 from flexarm.registry import register_reference
 
 
@@ -45,16 +43,11 @@ class GoAndReturn(Reference):
             raise ParameterError(f"move_s: must be positive, got {move_s}")
         if not rest_s >= 0:
             raise ParameterError(f"rest_s: must be >= 0, got {rest_s}")
-        if rest_order < 1:
-            raise ParameterError(f"rest_order: must be at least 1, got {rest_order}")
         self.n = self.q0.size
         self.move_s, self.rest_s, self.start_s = float(move_s), float(rest_s), float(start_s)
         self.r = int(rest_order)
         self.smoothness = self.r
-        r = self.r
-        self._coef = np.array([(-1) ** k * comb(r + k, k) * comb(2 * r + 1, r - k) for k in range(r + 1)],
-                              float)
-        self._pow = np.arange(r + 1, 2 * r + 2)
+        self._coef, self._pow = rest_to_rest_polynomial(rest_order)
 
     @property
     def period_s(self) -> float:

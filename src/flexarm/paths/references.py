@@ -136,6 +136,19 @@ class Sinusoid(Reference):
 MAX_REST_ORDER = 15
 
 
+def rest_to_rest_polynomial(rest_order) -> tuple[np.ndarray, np.ndarray]:
+    """Coefficients and powers of s(tau) = sum_k c_k tau^(r+1+k), k = 0..r: the unique
+    polynomial with s(0) = 0, s(1) = 1 and s^(j)(0) = s^(j)(1) = 0 for j = 1..r."""
+    if rest_order < 1:
+        raise ParameterError(f"rest_order: must be at least 1, got {rest_order}")
+    if rest_order > MAX_REST_ORDER:
+        raise ParameterError(f"rest_order: at most {MAX_REST_ORDER} (the polynomial's coefficients "
+                             f"pass 1e12 there; float64 cannot evaluate it beyond), got {rest_order}")
+    r = int(rest_order)
+    coef = np.array([(-1) ** k * comb(r + k, k) * comb(2 * r + 1, r - k) for k in range(r + 1)], float)
+    return coef, np.arange(r + 1, 2 * r + 2)
+
+
 class PolynomialRestToRest(Reference):
     """Rest-to-rest motion from ``q0`` to ``q1`` in ``duration_s`` starting at ``t0_s``.
 
@@ -149,27 +162,12 @@ class PolynomialRestToRest(Reference):
         self.q1 = np.broadcast_to(np.asarray(q1, float), self.q0.shape).copy()
         if duration_s <= 0:
             raise ParameterError(f"duration_s: must be positive, got {duration_s}")
-        if rest_order < 1:
-            raise ParameterError(f"rest_order: must be at least 1, got {rest_order}")
-        if rest_order > MAX_REST_ORDER:
-            raise ParameterError(f"rest_order: at most {MAX_REST_ORDER} (the polynomial's coefficients "
-                                 f"pass 1e12 there; float64 cannot evaluate it beyond), got {rest_order}")
         self.duration = float(duration_s)
         self.t0 = float(t0_s)
         self.r = int(rest_order)
         self.n = self.q0.size
         self.smoothness = self.r
-        # s(tau) = sum_k c_k tau^(r+1+k), k = 0..r: the unique polynomial with s(0)=0, s(1)=1
-        # and s^(j)(0) = s^(j)(1) = 0 for j = 1..r.
-        r = self.r
-        self._coef = np.array(
-            [
-                (-1) ** k * comb(r + k, k) * comb(2 * r + 1, r - k)
-                for k in range(r + 1)
-            ],
-            float,
-        )
-        self._pow = np.arange(r + 1, 2 * r + 2)
+        self._coef, self._pow = rest_to_rest_polynomial(rest_order)
 
     @property
     def final_value(self) -> np.ndarray:
