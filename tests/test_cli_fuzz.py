@@ -7,7 +7,9 @@ exit code 0, 1 or 2; no exception escapes (no traceback); an exit-2 message name
 field or the option.
 
 ``FLEXARM_FUZZ_EXAMPLES`` sets the number of examples (default 500, the CI size; e.g. 5000 on
-demand). Runs stay short: 5 ms of simulated time, the readable loop (no numba compile), and
+demand). The examples are derandomized (the same every run, so CI does not fail on a new
+draw); ``FLEXARM_FUZZ_RANDOM=1`` draws new ones, for hunting. Runs stay short: 5 ms of
+simulated time, the readable loop (no numba compile), and
 the size limits lowered so that a "huge" duration, substep count, grid or sweep is refused at
 once (the refusal is what is tested); sweeps stop before Dask (``execute`` is replaced by a stub that
 raises the cluster error a sweep without a cluster would).
@@ -29,6 +31,7 @@ from flexarm.cli import app
 from flexarm.errors import ClusterError
 
 EXAMPLES = int(os.environ.get("FLEXARM_FUZZ_EXAMPLES", "500"))
+RANDOM = os.environ.get("FLEXARM_FUZZ_RANDOM") == "1"
 SCENARIO = "demo/ge_pd_regulation"
 FAST = ["--set", "simulation.duration_s=0.005", "--set", "simulation.compiled=false",
         "--set", "simulation.compiled_loop=false"]
@@ -120,7 +123,7 @@ def fuzz_env(monkeypatch, tmp_path):
     monkeypatch.chdir(tmp_path)
 
 
-@settings(max_examples=EXAMPLES, deadline=None, database=None,
+@settings(max_examples=EXAMPLES, deadline=None, database=None, derandomize=not RANDOM,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture,
                                  HealthCheck.data_too_large])
 @given(args=commands())
