@@ -172,7 +172,7 @@ def run_comparison(out_dir, *, quick: bool = False, samples: int = 0, seed: int 
             validate_plan(plan)
         with dask_client(scheduler, n_workers) as client:  # one cluster for every sweep
             for r, plan in zip(rows, plans, strict=True):
-                folder = out / "robustness" / f"{r['controller']}-{plan.fingerprint[:8]}"
+                folder = out / "robustness" / plan.folder_name(r["controller"])
                 execute(plan, folder, client=client)
                 sweeps[r["controller"]] = load_results(folder)
                 r.update(robustness_columns(sweeps[r["controller"]], r["rms_e_total"], robust_rms_rad))

@@ -269,8 +269,7 @@ def run_matrix(out_dir, plant_ids: list[str] | None = None, *, quick: bool = Fal
                     if client is None:  # one cluster for every sweep, started when first needed
                         from flexarm.sweep import dask_client
                         client = stack.enter_context(dask_client(scheduler, n_workers))
-                    # one folder per plan: other samples or seed sweep beside, not over, it
-                    folder = out / "robustness" / plant / f"{fam}-{plans[fam].fingerprint[:8]}"
+                    folder = out / "robustness" / plant / plans[fam].folder_name(fam)
                     row.update(_robustness(plans[fam], folder, client, scenarios[fam].robust_rms_rad))
                 row["fingerprint"] = fp
                 if result is not None:

@@ -96,6 +96,11 @@ class SweepPlan:
                            "samples": self.samples, "seed": self.seed}, sort_keys=True, default=str)
         return hashlib.sha256(text.encode()).hexdigest()
 
+    def folder_name(self, label: str) -> str:
+        """``<label>-<fingerprint[:8]>``: one output folder per plan, so another plan (other
+        samples, seed or variations) sweeps beside an earlier one, never over it."""
+        return f"{label}-{self.fingerprint[:8]}"
+
     def as_dict(self) -> dict:
         return {"scenario": self.scenario, "fingerprint": self.fingerprint,
                 "vary": [v.text for v in self.variations], "columns": self.columns,

@@ -113,7 +113,7 @@ def sweep_cmd(
     except FlexarmError as exc:
         fail(str(exc))
     safe = plan.scenario.replace("/", "_").replace(":", "_")
-    folder = out_dir or DEFAULT_OUT / "sweeps" / f"{safe}-{plan.fingerprint[:8]}"
+    folder = out_dir or DEFAULT_OUT / "sweeps" / plan.folder_name(safe)
     try:
         with sweep_lock(folder):
             journal = prepare_out(plan, folder)
