@@ -114,3 +114,56 @@ def test_an_unwritable_cache_warns_and_still_runs(tmp_path, monkeypatch):
     x = np.zeros(8)
     assert np.all(np.isfinite(step(x, np.zeros(2), np.zeros((2, 2)), p, 1e-4)))
     kernel_cache._module.cache_clear()
+
+
+def _demo_roots():
+    from flexarm.scenario import build, load_scenario
+    from flexarm.sim import kernel_cache
+
+    b = build(load_scenario("demo/ge_pd_regulation"))
+    rhs = kernel_cache._as_kernel(b.plant.compiled_rhs()[0])
+    ctrl = kernel_cache._as_kernel(b.controller.compiled_kernel(b.reference)[0])
+    return kernel_cache._roots(rhs, ctrl)
+
+
+def _edited(monkeypatch, module):
+    """The digest of the demo's kernels with ``module``'s source edited."""
+    from flexarm.sim import kernel_cache
+
+    read = kernel_cache._module_source
+    monkeypatch.setattr(kernel_cache, "_module_source",
+                        lambda name: read(name) + (b"\n# edited\n" if name == module else b""))
+    digest = kernel_cache.dependency_digest(_demo_roots())
+    monkeypatch.setattr(kernel_cache, "_module_source", read)
+    return digest
+
+
+def test_a_kernel_is_keyed_by_the_sources_it_depends_on(monkeypatch):
+    from flexarm.sim.kernel_cache import _dependencies, dependency_digest
+
+    roots = _demo_roots()
+    modules, _ = _dependencies(roots)
+    # PD + gravity on the Ge arm: the kernels' own modules, and flexarm.kernel, reached only
+    # through the global `block` that pd_gravity_kernel calls
+    assert {"flexarm.control.pd", "flexarm.models.elastic_joint", "flexarm.models.planar2r",
+            "flexarm.paths.references", "flexarm.kernel", "flexarm.sim.compiled_loop",
+            "flexarm.sim.integrators"} == modules
+    key = dependency_digest(roots)
+    for unrelated in ("flexarm.control.variable_structure", "flexarm.scenario", "flexarm.sim.loop"):
+        assert _edited(monkeypatch, unrelated) == key, unrelated
+    for dependency in modules:
+        assert _edited(monkeypatch, dependency) != key, dependency
+
+
+def test_a_kernel_is_keyed_by_the_constants_it_reads(tmp_path, monkeypatch):
+    from flexarm.sim.kernel_cache import dependency_digest
+
+    (tmp_path / "kc_constants_probe.py").write_text(
+        "import numba\nSCALE = 2.0\n\n@numba.njit\ndef helper(x):\n    return SCALE * x\n\n"
+        "@numba.njit\ndef rhs(x, u, w, p):\n    return [helper(v) for v in x]\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    import kc_constants_probe as probe
+
+    key = dependency_digest([probe.rhs])  # SCALE is read by helper, reached from a comprehension
+    monkeypatch.setattr(probe, "SCALE", 3.0)
+    assert dependency_digest([probe.rhs]) != key

@@ -11,11 +11,26 @@ integration, logging), the share of the control period the controller uses, and 
 real-time factor (simulated time / wall time, > 1 is faster than real time) of the
 readable loop and, where it applies, of the compiled loop. Controllers and robots that no
 scenario uses are listed apart: they cannot be timed without a plant or a controller.
+
+Every scenario below :data:`TARGET_RTF` gets the measured reason (``reason``), from:
+
+- the plant alone: its RK4 over one control period (the compiled step, or the readable
+  Python right-hand side where the plant has none), timed by itself; the real-time factor
+  it allows is ``period / that`` (``plant_ceiling_real_time_factor``);
+- in the compiled loop, the cost of a period beyond the plant's (the controller kernel and
+  the loop's sensors and logging) and the run's fixed cost, from two runs of different
+  lengths (``compiled_loop_us_per_step`` the marginal cost of a period,
+  ``compiled_loop_fixed_ms`` what a run costs besides, ``compiled_loop_ceiling_...`` the
+  factor without it);
+- in the readable loop, the controller's and the simulator's cost per period.
 """
 
 from __future__ import annotations
 
 import fnmatch
+import time
+
+import numpy as np
 
 from flexarm.errors import DivergenceError
 from flexarm.registry import CONTROLLERS, ROBOTS
@@ -28,6 +43,81 @@ def _loop_name(result) -> str:
     return "python (compiled RK4)" if result.meta.get("compiled") else "python"
 
 
+#: The issue's goal: every shipped scenario at least this many times faster than real time.
+TARGET_RTF = 100.0
+
+#: The shorter of the two compiled runs that separate a run's fixed cost from a period's.
+_SHORT_RUN = 0.2
+
+
+def plant_us_per_period(built, result, min_s: float = 0.02) -> float:
+    """Wall time (us, best of 3 batches of >= ``min_s``) of the plant's RK4 over one control
+    period, alone: the integrator the run used, from the initial state with the run's first
+    input held."""
+    from flexarm.sim.integrators import Integrator
+
+    sim = built.scenario.simulation
+    stepper = Integrator(built.plant, built.controller.period_s, method=sim.integrator,
+                         substep_s=sim.substep_s, compiled=sim.compiled)
+    x, u = np.array(built.x0, float), np.array(result.signals["u"][0], float)
+    w_seq = np.zeros((stepper.nsub, built.plant.n_disturbances))
+    stepper.advance(0.0, x, u, w_seq)  # loads the compiled step
+    best, n = float("inf"), 1
+    for _ in range(3):
+        while True:
+            t0 = time.perf_counter()
+            for _ in range(n):
+                stepper.advance(0.0, x, u, w_seq)
+            elapsed = time.perf_counter() - t0
+            if elapsed >= min_s:
+                break
+            n = max(2 * n, int(n * 1.2 * min_s / max(elapsed, 1e-9)))
+        best = min(best, elapsed / n)
+    return 1e6 * best
+
+
+def _si(x: float) -> str:
+    return f"{x:.3g}" if x < 1e4 else f"{x:,.0f}".replace(",", " ")
+
+
+def reason(row: dict) -> str:
+    """Why the row is below :data:`TARGET_RTF` (the dominant measured cost), '' if it is not."""
+    rtf = row.get("compiled_loop_real_time_factor") or row["real_time_factor"]
+    if rtf >= TARGET_RTF:
+        return ""
+    period, plant_us, nsub = row["period_us"], row["plant_us_per_period"], row["substeps"]
+    rate = f"controller period {_si(period)} us: {_si(1e6 / period)} steps/s"
+    if row["plant_ceiling_real_time_factor"] < TARGET_RTF:
+        kind = "RK4" if row["compiled"] else "RK4 of the readable Python right-hand side"
+        text = (f"plant {kind} {_si(plant_us)} us/period at {nsub} substeps: ceiling "
+                f"{_si(row['plant_ceiling_real_time_factor'])}x")
+        return f"{text} ({rate})" if period < 100 else text
+    if row["loop"] != "compiled":
+        why = (f"no compiled controller for {row['controller']}" if not row["controller_has_kernel"]
+               else "the compiled loop does not apply (reference or sensors)")
+        return (f"readable Python loop: {why}; controller {_si(row['controller_us_per_step'])} us + "
+                f"simulator {_si(row['simulator_us_per_step'])} us per {_si(period)} us period")
+    marginal, fixed_ms = row["compiled_loop_us_per_step"], row["compiled_loop_fixed_ms"]
+    if row["compiled_loop_ceiling_real_time_factor"] >= TARGET_RTF:
+        return (f"per-run fixed cost {_si(fixed_ms)} ms in a {_si(row['simulated_s'])} s run; "
+                f"without it {_si(row['compiled_loop_ceiling_real_time_factor'])}x")
+    text = (f"compiled controller + loop {_si(marginal - plant_us)} us/period beside plant RK4 "
+            f"{_si(plant_us)} us at {nsub} substeps: ceiling "
+            f"{_si(row['compiled_loop_ceiling_real_time_factor'])}x")
+    return f"{text} ({rate})" if period < 100 else text
+
+
+def _compiled_costs(sc, duration: float, wall: float, steps: int) -> dict:
+    """Marginal cost of a period and fixed cost of a run of the compiled loop, from this run
+    and one of ``_SHORT_RUN`` times its length."""
+    short = run_scenario(sc, {"simulation.duration_s": duration * _SHORT_RUN})
+    n_short, wall_short = len(short.t), float(short.metrics["wall_time"])
+    marginal = max((wall - wall_short) / max(steps - n_short, 1), 1e-12)
+    fixed = max(wall - marginal * steps, 0.0)
+    return {"compiled_loop_us_per_step": 1e6 * marginal, "compiled_loop_fixed_ms": 1e3 * fixed,
+            "compiled_loop_ceiling_real_time_factor": sc.controller.period_s / marginal}
+
+
 def bench_scenario(name: str, duration_s: float) -> dict:
     """Time one scenario for ``min(duration_s, its duration)`` simulated seconds."""
     sc = load_scenario(name)
@@ -35,14 +125,19 @@ def bench_scenario(name: str, duration_s: float) -> dict:
     row = {"scenario": name, "robot": sc.plant.robot, "controller": sc.controller.type,
            "period_us": 1e6 * sc.controller.period_s, "simulated_s": duration}
     try:
-        result = run_scenario(sc, {"simulation.duration_s": duration})
+        result, built = run_scenario(sc, {"simulation.duration_s": duration}, with_built=True)
         loop, compile_s, compiled_rtf = _loop_name(result), result.metrics["compile_s"], None
+        compiled_costs = {"compiled_loop_us_per_step": None, "compiled_loop_fixed_ms": None,
+                          "compiled_loop_ceiling_real_time_factor": None}
         if result.meta.get("compiled_loop"):
-            # the compiled loop does not time the controller apart: time it in the readable loop
             compiled_rtf = result.metrics["real_time_factor"]
+            compiled_costs = _compiled_costs(sc, duration, float(result.metrics["wall_time"]),
+                                             len(result.t))
+            # the compiled loop does not time the controller apart: time it in the readable loop
             result = run_scenario(sc, {"simulation.duration_s": duration,
                                        "simulation.compiled_loop": False})
             compile_s += result.metrics["compile_s"]
+        plant_us = plant_us_per_period(built, result)
     except DivergenceError as exc:
         return dict(row, error=f"DivergenceError: {exc}")
     except Exception as exc:  # a broken scenario is a row of the table, not the end of it
@@ -51,11 +146,16 @@ def bench_scenario(name: str, duration_s: float) -> dict:
     wall = float(result.metrics["wall_time"])
     ctrl_us = float(result.metrics["controller_us_per_step"])
     loop_us = 1e6 * wall / steps
-    return dict(row, error="", loop=loop, steps=steps, substeps=int(result.meta["substeps"]),
-                controller_us_per_step=ctrl_us, simulator_us_per_step=loop_us - ctrl_us,
-                controller_period_share=ctrl_us / row["period_us"],
-                real_time_factor=duration / wall, wall_s=wall, compile_s=compile_s,
-                compiled_loop_real_time_factor=compiled_rtf)
+    row = dict(row, error="", loop=loop, steps=steps, substeps=int(result.meta["substeps"]),
+               compiled=bool(result.meta["compiled"]),
+               controller_has_kernel=hasattr(built.controller, "compiled_kernel"),
+               controller_us_per_step=ctrl_us, simulator_us_per_step=loop_us - ctrl_us,
+               controller_period_share=ctrl_us / row["period_us"],
+               real_time_factor=duration / wall, wall_s=wall, compile_s=compile_s,
+               compiled_loop_real_time_factor=compiled_rtf,
+               plant_us_per_period=plant_us, plant_ceiling_real_time_factor=row["period_us"] / plant_us,
+               **compiled_costs)
+    return dict(row, reason=reason(row))
 
 
 def run_bench(duration_s: float = 0.5, pattern: str = "*", variants: bool = False,
@@ -85,7 +185,10 @@ def run_bench(duration_s: float = 0.5, pattern: str = "*", variants: bool = Fals
                     "compilation excluded (compile_s); loop = the loop a run takes by default; "
                     "controller_us_per_step is the mean wall time of controller.step (in the readable loop); "
                     "compiled_loop_real_time_factor is that of the fully compiled loop where it "
-                    "applies"}
+                    "applies; plant_us_per_period is the plant's RK4 over one period timed alone "
+                    "(plant_ceiling_real_time_factor = period / it); compiled_loop_us_per_step and "
+                    "compiled_loop_fixed_ms split the compiled run into a cost per period and a "
+                    f"fixed cost (two run lengths); reason: why a row is below {TARGET_RTF:g}x"}
 
 
-__all__ = ["bench_scenario", "run_bench"]
+__all__ = ["TARGET_RTF", "bench_scenario", "plant_us_per_period", "reason", "run_bench"]

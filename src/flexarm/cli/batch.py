@@ -192,7 +192,8 @@ def bench_cmd(
         if row.get("error"):
             return f"{row['scenario']}: [red]{row['error'][:80]}[/]"
         rtf = row.get("compiled_loop_real_time_factor") or row.get("real_time_factor")
-        return (f"{row['scenario']}: {row['loop']} loop, {format_value(rtf)}x real time, "
+        why = f" ({row['reason']})" if row["reason"] else ""
+        return (f"{row['scenario']}: {row['loop']} loop, {format_value(rtf)}x real time{why}, "
                 f"compile {format_value(row['compile_s'])} s")
 
     on_row = row_saver(folder / "bench.json", None if as_json else describe)
@@ -207,14 +208,16 @@ def bench_cmd(
             ("period us", "period_us"),
             ("ctrl us/step", "controller_us_per_step"), ("sim us/step", "simulator_us_per_step"),
             ("ctrl share of T", "controller_period_share"), ("real-time x", "real_time_factor"),
-            ("compiled loop x", "compiled_loop_real_time_factor"), ("compile s", "compile_s")]
+            ("compiled loop x", "compiled_loop_real_time_factor"),
+            ("plant ceiling x", "plant_ceiling_real_time_factor"), ("compile s", "compile_s"),
+            ("reason (below 100x)", "reason")]
     table = fit_table(f"per-step costs ({duration_s:g} s simulated per scenario)", [c for c, _ in cols],
-                      text=("scenario", "controller", "loop"))
+                      text=("scenario", "controller", "loop", "reason (below 100x)"))
     for row in content["rows"]:
         if row.get("error"):
             kind = row["error"].split(":")[0]
             table.add_row(row["scenario"], row["controller"], "", format_value(row["period_us"]),
-                          f"[red]{kind}[/]", "", "", "", "", "")
+                          f"[red]{kind}[/]", *[""] * (len(cols) - 5))
         else:
             table.add_row(*[format_value(row[key]) for _, key in cols])
     out.print(table)
