@@ -50,10 +50,27 @@ TARGET_RTF = 100.0
 _SHORT_RUN = 0.2
 
 
+def _best_call_s(call, min_s: float) -> float:
+    """Seconds per ``call()``: the best of 3 batches of at least ``min_s`` each."""
+    best, n = float("inf"), 1
+    for _ in range(3):
+        while True:
+            t0 = time.perf_counter()
+            for _ in range(n):
+                call()
+            elapsed = time.perf_counter() - t0
+            if elapsed >= min_s:
+                break
+            n = max(2 * n, int(n * 1.2 * min_s / max(elapsed, 1e-9)))
+        best = min(best, elapsed / n)
+    return best
+
+
 def plant_us_per_period(built, result, min_s: float = 0.02) -> float:
-    """Wall time (us, best of 3 batches of >= ``min_s``) of the plant's RK4 over one control
-    period, alone: the integrator the run used, from the initial state with the run's first
-    input held."""
+    """Wall time (us) of the plant's RK4 over one control period, alone: the integrator the
+    run used, from the initial state with the run's first input held, less the cost of the
+    same call over no substep (calling into numba from Python, which the compiled loop does
+    not pay)."""
     from flexarm.sim.integrators import Integrator
 
     sim = built.scenario.simulation
@@ -62,18 +79,9 @@ def plant_us_per_period(built, result, min_s: float = 0.02) -> float:
     x, u = np.array(built.x0, float), np.array(result.signals["u"][0], float)
     w_seq = np.zeros((stepper.nsub, built.plant.n_disturbances))
     stepper.advance(0.0, x, u, w_seq)  # loads the compiled step
-    best, n = float("inf"), 1
-    for _ in range(3):
-        while True:
-            t0 = time.perf_counter()
-            for _ in range(n):
-                stepper.advance(0.0, x, u, w_seq)
-            elapsed = time.perf_counter() - t0
-            if elapsed >= min_s:
-                break
-            n = max(2 * n, int(n * 1.2 * min_s / max(elapsed, 1e-9)))
-        best = min(best, elapsed / n)
-    return 1e6 * best
+    period = _best_call_s(lambda: stepper.advance(0.0, x, u, w_seq), min_s)
+    call = _best_call_s(lambda: stepper.advance(0.0, x, u, w_seq[:0]), min_s / 4)
+    return 1e6 * max(period - call, 1e-9)
 
 
 def _si(x: float) -> str:
@@ -81,30 +89,33 @@ def _si(x: float) -> str:
 
 
 def reason(row: dict) -> str:
-    """Why the row is below :data:`TARGET_RTF` (the dominant measured cost), '' if it is not."""
+    """Why the row is below :data:`TARGET_RTF`, '' if it is not: the measured costs of a
+    period, the largest first (the plant alone and what the loop adds), or the run's fixed
+    cost where the loop alone would reach the target."""
     rtf = row.get("compiled_loop_real_time_factor") or row["real_time_factor"]
     if rtf >= TARGET_RTF:
         return ""
     period, plant_us, nsub = row["period_us"], row["plant_us_per_period"], row["substeps"]
-    rate = f"controller period {_si(period)} us: {_si(1e6 / period)} steps/s"
-    if row["plant_ceiling_real_time_factor"] < TARGET_RTF:
-        kind = "RK4" if row["compiled"] else "RK4 of the readable Python right-hand side"
-        text = (f"plant {kind} {_si(plant_us)} us/period at {nsub} substeps: ceiling "
-                f"{_si(row['plant_ceiling_real_time_factor'])}x")
-        return f"{text} ({rate})" if period < 100 else text
-    if row["loop"] != "compiled":
+    kind = "RK4" if row["compiled"] else "RK4 of the readable Python right-hand side"
+    costs = [(plant_us, f"plant {kind} {_si(plant_us)} us/period at {nsub} substep"
+                        f"{'s' if nsub > 1 else ''}: ceiling {_si(row['plant_ceiling_real_time_factor'])}x")]
+    if row["loop"] == "compiled":
+        if row["compiled_loop_ceiling_real_time_factor"] >= TARGET_RTF:
+            return (f"per-run fixed cost {_si(row['compiled_loop_fixed_ms'])} ms in a "
+                    f"{_si(row['simulated_s'])} s run; without it "
+                    f"{_si(row['compiled_loop_ceiling_real_time_factor'])}x")
+        rest = row["compiled_loop_us_per_step"] - plant_us
+        costs.append((rest, f"compiled controller + loop {_si(rest)} us/period"))
+    else:
         why = (f"no compiled controller for {row['controller']}" if not row["controller_has_kernel"]
-               else "the compiled loop does not apply (reference or sensors)")
-        return (f"readable Python loop: {why}; controller {_si(row['controller_us_per_step'])} us + "
-                f"simulator {_si(row['simulator_us_per_step'])} us per {_si(period)} us period")
-    marginal, fixed_ms = row["compiled_loop_us_per_step"], row["compiled_loop_fixed_ms"]
-    if row["compiled_loop_ceiling_real_time_factor"] >= TARGET_RTF:
-        return (f"per-run fixed cost {_si(fixed_ms)} ms in a {_si(row['simulated_s'])} s run; "
-                f"without it {_si(row['compiled_loop_ceiling_real_time_factor'])}x")
-    text = (f"compiled controller + loop {_si(marginal - plant_us)} us/period beside plant RK4 "
-            f"{_si(plant_us)} us at {nsub} substeps: ceiling "
-            f"{_si(row['compiled_loop_ceiling_real_time_factor'])}x")
-    return f"{text} ({rate})" if period < 100 else text
+               else "the compiled loop does not apply to this reference or sensors")
+        ctrl, loop = row["controller_us_per_step"], row["simulator_us_per_step"] - plant_us
+        costs.append((ctrl + loop, f"readable Python loop ({why}): controller {_si(ctrl)} + loop "
+                                   f"{_si(loop)} us/period"))
+    text = "; ".join(t for _, t in sorted(costs, key=lambda c: -c[0]))
+    if period < 100:
+        text += f"; controller period {_si(period)} us: {_si(1e6 / period)} steps/s"
+    return text
 
 
 def _compiled_costs(sc, duration: float, wall: float, steps: int) -> dict:
