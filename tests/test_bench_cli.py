@@ -8,7 +8,7 @@ import pytest
 from typer.testing import CliRunner
 
 import flexarm
-from flexarm.bench import bench_scenario
+from flexarm.bench import TARGET_RTF, bench_scenario, reason
 from flexarm.cli import app
 from flexarm.registry import CONTROLLERS, ROBOTS
 from flexarm.scenario import list_scenarios, load_scenario
@@ -34,6 +34,7 @@ def test_bench_json_rows(tmp_path):
         # real-time factor and per-step costs describe the same wall time (up to the set-up)
         per_step_s = (r["controller_us_per_step"] + r["simulator_us_per_step"]) * 1e-6
         assert r["simulated_s"] / (r["steps"] * per_step_s) >= r["real_time_factor"]
+        assert (r["reason"] == "") == (r["compiled_loop_real_time_factor"] >= TARGET_RTF)
     used = {load_scenario(n).controller.type for n in list_scenarios() if ":" not in n}
     assert set(content["unbenched"]["controllers"]) == set(CONTROLLERS.names()) - used
     assert set(content["unbenched"]["robots"]) <= set(ROBOTS.names())
@@ -63,3 +64,41 @@ def test_long_commands_save_each_row_as_it_finishes(tmp_path):
                                             "complete": False}
     on_row({"scenario": "b"})
     assert [r["scenario"] for r in json.loads(path.read_text())["rows"]] == ["a", "b"] == printed
+
+
+def test_bench_gives_the_measured_reason_below_100x(tmp_path):
+    res = CliRunner().invoke(app, ["bench", "--scenario", "thesis/[dv]*", "--duration", "0.02", "--json",
+                                   "--out", str(tmp_path)])
+    assert res.exit_code == 0, res.output
+    rows = {r["scenario"]: r for r in json.loads(res.stdout)["rows"]}
+    assert set(rows) == {"thesis/dsp", "thesis/vsc"}
+    for r in rows.values():
+        assert r["error"] == ""
+        # the flexible-link arm's RK4 alone is the ceiling: over a tenth of the 200-500 us period
+        assert 0 < r["plant_us_per_period"] < r["period_us"] / TARGET_RTF * 100
+        assert r["plant_ceiling_real_time_factor"] == pytest.approx(r["period_us"] / r["plant_us_per_period"])
+        rtf = r["compiled_loop_real_time_factor"] or r["real_time_factor"]
+        assert rtf < TARGET_RTF and r["reason"] == reason(r) != ""
+        assert f"plant RK4 {r['plant_us_per_period']:.3g} us/period" in r["reason"]
+    vsc, dsp = rows["thesis/vsc"], rows["thesis/dsp"]
+    assert vsc["loop"] == "compiled" and "compiled controller + loop" in vsc["reason"]
+    assert 0 < vsc["compiled_loop_us_per_step"] and vsc["compiled_loop_fixed_ms"] >= 0
+    assert vsc["compiled_loop_ceiling_real_time_factor"] == pytest.approx(
+        vsc["period_us"] / vsc["compiled_loop_us_per_step"])
+    assert dsp["loop"] == "python (compiled RK4)" and "readable Python loop" in dsp["reason"]
+
+
+def test_reason_names_the_largest_cost_and_the_fixed_cost():
+    row = {"real_time_factor": 2.0, "compiled_loop_real_time_factor": 60.0, "period_us": 10.0,
+           "plant_us_per_period": 0.1, "plant_ceiling_real_time_factor": 100.0, "substeps": 1,
+           "compiled": True, "loop": "compiled", "compiled_loop_us_per_step": 0.25,
+           "compiled_loop_ceiling_real_time_factor": 66.7, "simulated_s": 0.5}
+    assert reason(row) == ("compiled controller + loop 0.15 us/period; plant RK4 0.1 us/period at 1 "
+                           "substep: ceiling 100x; controller period 10 us: 100 000 steps/s")
+    fixed = dict(row, compiled_loop_ceiling_real_time_factor=150.0, compiled_loop_fixed_ms=3.0)
+    assert reason(fixed) == "per-run fixed cost 3 ms in a 0.5 s run; without it 150x"
+    assert reason(dict(row, compiled_loop_real_time_factor=120.0)) == ""
+    readable = dict(row, loop="python", compiled_loop_real_time_factor=None, controller="pd",
+                    controller_has_kernel=False, controller_us_per_step=5.0, simulator_us_per_step=2.1)
+    assert reason(readable).startswith("readable Python loop (no compiled controller for pd): "
+                                       "controller 5 + loop 2 us/period; plant RK4")
