@@ -82,6 +82,12 @@ class RigidDynamics(ABC):
         functions, for compiled controllers; None where the arm has no closed form."""
         return None
 
+    def compiled_ee_force(self):
+        """``add_fn(q, w, p, tau)``, a numba function adding ``J_v(q)^T w`` (the link torques
+        of an end-effector force ``w`` (3,)) to ``tau``, with ``p`` the params of
+        :meth:`compiled`; None where the arm has no compiled kinematics."""
+        return None
+
 
 class Plant(ABC):
     """A continuous-time plant ``dx/dt = f(t, x, u, w)``.

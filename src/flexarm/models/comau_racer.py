@@ -132,6 +132,10 @@ class PathFrameForceRobot(ElasticJointRobot):
         accel = w[0] * (e @ J[:3] @ np.linalg.solve(inertia, J[:3].T @ e))
         return accel * (inertia @ np.linalg.solve(J, np.concatenate([e, np.zeros(3)])))
 
+    def compiled_rhs(self):
+        """None: the force's frame needs the TCP's projection onto the path (not compiled)."""
+        return None
+
     def dynamics(self, t, x, u, w):
         if not np.any(w):
             return super().dynamics(t, x, u, np.zeros(self.n))

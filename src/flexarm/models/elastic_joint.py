@@ -179,12 +179,13 @@ class ElasticJointRobot(Plant):
 
     def compiled_rhs(self):
         comp = self.rigid.compiled()
-        if comp is None or self.disturbance != "joint_torque":
+        add_w = add_joint_torque if self.disturbance == "joint_torque" else self.rigid.compiled_ee_force()
+        if comp is None or add_w is None:
             return None
         forward_fn, rigid_params = comp
         params = np.concatenate([self.K, self.J, self.D, self.Bv, self.Fc,
                                  [self.coulomb_velocity], rigid_params])
-        return Kernel(elastic_rhs, (forward_fn,)), params
+        return Kernel(elastic_rhs, (forward_fn, add_w)), params
 
 
 def elastic_initial_state(plant, q=None, dq=None, theta="static", dtheta=None):
@@ -205,10 +206,18 @@ def elastic_initial_state(plant, q=None, dq=None, theta="static", dtheta=None):
     return np.concatenate([q, theta, dq, dtheta])
 
 
+@numba.njit(cache=True)
+def add_joint_torque(q, w, p_rigid, tau):
+    """tau += w: the disturbance is a link torque (``disturbance='joint_torque'``)."""
+    for i in range(tau.shape[0]):
+        tau[i] += w[i]
+
+
 @numba.njit(inline="always")  # takes functions: see flexarm.kernel
-def elastic_rhs(x, u, w, p, forward_fn):
+def elastic_rhs(x, u, w, p, forward_fn, add_w):
     """Numba right-hand side of the reduced elastic-joint model on a closed-form arm
-    with forward dynamics ``forward_fn(q, dq, tau, p_rigid)``."""
+    with forward dynamics ``forward_fn(q, dq, tau, p_rigid)``; ``add_w(q, w, p_rigid, tau)``
+    adds the link torques of the disturbance ``w``."""
     # Element-wise loops: no temporaries besides ddq (the link torque is held in out's ddq slot).
     n = x.shape[0] // 4
     q = x[0:n]
@@ -219,7 +228,7 @@ def elastic_rhs(x, u, w, p, forward_fn):
     tau_link = out[2 * n:3 * n]
     for i in range(n):
         tau_j = p[i] * (x[n + i] - x[i]) + p[2 * n + i] * (x[3 * n + i] - x[2 * n + i])
-        tau_link[i] = tau_j + w[i]
+        tau_link[i] = tau_j
         dth = x[3 * n + i]
         friction = p[3 * n + i] * dth
         if p[4 * n + i] != 0.0:
@@ -227,6 +236,7 @@ def elastic_rhs(x, u, w, p, forward_fn):
         out[i] = x[2 * n + i]
         out[n + i] = dth
         out[3 * n + i] = (u[i] - tau_j - friction) / p[n + i]
+    add_w(q, w, rp, tau_link)
     ddq = forward_fn(q, dq, tau_link, rp)
     for i in range(n):
         out[2 * n + i] = ddq[i]

@@ -10,6 +10,14 @@ import pinocchio as pin
 
 from flexarm.errors import ParameterError, ShapeError
 from flexarm.models.base import RigidDynamics
+from flexarm.models.rigid_tree_compiled import (
+    pack_tree,
+    tree_add_ee_force,
+    tree_bias,
+    tree_forward_dynamics,
+    tree_gravity,
+    tree_mass_matrix,
+)
 
 
 @dataclass(frozen=True)
@@ -80,6 +88,7 @@ class RigidArm(RigidDynamics):
         if self._fid >= model.nframes:
             raise ParameterError(f"RigidArm: end-effector frame '{ee_frame}' not in the model")
         self._description = description
+        self._tree = pack_tree(model, self._fid)
 
     # -- construction -------------------------------------------------------
     @classmethod
@@ -179,6 +188,20 @@ class RigidArm(RigidDynamics):
         d_q, d_v, m_inv = pin.computeABADerivatives(self.model, self.data, q, dq, tau)
         m_inv = np.triu(m_inv) + np.triu(m_inv, 1).T  # Pinocchio fills the upper triangle
         return d_q.copy(), d_v.copy(), m_inv
+
+    # -- compiled (flexarm.models.rigid_tree_compiled: Pinocchio's algorithms in numba) ----
+    def compiled(self):
+        """``(tree_forward_dynamics, p)``: CRBA + RNEA on the exported tree ``p``; None when
+        a joint is neither revolute nor prismatic."""
+        return None if self._tree is None else (tree_forward_dynamics, self._tree)
+
+    def compiled_terms(self):
+        if self._tree is None:
+            return None
+        return tree_mass_matrix, tree_bias, tree_gravity, self._tree
+
+    def compiled_ee_force(self):
+        return None if self._tree is None else tree_add_ee_force
 
     # -- kinematics ---------------------------------------------------------
     def forward_kinematics(self, q):
