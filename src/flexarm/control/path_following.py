@@ -269,6 +269,13 @@ class SingularPerturbationPathFollowing(Controller):
         self._log = log
         return tau_s + tau_f
 
+    def compiled_kernel(self, ref):
+        """The kernel of :mod:`flexarm.control.path_following_compiled` (Pinocchio arm,
+        trigonometric path with a cruise profile), or None."""
+        from flexarm.control.path_following_compiled import sp_kernel
+
+        return sp_kernel(self, ref)
+
     def log(self):
         return dict(self._log)
 

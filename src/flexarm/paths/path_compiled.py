@@ -1,0 +1,245 @@
+r"""A path reference in numba: the trigonometric path, its projection, parallel-transport frame,
+arc length and cruise profile, for compiled path-following controllers.
+
+The compiled twins of :class:`~flexarm.paths.geometric.TrigonometricPath`,
+:class:`~flexarm.paths.projection.PathProjection`,
+:class:`~flexarm.paths.frames.ParallelTransportFrame`,
+:class:`~flexarm.paths.path_coordinates.PathCoordinates` and
+:class:`~flexarm.paths.path_reference.CruiseProfile` (Bischof et al. 2017, (3)-(9)), on the
+tables those objects built (the coarse projection grid, the stored normal, the arc-length
+table), so that the same operations give the same numbers. :func:`pack_path_reference`
+exports a :class:`~flexarm.paths.path_reference.PathReference` into one float array; other
+paths (splines) and tangential references have no compiled form (None).
+Where the readable code raises (projection outside the feasible neighbourhood, a singular
+path), :func:`path_point` returns ``False`` and the controller kernel returns NaN: the
+simulator then reruns the readable loop, which raises at the same sample.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from flexarm.kernel import block, pack_blocks
+from flexarm.paths.frames import _hermite_normal
+from flexarm.paths.geometric import TrigonometricPath, _trigonometric_derivatives
+
+# blocks of the packed reference
+(_SHAPE, _OFFSET, _SLOPE, _SCALED, _OMEGA, _PHASE, _DOMAIN, _PROJ, _COARSE, _FRAME_GRID,
+ _FRAME_NORMALS, _FRAME_DERIVS, _ARC_GRID, _ARC_S, _ARC_DS, _CRUISE, _RAMP) = range(17)
+#: sigma_t derivatives the projection and the drift need
+_ORDER = 3
+
+
+def pack_path_reference(ref) -> np.ndarray | None:
+    """The :class:`PathReference` ``ref`` (trigonometric path, cruise profile) as one float
+    array for :func:`path_point` and :func:`cruise`, or None without a compiled form."""
+    from flexarm.paths.path_reference import CruiseProfile
+
+    path, tangential, coords = ref.path, ref.tangential, ref.coordinates
+    if not isinstance(path, TrigonometricPath) or type(tangential) is not CruiseProfile:
+        return None
+    proj, frame = coords.projection, coords.frame
+    k = np.arange(_ORDER + 1)[:, None, None]  # as TrigonometricPath grows its table
+    scaled = path.amplitude[None] * path.omega[None] ** k
+    n, terms = path.omega.shape
+    spatial = path.n_position == 3
+    ramps = tangential._ramp[:3]  # the blend's ramp and its derivatives, orders 0..2
+    width = max(len(r.coef) for r in ramps)
+    ramp_coef = np.zeros((3, width))
+    for i, r in enumerate(ramps):
+        ramp_coef[i, :len(r.coef)] = r.coef
+    return pack_blocks(
+        [n, terms, path.n_position, width], path.offset, path.slope, scaled, path.omega,
+        path.phase, path.domain, [proj.tol, proj.max_iter, proj.window, proj.alpha_max],
+        proj._coarse, frame._grid if spatial else [], frame._normals if spatial else [],
+        frame._derivs if spatial else [], coords._grid, coords._s, coords._ds,
+        [tangential.start, tangential.end, tangential.v_max, tangential.ramp_s, tangential.t0,
+         tangential.cruise_s, tangential.duration_s], ramp_coef)
+
+
+@numba.njit(cache=True)
+def path_evaluate(lam, order, pp):
+    """sigma and its lam-derivatives 0..order (<= 3), shape (order + 1, n), as
+    ``TrigonometricPath.evaluate``."""
+    shape = block(pp, _SHAPE)
+    n, terms = int(shape[0]), int(shape[1])
+    return _trigonometric_derivatives(
+        lam, order, block(pp, _OFFSET), block(pp, _SLOPE),
+        block(pp, _SCALED).reshape((_ORDER + 1, n, terms)), block(pp, _OMEGA).reshape((n, terms)),
+        block(pp, _PHASE).reshape((n, terms)))
+
+
+@numba.njit(cache=True, inline="always")
+def _position(lam, pp):
+    """sigma_t and its derivatives 0..3, shape (4, n_position)."""
+    m = int(block(pp, _SHAPE)[2])
+    return path_evaluate(lam, _ORDER, pp)[:, :m].copy()
+
+
+@numba.njit(cache=True)
+def _newton(y, lam, pp):
+    """``PathProjection._newton``: (converged, lam*, sigma_t derivatives there)."""
+    domain, proj = block(pp, _DOMAIN), block(pp, _PROJ)
+    s = _position(lam, pp)
+    for _ in range(int(proj[1])):
+        s = _position(lam, pp)
+        r = y - s[0]
+        phi = s[1] @ r
+        dphi = s[2] @ r - s[1] @ s[1]
+        if dphi >= 0:
+            return False, lam, s
+        step = phi / dphi
+        if abs(step) < proj[0]:
+            return True, lam, s
+        lam = min(max(lam - step, domain[0]), domain[1])
+    return False, lam, s
+
+
+@numba.njit(cache=True)
+def _search(y, lo, hi, pp):
+    """``PathProjection._search``: the closest grid point of [lo, hi]."""
+    coarse = block(pp, _COARSE)
+    grid = coarse[(coarse >= lo) & (coarse <= hi)]
+    if grid.size < 3:
+        grid = np.linspace(lo, hi, 201)
+    best, arg = np.inf, 0
+    for i in range(grid.size):
+        d = np.sum((y - _position(grid[i], pp)[0]) ** 2)
+        if d < best:  # first minimum, as np.argmin
+            best, arg = d, i
+    return grid[arg]
+
+
+@numba.njit(cache=True)
+def project(y, lam_guess, has_guess, pp):
+    """``PathProjection.project_with_derivatives``: (ok, lam*, sigma_t derivatives); ok is
+    False where the readable projection raises WorkspaceError."""
+    domain, proj = block(pp, _DOMAIN), block(pp, _PROJ)
+    lo, hi = domain[0], domain[1]
+    if not has_guess:
+        lam_guess = _search(y, lo, hi, pp)
+    ok, lam, s = _newton(y, lam_guess, pp)
+    if not ok:
+        start = _search(y, max(lo, lam_guess - proj[2]), min(hi, lam_guess + proj[2]), pp)
+        ok, lam, s = _newton(y, start, pp)
+    if not ok:
+        return False, lam, s
+    alpha = (y - s[0]) @ s[2] / (s[1] @ s[1])
+    return bool(alpha < proj[3] and lo < lam < hi), lam, s
+
+
+@numba.njit(cache=True)
+def arc_length(lam, pp):
+    """``PathCoordinates.arc_length``: cubic Hermite on the arc-length table, m."""
+    g, s, ds = block(pp, _ARC_GRID), block(pp, _ARC_S), block(pp, _ARC_DS)
+    i = min(max(np.searchsorted(g, lam) - 1, 0), g.size - 2)
+    h = g[i + 1] - g[i]
+    t = (lam - g[i]) / h
+    t2, t3 = t * t, t * t * t
+    return ((2 * t3 - 3 * t2 + 1) * s[i] + (t3 - 2 * t2 + t) * h * ds[i]
+            + (-2 * t3 + 3 * t2) * s[i + 1] + (t3 - t2) * h * ds[i + 1])
+
+
+@numba.njit(cache=True)
+def path_point(y, dy, lam_guess, has_guess, pp, out):
+    """``PathCoordinates.evaluate`` of position ``y`` (m,) moving at ``dy`` into ``out``
+    (:func:`point_size` floats, read back with :func:`point_fields`); False where the
+    readable code raises."""
+    m = y.shape[0]
+    ok, lam, s = project(y, lam_guess, has_guess, pp)
+    if not ok:
+        return False
+    d1, d2 = s[1], s[2]
+    speed = np.sqrt(d1 @ d1)
+    if speed <= 1e-12:
+        return False
+    tangent = d1 / speed
+    dtangent = (d2 - tangent * (tangent @ d2)) / speed
+    normals = np.empty((m - 1, m))
+    if m == 2:
+        normals[0, 0], normals[0, 1] = -tangent[1], tangent[0]
+    else:
+        e = _hermite_normal(lam, tangent, block(pp, _FRAME_GRID),
+                            block(pp, _FRAME_NORMALS).reshape((-1, 3)),
+                            block(pp, _FRAME_DERIVS).reshape((-1, 3)))
+        normals[0] = e
+        normals[1, 0] = tangent[1] * e[2] - tangent[2] * e[1]
+        normals[1, 1] = tangent[2] * e[0] - tangent[0] * e[2]
+        normals[1, 2] = tangent[0] * e[1] - tangent[1] * e[0]
+    r = y - s[0]
+    alpha = (r @ s[2]) / speed ** 2
+    beta = 1.0 / (1.0 - alpha)
+    along = tangent @ dy
+    lam_dot = beta * along / speed
+    out[0], out[1], out[2], out[3] = lam, lam_dot, alpha, beta
+    out[4], out[5], out[6] = arc_length(lam, pp), beta * along, speed
+    o = 7
+    for i in range(m - 1):
+        out[o + i] = normals[i] @ r  # xi
+        out[o + m - 1 + i] = normals[i] @ dy  # xi_dot
+        out[o + 2 * (m - 1) + i] = normals[i] @ dtangent  # curvature
+    o += 3 * (m - 1)
+    for i in range(m):
+        out[o + i] = tangent[i]
+        out[o + m + i] = dtangent[i]
+        for j in range(m - 1):
+            out[o + 2 * m + j * m + i] = normals[j, i]
+        for k in range(4):
+            out[o + 2 * m + (m - 1) * m + k * m + i] = s[k, i]
+    return True
+
+
+@numba.njit(cache=True)
+def point_size(m):
+    """Floats of the :func:`path_point` buffer for ``m`` path positions."""
+    return 7 + 3 * (m - 1) + 2 * m + (m - 1) * m + 4 * m
+
+
+@numba.njit(cache=True, inline="always")
+def point_fields(pt, m):
+    """Views of the :func:`path_point` buffer: ``(scalars [lam, lam_dot, alpha, beta, eta,
+    eta_dot, speed], xi, xi_dot, curvature, tangent, dtangent, normals (m-1, m), sigma (4, m))``."""
+    k = m - 1
+    o = 7 + 3 * k
+    nrm = o + 2 * m
+    sig = nrm + k * m
+    return (pt[0:7], pt[7:7 + k], pt[7 + k:7 + 2 * k], pt[7 + 2 * k:o], pt[o:o + m],
+            pt[o + m:nrm], pt[nrm:sig].reshape((k, m)), pt[sig:sig + 4 * m].reshape((4, m)))
+
+
+@numba.njit(cache=True)
+def cruise(t, pp):
+    """``CruiseProfile.evaluate(t, 2)[:, 0]``: eta_1,d and its first two derivatives."""
+    c = block(pp, _CRUISE)
+    width = int(block(pp, _SHAPE)[3])
+    ramp = block(pp, _RAMP).reshape((3, width))
+    start, end, v, ta, t0, cruise_s, duration = c[0], c[1], c[2], c[3], c[4], c[5], c[6]
+    out = np.zeros(3)
+    tau = t - t0
+    if tau <= 0:
+        out[0] = start
+    elif tau < ta:
+        for k in range(3):
+            out[k] = v * ta ** float(1 - k) * _polyval(tau / ta, ramp[k])
+        out[0] += start
+    elif tau <= ta + cruise_s:
+        out[0] = start + v * ta * 0.5 + v * (tau - ta)
+        out[1] = v
+    elif tau < duration:
+        back = (duration - tau) / ta
+        for k in range(3):
+            out[k] = -v * ta * (-1 / ta) ** float(k) * _polyval(back, ramp[k])
+        out[0] += end
+    else:
+        out[0] = end
+    return out
+
+
+@numba.njit(cache=True, inline="always")
+def _polyval(x, c):
+    """numpy's ``polyval`` (Horner from the highest coefficient; trailing zeros add zero)."""
+    acc = c[c.shape[0] - 1] + x * 0.0
+    for i in range(2, c.shape[0] + 1):
+        acc = c[c.shape[0] - i] + acc * x
+    return acc
