@@ -84,8 +84,8 @@ def test_compiled_elastic_rhs_equals_python(plant):
                                    atol=1e-15 * cond * np.max(np.abs(want)))
 
 
-def test_path_frame_force_stays_python():
-    """The path-frame force projects the TCP onto the path: no compiled right-hand side."""
+def test_path_frame_force_needs_an_attached_path():
+    """The path-frame force projects the TCP onto the path: none attached, none compiled."""
     assert comau_racer_elastic(force_frame="path").compiled_rhs() is None
 
 

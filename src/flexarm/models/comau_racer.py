@@ -133,8 +133,16 @@ class PathFrameForceRobot(ElasticJointRobot):
         return accel * (inertia @ np.linalg.solve(J, np.concatenate([e, np.zeros(3)])))
 
     def compiled_rhs(self):
-        """None: the force's frame needs the TCP's projection onto the path (not compiled)."""
-        return None
+        """The TCP force in numba (``force_model='tcp_force'``, a spatial trigonometric path):
+        the attached path's compiled projection and frame; the parameters carry the
+        projection's warm start, updated in place as :meth:`link_torque` updates its own.
+        None for the tangential wrench or another path (the readable plant runs)."""
+        comp = self.rigid.compiled()
+        force = None if self._coordinates is None else self._coordinates.compiled_force(self._lam)
+        if comp is None or force is None or self.force_model != "tcp_force":
+            return None
+        add_w, blocks = force
+        return self.compiled_elastic_rhs(comp[0], add_w, self.rigid.compiled_tree(*blocks))
 
     def dynamics(self, t, x, u, w):
         if not np.any(w):

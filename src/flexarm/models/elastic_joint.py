@@ -182,7 +182,11 @@ class ElasticJointRobot(Plant):
         add_w = add_joint_torque if self.disturbance == "joint_torque" else self.rigid.compiled_ee_force()
         if comp is None or add_w is None:
             return None
-        forward_fn, rigid_params = comp
+        return self.compiled_elastic_rhs(comp[0], add_w, comp[1])
+
+    def compiled_elastic_rhs(self, forward_fn, add_w, rigid_params):
+        """``(Kernel, params)`` of :func:`elastic_rhs` with the arm's ``forward_fn``, the
+        disturbance map ``add_w`` and the parameters ``rigid_params`` they read."""
         params = np.concatenate([self.K, self.J, self.D, self.Bv, self.Fc,
                                  [self.coulomb_velocity], rigid_params])
         return Kernel(elastic_rhs, (forward_fn, add_w)), params

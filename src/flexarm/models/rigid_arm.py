@@ -200,6 +200,11 @@ class RigidArm(RigidDynamics):
             return None
         return tree_mass_matrix, tree_bias, tree_gravity, self._tree
 
+    def compiled_tree(self, *extra):
+        """The tree of :meth:`compiled` with a plant's ``extra`` blocks after it
+        (:func:`~flexarm.models.rigid_tree_compiled.pack_tree`)."""
+        return pack_tree(self.model, self._fid, *extra)
+
     def compiled_ee_force(self):
         return None if self._tree is None else tree_add_ee_force
 

@@ -34,12 +34,16 @@ REVOLUTE, PRISMATIC = 0.0, 1.0
 _AXES = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
 # blocks of the packed tree
 _PARENT, _KIND, _AXIS, _ROT, _POS, _MASS, _LEVER, _INERTIA, _GRAVITY, _FRAME = range(10)
+#: blocks of the tree itself: a plant's own blocks follow
+TREE_BLOCKS = 10
 
 
-def pack_tree(model, frame_id) -> np.ndarray | None:
+def pack_tree(model, frame_id, *extra) -> np.ndarray | None:
     """The Pinocchio ``model`` (joints, placements, inertias, gravity) and the placement of
     frame ``frame_id`` as one float array, or None when a joint is neither revolute nor
-    prismatic (one degree of freedom about a fixed axis)."""
+    prismatic (one degree of freedom about a fixed axis).
+
+    ``extra`` blocks (a plant's own data) follow as blocks ``TREE_BLOCKS, ...``."""
     n = model.njoints - 1
     parent, kind, axis, rot, pos, mass, lever, inertia = ([] for _ in range(8))
     for i in range(1, n + 1):
@@ -65,7 +69,7 @@ def pack_tree(model, frame_id) -> np.ndarray | None:
     frame = model.frames[frame_id]
     frame_block = [frame.parentJoint - 1, *frame.placement.rotation.ravel(), *frame.placement.translation]
     return pack_blocks(parent, kind, axis, rot, pos, mass, lever, inertia,
-                       model.gravity.linear, frame_block)
+                       model.gravity.linear, frame_block, *extra)
 
 
 @numba.njit(cache=True, inline="always")

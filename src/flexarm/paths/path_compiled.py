@@ -21,6 +21,7 @@ import numba
 import numpy as np
 
 from flexarm.kernel import block, pack_blocks
+from flexarm.models.rigid_tree_compiled import TREE_BLOCKS, tree_add_ee_force, tree_frame_pose
 from flexarm.paths.frames import _hermite_normal
 from flexarm.paths.geometric import TrigonometricPath, _trigonometric_derivatives
 
@@ -36,26 +37,35 @@ def pack_path_reference(ref) -> np.ndarray | None:
     array for :func:`path_point` and :func:`cruise`, or None without a compiled form."""
     from flexarm.paths.path_reference import CruiseProfile
 
-    path, tangential, coords = ref.path, ref.tangential, ref.coordinates
-    if not isinstance(path, TrigonometricPath) or type(tangential) is not CruiseProfile:
+    if type(ref.tangential) is not CruiseProfile:
+        return None
+    return pack_path(ref.coordinates, ref.tangential)
+
+
+def pack_path(coords, tangential=None) -> np.ndarray | None:
+    """The trigonometric path of :class:`PathCoordinates` ``coords`` with its tables (and
+    the cruise profile ``tangential``, if given) as one float array, or None for another path."""
+    path = coords.path
+    if not isinstance(path, TrigonometricPath):
         return None
     proj, frame = coords.projection, coords.frame
     k = np.arange(_ORDER + 1)[:, None, None]  # as TrigonometricPath grows its table
     scaled = path.amplitude[None] * path.omega[None] ** k
     n, terms = path.omega.shape
     spatial = path.n_position == 3
-    ramps = tangential._ramp[:3]  # the blend's ramp and its derivatives, orders 0..2
-    width = max(len(r.coef) for r in ramps)
-    ramp_coef = np.zeros((3, width))
-    for i, r in enumerate(ramps):
-        ramp_coef[i, :len(r.coef)] = r.coef
+    cruise_block, ramp_coef = [], np.zeros((3, 0))
+    if tangential is not None:
+        c = tangential
+        cruise_block = [c.start, c.end, c.v_max, c.ramp_s, c.t0, c.cruise_s, c.duration_s]
+        ramps = c._ramp[:3]  # the blend's ramp and its derivatives, orders 0..2
+        ramp_coef = np.zeros((3, max(len(r.coef) for r in ramps)))
+        for i, r in enumerate(ramps):
+            ramp_coef[i, :len(r.coef)] = r.coef
     return pack_blocks(
-        [n, terms, path.n_position, width], path.offset, path.slope, scaled, path.omega,
-        path.phase, path.domain, [proj.tol, proj.max_iter, proj.window, proj.alpha_max],
+        [n, terms, path.n_position, ramp_coef.shape[1]], path.offset, path.slope, scaled,
+        path.omega, path.phase, path.domain, [proj.tol, proj.max_iter, proj.window, proj.alpha_max],
         proj._coarse, frame._grid if spatial else [], frame._normals if spatial else [],
-        frame._derivs if spatial else [], coords._grid, coords._s, coords._ds,
-        [tangential.start, tangential.end, tangential.v_max, tangential.ramp_s, tangential.t0,
-         tangential.cruise_s, tangential.duration_s], ramp_coef)
+        frame._derivs if spatial else [], coords._grid, coords._s, coords._ds, cruise_block, ramp_coef)
 
 
 @numba.njit(cache=True)
@@ -243,3 +253,28 @@ def _polyval(x, c):
     for i in range(2, c.shape[0] + 1):
         acc = c[c.shape[0] - i] + acc * x
     return acc
+
+
+@numba.njit(cache=True)
+def add_path_force(q, w, p, tau):
+    """tau += J_v^T Q_f(lam*) w: the link torques of a TCP force ``w`` given in the path frame
+    at the point closest to the TCP (``PathFrameForceRobot``, ``force_model='tcp_force'``).
+
+    ``p`` is a compiled tree (:func:`~flexarm.models.rigid_tree_compiled.pack_tree`) with two
+    blocks after it: the packed path and the projection's warm start ``[lam*, started]``, which
+    is updated in place as the readable plant updates its own. NaN where the projection fails.
+    """
+    zero = True
+    for i in range(w.shape[0]):
+        zero = zero and w[i] == 0.0
+    if zero:  # no force: no projection (as the readable plant)
+        return
+    warm = block(p, TREE_BLOCKS + 1)
+    pos, rot = tree_frame_pose(q, p)
+    pt = np.empty(point_size(3))
+    if not path_point(pos, np.zeros(3), warm[0], warm[1] > 0, block(p, TREE_BLOCKS), pt):
+        tau[:] = np.nan
+        return
+    warm[0], warm[1] = pt[0], 1.0
+    tangent, normals = point_fields(pt, 3)[4], point_fields(pt, 3)[6]
+    tree_add_ee_force(q, tangent * w[0] + normals[0] * w[1] + normals[1] * w[2], p, tau)

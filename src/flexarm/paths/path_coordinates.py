@@ -140,6 +140,18 @@ class PathCoordinates:
                 break
         return lam
 
+    def compiled_force(self, lam=None):
+        """``(add_fn, blocks)``: the path-frame TCP force in numba
+        (:func:`flexarm.paths.path_compiled.add_path_force`) and the two blocks it reads after
+        the compiled arm (the packed path, the projection warm-started at ``lam``); None but
+        for a spatial trigonometric path."""
+        from flexarm.paths.path_compiled import add_path_force, pack_path
+
+        path = pack_path(self) if self.path.n_position == 3 else None
+        if path is None:
+            return None
+        return add_path_force, (path, [0.0, 0.0] if lam is None else [lam, 1.0])
+
     # -- coordinates -------------------------------------------------------------
     def evaluate(self, y_t, dy_t, lam_guess: float | None = None) -> PathPoint:
         """Path coordinates (4)-(6) and rates (9) of position ``y_t`` moving at ``dy_t``.
