@@ -230,50 +230,143 @@ def modal_projection(basis: ModeShapes, targets: np.ndarray, n_quad: int = 16) -
     return np.linalg.solve((psi * w) @ psi.T, (psi * w) @ nb.T)
 
 
-class ModalSensorArm(FlexibleLinkArm):
-    """A :class:`FlexibleLinkArm` whose ``delta``/``ddelta`` outputs are modal coordinates.
+@dataclass(frozen=True)
+class SensorCoordinates:
+    """A family re-expressed so that its first coordinates are a projection's outputs.
 
-    The finite-element arm's state holds nodal coordinates; a controller designed on an
-    assumed-modes model reads its own modal coordinates. This plant reports, as ``delta``
-    and ``ddelta``, the projection (:func:`modal_projection`) of each link's deflection onto
-    the ``sensor_shapes`` of that link (the nominal model's modes), and the nodal
-    coordinates as ``fe_delta``/``fe_ddelta``. Every other output is the true one (the tip
-    deflection is ``w(L)`` of the elements).
+    For a link family ``phi`` (coordinates ``z``) and a projection ``Pi`` (k, n_modes) of full
+    row rank (:func:`modal_projection`: the modal coordinates a controller reads), the same
+    deflections ``w = phi^T z`` are written ``w = psi^T y`` with ``y = T z``,
+    ``T = [Pi; B^T]`` and ``psi = T^-T phi``, ``B`` an orthonormal basis of the null space of
+    ``Pi`` (``T^-1 = [Pi^+, B]``). So ``y[:k] = Pi z`` (the sensor's reading is a state
+    component, which the compiled loop reads) and ``y[k:]`` are the rest of the deflection,
+    invisible to the sensor. The model on ``psi`` is the model on ``phi`` in other
+    coordinates: a constant linear change of the generalized coordinates, under which the
+    equations of motion, the energy and RK4 are covariant (equal up to rounding).
+    """
+
+    base: ModeShapes
+    projection: np.ndarray = field(repr=False)
+    _T_inv: np.ndarray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        pi = np.asarray(self.projection, float)
+        k, m = pi.shape
+        if m != self.base.n_modes or k > m or np.linalg.matrix_rank(pi) < k:
+            raise ParameterError(f"sensor_modes: {k} modal coordinates cannot be read as "
+                                 f"coordinates of a link with {m} (reduced) modes: the "
+                                 "projection needs full row rank (sensor_modes <= the link's "
+                                 "modes)")
+        object.__setattr__(self, "_T_inv", np.hstack([np.linalg.pinv(pi),
+                                                      scipy.linalg.null_space(pi)]))
+
+    @property
+    def length_m(self) -> float:
+        return self.base.length_m
+
+    @property
+    def n_modes(self) -> int:
+        return self.base.n_modes
+
+    @property
+    def to_base(self) -> np.ndarray:
+        """``T^-1`` (n_modes, n_modes): the base family's coordinates ``z = T^-1 y``."""
+        return self._T_inv.copy()
+
+    @property
+    def breakpoints(self) -> np.ndarray:
+        return self.base.breakpoints  # AttributeError (no pieces) when the base has none
+
+    @property
+    def stiffening_pieces(self) -> np.ndarray:
+        return self.base.stiffening_pieces
+
+    def evaluate(self, x, derivative: int = 0) -> np.ndarray:
+        """``d^k psi_i / dx^k (x)`` = ``(T^-T d^k phi / dx^k)_i``, shape (n_modes, len(x))."""
+        return self._T_inv.T @ np.asarray(self.base.evaluate(x, derivative))
+
+
+def _invariant_damping(link: FlexibleLink) -> str:
+    """The link's ``modal_damping`` in a form that does not depend on its coordinates.
+
+    ``"eigenmodes"`` is; ``"diagonal"`` (one ratio per shape function) equals it on an
+    orthogonal family (the clamped-free modes), the only case it is taken for.
+    """
+    if link.modal_damping == "eigenmodes" or not link.damping_ratios:
+        return link.modal_damping
+    mi = modal_integrals(link.shapes(), link.mass_kg, link.flexural_rigidity_nm2)
+    for name, mat in (("modal_mass", mi.modal_mass), ("modal_stiffness", mi.modal_stiffness)):
+        off = mat - np.diag(np.diag(mat))
+        if np.abs(off).max() > 1e-9 * np.abs(mat).max():
+            raise ParameterError(f"modal_damping: 'diagonal' damping on a non-orthogonal family "
+                                 f"({name} not diagonal) has no meaning in the sensor's "
+                                 "coordinates; use 'eigenmodes'")
+    return "eigenmodes"
+
+
+class ModalSensorArm(FlexibleLinkArm):
+    """A :class:`FlexibleLinkArm` read, as ``delta``/``ddelta``, in a nominal model's modes.
+
+    The finite-element arm's links carry nodal or reduced element coordinates; a controller
+    designed on an assumed-modes model reads its own modal coordinates: the projection
+    (:func:`modal_projection`, an ideal modal filter) of each link's deflection onto the
+    ``sensor_shapes`` of that link. Each flexible link is expressed in
+    :class:`SensorCoordinates` of its family, so the state holds, per link, those modal
+    coordinates first (``delta{k}_1..``; the outputs ``delta``/``ddelta`` are these state
+    components, which the compiled loop reads) and then the rest of the deflection. The base
+    family's coordinates (nodal or reduced element coordinates) are the outputs
+    ``fe_delta``/``fe_ddelta`` (``fe_coordinates`` maps them). Every other output is the
+    true one (the tip deflection is ``w(L)`` of the elements).
 
     Parameters
     ----------
     params : FlexibleArmParameters
+        The arm on its base families.
     sensor_shapes : tuple of ModeShapes
-        One family per link (``n_modes = 0`` for a link without modal sensing).
+        One family per link (``n_modes = 0`` for a link without modal sensing); at most as
+        many modes as the link has.
     """
 
     def __init__(self, params: FlexibleArmParameters, sensor_shapes: tuple[ModeShapes, ...]):
-        super().__init__(params)
-        if len(sensor_shapes) != self.n:
-            raise ParameterError(f"sensor_shapes: expected {self.n} families (one per link), "
-                                 f"got {len(sensor_shapes)}")
-        blocks = [modal_projection(lk.shapes(), sh.evaluate) if lk.n_modes and sh.n_modes
-                  else np.zeros((sh.n_modes, lk.n_modes))
-                  for lk, sh in zip(params.links, sensor_shapes, strict=True)]
-        self.sensor_matrix = scipy.linalg.block_diag(*blocks)
+        if len(sensor_shapes) != len(params.links):
+            raise ParameterError(f"sensor_shapes: expected {len(params.links)} families (one "
+                                 f"per link), got {len(sensor_shapes)}")
+        links, to_base, read = [], [], []
+        for lk, sh in zip(params.links, sensor_shapes, strict=True):
+            if lk.n_modes and sh.n_modes:
+                family = SensorCoordinates(lk.shapes(), modal_projection(lk.shapes(), sh.evaluate))
+                lk = replace(lk, modes=family, modal_damping=_invariant_damping(lk))
+                to_base.append(family.to_base)
+            else:
+                to_base.append(np.eye(lk.n_modes))
+            links.append(lk)
+            read.append(sh.n_modes if lk.n_modes else 0)
+        super().__init__(replace(params, links=tuple(links)))
+        self.fe_coordinates = scipy.linalg.block_diag(*to_base)
+        offsets = np.cumsum((0,) + self.n_modes)[:-1]
+        self._sensed = np.concatenate([self.n + o + np.arange(k) for o, k in zip(offsets, read,
+                                                                                  strict=True)])
+        self._sensed = self._sensed.astype(np.int64)
 
     def outputs(self, x) -> dict[str, np.ndarray]:
         y = super().outputs(x)
-        y["fe_delta"], y["fe_ddelta"] = y["delta"], y["ddelta"]
-        y["delta"] = self.sensor_matrix @ y["fe_delta"]
-        y["ddelta"] = self.sensor_matrix @ y["fe_ddelta"]
+        y["fe_delta"] = self.fe_coordinates @ y["delta"]
+        y["fe_ddelta"] = self.fe_coordinates @ y["ddelta"]
+        y["delta"], y["ddelta"] = x[self._sensed].copy(), x[self.nq + self._sensed].copy()
         return y
 
     def outputs_batch(self, xs) -> dict[str, np.ndarray]:
         y = super().outputs_batch(xs)
-        y["fe_delta"], y["fe_ddelta"] = y["delta"], y["ddelta"]
-        y["delta"] = y["fe_delta"] @ self.sensor_matrix.T
-        y["ddelta"] = y["fe_ddelta"] @ self.sensor_matrix.T
+        y["fe_delta"] = y["delta"] @ self.fe_coordinates.T
+        y["fe_ddelta"] = y["ddelta"] @ self.fe_coordinates.T
+        y["delta"], y["ddelta"] = xs[:, self._sensed], xs[:, self.nq + self._sensed]
         return y
 
     def state_indices(self, name):
-        """None for ``delta``/``ddelta`` (projections, not state components)."""
-        return None if name in ("delta", "ddelta") else super().state_indices(name)
+        """``delta``/``ddelta``: the sensed coordinates of every link (the first ones)."""
+        if name in ("delta", "ddelta"):
+            return self._sensed + (self.nq if name == "ddelta" else 0)
+        return super().state_indices(name)
 
     def output_units(self) -> dict[str, str]:
         return {**super().output_units(), "fe_delta": "m, rad", "fe_ddelta": "m/s, rad/s"}

@@ -90,7 +90,9 @@ from flexarm.models.beam_modes import (
 _H_N, _H_NQ, _H_G, _H_SLOPE, _H_MP, _H_JP, _H_K, _H_D, _H_B = range(9)
 _H_LINKS = 9  # followed by one offset per link
 # A link block: L, mass, s1, s2, m, c0, J_hub, m_joint, a, b, Mbar, phi(L), phi'(L), phi'(0),
-# then the foreshortening data: n_g (0: no stiffening), S(L), and per point x, rho w, phi, S.
+# then the foreshortening data: n_g (0: no stiffening), S(L), and per point x, rho w, phi, S;
+# or n_g = _FS_TENSORS, S(L) and the rule's moment tensors A0, A1, T, Q (_tensor_integrals).
+_FS_TENSORS = -1.0
 
 
 @dataclass(frozen=True)
@@ -282,30 +284,19 @@ def _foreshortening_forms(P, iS, m, q, dq, c0, s):
 
 
 @njit(cache=True)
-def _add_foreshortening(q, dq, P, ig, m, c0, cx, cy, beta, g0x, g0y, dalpha, M, h):
-    """Add the link's distributed-mass terms of the foreshortening ``u(x)`` to M and h.
+def _point_integrals(q, dq, P, ig, m, c0, vec, mss):
+    """The foreshortening integrals of a link summed over its rule's points.
 
-    With ``p(x) = [x + u(x), w(x)]`` in the link frame, ``u = -1/2 delta^T S(x) delta``
-    (second-order axial shortening of the inextensible beam; Kane, Ryan & Banerjee 1987),
-    the partial velocities gain ``J_B = (-S delta on the link's modes, u beta)`` and the
-    bias acceleration ``a_B = (-dalpha^2 u + u_bias'', 2 dalpha u')``; the generalized inertia
-    forces are completed by ``int (J_A^T J_B + J_B^T J_A + J_B^T J_B) dm`` and
-    ``int (J_A^T a_B + J_B^T (a_A + a_B)) dm`` over the rule's points (any rule keeps the
-    Lagrangian structure: Kane's form is linear in the mass measure).
+    Returns ``(u0, u1, uw, uu, ud0, ud1, ub0, ubw, uud)``, the integrals ``int rho f dx`` of
+    ``f = u, x u, w u, u^2, u', x u', u_b, w u_b, u u'`` (``u' = du/dt``, ``u_b`` the bias of
+    ``d2u/dt2``), and fills the rows of ``vec`` with ``int rho g s dx`` for ``g = 1, x, w, u,
+    w', u_b`` (``s = S delta``) and ``int rho phi u``, ``int rho phi u'``, and ``mss`` with
+    ``int rho s s^T``.
     """
     ng = int(P[ig])
-    nq = M.shape[0]
     stride = 2 + m + m * m
     ip = ig + 1 + m * m
-    dal2 = dalpha * dalpha
     s = np.empty(m)
-    vs = np.zeros(m)
-    vxs = np.zeros(m)
-    vws = np.zeros(m)
-    vax = np.zeros(m)  # int rho s (a_x - g0x + dalpha^2 x) dx
-    vpu = np.zeros(m)
-    vpud = np.zeros(m)
-    mss = np.zeros((m, m))
     u0 = u1 = uw = uu = ud0 = ud1 = ub0 = ubw = uud = 0.0
     for g in range(ng):
         o = ip + g * stride
@@ -325,17 +316,106 @@ def _add_foreshortening(q, dq, P, ig, m, c0, cx, cy, beta, g0x, g0y, dalpha, M, 
         ub0 += wt * ub
         ubw += wt * w * ub
         uud += wt * u * ud
-        # a_x - g0x + dalpha^2 x = -dalpha^2 u - 2 dalpha w' + u_bias''
-        ax = -dal2 * u - 2.0 * dalpha * wd + ub
         for r in range(m):
-            vs[r] += wt * s[r]
-            vxs[r] += wt * x * s[r]
-            vws[r] += wt * w * s[r]
-            vax[r] += wt * ax * s[r]
-            vpu[r] += wt * P[iph + r] * u
-            vpud[r] += wt * P[iph + r] * ud
+            ws = wt * s[r]
+            vec[0, r] += ws
+            vec[1, r] += x * ws
+            vec[2, r] += w * ws
+            vec[3, r] += u * ws
+            vec[4, r] += wd * ws
+            vec[5, r] += ub * ws
+            vec[6, r] += wt * P[iph + r] * u
+            vec[7, r] += wt * P[iph + r] * ud
             for t in range(m):
-                mss[r, t] += wt * s[r] * s[t]
+                mss[r, t] += ws * s[t]
+    return u0, u1, uw, uu, ud0, ud1, ub0, ubw, uud
+
+
+@njit(cache=True)
+def _tensor_integrals(q, dq, P, it, m, c0, vec, mss):
+    """What :func:`_point_integrals` returns and fills, from the rule's moment tensors at
+    ``P[it:]``: ``A0 = int rho S``, ``A1 = int rho x S``, ``T[r, s, t] = int rho phi_r S_st``,
+    ``Q[a, b, c, e] = int rho S_ab S_ce`` (the same sums over the same points, taken once at
+    construction; every integral is a polynomial in delta and its rate of degree <= 4)."""
+    mm = m * m
+    iA1, iT = it + mm, it + 2 * mm
+    iQ = iT + m * mm
+    d = q[c0:c0 + m]
+    v = dq[c0:c0 + m]
+    u0 = u1 = ud0 = ud1 = ub0 = 0.0
+    for r in range(m):
+        for t in range(m):
+            a0, a1 = P[it + r * m + t], P[iA1 + r * m + t]
+            vec[0, r] += a0 * d[t]
+            vec[1, r] += a1 * d[t]
+            u0 -= 0.5 * d[r] * a0 * d[t]
+            u1 -= 0.5 * d[r] * a1 * d[t]
+            ud0 -= d[r] * a0 * v[t]
+            ud1 -= d[r] * a1 * v[t]
+            ub0 -= v[r] * a0 * v[t]
+    ws = np.zeros((m, m))  # int rho w S
+    vsm = np.zeros((m, m))  # int rho w' S
+    td = np.zeros((m, m))  # int rho phi (S delta)^T
+    for r in range(m):
+        for s in range(m):
+            for t in range(m):
+                T = P[iT + (r * m + s) * m + t]
+                ws[s, t] += d[r] * T
+                vsm[s, t] += v[r] * T
+                td[r, s] += T * d[t]
+    uw = ubw = 0.0
+    for s in range(m):
+        for t in range(m):
+            uw -= 0.5 * d[s] * ws[s, t] * d[t]
+            ubw -= v[s] * ws[s, t] * v[t]
+            vec[2, s] += ws[s, t] * d[t]
+            vec[4, s] += vsm[s, t] * d[t]
+            vec[6, s] -= 0.5 * td[s, t] * d[t]
+            vec[7, s] -= td[s, t] * v[t]
+    for a in range(m):  # Q contracted with delta on its last index: int rho S_ab s_c
+        for b in range(a, m):  # symmetric in (a, b)
+            for c in range(m):
+                qd = 0.0
+                for e in range(m):
+                    qd += P[iQ + ((a * m + b) * m + c) * m + e] * d[e]
+                pair = 1.0 if a == b else 2.0
+                vec[5, c] -= pair * v[a] * v[b] * qd
+                mss[a, c] += d[b] * qd
+                if a != b:
+                    mss[b, c] += d[a] * qd
+    uu = uud = 0.0
+    for r in range(m):
+        md = 0.0
+        for t in range(m):
+            md += mss[r, t] * d[t]
+        vec[3, r] = -0.5 * md
+        uu += 0.25 * d[r] * md
+        uud += 0.5 * md * v[r]
+    return u0, u1, uw, uu, ud0, ud1, ub0, ubw, uud
+
+
+@njit(cache=True)
+def _add_foreshortening(q, dq, P, ig, m, c0, cx, cy, beta, g0x, g0y, dalpha, M, h):
+    """Add the link's distributed-mass terms of the foreshortening ``u(x)`` to M and h.
+
+    With ``p(x) = [x + u(x), w(x)]`` in the link frame, ``u = -1/2 delta^T S(x) delta``
+    (second-order axial shortening of the inextensible beam; Kane, Ryan & Banerjee 1987),
+    the partial velocities gain ``J_B = (-S delta on the link's modes, u beta)`` and the
+    bias acceleration ``a_B = (-dalpha^2 u + u_bias'', 2 dalpha u')``; the generalized inertia
+    forces are completed by ``int (J_A^T J_B + J_B^T J_A + J_B^T J_B) dm`` and
+    ``int (J_A^T a_B + J_B^T (a_A + a_B)) dm`` over the rule's points (any rule keeps the
+    Lagrangian structure: Kane's form is linear in the mass measure), summed point by point
+    or from the rule's moment tensors (``_FS_TENSORS``).
+    """
+    nq = M.shape[0]
+    vec = np.zeros((8, m))
+    mss = np.zeros((m, m))
+    if P[ig] == _FS_TENSORS:
+        sums = _tensor_integrals(q, dq, P, ig + 1 + m * m, m, c0, vec, mss)
+    else:
+        sums = _point_integrals(q, dq, P, ig, m, c0, vec, mss)
+    u0, u1, uw, uu, ud0, ud1, ub0, ubw, uud = sums
+    dal2 = dalpha * dalpha
     for i in range(nq):
         for j in range(nq):
             bb = beta[i] * beta[j]
@@ -345,12 +425,14 @@ def _add_foreshortening(q, dq, P, ig, m, c0, cx, cy, beta, g0x, g0y, dalpha, M, 
                  + beta[i] * (g0y * u0 - dal2 * uw + 2.0 * dalpha * uud))
     for r in range(m):
         for i in range(nq):
-            col = -cx[i] * vs[r] + beta[i] * (vws[r] + vpu[r])
+            col = -cx[i] * vec[0, r] + beta[i] * (vec[2, r] + vec[6, r])
             M[i, c0 + r] += col
             M[c0 + r, i] += col
         for t in range(m):
             M[c0 + r, c0 + t] += mss[r, t]
-        h[c0 + r] += 2.0 * dalpha * vpud[r] - (g0x * vs[r] - dal2 * vxs[r] + vax[r])
+        # int rho s (a_x - g0x + dalpha^2 x), a_x - g0x + dalpha^2 x = -dalpha^2 u - 2 dalpha w' + u_b
+        vax = -dal2 * vec[3, r] - 2.0 * dalpha * vec[4, r] + vec[5, r]
+        h[c0 + r] += 2.0 * dalpha * vec[7, r] - (g0x * vec[0, r] - dal2 * vec[1, r] + vax)
 
 
 @njit(cache=True)
@@ -444,7 +526,7 @@ def _mass_bias(q, dq, P, M, h):
         ig = _foreshortening_start(o, m)
         ul = udl = ubl = 0.0
         sl[:m] = 0.0
-        if P[ig] > 0:
+        if P[ig] != 0:
             _add_foreshortening(q, dq, P, ig, m, c0, cx, cy, beta, g0x, g0y, dalpha, M, h)
             ul, udl, ubl = _foreshortening_forms(P, ig + 1, m, q, dq, c0, sl)
         # tip of link k: partials and bias acceleration, back in the world frame
@@ -476,14 +558,19 @@ def _mass_bias(q, dq, P, M, h):
 @njit(cache=True)
 def _foreshortening_potential_terms(q, P, ig, m, c0):
     """``(int rho u dx, u(L))`` of a link over the same rule as the inertia terms."""
-    ng = int(P[ig])
-    stride = 2 + m + m * m
-    ip = ig + 1 + m * m
     s = np.empty(m)
     u0 = 0.0
-    for g in range(ng):
-        o = ip + g * stride
-        u0 += P[o + 1] * _foreshortening_forms(P, o + 2 + m, m, q, q, c0, s)[0]
+    if P[ig] == _FS_TENSORS:
+        ia = ig + 1 + m * m  # A0 = int rho S
+        for r in range(m):
+            for t in range(m):
+                u0 -= 0.5 * q[c0 + r] * P[ia + r * m + t] * q[c0 + t]
+    else:
+        stride = 2 + m + m * m
+        ip = ig + 1 + m * m
+        for g in range(int(P[ig])):
+            o = ip + g * stride
+            u0 += P[o + 1] * _foreshortening_forms(P, o + 2 + m, m, q, q, c0, s)[0]
     return u0, _foreshortening_forms(P, ig + 1, m, q, q, c0, s)[0]
 
 
@@ -510,7 +597,7 @@ def _tips_and_gravity_potential(q, P):
         ca, sa = math.cos(alpha), math.sin(alpha)
         ig = _foreshortening_start(o, m)
         u0 = ul = 0.0
-        if P[ig] > 0:
+        if P[ig] != 0:
             u0, ul = _foreshortening_potential_terms(q, P, ig, m, c0)
         pg -= g * (mj * r0x + mass * r0x + ca * (s1 + u0) - sa * _dot(a, qk))
         wl = _dot(phil, qk)
@@ -719,7 +806,9 @@ class FlexibleLinkArm(Plant):
         c0 = int(self._offsets[k])
         return slice(c0, c0 + self.n_modes[k])
 
-    def _pack(self) -> np.ndarray:
+    def _pack(self, stiffening_tensors: bool | None = None) -> np.ndarray:
+        """The kernels' parameter vector (``stiffening_tensors``: see
+        :meth:`_foreshortening_block`)."""
         p = self.params
         head = np.zeros(_H_LINKS + self.n)
         head[[_H_N, _H_NQ, _H_G, _H_SLOPE, _H_MP, _H_JP]] = (
@@ -733,7 +822,7 @@ class FlexibleLinkArm(Plant):
                 [mi.length_m, mi.mass_kg, mi.first_moment, mi.second_moment, mi.n_modes,
                  self._offsets[k], p.hub_inertias_kgm2[k], mj],
                 mi.a, mi.b, mi.modal_mass.ravel(), mi.phi_tip, mi.dphi_tip, mi.dphi_root,
-                self._foreshortening_block(k)])
+                self._foreshortening_block(k, stiffening_tensors)])
             blocks.append(blk)
             pos += blk.size
         for idx, mat in ((_H_K, self._K), (_H_D, self._D), (_H_B, self._B)):
@@ -742,16 +831,30 @@ class FlexibleLinkArm(Plant):
             pos += mat.size
         return np.ascontiguousarray(np.concatenate([head] + blocks))
 
-    def _foreshortening_block(self, k: int) -> np.ndarray:
-        """``[n_g, S(L), (x, rho w, phi, S) per point]`` of link k, or ``[0]`` without."""
+    def _foreshortening_block(self, k: int, tensors: bool | None = None) -> np.ndarray:
+        """Link k's stiffening data: ``[n_g, S(L), (x, rho w, phi, S) per point]``, or
+        ``[_FS_TENSORS, S(L), A0, A1, T, Q]`` (the same rule's moment tensors, see
+        :func:`_tensor_integrals`), or ``[0]`` without stiffening. ``tensors=None`` takes the
+        tensors where they cost fewer operations per call than the points (few modes: the
+        assumed-modes and reduced element links; the full element links keep the points)."""
         lk = self.params.links[k]
         if not self.params.geometric_stiffening or lk.n_modes == 0:
             return np.zeros(1)
         fq = foreshortening_quadrature(lk.shapes())
         rho = lk.mass_kg / lk.length_m
+        m, ng = lk.n_modes, fq.x.size
+        if tensors is None:
+            tensors = m**4 / 2 + 4 * m**3 < ng * (4 * m * m + 12 * m)
+        if tensors:
+            w = rho * fq.weights
+            moments = (np.einsum("g,grs->rs", w, fq.S), np.einsum("g,grs->rs", w * fq.x, fq.S),
+                       np.einsum("g,gr,gst->rst", w, fq.phi, fq.S),
+                       np.einsum("g,gab,gce->abce", w, fq.S, fq.S))
+            return np.concatenate([[_FS_TENSORS], fq.S_tip.ravel(),
+                                   *(t.ravel() for t in moments)])
         pts = np.hstack([fq.x[:, None], rho * fq.weights[:, None], fq.phi,
-                         fq.S.reshape(fq.x.size, -1)])
-        return np.concatenate([[fq.x.size], fq.S_tip.ravel(), pts.ravel()])
+                         fq.S.reshape(ng, -1)])
+        return np.concatenate([[ng], fq.S_tip.ravel(), pts.ravel()])
 
     def with_payload(self, mass_kg: float, inertia_kgm2: float) -> FlexibleLinkArm:
         """The same arm with another tip payload (e.g. a controller's nominal model)."""
