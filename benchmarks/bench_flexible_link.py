@@ -5,9 +5,11 @@ per link; finite elements with 10, 20 and 40 elements per link, with every nodal
 and reduced to their lowest ``REDUCED_MODES`` constrained modes per link
 (:class:`flexarm.models.beam_fe.ReducedElements`); geometric stiffening on, 1 % modal damping
 so that the closed loop stays bounded (see the study doc) -- it prints the compiled
-right-hand side's cost, the fastest mode, the RK4 substep, and two real-time factors of a
-10 s VSC run at 1 kHz: the closed loop's (plant, sensors and the Python VSC controller) and
-the plant integration's alone (the same inputs replayed through the compiled RK4 stepper).
+right-hand side's cost (for the stiffened links also with the stiffening terms summed point
+by point, as before they were moment tensors), the fastest mode, the RK4 substep, and two
+real-time factors of a 10 s VSC run at 1 kHz: the closed loop's (compiled: plant, modal
+sensors and the VSC kernel in one numba loop; ``loop`` says which loop ran) and the plant
+integration's alone (the same inputs replayed through the compiled RK4 stepper).
 The full element models, whose RK4 substep is set by their stiffest element mode, run
 ``FE_PROBE_S`` and the 10 s figure is projected from the measured cost per sample.
 
@@ -63,11 +65,19 @@ def per_call_us(fn, number):
     return 1e6 * min(timeit.repeat(fn, number=number, repeat=3)) / number
 
 
-def rhs_us(arm, x):
-    """Cost of one compiled right-hand-side call at state ``x``, us."""
-    f, P = arm.compiled_rhs()
+def rhs_us(arm, x, P=None):
+    """Cost of one compiled right-hand-side call at state ``x`` (parameters ``P``), us."""
+    f, P0 = arm.compiled_rhs()
+    P = P0 if P is None else P
     u, w = np.array([50.0, 20.0]), np.zeros(2)
     return per_call_us(lambda: f(x, u, w, P), max(50, int(2e4 / arm.nq**1.5)))
+
+
+def rhs_points_us(arm, x):
+    """The same with the stiffening terms summed over the rule's points (the cost before
+    they were precomputed as tensors), or None where the links keep the points anyway."""
+    points = arm._pack(stiffening_tensors=False)  # noqa: SLF001 (the benchmark's comparison)
+    return None if np.array_equal(points, arm._P) else rhs_us(arm, x, points)
 
 
 def plant_seconds(arm, substep, x0, inputs):
@@ -125,8 +135,9 @@ def main():
     nominal = thesis_two_link_flexible()
     ref = ThirdOrderCommandGenerator(np.deg2rad([100.0, 50.0]))
     print(f"two-link flexible arm (thesis), VSC + stabilizer at t_s = 5 s, T = {PERIOD_S} s, RK4")
-    print(f"{'model':>16} {'states':>6} {'RHS us':>8} {'omega_max':>10} {'substeps':>8} "
-          f"{'run s':>6} {'wall s':>7} {'RTF loop':>10} {'RTF plant':>10}")
+    print(f"{'model':>16} {'states':>6} {'RHS us':>8} {'pts us':>7} {'omega_max':>10} "
+          f"{'substeps':>8} {'run s':>6} {'wall s':>7} {'loop':>8} {'RTF loop':>10} "
+          f"{'RTF plant':>10}")
     rtf_fe10 = None
     for label, arm, substep, duration in models():
         ctrl = thesis_vsc(nominal, PERIOD_S)
@@ -134,24 +145,30 @@ def main():
         simulate(arm, ctrl, ref, PERIOD_S, x0, tracked_output="theta", substep_s=substep)
         t0 = time.perf_counter()
         res = simulate(arm, ctrl, ref, duration, x0, tracked_output="theta", substep_s=substep)
-        wall = time.perf_counter() - t0
-        rhs = rhs_us(arm, res["x"][len(res.t) // 2])
+        wall = time.perf_counter() - t0  # the whole call: loop, output tables and metrics
+        x_mid = res["x"][len(res.t) // 2]
+        rhs, rhs_pts = rhs_us(arm, x_mid), rhs_points_us(arm, x_mid)
         rtf = duration / wall  # per-sample cost is constant: the 10 s run has the same factor
         rtf_plant = duration / plant_seconds(arm, substep, x0, res["u"])
         if label == f"FE 10, {REDUCED_MODES} modes":
-            rtf_fe10 = (rtf, rtf_plant)
+            rtf_fe10 = (rtf, rtf_plant, res.meta["substeps"], rhs)
         note = "" if duration == DURATION_S else " (projected)"
-        print(f"{label:>16} {2 * arm.nq:>6} {rhs:>8.1f} {arm.fastest_mode_rad_s():>10.0f} "
-              f"{res.meta['substeps']:>8} {duration:>6.2f} {wall:>7.2f} {rtf:>9.3g}x "
+        pts = "-" if rhs_pts is None else f"{rhs_pts:.1f}"
+        loop = "compiled" if res.meta["compiled_loop"] else "python"
+        print(f"{label:>16} {2 * arm.nq:>6} {rhs:>8.1f} {pts:>7} {arm.fastest_mode_rad_s():>10.0f} "
+              f"{res.meta['substeps']:>8} {duration:>6.2f} {wall:>7.2f} {loop:>8} {rtf:>9.3g}x "
               f"{rtf_plant:>9.3g}x{note}", flush=True)
     env = dict(os.environ, NUMBA_DISABLE_JIT="1")
     rhs_py = float(subprocess.run([sys.executable, "-c", PURE_PYTHON_RHS], env=env, check=True,
                                   capture_output=True, text=True).stdout.split()[-1])
     print(f"pure-Python RHS of the 2-mode model (NUMBA_DISABLE_JIT): {rhs_py:.1f} us")
-    print(f"target: FE 10 el/link ({REDUCED_MODES} modes a link) >= {TARGET_RTF:g}x real time: "
-          f"plant integration {'met' if rtf_fe10[1] >= TARGET_RTF else 'NOT met'} "
-          f"({rtf_fe10[1]:.3g}x); closed loop {rtf_fe10[0]:.3g}x (bound by the Python VSC "
-          "controller, as the 2-mode row shows)")
+    rtf, rtf_plant, nsub, rhs = rtf_fe10
+    budget_us = 1e6 * PERIOD_S / TARGET_RTF
+    print(f"target: FE 10 el/link ({REDUCED_MODES} modes a link) closed loop >= {TARGET_RTF:g}x "
+          f"real time: {'met' if rtf >= TARGET_RTF else 'NOT met'} ({rtf:.3g}x; plant alone "
+          f"{rtf_plant:.3g}x). Budget {budget_us:.0f} us a sample; the top kept mode "
+          f"({REDUCED_MODES} a link) sets {nsub} RK4 substeps = {4 * nsub} RHS calls of "
+          f"{rhs:.1f} us = {4 * nsub * rhs:.0f} us a sample")
     reduction_accuracy()
 
 

@@ -154,10 +154,10 @@ def test_modal_sensor_recovers_the_nominal_modal_coordinates():
         w, dw = eta[2 * k:2 * k + 2] @ sh.evaluate(nodes), eta[2 * k:2 * k + 2] @ sh.evaluate(nodes, 1)
         d.append(np.ravel(np.column_stack([w, dw])))
     x = np.zeros(2 * fe.nq)
-    x[2:fe.nq] = np.concatenate(d)
+    x[2:fe.nq] = np.linalg.solve(fe.fe_coordinates, np.concatenate(d))  # sensor coordinates
     y = fe.outputs(x)
     np.testing.assert_allclose(y["delta"], eta, rtol=1e-5, atol=1e-9)
-    np.testing.assert_allclose(y["fe_delta"], x[2:fe.nq])
+    np.testing.assert_allclose(y["fe_delta"], np.concatenate(d), atol=1e-15)
 
 
 def test_forearm_sensor_reads_pinned_coordinates_relative_to_the_hub():
@@ -194,7 +194,7 @@ def test_fe_velocity_terms_and_gravity_derive_from_mass_matrix_and_potential(sti
 def test_many_mode_plant_read_on_fewer_orthogonal_modes_is_a_selection():
     arm = thesis_two_link_flexible(n_modes=4, sensor_modes=2)
     x = np.zeros(2 * arm.nq)
-    x[2:arm.nq] = np.arange(1, 9) * 1e-3
+    x[2:arm.nq] = np.linalg.solve(arm.fe_coordinates, np.arange(1, 9) * 1e-3)
     np.testing.assert_allclose(arm.outputs(x)["delta"], [1e-3, 2e-3, 5e-3, 6e-3], atol=1e-12)
 
 

@@ -88,9 +88,5 @@ def test_batch_outputs_equal_outputs(robot):
     for i, x in enumerate(xs):
         for name, value in plant.outputs(x).items():
             np.testing.assert_allclose(batch[name][i], value, rtol=1e-13, atol=1e-15, err_msg=name)
-    for name in ("theta", "dtheta", "delta", "ddelta"):  # what the compiled loop may read
-        idx = plant.state_indices(name)
-        if idx is not None:
-            np.testing.assert_array_equal(xs[0][idx], plant.outputs(xs[0])[name])
-    # the FE plant's delta is a projection, not a state component: the readable loop reads it
-    assert (plant.state_indices("delta") is None) == (robot == "thesis_two_link_fe")
+    for name in ("theta", "dtheta", "delta", "ddelta"):  # what the compiled loop reads
+        np.testing.assert_array_equal(xs[0][plant.state_indices(name)], plant.outputs(xs[0])[name])
