@@ -165,8 +165,8 @@ class ReducedElements:
 
     @property
     def stiffening_pieces(self) -> np.ndarray:
-        """One piece, 16 Gauss points, for the distributed stiffening terms evaluated at every
-        right-hand side call (their cost then does not grow with the elements; the rule is
+        """One piece, 16 Gauss points, for the distributed stiffening terms (summed once into
+        the rule's moment tensors, so their cost does not grow with the elements; the rule is
         exact for smooth shapes to ~1e-6 and keeps the model Lagrangian, see
         :class:`~flexarm.models.beam_modes.ForeshorteningQuadrature`)."""
         return np.array([0.0, self.length_m])

@@ -207,8 +207,9 @@ class ForeshorteningQuadrature:
 
     ``S(x) = int_0^x phi' phi'^T dxi`` (m x m). The geometric-stiffening terms of
     :mod:`flexarm.models.flexible_link` are integrated over the points ``x`` with weights
-    ``weights`` (m; times the density they give the mass measure); the model stays a
-    Lagrangian system for any such rule, the rule only sets the accuracy.
+    ``weights`` (m; times the density they give the mass measure), summed point by point or,
+    for few modes, once into the rule's moment tensors; the model stays a Lagrangian system
+    for any such rule, the rule only sets the accuracy.
 
     Attributes
     ----------

@@ -26,6 +26,9 @@ points of an inextensible link also shorten axially by the second-order foreshor
 J. Guidance 10(2), 1987). It enters the kinetic energy and the gravity potential through
 the same kinematics, so centrifugal and gravity axial loads stiffen the bending modes (a
 cantilever spinning at W: ``omega_1^2 = omega_1(0)^2 + 0.193 W^2`` instead of ``- W^2``).
+Its distributed terms are polynomials of degree <= 4 in the link's modal coordinates and
+rates; for few modes they are evaluated from the quadrature rule's moment tensors, summed
+once at construction (``_tensor_integrals``), for many (full element links) point by point.
 
 The generalized coordinates are ``q = [theta (n), delta (sum m_k)]`` and the
 plant state is ``x = [theta, delta, dtheta, ddelta]``. Lagrange's equations

@@ -79,7 +79,8 @@ def thesis_two_link_fe(payload_mass_kg: float = 4.0, payload_inertia_kgm2: float
     stiffening by default (a reference model); ``damping_ratio`` applies to every clamped
     eigenmode of each link. Its ``delta``/``ddelta`` outputs are the coordinates of the
     deflection on ``sensor_modes`` clamped-free modes per link (the thesis controllers'
-    model), its nodal coordinates are ``fe_delta``/``fe_ddelta``. ``reduced_modes > 0``: each
+    model; the first state coordinates of each link, :class:`~flexarm.models.beam_fe.ModalSensorArm`),
+    its nodal coordinates are ``fe_delta``/``fe_ddelta``. ``reduced_modes > 0``: each
     link keeps only its lowest ``reduced_modes`` element eigenmodes with the distal arm
     (stretched, locked) as a tip body (:class:`~flexarm.models.beam_fe.ReducedElements`), whose
     coordinates are then ``fe_delta``; 0 keeps every nodal coordinate."""
