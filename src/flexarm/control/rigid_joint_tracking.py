@@ -11,10 +11,12 @@ The joints follow well; the links deflect during the motion and ring after it.
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 from flexarm.control.base import Controller
 from flexarm.errors import ParameterError
+from flexarm.kernel import Kernel, block, pack_blocks
 from flexarm.registry import register_controller
 
 
@@ -55,6 +57,36 @@ class JointPDTracking(Controller):
         B = self.nominal.mass_matrix(q)
         tau_rigid = B[:n, :n] @ yd[2] + self.nominal.nonlinear_terms(q, dq)[:n]
         return tau_rigid + self.kp * (yd[0] - y["theta"]) + self.kd * (yd[1] - y["dtheta"])
+
+    def compiled_kernel(self, ref):
+        """Kernel of the compiled loop (:func:`joint_pd_kernel`), for a nominal model with
+        compiled hub terms and a compiled C2 reference."""
+        terms = getattr(self.nominal, "compiled_hub_terms", lambda: None)()
+        reference = ref.compiled(2)
+        if terms is None or reference is None:
+            return None
+        (terms_fn, terms_packed), (ref_fn, ref_packed) = terms, reference
+        params = pack_blocks(self.kp, self.kd, [self._m], terms_packed, ref_packed)
+        return Kernel(joint_pd_kernel, (terms_fn, ref_fn)), np.zeros(0), params, []
+
+
+@numba.njit(inline="always")  # takes functions: see flexarm.kernel
+def joint_pd_kernel(t, y, state, p, log, terms_fn, ref_fn):
+    """:meth:`JointPDTracking.step` in the compiled loop's protocol, ``y = [theta, dtheta]``;
+    ``terms_fn(q, dq, p) -> (B, n)`` the nominal model's hub terms."""
+    kp, kd = block(p, 0), block(p, 1)
+    n, m = kp.shape[0], int(block(p, 2)[0])
+    yd = ref_fn(t, block(p, 4), n)
+    q, dq = np.zeros(n + m), np.zeros(n + m)
+    q[:n], dq[:n] = yd[0], yd[1]
+    B, h = terms_fn(q, dq, block(p, 3))
+    u = np.empty(n)
+    for i in range(n):
+        acc = 0.0
+        for j in range(n):
+            acc += B[i, j] * yd[2, j]
+        u[i] = acc + h[i] + kp[i] * (yd[0, i] - y[i]) + kd[i] * (yd[1, i] - y[n + i])
+    return u
 
 
 @register_controller("joint_pd_tracking", "rigid computed torque on the tip reference + joint PD")

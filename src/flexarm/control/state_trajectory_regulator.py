@@ -11,11 +11,13 @@ state trajectory regulator"; spec ``deluca1998-flexible-link-tip-tracking.md`` e
 from __future__ import annotations
 
 import control
+import numba
 import numpy as np
 
 from flexarm.control.base import Controller
 from flexarm.control.stable_inversion import BoundedInverse, StateTrajectory
 from flexarm.errors import ParameterError
+from flexarm.kernel import block, pack_blocks
 from flexarm.registry import register_controller
 
 
@@ -123,11 +125,67 @@ class StateTrajectoryRegulator(Controller):
                      "tip_d": x_d[:n] + self.nominal.tip_output_matrix() @ x_d[n:n + m]}
         return u
 
+    def compiled_kernel(self, ref):
+        """Kernel of the compiled loop (:func:`regulator_kernel`); the trajectory is the one
+        computed at :meth:`reset`, so any reference works."""
+        tr = self.trajectory
+        n, m = self.nominal.n_joints, self.nominal.n_modes
+        params = pack_blocks(tr.state, tr.tau, [tr.t[0], tr.dt, tr.periodic, self.feedback, self.period_s],
+                             self.gain, self.nominal.tip_output_matrix())
+        return regulator_kernel, np.zeros(0), params, [("tau_ff", n), ("delta_d", m), ("tip_d", n)]
+
     def log(self):
         return self._log
 
     def log_units(self):
         return {"tau_ff": "N m", "tip_d": "rad", "delta_d": "1"}
+
+
+@numba.njit(cache=True)
+def _trajectory_at(t, x, tau, t0, dt, periodic):
+    """:meth:`StateTrajectory.at` on the arrays ``x`` (N, nx) and ``tau`` (N, n)."""
+    n_pts = x.shape[0]
+    if periodic:
+        u = ((t - t0) / dt) % n_pts
+        k = int(u)
+        s, k1 = u - k, (k + 1) % n_pts
+    else:
+        u = min(max((t - t0) / dt, 0.0), n_pts - 1.0)
+        k = min(int(u), n_pts - 2)
+        s, k1 = u - k, k + 1
+    return (1 - s) * x[k] + s * x[k1], (1 - s) * tau[k] + s * tau[k1]
+
+
+@numba.njit(cache=True)
+def regulator_kernel(t, y, state, p, log):
+    """:meth:`StateTrajectoryRegulator.step` in the compiled loop's protocol (spec (2.4)):
+    ``u = tau_ff + K_x (x_d - x)``, ``y = x = [theta, delta, dtheta, ddelta]``; ``log`` is
+    ``[tau_ff, delta_d, tip_d]``."""
+    t0, dt, periodic, feedback, period = block(p, 2)
+    nx = y.shape[0]
+    n_pts = block(p, 0).shape[0] // nx
+    n = block(p, 1).shape[0] // n_pts
+    m = nx // 2 - n
+    xs = block(p, 0).reshape((n_pts, nx))
+    taus = block(p, 1).reshape((n_pts, n))
+    gain = block(p, 3).reshape((n, nx))
+    Jy = block(p, 4).reshape((n, m))
+    x_d, tau0 = _trajectory_at(t, xs, taus, t0, dt, periodic > 0.5)
+    tau1 = _trajectory_at(t + period, xs, taus, t0, dt, periodic > 0.5)[1]
+    u = np.empty(n)
+    for i in range(n):
+        u[i] = 0.5 * (tau0[i] + tau1[i])
+        log[i] = u[i]
+        tip = x_d[i]
+        for j in range(m):
+            tip += Jy[i, j] * x_d[n + j]
+        log[n + m + i] = tip
+        if feedback > 0.5:
+            for j in range(nx):
+                u[i] += gain[i, j] * (x_d[j] - y[j])
+    for j in range(m):
+        log[n + j] = x_d[n + j]
+    return u
 
 
 @register_controller("state_trajectory_regulator",

@@ -25,10 +25,11 @@ import numpy as np
 from numba import njit
 
 from flexarm.errors import ParameterError, ShapeError, WorkspaceError
+from flexarm.kernel import Kernel
 from flexarm.models.base import Plant
 from flexarm.models.beam_fe import HermiteElements, modal_projection
 from flexarm.models.beam_modes import ClampedFreeModes
-from flexarm.models.flexible_link import FlexibleArmParameters, FlexibleLink, FlexibleLinkArm, _mass_bias
+from flexarm.models.flexible_link import FlexibleArmParameters, FlexibleLink, FlexibleLinkArm, _mass_bias, _rhs
 from flexarm.models.mode_families import PinnedHubModes
 from flexarm.registry import register_robot
 
@@ -222,6 +223,16 @@ class FlexibleArmPlant(Plant):
         return {"theta": x[:n], "delta": delta, "dtheta": x[n + m:2 * n + m],
                 "ddelta": ddelta, "q": x[:n], "dq": x[n + m:2 * n + m],
                 "tip": y, "dtip": dy, "tip_position": self.tip_position(y)}
+
+    def state_indices(self, name):
+        """State indices of ``theta``/``q``, ``dtheta``/``dq`` and (without a sensor matrix)
+        ``delta``, ``ddelta``; None for the other outputs (see :class:`flexarm.models.base.Plant`)."""
+        n, m = self.n_joints, self.n_modes
+        N = n + m
+        spans = {"theta": (0, n), "q": (0, n), "dtheta": (N, N + n), "dq": (N, N + n)}
+        if self.sensor_matrix is None:
+            spans.update(delta=(n, N), ddelta=(N + n, 2 * N))
+        return np.arange(*spans[name]) if name in spans else None
 
     def output_units(self):
         return {"theta": "rad", "delta": "1", "dtheta": "rad/s", "ddelta": "1/s", "q": "rad",
@@ -448,22 +459,58 @@ class FlexarmBeamParameters:
 
 
 @njit(cache=True)
-def _hub_terms_batch(Q, dQ, P, T):
-    """``B(q_k)`` and ``n(q_k, dq_k)`` in hub coordinates for every row of ``Q``, ``dQ``.
+def hub_terms(q, dq, p):
+    """``B(q)`` and ``n(q, dq)`` in hub coordinates (spec Sect. 1.3), for compiled controllers.
 
-    ``T`` maps hub to reference coordinates; ``P`` is the packed flexible-link arm (gravity 0,
-    so the kernel's bias is the velocity term alone).
+    ``p = [dphi0 (m), P]`` with ``P`` the packed flexible-link arm (gravity 0, so the
+    kernel's bias is the velocity term alone); the hub-to-reference map ``T_h`` differs from
+    the identity in one entry row, ``theta_2^r = theta_2 - phi'_0^T delta``.
     """
+    nq = q.shape[0]
+    m = nq - 2
+    qr, dqr = q.copy(), dq.copy()
+    for i in range(m):
+        qr[1] -= p[i] * q[2 + i]
+        dqr[1] -= p[i] * dq[2 + i]
+    M = np.empty((nq, nq))
+    h = np.empty(nq)
+    _mass_bias(qr, dqr, p[m:], M, h)
+    for i in range(m):  # B = T^T M T, n = T^T h: column and row 2 + i take -phi'_0i times column/row 1
+        h[2 + i] -= p[i] * h[1]
+        for j in range(nq):
+            M[j, 2 + i] -= p[i] * M[j, 1]
+    for i in range(m):
+        for j in range(nq):
+            M[2 + i, j] -= p[i] * M[1, j]
+    return M, h
+
+
+@njit(cache=True)
+def _hub_terms_batch(Q, dQ, p):
+    """:func:`hub_terms` for every row of ``Q``, ``dQ``."""
     N, nq = Q.shape
     B = np.empty((N, nq, nq))
     H = np.empty((N, nq))
-    M = np.empty((nq, nq))
-    h = np.empty(nq)
     for k in range(N):
-        _mass_bias(T @ Q[k], T @ dQ[k], P, M, h)
-        B[k] = T.T @ M @ T
-        H[k] = T.T @ h
+        B[k], H[k] = hub_terms(Q[k], dQ[k], p)
     return B, H
+
+
+@njit(inline="always")  # takes functions: see flexarm.kernel
+def hub_rhs(x, u, w, p, arm_rhs):
+    """dx/dt in hub coordinates from the reference-coordinate arm ``arm_rhs`` (``p`` as for
+    :func:`hub_terms`): ``x^r = T_h x``, ``dx = T_h^-1 dx^r``."""
+    nq = x.shape[0] // 2
+    m = nq - 2
+    xr = x.copy()
+    for i in range(m):
+        xr[1] -= p[i] * x[2 + i]
+        xr[nq + 1] -= p[i] * x[nq + 2 + i]
+    dx = arm_rhs(xr, u, w, p[m:])
+    for i in range(m):
+        dx[1] += p[i] * dx[2 + i]
+        dx[nq + 1] += p[i] * dx[nq + 2 + i]
+    return dx
 
 
 class FlexibleForearm(FlexibleArmPlant):
@@ -505,6 +552,7 @@ class FlexibleForearm(FlexibleArmPlant):
         self.T_hub = np.eye(N)
         self.T_hub[1, 2:] = -self.dphi0
         self._T_inv = np.linalg.inv(self.T_hub)
+        self._hub_packed = np.concatenate([self.dphi0, self.arm.compiled_rhs()[1]])
         self._K = self.arm.stiffness_matrix[2:, 2:]
         self._D = self.arm.damping_matrix[2:, 2:]
         self._Jy = np.zeros((2, m))
@@ -527,7 +575,14 @@ class FlexibleForearm(FlexibleArmPlant):
     def dynamics_terms_batch(self, Q, dQ):
         """``(B, n)`` at many configurations, shapes (N, 2+m, 2+m) and (N, 2+m) (compiled)."""
         return _hub_terms_batch(np.ascontiguousarray(Q, dtype=float), np.ascontiguousarray(dQ, dtype=float),
-                                self.arm.compiled_rhs()[1], self.T_hub)
+                                self._hub_packed)
+
+    def compiled_rhs(self):
+        return Kernel(hub_rhs, (_rhs,)), self._hub_packed
+
+    def compiled_hub_terms(self):
+        """``(hub_terms, packed)``: compiled ``B(q)``, ``n(q, dq)`` (:func:`hub_terms`)."""
+        return hub_terms, self._hub_packed
 
     def nonlinear_terms(self, q, dq):
         T = self.T_hub

@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 from flexarm.errors import ParameterError
-from flexarm.paths.references import Reference, rest_to_rest_polynomial
+from flexarm.paths.references import Reference, rest_shape, rest_to_rest_polynomial
 from flexarm.registry import register_reference
 
 
@@ -76,6 +77,12 @@ class GoAndReturn(Reference):
         out[0] += self.q0
         return out
 
+    def compiled(self, order=2):
+        if order > self.smoothness:
+            return None
+        return go_and_return_at, np.concatenate([[self.move_s, self.rest_s, self.start_s], self.q0,
+                                                 self.q1, self._coef])
+
     def sample(self, t, order: int = 0):
         """Derivatives at many times, shape (len(t), order + 1, n) (vectorized)."""
         self.evaluate(0.0, order)  # smoothness check
@@ -83,6 +90,30 @@ class GoAndReturn(Reference):
         out = b[:, :, None] * (self.q1 - self.q0)
         out[:, 0] += self.q0
         return out
+
+
+@numba.njit(cache=True)
+def go_and_return_at(t, packed, n):
+    """q_d and two derivatives of :class:`GoAndReturn` (its ``compiled``), shape (3, n);
+    ``packed = [move_s, rest_s, start_s, q0 (n), q1 (n), c_0..c_r]``."""
+    T, R, start = packed[0], packed[1], packed[2]
+    ph = (t - start + 0.5 * R) % (2.0 * (T + R))
+    b = np.zeros(3)
+    if R <= ph < R + T:
+        s = rest_shape((ph - R) / T, packed[3 + 2 * n:])
+        b[0], b[1], b[2] = s[0], s[1] / T, s[2] / T**2
+    elif ph >= 2 * R + T:
+        s = rest_shape((ph - 2 * R - T) / T, packed[3 + 2 * n:])
+        b[0], b[1], b[2] = 1.0 - s[0], -s[1] / T, -s[2] / T**2
+    elif ph >= R + T:
+        b[0] = 1.0
+    out = np.empty((3, n))
+    for i in range(n):
+        dq = packed[3 + n + i] - packed[3 + i]
+        for j in range(3):
+            out[j, i] = b[j] * dq
+        out[0, i] += packed[3 + i]
+    return out
 
 
 @register_reference("go_and_return", "periodic go-and-return between two rests (C3 polynomial moves)")

@@ -238,21 +238,28 @@ def constant_at(t, packed, n):
 
 
 @numba.njit(cache=True)
-def rest_to_rest_at(t, packed, n):
-    """q_d and two derivatives of :class:`PolynomialRestToRest` (its ``compiled``), shape (3, n).
-
-    ``packed = [t0, duration, q0 (n), q1 (n), c_0..c_r]``, s(tau) = sum_k c_k tau^(r+1+k).
-    """
-    t0, dur = packed[0], packed[1]
-    coef = packed[2 + 2 * n:]
+def rest_shape(tau, coef):
+    """``s(tau) = sum_k c_k tau^(r+1+k)`` and its first two derivatives in tau, shape (3,)
+    (:func:`rest_to_rest_polynomial` coefficients ``coef``)."""
     r = coef.shape[0] - 1
-    tau = min(max((t - t0) / dur, 0.0), 1.0)
     s = np.zeros(3)
     for k in range(r + 1):
         pw = r + 1 + k
         s[0] += coef[k] * tau ** pw
         s[1] += coef[k] * pw * tau ** (pw - 1)
         s[2] += coef[k] * pw * (pw - 1) * tau ** (pw - 2)
+    return s
+
+
+@numba.njit(cache=True)
+def rest_to_rest_at(t, packed, n):
+    """q_d and two derivatives of :class:`PolynomialRestToRest` (its ``compiled``), shape (3, n).
+
+    ``packed = [t0, duration, q0 (n), q1 (n), c_0..c_r]``, s(tau) = sum_k c_k tau^(r+1+k).
+    """
+    t0, dur = packed[0], packed[1]
+    tau = min(max((t - t0) / dur, 0.0), 1.0)
+    s = rest_shape(tau, packed[2 + 2 * n:])
     if not (0.0 < tau < 1.0):
         s[1] = 0.0
         s[2] = 0.0
