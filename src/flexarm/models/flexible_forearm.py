@@ -27,10 +27,10 @@ from numba import njit
 from flexarm.errors import ParameterError, ShapeError, WorkspaceError
 from flexarm.kernel import Kernel
 from flexarm.models.base import Plant
-from flexarm.models.beam_fe import HermiteElements, modal_projection
+from flexarm.models.beam_fe import HermiteElements, ReducedElements, modal_projection
 from flexarm.models.beam_modes import ClampedFreeModes
 from flexarm.models.flexible_link import FlexibleArmParameters, FlexibleLink, FlexibleLinkArm, _mass_bias, _rhs
-from flexarm.models.mode_families import PinnedHubModes
+from flexarm.models.mode_families import PinnedHubModes, TipBody
 from flexarm.registry import register_robot
 
 # ----------------------------------------------------------------------------------------
@@ -409,6 +409,11 @@ class FlexarmBeamParameters:
         ratios of the forearm's clamped eigenmodes, the last repeated for the higher ones).
     n_elements : int
         Forearm elements of the ``fe`` model.
+    reduced_modes : int
+        ``fe`` model: 0 keeps every nodal coordinate (``2 n_elements``); N > 0 keeps the
+        forearm's N lowest element eigenmodes clamped at the hub with the payload as tip body
+        (:class:`~flexarm.models.beam_fe.ReducedElements`), which drops the element modes
+        that bound the explicit step.
     sensor_modes : int
         ``fe`` model: its ``delta``/``ddelta`` outputs are the coordinates of the forearm
         deflection on this many pinned modes (those of the published model, relative to the
@@ -439,6 +444,7 @@ class FlexarmBeamParameters:
     mode_type: str = "pinned"
     output_alpha: float = 1.0
     n_elements: int = 6
+    reduced_modes: int = 0
     geometric_stiffening: bool = False
     sensor_modes: int = 2
 
@@ -447,7 +453,10 @@ class FlexarmBeamParameters:
             raise ParameterError(
                 f"mode_type: expected 'pinned', 'clamped' or 'fe', got {self.mode_type!r}")
         if self.mode_type == "fe":
-            object.__setattr__(self, "n_modes", 2 * self.n_elements)
+            if not 0 <= self.reduced_modes <= 2 * self.n_elements:
+                raise ParameterError(f"reduced_modes: must be in 0..{2 * self.n_elements} (0: every nodal "
+                                     f"coordinate; at most 2 n_elements), got {self.reduced_modes}")
+            object.__setattr__(self, "n_modes", self.reduced_modes or 2 * self.n_elements)
             if not self.zeta:
                 raise ParameterError("zeta: the fe model needs at least one damping ratio")
         elif len(self.zeta) != self.n_modes:
@@ -536,6 +545,9 @@ class FlexibleForearm(FlexibleArmPlant):
             modes = PinnedHubModes(p.l2, m, p.m2, p.EI, p.Jh2)
         elif p.mode_type == "fe":
             modes = HermiteElements(p.l2, p.n_elements)
+            if p.reduced_modes:
+                modes = ReducedElements(modes, m, p.m2, p.EI,
+                                        TipBody(p.payload_mass, 0.0, p.payload_inertia))
         else:
             modes = ClampedFreeModes(p.l2, m)
         links = (FlexibleLink(p.l1, 0.0, 1.0, n_modes=0),
@@ -633,16 +645,17 @@ def flexarm_beam(payload_mass_kg: float = 0.0, payload_inertia_kgm2: float = 0.0
                                    "flexible forearm (Hermite-cubic elements)",
                 renamed=_FLEXARM_RENAMED)
 def flexarm_beam_fe(payload_mass_kg: float = 0.0, payload_inertia_kgm2: float = 0.0, EI: float = 2.4,
-                    m2: float = 1.868, n_elements: int = 6, damping_ratio: list[float] = (0.07, 0.03),
-                    output_alpha: float = 1.0, geometric_stiffening: bool = True,
-                    sensor_modes: int = 2) -> FlexibleForearm:
+                    m2: float = 1.868, n_elements: int = 6, reduced_modes: int = 0,
+                    damping_ratio: list[float] = (0.07, 0.03), output_alpha: float = 1.0,
+                    geometric_stiffening: bool = True, sensor_modes: int = 2) -> FlexibleForearm:
     """``flexarm_beam`` with the forearm cut into ``n_elements`` elements, with geometric
-    stiffening; ``damping_ratio`` damps the forearm's clamped eigenmodes (the last ratio for all
+    stiffening; ``reduced_modes = N > 0`` keeps the N lowest element eigenmodes (0: every nodal
+    coordinate); ``damping_ratio`` damps the forearm's clamped eigenmodes (the last ratio for all
     higher modes); ``delta``/``ddelta`` outputs on ``sensor_modes`` pinned modes."""
     return FlexibleForearm(FlexarmBeamParameters(
         payload_mass=payload_mass_kg, payload_inertia=payload_inertia_kgm2, EI=EI, m2=m2,
         zeta=tuple(damping_ratio), mode_type="fe", output_alpha=output_alpha, n_elements=n_elements,
-        geometric_stiffening=geometric_stiffening, sensor_modes=sensor_modes))
+        reduced_modes=reduced_modes, geometric_stiffening=geometric_stiffening, sensor_modes=sensor_modes))
 
 
 class LinearizedArm:
