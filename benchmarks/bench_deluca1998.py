@@ -90,12 +90,13 @@ def kernels(repeat):
             print(f"{name:4s} {label:34s} {a:9.2f} {b:12.2f} {a / b:7.1f}")
 
 
-def timed_run(name, compiled_loop, duration_s=None):
+def timed_run(name, compiled_loop, duration_s=None, overrides=None):
     """(loop ran compiled, simulated s, CPU s, wall s, note) of one run_scenario; run twice,
     the second timed (the first loads or compiles the kernels). CPU s is the whole call
     (loading the file, building, the loop, the metrics); wall s is the loop's
-    (``metrics["wall_time"]``, compilation excluded)."""
-    over = {"simulation.compiled_loop": compiled_loop}
+    (``metrics["wall_time"]``, compilation excluded). ``overrides`` are further scenario
+    overrides."""
+    over = {**(overrides or {}), "simulation.compiled_loop": compiled_loop}
     if duration_s is not None:
         over["simulation.duration_s"] = min(duration_s, load_scenario(name).simulation.duration_s)
     for _ in range(2):

@@ -130,7 +130,7 @@ class StateTrajectoryRegulator(Controller):
         computed at :meth:`reset`, so any reference works."""
         tr = self.trajectory
         n, m = self.nominal.n_joints, self.nominal.n_modes
-        params = pack_blocks(tr.state, tr.tau, [tr.t[0], tr.dt, tr.periodic, self.feedback, self.period_s],
+        params = pack_blocks(tr.state, tr.tau, [tr.t[0], tr.dt, tr.periodic, self.feedback, self.period_s, n, m],
                              self.gain, self.nominal.tip_output_matrix())
         return regulator_kernel, np.zeros(0), params, [("tau_ff", n), ("delta_d", m), ("tip_d", n)]
 
@@ -160,12 +160,14 @@ def _trajectory_at(t, x, tau, t0, dt, periodic):
 def regulator_kernel(t, y, state, p, log):
     """:meth:`StateTrajectoryRegulator.step` in the compiled loop's protocol (spec (2.4)):
     ``u = tau_ff + K_x (x_d - x)``, ``y = x = [theta, delta, dtheta, ddelta]``; ``log`` is
-    ``[tau_ff, delta_d, tip_d]``."""
-    t0, dt, periodic, feedback, period = block(p, 2)
-    nx = y.shape[0]
+    ``[tau_ff, delta_d, tip_d]``. A measured state of another size than the model's (where
+    ``step`` fails) returns NaN."""
+    t0, dt, periodic, feedback, period, n_f, m_f = block(p, 2)
+    n, m = int(n_f), int(m_f)
+    nx = 2 * (n + m)
+    if y.shape[0] != nx:
+        return np.full(n, np.nan)
     n_pts = block(p, 0).shape[0] // nx
-    n = block(p, 1).shape[0] // n_pts
-    m = nx // 2 - n
     xs = block(p, 0).reshape((n_pts, nx))
     taus = block(p, 1).reshape((n_pts, n))
     gain = block(p, 3).reshape((n, nx))
