@@ -50,7 +50,8 @@ def loops():
     names = [n for n in list_scenarios()
              if (n.startswith("deluca1998_flexible/") and (":" not in n or ":fe_truth" in n))
              or n.startswith("matrix/flexible_forearm")]
-    print(f"\n{'scenario':62s} {'loop':9s} {'us/period':>10s} {'RTF cpu':>8s} {'RTF wall':>9s} {'x before':>9s}")
+    print(f"\n{'scenario':62s} {'loop':9s} {'us/period':>10s} {'RTF cpu':>8s} {'RTF wall':>9s} "
+          f"{'x before':>9s}")
     for name in names:
         steps = load_scenario(name).simulation.duration_s / load_scenario(name).controller.period_s
         before = {"simulation.compiled": False, **(FORMER_FE if ":fe_truth" in name else {})}

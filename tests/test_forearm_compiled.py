@@ -114,11 +114,13 @@ def test_regulator_fed_another_state_size_fails_as_the_readable_law():
     """A 4-mode plant under the 2-mode regulator: the measured state does not fit the
     gain; the compiled kernel does not read past it but hands over to the readable law,
     whose error the run raises."""
-    over = {"simulation.duration_s": 0.1, "plant.params.n_modes": 4, "plant.params.damping_ratio": [0.07, 0.03, 0.03, 0.03],
+    over = {"simulation.duration_s": 0.1, "plant.params.n_modes": 4,
+            "plant.params.damping_ratio": [0.07, 0.03, 0.03, 0.03],
             "controller.nominal": {"params": {"n_modes": 2, "damping_ratio": [0.07, 0.03]}}}
     errors = []
     for compiled_loop in (True, False):
         with pytest.raises(ValueError) as info:
-            run_scenario(load_scenario("deluca1998_flexible/rest_to_rest", {**over, "simulation.compiled_loop": compiled_loop}))
+            run_scenario(load_scenario("deluca1998_flexible/rest_to_rest",
+                                       {**over, "simulation.compiled_loop": compiled_loop}))
         errors.append(str(info.value))
     assert errors[0] == errors[1]

@@ -130,8 +130,8 @@ class StateTrajectoryRegulator(Controller):
         computed at :meth:`reset`, so any reference works."""
         tr = self.trajectory
         n, m = self.nominal.n_joints, self.nominal.n_modes
-        params = pack_blocks(tr.state, tr.tau, [tr.t[0], tr.dt, tr.periodic, self.feedback, self.period_s, n, m],
-                             self.gain, self.nominal.tip_output_matrix())
+        header = [tr.t[0], tr.dt, tr.periodic, self.feedback, self.period_s, n, m]
+        params = pack_blocks(tr.state, tr.tau, header, self.gain, self.nominal.tip_output_matrix())
         return regulator_kernel, np.zeros(0), params, [("tau_ff", n), ("delta_d", m), ("tip_d", n)]
 
     def log(self):

@@ -29,7 +29,13 @@ from flexarm.kernel import Kernel
 from flexarm.models.base import Plant
 from flexarm.models.beam_fe import HermiteElements, ReducedElements, modal_projection
 from flexarm.models.beam_modes import ClampedFreeModes
-from flexarm.models.flexible_link import FlexibleArmParameters, FlexibleLink, FlexibleLinkArm, _mass_bias, _rhs
+from flexarm.models.flexible_link import (
+    FlexibleArmParameters,
+    FlexibleLink,
+    FlexibleLinkArm,
+    _mass_bias,
+    _rhs,
+)
 from flexarm.models.mode_families import PinnedHubModes, TipBody
 from flexarm.registry import register_robot
 
