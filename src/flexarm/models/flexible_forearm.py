@@ -25,11 +25,18 @@ import numpy as np
 from numba import njit
 
 from flexarm.errors import ParameterError, ShapeError, WorkspaceError
+from flexarm.kernel import Kernel
 from flexarm.models.base import Plant
-from flexarm.models.beam_fe import HermiteElements, modal_projection
+from flexarm.models.beam_fe import HermiteElements, ReducedElements, modal_projection
 from flexarm.models.beam_modes import ClampedFreeModes
-from flexarm.models.flexible_link import FlexibleArmParameters, FlexibleLink, FlexibleLinkArm, _mass_bias
-from flexarm.models.mode_families import PinnedHubModes
+from flexarm.models.flexible_link import (
+    FlexibleArmParameters,
+    FlexibleLink,
+    FlexibleLinkArm,
+    _mass_bias,
+    _rhs,
+)
+from flexarm.models.mode_families import PinnedHubModes, TipBody
 from flexarm.registry import register_robot
 
 # ----------------------------------------------------------------------------------------
@@ -223,6 +230,16 @@ class FlexibleArmPlant(Plant):
                 "ddelta": ddelta, "q": x[:n], "dq": x[n + m:2 * n + m],
                 "tip": y, "dtip": dy, "tip_position": self.tip_position(y)}
 
+    def state_indices(self, name):
+        """State indices of ``theta``/``q``, ``dtheta``/``dq`` and (without a sensor matrix)
+        ``delta``, ``ddelta``; None for the other outputs (see :class:`flexarm.models.base.Plant`)."""
+        n, m = self.n_joints, self.n_modes
+        N = n + m
+        spans = {"theta": (0, n), "q": (0, n), "dtheta": (N, N + n), "dq": (N, N + n)}
+        if self.sensor_matrix is None:
+            spans.update(delta=(n, N), ddelta=(N + n, 2 * N))
+        return np.arange(*spans[name]) if name in spans else None
+
     def output_units(self):
         return {"theta": "rad", "delta": "1", "dtheta": "rad/s", "ddelta": "1/s", "q": "rad",
                 "dq": "rad/s", "tip": "rad", "dtip": "rad/s", "tip_position": "m"}
@@ -398,6 +415,11 @@ class FlexarmBeamParameters:
         ratios of the forearm's clamped eigenmodes, the last repeated for the higher ones).
     n_elements : int
         Forearm elements of the ``fe`` model.
+    reduced_modes : int
+        ``fe`` model: 0 keeps every nodal coordinate (``2 n_elements``); N > 0 keeps the
+        forearm's N lowest element eigenmodes clamped at the hub with the payload as tip body
+        (:class:`~flexarm.models.beam_fe.ReducedElements`), which drops the element modes
+        that bound the explicit step.
     sensor_modes : int
         ``fe`` model: its ``delta``/``ddelta`` outputs are the coordinates of the forearm
         deflection on this many pinned modes (those of the published model, relative to the
@@ -428,6 +450,7 @@ class FlexarmBeamParameters:
     mode_type: str = "pinned"
     output_alpha: float = 1.0
     n_elements: int = 6
+    reduced_modes: int = 0
     geometric_stiffening: bool = False
     sensor_modes: int = 2
 
@@ -436,7 +459,10 @@ class FlexarmBeamParameters:
             raise ParameterError(
                 f"mode_type: expected 'pinned', 'clamped' or 'fe', got {self.mode_type!r}")
         if self.mode_type == "fe":
-            object.__setattr__(self, "n_modes", 2 * self.n_elements)
+            if not 0 <= self.reduced_modes <= 2 * self.n_elements:
+                raise ParameterError(f"reduced_modes: must be in 0..{2 * self.n_elements} (0: every nodal "
+                                     f"coordinate; at most 2 n_elements), got {self.reduced_modes}")
+            object.__setattr__(self, "n_modes", self.reduced_modes or 2 * self.n_elements)
             if not self.zeta:
                 raise ParameterError("zeta: the fe model needs at least one damping ratio")
         elif len(self.zeta) != self.n_modes:
@@ -448,22 +474,58 @@ class FlexarmBeamParameters:
 
 
 @njit(cache=True)
-def _hub_terms_batch(Q, dQ, P, T):
-    """``B(q_k)`` and ``n(q_k, dq_k)`` in hub coordinates for every row of ``Q``, ``dQ``.
+def hub_terms(q, dq, p):
+    """``B(q)`` and ``n(q, dq)`` in hub coordinates (spec Sect. 1.3), for compiled controllers.
 
-    ``T`` maps hub to reference coordinates; ``P`` is the packed flexible-link arm (gravity 0,
-    so the kernel's bias is the velocity term alone).
+    ``p = [dphi0 (m), P]`` with ``P`` the packed flexible-link arm (gravity 0, so the
+    kernel's bias is the velocity term alone); the hub-to-reference map ``T_h`` differs from
+    the identity in one entry row, ``theta_2^r = theta_2 - phi'_0^T delta``.
     """
+    nq = q.shape[0]
+    m = nq - 2
+    qr, dqr = q.copy(), dq.copy()
+    for i in range(m):
+        qr[1] -= p[i] * q[2 + i]
+        dqr[1] -= p[i] * dq[2 + i]
+    M = np.empty((nq, nq))
+    h = np.empty(nq)
+    _mass_bias(qr, dqr, p[m:], M, h)
+    for i in range(m):  # B = T^T M T, n = T^T h: column and row 2 + i take -phi'_0i times column/row 1
+        h[2 + i] -= p[i] * h[1]
+        for j in range(nq):
+            M[j, 2 + i] -= p[i] * M[j, 1]
+    for i in range(m):
+        for j in range(nq):
+            M[2 + i, j] -= p[i] * M[1, j]
+    return M, h
+
+
+@njit(cache=True)
+def _hub_terms_batch(Q, dQ, p):
+    """:func:`hub_terms` for every row of ``Q``, ``dQ``."""
     N, nq = Q.shape
     B = np.empty((N, nq, nq))
     H = np.empty((N, nq))
-    M = np.empty((nq, nq))
-    h = np.empty(nq)
     for k in range(N):
-        _mass_bias(T @ Q[k], T @ dQ[k], P, M, h)
-        B[k] = T.T @ M @ T
-        H[k] = T.T @ h
+        B[k], H[k] = hub_terms(Q[k], dQ[k], p)
     return B, H
+
+
+@njit(inline="always")  # takes functions: see flexarm.kernel
+def hub_rhs(x, u, w, p, arm_rhs):
+    """dx/dt in hub coordinates from the reference-coordinate arm ``arm_rhs`` (``p`` as for
+    :func:`hub_terms`): ``x^r = T_h x``, ``dx = T_h^-1 dx^r``."""
+    nq = x.shape[0] // 2
+    m = nq - 2
+    xr = x.copy()
+    for i in range(m):
+        xr[1] -= p[i] * x[2 + i]
+        xr[nq + 1] -= p[i] * x[nq + 2 + i]
+    dx = arm_rhs(xr, u, w, p[m:])
+    for i in range(m):
+        dx[1] += p[i] * dx[2 + i]
+        dx[nq + 1] += p[i] * dx[nq + 2 + i]
+    return dx
 
 
 class FlexibleForearm(FlexibleArmPlant):
@@ -489,6 +551,9 @@ class FlexibleForearm(FlexibleArmPlant):
             modes = PinnedHubModes(p.l2, m, p.m2, p.EI, p.Jh2)
         elif p.mode_type == "fe":
             modes = HermiteElements(p.l2, p.n_elements)
+            if p.reduced_modes:
+                modes = ReducedElements(modes, m, p.m2, p.EI,
+                                        TipBody(p.payload_mass, 0.0, p.payload_inertia))
         else:
             modes = ClampedFreeModes(p.l2, m)
         links = (FlexibleLink(p.l1, 0.0, 1.0, n_modes=0),
@@ -505,6 +570,7 @@ class FlexibleForearm(FlexibleArmPlant):
         self.T_hub = np.eye(N)
         self.T_hub[1, 2:] = -self.dphi0
         self._T_inv = np.linalg.inv(self.T_hub)
+        self._hub_packed = np.concatenate([self.dphi0, self.arm.compiled_rhs()[1]])
         self._K = self.arm.stiffness_matrix[2:, 2:]
         self._D = self.arm.damping_matrix[2:, 2:]
         self._Jy = np.zeros((2, m))
@@ -527,7 +593,14 @@ class FlexibleForearm(FlexibleArmPlant):
     def dynamics_terms_batch(self, Q, dQ):
         """``(B, n)`` at many configurations, shapes (N, 2+m, 2+m) and (N, 2+m) (compiled)."""
         return _hub_terms_batch(np.ascontiguousarray(Q, dtype=float), np.ascontiguousarray(dQ, dtype=float),
-                                self.arm.compiled_rhs()[1], self.T_hub)
+                                self._hub_packed)
+
+    def compiled_rhs(self):
+        return Kernel(hub_rhs, (_rhs,)), self._hub_packed
+
+    def compiled_hub_terms(self):
+        """``(hub_terms, packed)``: compiled ``B(q)``, ``n(q, dq)`` (:func:`hub_terms`)."""
+        return hub_terms, self._hub_packed
 
     def nonlinear_terms(self, q, dq):
         T = self.T_hub
@@ -578,16 +651,17 @@ def flexarm_beam(payload_mass_kg: float = 0.0, payload_inertia_kgm2: float = 0.0
                                    "flexible forearm (Hermite-cubic elements)",
                 renamed=_FLEXARM_RENAMED)
 def flexarm_beam_fe(payload_mass_kg: float = 0.0, payload_inertia_kgm2: float = 0.0, EI: float = 2.4,
-                    m2: float = 1.868, n_elements: int = 6, damping_ratio: list[float] = (0.07, 0.03),
-                    output_alpha: float = 1.0, geometric_stiffening: bool = True,
-                    sensor_modes: int = 2) -> FlexibleForearm:
+                    m2: float = 1.868, n_elements: int = 6, reduced_modes: int = 0,
+                    damping_ratio: list[float] = (0.07, 0.03), output_alpha: float = 1.0,
+                    geometric_stiffening: bool = True, sensor_modes: int = 2) -> FlexibleForearm:
     """``flexarm_beam`` with the forearm cut into ``n_elements`` elements, with geometric
-    stiffening; ``damping_ratio`` damps the forearm's clamped eigenmodes (the last ratio for all
+    stiffening; ``reduced_modes = N > 0`` keeps the N lowest element eigenmodes (0: every nodal
+    coordinate); ``damping_ratio`` damps the forearm's clamped eigenmodes (the last ratio for all
     higher modes); ``delta``/``ddelta`` outputs on ``sensor_modes`` pinned modes."""
     return FlexibleForearm(FlexarmBeamParameters(
         payload_mass=payload_mass_kg, payload_inertia=payload_inertia_kgm2, EI=EI, m2=m2,
         zeta=tuple(damping_ratio), mode_type="fe", output_alpha=output_alpha, n_elements=n_elements,
-        geometric_stiffening=geometric_stiffening, sensor_modes=sensor_modes))
+        reduced_modes=reduced_modes, geometric_stiffening=geometric_stiffening, sensor_modes=sensor_modes))
 
 
 class LinearizedArm:
