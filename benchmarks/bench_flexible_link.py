@@ -137,38 +137,39 @@ def main():
     print(f"two-link flexible arm (thesis), VSC + stabilizer at t_s = 5 s, T = {PERIOD_S} s, RK4")
     print(f"{'model':>16} {'states':>6} {'RHS us':>8} {'pts us':>7} {'omega_max':>10} "
           f"{'substeps':>8} {'run s':>6} {'wall s':>7} {'loop':>8} {'RTF loop':>10} "
-          f"{'RTF plant':>10}")
+          f"{'(CPU)':>9} {'RTF plant':>10}")
     rtf_fe10 = None
     for label, arm, substep, duration in models():
         ctrl = thesis_vsc(nominal, PERIOD_S)
         x0 = arm.initial_state(theta=[0.0, 0.0])
         simulate(arm, ctrl, ref, PERIOD_S, x0, tracked_output="theta", substep_s=substep)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         res = simulate(arm, ctrl, ref, duration, x0, tracked_output="theta", substep_s=substep)
         wall = time.perf_counter() - t0  # the whole call: loop, output tables and metrics
+        rtf_cpu = duration / (time.process_time() - c0)  # this process's CPU time
         x_mid = res["x"][len(res.t) // 2]
         rhs, rhs_pts = rhs_us(arm, x_mid), rhs_points_us(arm, x_mid)
         rtf = duration / wall  # per-sample cost is constant: the 10 s run has the same factor
         rtf_plant = duration / plant_seconds(arm, substep, x0, res["u"])
         if label == f"FE 10, {REDUCED_MODES} modes":
-            rtf_fe10 = (rtf, rtf_plant, res.meta["substeps"], rhs)
+            rtf_fe10 = (rtf, rtf_cpu, rtf_plant, res.meta["substeps"], rhs)
         note = "" if duration == DURATION_S else " (projected)"
         pts = "-" if rhs_pts is None else f"{rhs_pts:.1f}"
         loop = "compiled" if res.meta["compiled_loop"] else "python"
         print(f"{label:>16} {2 * arm.nq:>6} {rhs:>8.1f} {pts:>7} {arm.fastest_mode_rad_s():>10.0f} "
               f"{res.meta['substeps']:>8} {duration:>6.2f} {wall:>7.2f} {loop:>8} {rtf:>9.3g}x "
-              f"{rtf_plant:>9.3g}x{note}", flush=True)
+              f"{rtf_cpu:>8.3g}x {rtf_plant:>9.3g}x{note}", flush=True)
     env = dict(os.environ, NUMBA_DISABLE_JIT="1")
     rhs_py = float(subprocess.run([sys.executable, "-c", PURE_PYTHON_RHS], env=env, check=True,
                                   capture_output=True, text=True).stdout.split()[-1])
     print(f"pure-Python RHS of the 2-mode model (NUMBA_DISABLE_JIT): {rhs_py:.1f} us")
-    rtf, rtf_plant, nsub, rhs = rtf_fe10
+    rtf, rtf_cpu, rtf_plant, nsub, rhs = rtf_fe10
     budget_us = 1e6 * PERIOD_S / TARGET_RTF
     print(f"target: FE 10 el/link ({REDUCED_MODES} modes a link) closed loop >= {TARGET_RTF:g}x "
-          f"real time: {'met' if rtf >= TARGET_RTF else 'NOT met'} ({rtf:.3g}x; plant alone "
-          f"{rtf_plant:.3g}x). Budget {budget_us:.0f} us a sample; the top kept mode "
-          f"({REDUCED_MODES} a link) sets {nsub} RK4 substeps = {4 * nsub} RHS calls of "
-          f"{rhs:.1f} us = {4 * nsub * rhs:.0f} us a sample")
+          f"real time: {'met' if rtf >= TARGET_RTF else 'NOT met'} ({rtf:.3g}x wall, "
+          f"{rtf_cpu:.3g}x of this process's CPU time; plant alone {rtf_plant:.3g}x). Budget "
+          f"{budget_us:.0f} us a sample; the top kept mode ({REDUCED_MODES} a link) sets {nsub} "
+          f"RK4 substeps = {4 * nsub} RHS calls of {rhs:.1f} us = {4 * nsub * rhs:.0f} us a sample")
     reduction_accuracy()
 
 
