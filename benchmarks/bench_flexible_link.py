@@ -9,8 +9,10 @@ right-hand side's cost (for the stiffened links also with the stiffening terms s
 by point, as before they were moment tensors), the fastest mode, the RK4 substep, and two
 real-time factors of a 10 s VSC run at 1 kHz: the closed loop's (compiled: plant, modal
 sensors and the VSC kernel in one numba loop; ``loop`` says which loop ran) and the plant
-integration's alone (the same inputs replayed through the compiled RK4 stepper).
-The full element models, whose RK4 substep is set by their stiffest element mode, run
+integration's alone (the same inputs replayed through the compiled RK4 stepper). Costs are
+this process's CPU time (on a shared machine the wall time measures the others' load); the
+closed loop's wall-time factor is printed beside its CPU-time one, and the target is judged
+on the CPU time. The full element models, whose RK4 substep is set by their stiffest element mode, run
 ``FE_PROBE_S`` and the 10 s figure is projected from the measured cost per sample.
 
 Accuracy of the reduction: the tip deflections of the reduced and the full 10-element
@@ -50,19 +52,21 @@ FE_OMEGA_H = 1.0
 PULSE = (np.array([60.0, 20.0]), 0.1, 0.5)  # torques N m, pulse length s, run length s
 
 PURE_PYTHON_RHS = """
-import timeit, numpy as np
+import time, timeit, numpy as np
 from flexarm.models.flexible_link_library import thesis_two_link_flexible
 arm = thesis_two_link_flexible()
 f, P = arm.compiled_rhs()
 x = arm.initial_state(theta=[1.0, 0.5]); x[6:8] = [0.5, -0.3]
 u = np.array([100.0, 30.0]); w = np.zeros(2)
-print(1e6 * min(timeit.repeat(lambda: f(x, u, w, P), number=100, repeat=3)) / 100)
+print(1e6 * min(timeit.repeat(lambda: f(x, u, w, P), number=100, repeat=3,
+                              timer=time.process_time)) / 100)
 """
 
 
 def per_call_us(fn, number):
+    """CPU time of this process a call, us (on a shared machine, wall time is the load's)."""
     fn()
-    return 1e6 * min(timeit.repeat(fn, number=number, repeat=3)) / number
+    return 1e6 * min(timeit.repeat(fn, number=number, repeat=3, timer=time.process_time)) / number
 
 
 def rhs_us(arm, x, P=None):
@@ -81,15 +85,15 @@ def rhs_points_us(arm, x):
 
 
 def plant_seconds(arm, substep, x0, inputs):
-    """Wall time of integrating the plant alone over ``inputs`` (one row a period), s."""
+    """CPU time of integrating the plant alone over ``inputs`` (one row a period), s."""
     stepper = Integrator(arm, PERIOD_S, substep_s=substep)
     w = np.zeros((stepper.nsub, arm.n))
     x = stepper.advance(0.0, x0, inputs[0], w)
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     x = x0
     for k, u in enumerate(inputs):
         x = stepper.advance(k * PERIOD_S, x, u, w)
-    return time.perf_counter() - t0
+    return time.process_time() - t0
 
 
 def models():
@@ -136,8 +140,8 @@ def main():
     ref = ThirdOrderCommandGenerator(np.deg2rad([100.0, 50.0]))
     print(f"two-link flexible arm (thesis), VSC + stabilizer at t_s = 5 s, T = {PERIOD_S} s, RK4")
     print(f"{'model':>16} {'states':>6} {'RHS us':>8} {'pts us':>7} {'omega_max':>10} "
-          f"{'substeps':>8} {'run s':>6} {'wall s':>7} {'loop':>8} {'RTF loop':>10} "
-          f"{'(CPU)':>9} {'RTF plant':>10}")
+          f"{'substeps':>8} {'run s':>6} {'wall s':>7} {'loop':>8} {'RTF wall':>10} "
+          f"{'RTF loop':>9} {'RTF plant':>10}")
     rtf_fe10 = None
     for label, arm, substep, duration in models():
         ctrl = thesis_vsc(nominal, PERIOD_S)
@@ -166,8 +170,8 @@ def main():
     rtf, rtf_cpu, rtf_plant, nsub, rhs = rtf_fe10
     budget_us = 1e6 * PERIOD_S / TARGET_RTF
     print(f"target: FE 10 el/link ({REDUCED_MODES} modes a link) closed loop >= {TARGET_RTF:g}x "
-          f"real time: {'met' if rtf >= TARGET_RTF else 'NOT met'} ({rtf:.3g}x wall, "
-          f"{rtf_cpu:.3g}x of this process's CPU time; plant alone {rtf_plant:.3g}x). Budget "
+          f"real time: {'met' if rtf_cpu >= TARGET_RTF else 'NOT met'} ({rtf_cpu:.3g}x of this "
+          f"process's CPU time, {rtf:.3g}x wall; plant alone {rtf_plant:.3g}x). Budget "
           f"{budget_us:.0f} us a sample; the top kept mode ({REDUCED_MODES} a link) sets {nsub} "
           f"RK4 substeps = {4 * nsub} RHS calls of {rhs:.1f} us = {4 * nsub * rhs:.0f} us a sample")
     reduction_accuracy()
