@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from flexarm.errors import DivergenceError
+from flexarm.errors import DivergenceError, ParameterError
 from flexarm.models.beam_fe import fe_arm_parameters, modal_projection
 from flexarm.models.beam_modes import ClampedFreeModes
 from flexarm.models.flexible_link import FlexibleLinkArm, _mass_bias, _rhs
@@ -125,3 +125,8 @@ def test_fe_truth_diverges_compiled_at_the_readable_loop_sample():
     (fast, t_fast), (slow, t_slow) = both_loops("thesis/ubc:fe_truth", over)
     assert t_fast == t_slow < 1.0
     assert_same_samples(fast, slow)
+
+
+def test_more_sensed_modes_than_the_link_has_is_refused_by_name():
+    with pytest.raises(ParameterError, match="sensor_modes: 2 modal coordinates"):
+        thesis_two_link_fe(n_elements=10, reduced_modes=1)
