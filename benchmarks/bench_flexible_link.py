@@ -9,8 +9,10 @@ right-hand side's cost (for the stiffened links also with the stiffening terms s
 by point, as before they were moment tensors), the fastest mode, the RK4 substep, and two
 real-time factors of a 10 s VSC run at 1 kHz: the closed loop's (compiled: plant, modal
 sensors and the VSC kernel in one numba loop; ``loop`` says which loop ran) and the plant
-integration's alone (the same inputs replayed through the compiled RK4 stepper).
-The full element models, whose RK4 substep is set by their stiffest element mode, run
+integration's alone (the same inputs replayed through the compiled RK4 stepper). Costs are
+this process's CPU time (on a shared machine the wall time measures the others' load); the
+closed loop's wall-time factor is printed beside its CPU-time one, and the target is judged
+on the CPU time. The full element models, whose RK4 substep is set by their stiffest element mode, run
 ``FE_PROBE_S`` and the 10 s figure is projected from the measured cost per sample.
 
 Accuracy of the reduction: the tip deflections of the reduced and the full 10-element
@@ -50,19 +52,21 @@ FE_OMEGA_H = 1.0
 PULSE = (np.array([60.0, 20.0]), 0.1, 0.5)  # torques N m, pulse length s, run length s
 
 PURE_PYTHON_RHS = """
-import timeit, numpy as np
+import time, timeit, numpy as np
 from flexarm.models.flexible_link_library import thesis_two_link_flexible
 arm = thesis_two_link_flexible()
 f, P = arm.compiled_rhs()
 x = arm.initial_state(theta=[1.0, 0.5]); x[6:8] = [0.5, -0.3]
 u = np.array([100.0, 30.0]); w = np.zeros(2)
-print(1e6 * min(timeit.repeat(lambda: f(x, u, w, P), number=100, repeat=3)) / 100)
+print(1e6 * min(timeit.repeat(lambda: f(x, u, w, P), number=100, repeat=3,
+                              timer=time.process_time)) / 100)
 """
 
 
 def per_call_us(fn, number):
+    """CPU time of this process a call, us (on a shared machine, wall time is the load's)."""
     fn()
-    return 1e6 * min(timeit.repeat(fn, number=number, repeat=3)) / number
+    return 1e6 * min(timeit.repeat(fn, number=number, repeat=3, timer=time.process_time)) / number
 
 
 def rhs_us(arm, x, P=None):
@@ -81,15 +85,15 @@ def rhs_points_us(arm, x):
 
 
 def plant_seconds(arm, substep, x0, inputs):
-    """Wall time of integrating the plant alone over ``inputs`` (one row a period), s."""
+    """CPU time of integrating the plant alone over ``inputs`` (one row a period), s."""
     stepper = Integrator(arm, PERIOD_S, substep_s=substep)
     w = np.zeros((stepper.nsub, arm.n))
     x = stepper.advance(0.0, x0, inputs[0], w)
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     x = x0
     for k, u in enumerate(inputs):
         x = stepper.advance(k * PERIOD_S, x, u, w)
-    return time.perf_counter() - t0
+    return time.process_time() - t0
 
 
 def models():
@@ -136,39 +140,40 @@ def main():
     ref = ThirdOrderCommandGenerator(np.deg2rad([100.0, 50.0]))
     print(f"two-link flexible arm (thesis), VSC + stabilizer at t_s = 5 s, T = {PERIOD_S} s, RK4")
     print(f"{'model':>16} {'states':>6} {'RHS us':>8} {'pts us':>7} {'omega_max':>10} "
-          f"{'substeps':>8} {'run s':>6} {'wall s':>7} {'loop':>8} {'RTF loop':>10} "
-          f"{'RTF plant':>10}")
+          f"{'substeps':>8} {'run s':>6} {'wall s':>7} {'loop':>8} {'RTF wall':>10} "
+          f"{'RTF loop':>9} {'RTF plant':>10}")
     rtf_fe10 = None
     for label, arm, substep, duration in models():
         ctrl = thesis_vsc(nominal, PERIOD_S)
         x0 = arm.initial_state(theta=[0.0, 0.0])
         simulate(arm, ctrl, ref, PERIOD_S, x0, tracked_output="theta", substep_s=substep)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         res = simulate(arm, ctrl, ref, duration, x0, tracked_output="theta", substep_s=substep)
         wall = time.perf_counter() - t0  # the whole call: loop, output tables and metrics
+        rtf_cpu = duration / (time.process_time() - c0)  # this process's CPU time
         x_mid = res["x"][len(res.t) // 2]
         rhs, rhs_pts = rhs_us(arm, x_mid), rhs_points_us(arm, x_mid)
         rtf = duration / wall  # per-sample cost is constant: the 10 s run has the same factor
         rtf_plant = duration / plant_seconds(arm, substep, x0, res["u"])
         if label == f"FE 10, {REDUCED_MODES} modes":
-            rtf_fe10 = (rtf, rtf_plant, res.meta["substeps"], rhs)
+            rtf_fe10 = (rtf, rtf_cpu, rtf_plant, res.meta["substeps"], rhs)
         note = "" if duration == DURATION_S else " (projected)"
         pts = "-" if rhs_pts is None else f"{rhs_pts:.1f}"
         loop = "compiled" if res.meta["compiled_loop"] else "python"
         print(f"{label:>16} {2 * arm.nq:>6} {rhs:>8.1f} {pts:>7} {arm.fastest_mode_rad_s():>10.0f} "
               f"{res.meta['substeps']:>8} {duration:>6.2f} {wall:>7.2f} {loop:>8} {rtf:>9.3g}x "
-              f"{rtf_plant:>9.3g}x{note}", flush=True)
+              f"{rtf_cpu:>8.3g}x {rtf_plant:>9.3g}x{note}", flush=True)
     env = dict(os.environ, NUMBA_DISABLE_JIT="1")
     rhs_py = float(subprocess.run([sys.executable, "-c", PURE_PYTHON_RHS], env=env, check=True,
                                   capture_output=True, text=True).stdout.split()[-1])
     print(f"pure-Python RHS of the 2-mode model (NUMBA_DISABLE_JIT): {rhs_py:.1f} us")
-    rtf, rtf_plant, nsub, rhs = rtf_fe10
+    rtf, rtf_cpu, rtf_plant, nsub, rhs = rtf_fe10
     budget_us = 1e6 * PERIOD_S / TARGET_RTF
     print(f"target: FE 10 el/link ({REDUCED_MODES} modes a link) closed loop >= {TARGET_RTF:g}x "
-          f"real time: {'met' if rtf >= TARGET_RTF else 'NOT met'} ({rtf:.3g}x; plant alone "
-          f"{rtf_plant:.3g}x). Budget {budget_us:.0f} us a sample; the top kept mode "
-          f"({REDUCED_MODES} a link) sets {nsub} RK4 substeps = {4 * nsub} RHS calls of "
-          f"{rhs:.1f} us = {4 * nsub * rhs:.0f} us a sample")
+          f"real time: {'met' if rtf_cpu >= TARGET_RTF else 'NOT met'} ({rtf_cpu:.3g}x of this "
+          f"process's CPU time, {rtf:.3g}x wall; plant alone {rtf_plant:.3g}x). Budget "
+          f"{budget_us:.0f} us a sample; the top kept mode ({REDUCED_MODES} a link) sets {nsub} "
+          f"RK4 substeps = {4 * nsub} RHS calls of {rhs:.1f} us = {4 * nsub * rhs:.0f} us a sample")
     reduction_accuracy()
 
 
