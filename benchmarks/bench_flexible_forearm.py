@@ -3,7 +3,8 @@ compiled loop and the reduced element model (prints ratios).
 
 Run: ``PYTHONPATH=src python benchmarks/bench_flexible_forearm.py [--repeat N]``.
 
-Right-hand side: microseconds per call (in a numba loop) of the 2-pinned-mode model and of
+Right-hand side: microseconds per call (in a numba loop) of the arm kernel (reference
+coordinates; the hub-coordinate wrapper adds two scalar loops) of the 2-pinned-mode model and of
 the finite-element forearm, all nodal coordinates (6 elements, the former truth plant) and
 10 elements reduced to 6 modes (the truth plant now), with and without geometric
 stiffening. Loops: every ``deluca1998_flexible`` scenario and its finite-element variants,
@@ -40,7 +41,7 @@ def kernels(repeat):
                                                          geometric_stiffening=False),
     }
     for label, plant in plants.items():
-        f, p = plant.compiled_rhs()
+        f, p = plant.arm.compiled_rhs()  # the hub-coordinate kernel adds two scalar loops to it
         x, u, w = np.full(plant.n_states, 0.01), np.ones(2), np.zeros(2)
         us = best_us(_rhs_calls, (f, x, u, w, p), 5000, repeat)
         print(f"{label:44s} {plant.n_states:6d} {us:8.2f} {plant.fastest_mode_rad_s():10.0f}")
