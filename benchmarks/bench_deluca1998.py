@@ -110,15 +110,20 @@ def timed_run(name, compiled_loop, duration_s=None, overrides=None):
     return res.meta["compiled_loop"], simulated, cpu, res.metrics["wall_time"], note
 
 
+def loop_row(name, loop, simulated, cpu, wall, note, width=55):
+    """One printed row: microseconds per control period and real-time factors (CPU, wall)."""
+    steps = simulated / load_scenario(name).controller.period_s
+    print(f"{name:{width}s} {loop:9s} {1e6 * cpu / steps:10.1f} {simulated / cpu:8.1f} "
+          f"{simulated / wall:9.2f}  {note}", flush=True)
+
+
 def loops(readable_s):
     print(f"\n{'scenario':55s} {'loop':9s} {'us/period':>10s} {'RTF cpu':>8s} {'RTF wall':>9s}  note")
     names = [n for n in list_scenarios() if n.startswith("deluca1998/planar")]
     for name in names:
         for compiled in (True, False):
             used, simulated, cpu, wall, note = timed_run(name, compiled, None if compiled else readable_s)
-            steps = simulated / load_scenario(name).controller.period_s
-            print(f"{name:55s} {'compiled' if used else 'readable':9s} {1e6 * cpu / steps:10.1f} "
-                  f"{simulated / cpu:8.1f} {simulated / wall:9.1f}  {note}", flush=True)
+            loop_row(name, "compiled" if used else "readable", simulated, cpu, wall, note)
 
 
 def main():

@@ -22,10 +22,10 @@ import argparse
 import os
 
 import numpy as np
-from bench_deluca1998 import _rhs_calls, best_us, timed_run
+from bench_deluca1998 import _rhs_calls, best_us, loop_row, timed_run
 
 from flexarm.models.flexible_forearm import flexarm_beam, flexarm_beam_fe
-from flexarm.scenario import list_scenarios, load_scenario
+from flexarm.scenario import list_scenarios
 
 #: The former finite-element truth plant: every nodal coordinate of 6 elements.
 FORMER_FE = {"plant.params.n_elements": 6, "plant.params.reduced_modes": 0, "simulation.substep_s": 1e-4}
@@ -51,19 +51,17 @@ def loops():
     names = [n for n in list_scenarios()
              if (n.startswith("deluca1998_flexible/") and (":" not in n or ":fe_truth" in n))
              or n.startswith("matrix/flexible_forearm")]
-    print(f"\n{'scenario':62s} {'loop':9s} {'us/period':>10s} {'RTF cpu':>8s} {'RTF wall':>9s} "
-          f"{'x before':>9s}")
+    print(f"\n{'scenario':62s} {'loop':9s} {'us/period':>10s} {'RTF cpu':>8s} {'RTF wall':>9s}  "
+          "note (wall and CPU time ratios to before)")
     for name in names:
-        steps = load_scenario(name).simulation.duration_s / load_scenario(name).controller.period_s
         before = {"simulation.compiled": False, **(FORMER_FE if ":fe_truth" in name else {})}
         runs = [("before", False, before), ("readable", False, {}), ("default", True, {})]
-        wall_before = None
+        first = None
         for label, compiled_loop, over in runs:
             used, simulated, cpu, wall, note = timed_run(name, compiled_loop, overrides=over)
-            wall_before = wall if wall_before is None else wall_before
-            loop = "compiled" if used else label
-            print(f"{name:62s} {loop:9s} {1e6 * cpu / steps:10.1f} {simulated / cpu:8.1f} "
-                  f"{simulated / wall:9.2f} {wall_before / wall:9.1f}  {note}", flush=True)
+            first = first or (wall, cpu)
+            ratios = f"x{first[0] / wall:.1f} wall, x{first[1] / cpu:.1f} CPU"
+            loop_row(name, "compiled" if used else label, simulated, cpu, wall, f"{ratios} {note}", width=62)
 
 
 def main():
