@@ -1,5 +1,6 @@
-"""The FLEXARM forearm in the compiled loop: plant right-hand side, the regulator and the
-joint-level kernels equal their readable forms.
+"""The FLEXARM forearm in the compiled loop: plant right-hand side, the regulator, the
+joint-level kernel and the rigid-limit terms (computed torque, PD + gravity of the comparison
+matrix) equal their readable forms.
 
 Kernels against the readable model on random states; the compiled closed loop through
 ``run_scenario`` against the readable loop (``simulation.compiled_loop = false``) sample by
@@ -10,6 +11,7 @@ import numpy as np
 import pytest
 
 from flexarm.errors import DivergenceError
+from flexarm.models.derived_flexible import FrozenModeArm
 from flexarm.models.flexible_forearm import flexarm_beam, flexarm_beam_fe
 from flexarm.paths.go_and_return import GoAndReturn
 from flexarm.scenario import load_scenario, run_scenario
@@ -31,6 +33,8 @@ def test_compiled_hub_rhs_and_terms_equal_the_readable_model(name):
     plant = PLANTS[name]()
     f, p = plant.compiled_rhs()
     terms, tp = plant.compiled_hub_terms()
+    rigid = FrozenModeArm(plant)
+    mass_fn, bias_fn, gravity_fn, rp = rigid.compiled_terms()
     N = 2 + plant.n_modes
     rng = np.random.default_rng(3)
     for _ in range(10):
@@ -41,6 +45,10 @@ def test_compiled_hub_rhs_and_terms_equal_the_readable_model(name):
         B, h = terms(x[:N], x[N:], tp)
         assert relative_error(B, plant.mass_matrix(x[:N])) < 1e-12
         assert relative_error(h, plant.nonlinear_terms(x[:N], x[N:])) < 1e-12
+        theta, dtheta = x[:2], x[N:N + 2]  # the rigid limit: modes frozen at zero
+        assert relative_error(mass_fn(theta, rp), rigid.mass_matrix(theta)) < 1e-12
+        assert relative_error(bias_fn(theta, dtheta, rp), rigid.bias(theta, dtheta)) < 1e-12
+        assert relative_error(gravity_fn(theta, rp), rigid.gravity(theta)) < 1e-12
 
 
 def test_compiled_go_and_return_equals_evaluate():
@@ -80,6 +88,8 @@ CASES = {  # scenario, duration (s): past the start of the motion at t = 1 s
     "joint_pd_periodic": ("deluca1998_flexible/periodic:joint_pd", 1.6),
     # encoders, differenced rates and a pulse on joint 1 (from t = 2.8 s)
     "matrix_joint_pd": ("matrix/flexible_forearm:joint_pd_tracking", 2.9),
+    "matrix_computed_torque": ("matrix/flexible_forearm:computed_torque", 2.9),  # on the rigid limit
+    "matrix_pd_gravity_periodic": ("matrix/flexible_forearm_periodic:pd_gravity", 1.6),
     "joint_pd_fe_truth": ("deluca1998_flexible/rest_to_rest:fe_truth_joint_pd", 1.3),
 }
 
@@ -90,7 +100,7 @@ def test_compiled_loop_equals_readable_loop(case):
     fast, slow = both_loops(name, {"simulation.duration_s": duration})
     assert fast.meta["compiled_loop"] and not slow.meta["compiled_loop"]
     keys = [k for k in slow.signals if k in ("x", "u", "u_cmd", "e", "tip") or k.startswith(("ctrl.", "y."))]
-    assert "e" in keys and ("joint_pd" in case or "ctrl.tau_ff" in keys)
+    assert "e" in keys and ("regulator" not in case or "ctrl.tau_ff" in keys)
     for key in keys:
         assert_same_signal(fast[key], slow[key], key)
     assert_same_signal(np.array(fast.meta["x_final"]), np.array(slow.meta["x_final"]), "x_final")

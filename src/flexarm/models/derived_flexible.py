@@ -82,6 +82,11 @@ class FrozenModeArm(RigidDynamics):
         return 0.5 * (np.einsum("ijk,k->ij", dM, dq) + np.einsum("ikj,k->ij", dM, dq)
                       - np.einsum("jki,k->ij", dM, dq))
 
+    def compiled_terms(self):
+        """The flexible arm's compiled rigid-limit terms where it has them (the FLEXARM), else None."""
+        terms = getattr(self.flexible, "compiled_rigid_limit_terms", None)
+        return terms() if terms is not None else None
+
     def potential_energy(self, q) -> float:
         energy = getattr(self.flexible, "potential_energy", None)
         return float(energy(self._full(q))) if energy is not None else 0.0

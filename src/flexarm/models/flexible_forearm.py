@@ -501,6 +501,30 @@ def hub_terms(q, dq, p):
 
 
 @njit(cache=True)
+def rigid_limit_mass(theta, p):
+    """``B_thth((theta, 0))`` of :func:`hub_terms`, ``p = [m, dphi0 (m), P]`` (the rigid limit,
+    :mod:`flexarm.models.derived_flexible`)."""
+    q = np.zeros(theta.shape[0] + int(p[0]))
+    q[:theta.shape[0]] = theta
+    return hub_terms(q, np.zeros(q.shape[0]), p[1:])[0][:theta.shape[0], :theta.shape[0]].copy()
+
+
+@njit(cache=True)
+def rigid_limit_bias(theta, dtheta, p):
+    """``n_th((theta, 0), (dtheta, 0))`` of :func:`hub_terms`, ``p`` as for :func:`rigid_limit_mass`."""
+    n = theta.shape[0]
+    q, dq = np.zeros(n + int(p[0])), np.zeros(n + int(p[0]))
+    q[:n], dq[:n] = theta, dtheta
+    return hub_terms(q, dq, p[1:])[1][:n].copy()
+
+
+@njit(cache=True)
+def rigid_limit_gravity(theta, p):
+    """The rigid limit's bias at rest (the FLEXARM moves in the horizontal plane: zero)."""
+    return rigid_limit_bias(theta, np.zeros(theta.shape[0]), p)
+
+
+@njit(cache=True)
 def _hub_terms_batch(Q, dQ, p):
     """:func:`hub_terms` for every row of ``Q``, ``dQ``."""
     N, nq = Q.shape
@@ -601,6 +625,12 @@ class FlexibleForearm(FlexibleArmPlant):
     def compiled_hub_terms(self):
         """``(hub_terms, packed)``: compiled ``B(q)``, ``n(q, dq)`` (:func:`hub_terms`)."""
         return hub_terms, self._hub_packed
+
+    def compiled_rigid_limit_terms(self):
+        """``(mass_fn, bias_fn, gravity_fn, packed)`` of the rigid limit (modes frozen at 0),
+        the form of :meth:`flexarm.models.base.RigidDynamics.compiled_terms`."""
+        return (rigid_limit_mass, rigid_limit_bias, rigid_limit_gravity,
+                np.concatenate([[self.n_modes], self._hub_packed]))
 
     def nonlinear_terms(self, q, dq):
         T = self.T_hub
