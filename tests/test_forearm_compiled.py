@@ -134,3 +134,15 @@ def test_regulator_fed_another_state_size_fails_as_the_readable_law():
                                        {**over, "simulation.compiled_loop": compiled_loop}))
         errors.append(str(info.value))
     assert errors[0] == errors[1]
+
+
+@pytest.mark.parametrize("name", sorted(PLANTS))
+def test_batch_outputs_equal_outputs(name):
+    plant = PLANTS[name]()
+    xs = 0.1 * np.random.default_rng(4).standard_normal((5, plant.n_states))
+    batch = plant.outputs_batch(xs)
+    for i, x in enumerate(xs):
+        single = plant.outputs(x)
+        assert set(batch) == set(single)
+        for key, value in single.items():
+            np.testing.assert_allclose(batch[key][i], value, rtol=1e-13, atol=1e-15, err_msg=key)

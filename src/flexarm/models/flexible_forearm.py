@@ -230,6 +230,21 @@ class FlexibleArmPlant(Plant):
                 "ddelta": ddelta, "q": x[:n], "dq": x[n + m:2 * n + m],
                 "tip": y, "dtip": dy, "tip_position": self.tip_position(y)}
 
+    def outputs_batch(self, xs):
+        """:meth:`outputs` of many states ``xs`` (N, n_states), vectorized."""
+        n, m = self.n_joints, self.n_modes
+        xs = np.asarray(xs, float)
+        theta, delta = xs[:, :n], xs[:, n:n + m]
+        dtheta, ddelta = xs[:, n + m:2 * n + m], xs[:, 2 * n + m:]
+        Jy = self.tip_output_matrix()
+        y, dy = theta + delta @ Jy.T, dtheta + ddelta @ Jy.T
+        if self.sensor_matrix is not None:
+            delta, ddelta = delta @ self.sensor_matrix.T, ddelta @ self.sensor_matrix.T
+        position = np.column_stack([self.l1 * np.cos(y[:, 0]) + self.l2 * np.cos(y[:, 0] + y[:, 1]),
+                                    self.l1 * np.sin(y[:, 0]) + self.l2 * np.sin(y[:, 0] + y[:, 1])])
+        return {"theta": theta, "delta": delta, "dtheta": dtheta, "ddelta": ddelta, "q": theta,
+                "dq": dtheta, "tip": y, "dtip": dy, "tip_position": position}
+
     def state_indices(self, name):
         """State indices of ``theta``/``q``, ``dtheta``/``dq`` and (without a sensor matrix)
         ``delta``, ``ddelta``; None for the other outputs (see :class:`flexarm.models.base.Plant`)."""
