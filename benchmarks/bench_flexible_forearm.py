@@ -3,7 +3,8 @@ compiled loop and the reduced element model (prints ratios).
 
 Run: ``PYTHONPATH=src python benchmarks/bench_flexible_forearm.py [--repeat N]``.
 
-Right-hand side: microseconds per call (in a numba loop) of the 2-pinned-mode model and of
+Right-hand side: microseconds per call (in a numba loop) of the arm kernel (reference
+coordinates; the hub-coordinate wrapper adds two scalar loops) of the 2-pinned-mode model and of
 the finite-element forearm, all nodal coordinates (6 elements, the former truth plant) and
 10 elements reduced to 6 modes (the truth plant now), with and without geometric
 stiffening. Loops: every ``deluca1998_flexible`` scenario and its finite-element variants,
@@ -21,10 +22,10 @@ import argparse
 import os
 
 import numpy as np
-from bench_deluca1998 import _rhs_calls, best_us, timed_run
+from bench_deluca1998 import _rhs_calls, best_us, loop_row, timed_run
 
 from flexarm.models.flexible_forearm import flexarm_beam, flexarm_beam_fe
-from flexarm.scenario import list_scenarios, load_scenario
+from flexarm.scenario import list_scenarios
 
 #: The former finite-element truth plant: every nodal coordinate of 6 elements.
 FORMER_FE = {"plant.params.n_elements": 6, "plant.params.reduced_modes": 0, "simulation.substep_s": 1e-4}
@@ -40,7 +41,7 @@ def kernels(repeat):
                                                          geometric_stiffening=False),
     }
     for label, plant in plants.items():
-        f, p = plant.compiled_rhs()
+        f, p = plant.arm.compiled_rhs()  # the hub-coordinate kernel adds two scalar loops to it
         x, u, w = np.full(plant.n_states, 0.01), np.ones(2), np.zeros(2)
         us = best_us(_rhs_calls, (f, x, u, w, p), 5000, repeat)
         print(f"{label:44s} {plant.n_states:6d} {us:8.2f} {plant.fastest_mode_rad_s():10.0f}")
@@ -50,19 +51,17 @@ def loops():
     names = [n for n in list_scenarios()
              if (n.startswith("deluca1998_flexible/") and (":" not in n or ":fe_truth" in n))
              or n.startswith("matrix/flexible_forearm")]
-    print(f"\n{'scenario':62s} {'loop':9s} {'us/period':>10s} {'RTF cpu':>8s} {'RTF wall':>9s} "
-          f"{'x before':>9s}")
+    print(f"\n{'scenario':62s} {'loop':9s} {'us/period':>10s} {'RTF cpu':>8s} {'RTF wall':>9s}  "
+          "note (wall and CPU time ratios to before)")
     for name in names:
-        steps = load_scenario(name).simulation.duration_s / load_scenario(name).controller.period_s
         before = {"simulation.compiled": False, **(FORMER_FE if ":fe_truth" in name else {})}
         runs = [("before", False, before), ("readable", False, {}), ("default", True, {})]
-        wall_before = None
+        first = None
         for label, compiled_loop, over in runs:
             used, simulated, cpu, wall, note = timed_run(name, compiled_loop, overrides=over)
-            wall_before = wall if wall_before is None else wall_before
-            loop = "compiled" if used else label
-            print(f"{name:62s} {loop:9s} {1e6 * cpu / steps:10.1f} {simulated / cpu:8.1f} "
-                  f"{simulated / wall:9.2f} {wall_before / wall:9.1f}  {note}", flush=True)
+            first = first or (wall, cpu)
+            ratios = f"x{first[0] / wall:.1f} wall, x{first[1] / cpu:.1f} CPU"
+            loop_row(name, "compiled" if used else label, simulated, cpu, wall, f"{ratios} {note}", width=62)
 
 
 def main():

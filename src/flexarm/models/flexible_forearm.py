@@ -230,6 +230,21 @@ class FlexibleArmPlant(Plant):
                 "ddelta": ddelta, "q": x[:n], "dq": x[n + m:2 * n + m],
                 "tip": y, "dtip": dy, "tip_position": self.tip_position(y)}
 
+    def outputs_batch(self, xs):
+        """:meth:`outputs` of many states ``xs`` (N, n_states), vectorized."""
+        n, m = self.n_joints, self.n_modes
+        xs = np.asarray(xs, float)
+        theta, delta = xs[:, :n], xs[:, n:n + m]
+        dtheta, ddelta = xs[:, n + m:2 * n + m], xs[:, 2 * n + m:]
+        Jy = self.tip_output_matrix()
+        y, dy = theta + delta @ Jy.T, dtheta + ddelta @ Jy.T
+        if self.sensor_matrix is not None:
+            delta, ddelta = delta @ self.sensor_matrix.T, ddelta @ self.sensor_matrix.T
+        position = np.column_stack([self.l1 * np.cos(y[:, 0]) + self.l2 * np.cos(y[:, 0] + y[:, 1]),
+                                    self.l1 * np.sin(y[:, 0]) + self.l2 * np.sin(y[:, 0] + y[:, 1])])
+        return {"theta": theta, "delta": delta, "dtheta": dtheta, "ddelta": ddelta, "q": theta,
+                "dq": dtheta, "tip": y, "dtip": dy, "tip_position": position}
+
     def state_indices(self, name):
         """State indices of ``theta``/``q``, ``dtheta``/``dq`` and (without a sensor matrix)
         ``delta``, ``ddelta``; None for the other outputs (see :class:`flexarm.models.base.Plant`)."""
@@ -501,6 +516,30 @@ def hub_terms(q, dq, p):
 
 
 @njit(cache=True)
+def rigid_limit_mass(theta, p):
+    """``B_thth((theta, 0))`` of :func:`hub_terms`, ``p = [m, dphi0 (m), P]`` (the rigid limit,
+    :mod:`flexarm.models.derived_flexible`)."""
+    q = np.zeros(theta.shape[0] + int(p[0]))
+    q[:theta.shape[0]] = theta
+    return hub_terms(q, np.zeros(q.shape[0]), p[1:])[0][:theta.shape[0], :theta.shape[0]].copy()
+
+
+@njit(cache=True)
+def rigid_limit_bias(theta, dtheta, p):
+    """``n_th((theta, 0), (dtheta, 0))`` of :func:`hub_terms`, ``p`` as for :func:`rigid_limit_mass`."""
+    n = theta.shape[0]
+    q, dq = np.zeros(n + int(p[0])), np.zeros(n + int(p[0]))
+    q[:n], dq[:n] = theta, dtheta
+    return hub_terms(q, dq, p[1:])[1][:n].copy()
+
+
+@njit(cache=True)
+def rigid_limit_gravity(theta, p):
+    """The rigid limit's bias at rest (the FLEXARM moves in the horizontal plane: zero)."""
+    return rigid_limit_bias(theta, np.zeros(theta.shape[0]), p)
+
+
+@njit(cache=True)
 def _hub_terms_batch(Q, dQ, p):
     """:func:`hub_terms` for every row of ``Q``, ``dQ``."""
     N, nq = Q.shape
@@ -601,6 +640,12 @@ class FlexibleForearm(FlexibleArmPlant):
     def compiled_hub_terms(self):
         """``(hub_terms, packed)``: compiled ``B(q)``, ``n(q, dq)`` (:func:`hub_terms`)."""
         return hub_terms, self._hub_packed
+
+    def compiled_rigid_limit_terms(self):
+        """``(mass_fn, bias_fn, gravity_fn, packed)`` of the rigid limit (modes frozen at 0),
+        the form of :meth:`flexarm.models.base.RigidDynamics.compiled_terms`."""
+        return (rigid_limit_mass, rigid_limit_bias, rigid_limit_gravity,
+                np.concatenate([[self.n_modes], self._hub_packed]))
 
     def nonlinear_terms(self, q, dq):
         T = self.T_hub
