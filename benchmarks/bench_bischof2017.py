@@ -1,8 +1,11 @@
 """Cost per control step of the Bischof 2017 controllers (plain script, not a timed test).
 
-    PYTHONPATH=src python benchmarks/bench_bischof2017.py [--steps N]
+    PYTHONPATH=src python benchmarks/bench_bischof2017.py [--steps N] [--duration S]
 
-Prints microseconds per ``step()`` (Pinocchio calls included) for
+Prints, per shipped Bischof scenario, the wall time per control period of the loop it runs
+by default (the compiled loop where the plant and the controller have kernels) against the
+readable loop (Python controller, Python right-hand side), and their ratio; then
+microseconds per ``step()`` (Pinocchio calls included) for
 * the singular-perturbation path follower and the task-space CTC on the six-axis Racer 1.4
   (target: SP at most 200 us per step), with a breakdown of the SP step;
 * the full-state (Taylor-mode) and the SP path follower on the planar three-link arm,
@@ -17,8 +20,10 @@ import time
 
 import numpy as np
 
+from flexarm.bench import loop_name
+from flexarm.models.rigid_tree_compiled import tree_terms
 from flexarm.reproduce.bischof2017 import PLANAR, SCENARIOS
-from flexarm.scenario import build, load_scenario
+from flexarm.scenario import build, load_scenario, run_scenario
 
 
 def per_call_us(fn, steps):
@@ -38,7 +43,21 @@ def measurements(built, rng):
     return {"q": q, "theta": theta, "dq": dq, "dtheta": dtheta}
 
 
-def main(steps: int) -> None:
+def loop_costs(duration: float) -> None:
+    """Default loop against the readable one, per control period, compilation excluded."""
+    print(f"{'scenario':44s} {'default loop':22s} {'us/period':>10s} {'x real time':>11s} "
+          f"{'readable us':>11s} {'ratio':>7s}")
+    for name in (*SCENARIOS.values(), *PLANAR.values()):
+        runs = [run_scenario(name, {"simulation.duration_s": duration, **extra}) for extra in
+                ({}, {"simulation.compiled": False, "simulation.compiled_loop": False})]
+        us = [1e6 * r.metrics["wall_time"] / len(r.t) for r in runs]
+        print(f"{name:44s} {loop_name(runs[0]):22s} {us[0]:10.1f} "
+              f"{runs[0].metrics['real_time_factor']:11.2f} {us[1]:11.1f} {us[1] / us[0]:6.1f}x")
+    print()
+
+
+def main(steps: int, duration: float) -> None:
+    loop_costs(duration)
     rng = np.random.default_rng(0)
     print(f"{'controller':48s} {'CPU us/step':>12s}")
     costs = {}
@@ -61,6 +80,7 @@ def main(steps: int) -> None:
     print("\nbreakdown of the SP step on the Racer 1.4:")
     parts = {
         "Pinocchio terms (FK, J, Jdot dq, M, n)": lambda: law.terms(q, dq),
+        "the same terms compiled (RNEA, CRBA; numba)": lambda: tree_terms(q, dq, law.rigid.compiled()[1]),
         "path coordinates (projection, frame, eta, xi)": lambda: coords.evaluate(p, J[:3] @ dq, 0.02),
         "tangential reference eta_1,d(t)": lambda: b.reference.evaluate(1.0, 2),
     }
@@ -76,4 +96,6 @@ def main(steps: int) -> None:
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=2000)
-    main(parser.parse_args().steps)
+    parser.add_argument("--duration", type=float, default=0.2, help="simulated s per loop run")
+    args = parser.parse_args()
+    main(args.steps, args.duration)

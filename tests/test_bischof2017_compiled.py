@@ -1,5 +1,5 @@
-"""The compiled singular-perturbation path follower (and the compiled path-frame force) equal
-the readable law sample by sample, in the compiled loop."""
+"""The compiled singular-perturbation path follower and task-space computed torque (and the
+compiled path-frame force) equal the readable laws sample by sample, in the compiled loop."""
 
 import numpy as np
 import pytest
@@ -9,6 +9,7 @@ from flexarm.scenario import build, load_scenario
 from flexarm.sim import simulate
 
 LOGS = ("lam", "eta", "eta_d", "xi", "alpha", "phi", "phi_d", "phi_err", "tau_s", "tau_f")
+CTC_LOGS = (*LOGS, "lam_d", "phi_path")
 #: a force pulse in all three path-frame directions, early (the shipped one starts at 1.5 s)
 EARLY_PULSE = {"disturbances": [{"kind": "pulse", "amplitude": [-100.0, 30.0, -20.0],
                                  "t_start": 0.005, "t_end": 0.02}]}
@@ -24,12 +25,12 @@ def _runs(name, duration, overrides=None, **kwargs):
     return fast, slow
 
 
-def _assert_equal(fast, slow):
+def _assert_equal(fast, slow, logs=LOGS):
     assert fast.meta["compiled_loop"] and not slow.meta["compiled_loop"]
     assert fast["u"].shape == slow["u"].shape
     np.testing.assert_allclose(fast["u"], slow["u"], rtol=0, atol=1e-9 * np.max(np.abs(slow["u"])))
     np.testing.assert_allclose(fast["x"], slow["x"], rtol=0, atol=1e-9 * np.max(np.abs(slow["x"])))
-    for name in LOGS:
+    for name in logs:
         a, c = slow[f"ctrl.{name}"], fast[f"ctrl.{name}"]
         np.testing.assert_allclose(c, a, rtol=0, atol=1e-9 * max(1.0, np.max(np.abs(a))), err_msg=name)
 
@@ -37,10 +38,11 @@ def _assert_equal(fast, slow):
 @pytest.mark.parametrize("name, duration, overrides", [
     ("bischof2017/planar3r_singular_perturbation", 0.1, None),
     ("bischof2017/path_following", 0.03, EARLY_PULSE),
-], ids=["planar3r", "racer_path_force"])
-def test_compiled_sp_equals_python(name, duration, overrides):
+    ("bischof2017/trajectory_tracking", 0.03, EARLY_PULSE),
+], ids=["planar3r_sp", "racer_sp_path_force", "racer_ctc_path_force"])
+def test_compiled_equals_python(name, duration, overrides):
     fast, slow = _runs(name, duration, overrides)
-    _assert_equal(fast, slow)
+    _assert_equal(fast, slow, CTC_LOGS if "trajectory" in name else LOGS)
     if overrides:  # the path-frame force acted (and was projected) in both loops
         assert np.max(np.abs(fast["w"])) == 100.0
 

@@ -22,7 +22,8 @@ from flexarm.registry import CONTROLLERS, ROBOTS
 from flexarm.scenario import list_scenarios, load_scenario, run_scenario
 
 
-def _loop_name(result) -> str:
+def loop_name(result) -> str:
+    """The loop a run took: ``compiled``, ``python (compiled RK4)`` or ``python``."""
     if result.meta.get("compiled_loop"):
         return "compiled"
     return "python (compiled RK4)" if result.meta.get("compiled") else "python"
@@ -36,7 +37,7 @@ def bench_scenario(name: str, duration_s: float) -> dict:
            "period_us": 1e6 * sc.controller.period_s, "simulated_s": duration}
     try:
         result = run_scenario(sc, {"simulation.duration_s": duration})
-        loop, compile_s, compiled_rtf = _loop_name(result), result.metrics["compile_s"], None
+        loop, compile_s, compiled_rtf = loop_name(result), result.metrics["compile_s"], None
         if result.meta.get("compiled_loop"):
             # the compiled loop does not time the controller apart: time it in the readable loop
             compiled_rtf = result.metrics["real_time_factor"]

@@ -29,21 +29,31 @@ from flexarm.paths.path_compiled import (
 _SIZES, _GAINS, _MOTOR, _FAST, _TREE, _PATH = range(6)
 
 
-def sp_kernel(c, ref):
-    """``compiled_kernel(ref)`` of the compiled loop for controller ``c``
-    (:class:`SingularPerturbationPathFollowing`), or None without compiled forms of the arm
-    or the path reference."""
+def pack_composite(c, ref, layout, *extra) -> np.ndarray | None:
+    """Parameters of a composite elastic-joint kernel for controller ``c`` (gains ``a_eta``,
+    ``a_xi``, ``a_zeta``, law ``c.law``) on path reference ``ref``: sizes, gains, D_m,
+    eps D_b K_c, the compiled arm and path, then ``extra`` blocks; None without compiled
+    forms of the arm or the path reference."""
     from flexarm.models.rigid_arm import RigidArm
+    from flexarm.paths.path_reference import PathReference
 
     rigid = c.law.rigid
     compiled = rigid.compiled() if isinstance(rigid, RigidArm) else None
-    path = pack_path_reference(ref)
+    path = pack_path_reference(ref) if isinstance(ref, PathReference) else None
     if compiled is None or path is None:
         return None
-    layout = c._layout_for(ref)
-    m, k, n = layout.n_position, layout.n_orientation, c.law.n
-    params = pack_blocks([m, k, n], np.concatenate([c.a_eta, c.a_xi, c.a_zeta]), c.law.nominal.J,
-                         c.law.fast_gain, compiled[1], path)
+    return pack_blocks([layout.n_position, layout.n_orientation, c.law.n],
+                       np.concatenate([c.a_eta, c.a_xi, c.a_zeta]), c.law.nominal.J,
+                       c.law.fast_gain, compiled[1], path, *extra)
+
+
+def sp_kernel(c, ref):
+    """``compiled_kernel(ref)`` of the compiled loop for controller ``c``
+    (:class:`SingularPerturbationPathFollowing`), or None."""
+    params = pack_composite(c, ref, c._layout_for(ref))
+    if params is None:
+        return None
+    m, k, n = c.layout.n_position, c.layout.n_orientation, c.law.n
     names = [("lam", ()), ("eta", ()), ("eta_d", ()), ("xi", m - 1), ("alpha", ())]
     if k:
         names += [("phi", k), ("phi_d", k), ("phi_err", k)]
@@ -97,23 +107,12 @@ def sp_path_following_kernel(t, y, state, p, log):
         ddphi_d = sigma_r[2] * lam_dot ** 2 + sigma_r[1] * lam_ddot
         rows = 6 - k  # angular rows: 3..5, or 5 for a planar arm
         omega_e = jac[rows:6] @ dq
-        a_zeta = gains[4:6]
-        if k == 3:
-            v_r, phi_err = orientation_acceleration(rot, omega_e, phi_d, dphi_d, ddphi_d, a_zeta)
-            phi = euler_zyx.euler_angles(rot)
-        else:
-            phi = np.array([np.arctan2(rot[1, 0], rot[0, 0])])
-            phi_err = np.array([np.pi - np.mod(np.pi - (phi_d[0] - phi[0]), 2 * np.pi)])
-            v_r = ddphi_d + a_zeta[1] * (dphi_d - omega_e) + a_zeta[0] * phi_err
+        v_r, phi_err, phi = orientation_command(k, rot, omega_e, phi_d, dphi_d, ddphi_d, gains[4:6])
         for i in range(k):
             task[m + i] = jac[rows + i]
             drift[m + i] = a_rest[rows + i]
             v[m + i] = v_r[i]
-    # (17): tau_s = n + (D + D_m) J_hat^-1 (v - J_hat_dot dq); tau_f = -eps D_b K_c (dtheta - dq)
-    accel = np.linalg.solve(task, v - drift)
-    inertia = mass + np.diag(block(p, _MOTOR))
-    tau_s = bias + inertia @ accel
-    tau_f = -block(p, _FAST) * (dtheta - dq)
+    tau_s, tau_f = composite_torque(task, v, drift, mass, bias, dq, dtheta, p)
     log[0], log[1], log[2] = lam, eta, eta_d[0]
     o = 3
     for i in range(m - 1):
@@ -129,3 +128,25 @@ def sp_path_following_kernel(t, y, state, p, log):
         log[o + i], log[o + n + i] = tau_s[i], tau_f[i]
     return tau_s + tau_f
 
+
+
+@numba.njit(cache=True, inline="always")
+def orientation_command(k, rot, omega_e, phi_d, dphi_d, ddphi_d, a_zeta):
+    """``path_following.orientation_command``: ``(v_r, phi_err, phi)`` for ``k`` angles
+    (3: Caccavale et al. on ZYX angles; 1: the wrapped planar angle)."""
+    if k == 3:
+        v_r, phi_err = orientation_acceleration(rot, omega_e, phi_d, dphi_d, ddphi_d, a_zeta)
+        return v_r, phi_err, euler_zyx.euler_angles(rot)
+    phi = np.array([np.arctan2(rot[1, 0], rot[0, 0])])
+    phi_err = np.array([np.pi - np.mod(np.pi - (phi_d[0] - phi[0]), 2 * np.pi)])
+    return ddphi_d + a_zeta[1] * (dphi_d - omega_e) + a_zeta[0] * phi_err, phi_err, phi
+
+
+@numba.njit(cache=True, inline="always")
+def composite_torque(task, v, drift, mass, bias, dq, dtheta, p):
+    """``CompositeElasticJointLaw``: (17) tau_s = n + (D + D_m) J_hat^-1 (v - J_hat_dot dq)
+    and tau_f = -eps D_b K_c (dtheta - dq); a singular J_hat raises LinAlgError (the
+    simulator reruns the readable law, which reports it)."""
+    accel = np.linalg.solve(task, v - drift)
+    inertia = mass + np.diag(block(p, _MOTOR))
+    return bias + inertia @ accel, -block(p, _FAST) * (dtheta - dq)

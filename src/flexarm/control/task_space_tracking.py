@@ -122,6 +122,13 @@ class TaskSpaceComputedTorque(Controller):
         self._log = log
         return tau_s + tau_f
 
+    def compiled_kernel(self, ref):
+        """The kernel of :mod:`flexarm.control.task_space_tracking_compiled` (Pinocchio arm,
+        trigonometric path with a cruise profile), or None."""
+        from flexarm.control.task_space_tracking_compiled import ctc_kernel
+
+        return ctc_kernel(self, ref)
+
     def log(self):
         return dict(self._log)
 

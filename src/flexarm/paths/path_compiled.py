@@ -152,21 +152,16 @@ def arc_length(lam, pp):
 
 
 @numba.njit(cache=True)
-def path_point(y, dy, lam_guess, has_guess, pp, out):
-    """``PathCoordinates.evaluate`` of position ``y`` (m,) moving at ``dy`` into ``out``
-    (:func:`point_size` floats, read back with :func:`point_fields`); False where the
-    readable code raises."""
-    m = y.shape[0]
-    ok, lam, s = project(y, lam_guess, has_guess, pp)
-    if not ok:
-        return False
+def frame_at(lam, s, pp, normals):
+    """``ParallelTransportFrame.at(lam, s)``: ``(speed, e_par, e_par')`` with the normals
+    into ``normals`` (m - 1, m); speed 0 (the readable code raises) on a singular path."""
+    m = s.shape[1]
     d1, d2 = s[1], s[2]
     speed = np.sqrt(d1 @ d1)
     if speed <= 1e-12:
-        return False
+        return 0.0, d1, d2
     tangent = d1 / speed
     dtangent = (d2 - tangent * (tangent @ d2)) / speed
-    normals = np.empty((m - 1, m))
     if m == 2:
         normals[0, 0], normals[0, 1] = -tangent[1], tangent[0]
     else:
@@ -177,6 +172,58 @@ def path_point(y, dy, lam_guess, has_guess, pp, out):
         normals[1, 0] = tangent[1] * e[2] - tangent[2] * e[1]
         normals[1, 1] = tangent[2] * e[0] - tangent[0] * e[2]
         normals[1, 2] = tangent[0] * e[1] - tangent[1] * e[0]
+    return speed, tangent, dtangent
+
+
+@numba.njit(cache=True)
+def parameter_at(s, pp):
+    """``PathCoordinates.parameter_at``: lam with arc_length(lam) = s (Newton from the table);
+    NaN outside the table (the readable code raises)."""
+    g, tab = block(pp, _ARC_GRID), block(pp, _ARC_S)
+    if not tab[0] <= s <= tab[tab.shape[0] - 1]:
+        return np.nan
+    m = int(block(pp, _SHAPE)[2])
+    lam = np.interp(s, tab, g)
+    for _ in range(20):
+        d = path_evaluate(lam, 1, pp)[1, :m]
+        step = (arc_length(lam, pp) - s) / np.sqrt(d @ d)
+        lam -= step
+        if abs(step) < 1e-14:
+            break
+    return lam
+
+
+@numba.njit(cache=True)
+def pose(t, pp):
+    """``PathReference.pose(t, 2)``: ``(lam_d, derivatives (3, n) of sigma(lam_d(t)))``."""
+    m = int(block(pp, _SHAPE)[2])
+    eta = cruise(t, pp)
+    lam = parameter_at(eta[0], pp)
+    s = path_evaluate(lam, 2, pp)
+    d1t = s[1, :m].copy()
+    speed = np.sqrt(d1t @ d1t)
+    lam_dot = eta[1] / speed
+    lam_ddot = (eta[2] - (d1t @ s[2, :m]) / speed * lam_dot ** 2) / speed
+    out = np.empty_like(s)
+    out[0] = s[0]
+    out[1] = s[1] * lam_dot
+    out[2] = s[2] * lam_dot ** 2 + s[1] * lam_ddot
+    return lam, out
+
+
+@numba.njit(cache=True)
+def path_point(y, dy, lam_guess, has_guess, pp, out):
+    """``PathCoordinates.evaluate`` of position ``y`` (m,) moving at ``dy`` into ``out``
+    (:func:`point_size` floats, read back with :func:`point_fields`); False where the
+    readable code raises."""
+    m = y.shape[0]
+    ok, lam, s = project(y, lam_guess, has_guess, pp)
+    if not ok:
+        return False
+    normals = np.empty((m - 1, m))
+    speed, tangent, dtangent = frame_at(lam, s, pp, normals)
+    if speed <= 1e-12:
+        return False
     r = y - s[0]
     alpha = (r @ s[2]) / speed ** 2
     beta = 1.0 / (1.0 - alpha)
