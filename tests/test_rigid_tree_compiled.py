@@ -22,9 +22,29 @@ def _sample_arm():
     return RigidArm(model, model.frames[model.nframes - 1].name, ("urdf", "", None, ()))
 
 
+def _mixed_arm():
+    """Unaligned revolute and prismatic, prismatic y, revolute x joints; random placements,
+    inertias and end-effector frame."""
+    rng = np.random.default_rng(3)
+    model, parent = pin.Model(), 0
+    axis = np.array([0.3, 0.4, 0.866])
+    joints = (pin.JointModelRevoluteUnaligned(axis / np.linalg.norm(axis)),
+              pin.JointModelPY(), pin.JointModelPrismaticUnaligned(np.array([0.6, 0.0, 0.8])),
+              pin.JointModelRX())
+    for i, joint in enumerate(joints):
+        placement = pin.SE3(pin.utils.rpyToMatrix(*rng.uniform(-1, 1, 3)), rng.uniform(-0.5, 0.5, 3))
+        parent = model.addJoint(parent, joint, placement, f"j{i}")
+        a = rng.uniform(-1, 1, (3, 3))
+        model.appendBodyToJoint(parent, pin.Inertia(rng.uniform(1, 3), rng.uniform(-0.3, 0.3, 3),
+                                                    a @ a.T + 0.1 * np.eye(3)), pin.SE3.Identity())
+    model.addFrame(pin.Frame("ee", parent, pin.SE3(pin.utils.rpyToMatrix(0.1, 0.2, 0.3),
+                                                   np.array([0.1, 0.2, 0.3])), pin.FrameType.OP_FRAME))
+    return RigidArm(model, "ee", ("urdf", "", None, ()))
+
+
 ARMS = {"comau_racer": comau_racer_rigid, "comau_racer_payload": lambda: comau_racer_rigid(7.0),
         "planar3r": planar3r_rigid, "planar2r": lambda: planar2r_elastic().rigid,
-        "sample_xyz": _sample_arm}
+        "sample_xyz": _sample_arm, "mixed_joints": _mixed_arm}
 
 
 def _close(got, want, what):
