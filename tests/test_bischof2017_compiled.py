@@ -31,6 +31,9 @@ def _assert_equal(fast, slow, logs=LOGS):
     np.testing.assert_allclose(fast["u"], slow["u"], rtol=0, atol=1e-9 * np.max(np.abs(slow["u"])))
     np.testing.assert_allclose(fast["x"], slow["x"], rtol=0, atol=1e-9 * np.max(np.abs(slow["x"])))
     for name in logs:
+        if f"ctrl.{name}" not in slow.signals:  # no orientation logs on a position-only task
+            assert f"ctrl.{name}" not in fast.signals
+            continue
         a, c = slow[f"ctrl.{name}"], fast[f"ctrl.{name}"]
         np.testing.assert_allclose(c, a, rtol=0, atol=1e-9 * max(1.0, np.max(np.abs(a))), err_msg=name)
 
@@ -39,7 +42,9 @@ def _assert_equal(fast, slow, logs=LOGS):
     ("bischof2017/planar3r_singular_perturbation", 0.1, None),
     ("bischof2017/path_following", 0.03, EARLY_PULSE),
     ("bischof2017/trajectory_tracking", 0.03, EARLY_PULSE),
-], ids=["planar3r_sp", "racer_sp_path_force", "racer_ctc_path_force"])
+    ("matrix/planar2r_path:path_following_sp", 0.1, None),  # position only: no orientation rows
+    ("matrix/planar2r_path:task_space_ctc", 0.1, None),
+], ids=["planar3r_sp", "racer_sp_path_force", "racer_ctc_path_force", "planar2r_sp", "planar2r_ctc"])
 def test_compiled_equals_python(name, duration, overrides):
     fast, slow = _runs(name, duration, overrides)
     _assert_equal(fast, slow, CTC_LOGS if "trajectory" in name else LOGS)
