@@ -20,6 +20,15 @@ modules of the same combination from other sources are removed but those of the 
 recently written other versions (a user switching between checkouts does not recompile at
 every switch); an existing file is never rewritten, which keeps numba's index valid and the
 cache from growing when the same scenario runs again.
+
+Loading without numba's compiler set-up
+---------------------------------------
+Numba's cache loader first refreshes the target context, which imports and registers the
+implementations of everything numba can compile (about half a second per process, half of
+a warm ``flexarm run``); machine code loaded from the cache needs only numba's runtime.
+:func:`_load_cached_without_compiler` (installed when this module is imported) loads with
+the runtime only; a compilation still sets the compiler up first (numba's compiler does),
+and a load that fails this way is retried the usual way.
 """
 
 from __future__ import annotations
@@ -37,8 +46,9 @@ from pathlib import Path
 
 import numba
 import numpy as np
-from numba.core import event
+from numba.core import caching, event
 from numba.core.dispatcher import Dispatcher
+from numba.core.runtime import nrt
 
 from flexarm.cachedir import cache_root, stale, write_once
 from flexarm.kernel import Kernel
@@ -70,6 +80,23 @@ def loop(x0, n_samples, period, h, w_all, ch_index, ch_res, ch_src, limits, dela
     return closed_loop(x0, n_samples, period, h, w_all, ch_index, ch_res, ch_src, limits, delay,
                        cstate, cparams, n_log, p, max_state, rhs, ctrl)
 '''
+
+
+_numba_load_overload = caching.Cache.load_overload
+
+
+def _load_cached_without_compiler(cache, sig, target_context):
+    """numba's ``Cache.load_overload`` but for the refresh of the compiler's registries: the
+    runtime is all that cached machine code needs (see the module docstring)."""
+    try:
+        nrt.rtsys.initialize(target_context)
+        with cache._guard_against_spurious_io_errors():
+            return cache._load_overload(sig, target_context)
+    except Exception:  # numba internals changed: load the usual way
+        return _numba_load_overload(cache, sig, target_context)
+
+
+caching.Cache.load_overload = _load_cached_without_compiler
 
 
 def _as_kernel(f) -> Kernel:
