@@ -1,6 +1,7 @@
 """flexarm bench: one row per scenario with per-step costs; broken scenarios are rows too."""
 
 import json
+import os
 import tomllib
 from pathlib import Path
 
@@ -92,11 +93,14 @@ def test_reason_names_the_largest_cost_and_the_fixed_cost():
     row = {"real_time_factor": 2.0, "compiled_loop_real_time_factor": 60.0, "period_us": 10.0,
            "plant_us_per_period": 0.1, "plant_ceiling_real_time_factor": 100.0, "substeps": 1,
            "compiled": True, "loop": "compiled", "compiled_loop_us_per_step": 0.25,
-           "compiled_loop_ceiling_real_time_factor": 66.7, "simulated_s": 0.5}
+           "compiled_loop_ceiling_real_time_factor": 66.7, "simulated_s": 0.5,
+           "load_average": 0.5}
     assert reason(row) == ("compiled controller + loop 0.15 us/period; plant RK4 0.1 us/period at 1 "
                            "substep: ceiling 100x; controller period 10 us: 100 000 steps/s")
     fixed = dict(row, compiled_loop_ceiling_real_time_factor=150.0, compiled_loop_fixed_ms=3.0)
     assert reason(fixed) == "per-run fixed cost 3 ms in a 0.5 s run; without it 150x"
+    loaded = dict(row, load_average=1e3)
+    assert reason(loaded).endswith(f" (load average 1e+03 on {os.cpu_count()} cores)")
     assert reason(dict(row, compiled_loop_real_time_factor=120.0)) == ""
     readable = dict(row, loop="python", compiled_loop_real_time_factor=None, controller="pd",
                     controller_has_kernel=False, controller_us_per_step=5.0, simulator_us_per_step=2.1)

@@ -15,19 +15,21 @@ scenario uses are listed apart: they cannot be timed without a plant or a contro
 Every scenario below :data:`TARGET_RTF` gets the measured reason (``reason``), from:
 
 - the plant alone: its RK4 over one control period (the compiled step, or the readable
-  Python right-hand side where the plant has none), timed by itself; the real-time factor
-  it allows is ``period / that`` (``plant_ceiling_real_time_factor``);
+  Python right-hand side where the plant has none), timed by itself in CPU time (other
+  processes on a shared machine do not count); the real-time factor it allows is
+  ``period / that`` (``plant_ceiling_real_time_factor``);
 - in the compiled loop, the cost of a period beyond the plant's (the controller kernel and
-  the loop's sensors and logging) and the run's fixed cost, from two runs of different
-  lengths (``compiled_loop_us_per_step`` the marginal cost of a period,
-  ``compiled_loop_fixed_ms`` what a run costs besides, ``compiled_loop_ceiling_...`` the
-  factor without it);
+  the loop's sensors and logging) and the run's fixed cost (calling the loop, assembling
+  its logs), from the run's ``wall_time`` at two lengths, best of five
+  (``compiled_loop_us_per_step`` the marginal cost of a period, ``compiled_loop_fixed_ms``
+  the rest, ``compiled_loop_ceiling_real_time_factor`` the factor without it);
 - in the readable loop, the controller's and the simulator's cost per period.
 """
 
 from __future__ import annotations
 
 import fnmatch
+import os
 import time
 
 import numpy as np
@@ -51,14 +53,15 @@ _SHORT_RUN = 0.2
 
 
 def _best_call_s(call, min_s: float) -> float:
-    """Seconds per ``call()``: the best of 3 batches of at least ``min_s`` each."""
+    """CPU seconds of this process per ``call()`` (other processes on a shared machine do
+    not count): the best of 3 batches of at least ``min_s`` each."""
     best, n = float("inf"), 1
     for _ in range(3):
         while True:
-            t0 = time.perf_counter()
+            t0 = time.process_time()
             for _ in range(n):
                 call()
-            elapsed = time.perf_counter() - t0
+            elapsed = time.process_time() - t0
             if elapsed >= min_s:
                 break
             n = max(2 * n, int(n * 1.2 * min_s / max(elapsed, 1e-9)))
@@ -67,7 +70,7 @@ def _best_call_s(call, min_s: float) -> float:
 
 
 def plant_us_per_period(built, result, min_s: float = 0.02) -> float:
-    """Wall time (us) of the plant's RK4 over one control period, alone: the integrator the
+    """CPU time (us) of the plant's RK4 over one control period, alone: the integrator the
     run used, from the initial state with the run's first input held, less the cost of the
     same call over no substep (calling into numba from Python, which the compiled loop does
     not pay)."""
@@ -101,31 +104,42 @@ def reason(row: dict) -> str:
                         f"{'s' if nsub > 1 else ''}: ceiling {_si(row['plant_ceiling_real_time_factor'])}x")]
     if row["loop"] == "compiled":
         if row["compiled_loop_ceiling_real_time_factor"] >= TARGET_RTF:
-            return (f"per-run fixed cost {_si(row['compiled_loop_fixed_ms'])} ms in a "
-                    f"{_si(row['simulated_s'])} s run; without it "
-                    f"{_si(row['compiled_loop_ceiling_real_time_factor'])}x")
-        rest = row["compiled_loop_us_per_step"] - plant_us
+            return _loaded(row, f"per-run fixed cost {_si(row['compiled_loop_fixed_ms'])} ms in a "
+                                f"{_si(row['simulated_s'])} s run; without it "
+                                f"{_si(row['compiled_loop_ceiling_real_time_factor'])}x")
+        rest = max(row["compiled_loop_us_per_step"] - plant_us, 0.0)
         costs.append((rest, f"compiled controller + loop {_si(rest)} us/period"))
     else:
         why = (f"no compiled controller for {row['controller']}" if not row["controller_has_kernel"]
                else "the compiled loop does not apply to this reference or sensors")
-        ctrl, loop = row["controller_us_per_step"], row["simulator_us_per_step"] - plant_us
+        ctrl, loop = row["controller_us_per_step"], max(row["simulator_us_per_step"] - plant_us, 0.0)
         costs.append((ctrl + loop, f"readable Python loop ({why}): controller {_si(ctrl)} + loop "
                                    f"{_si(loop)} us/period"))
     text = "; ".join(t for _, t in sorted(costs, key=lambda c: -c[0]))
     if period < 100:
         text += f"; controller period {_si(period)} us: {_si(1e6 / period)} steps/s"
+    return _loaded(row, text)
+
+
+def _loaded(row: dict, text: str) -> str:
+    """``text``, and the load average where other processes competed for the cores."""
+    if row["load_average"] > (os.cpu_count() or 1):
+        return f"{text} (load average {_si(row['load_average'])} on {os.cpu_count()} cores)"
     return text
 
 
-def _compiled_costs(sc, duration: float, wall: float, steps: int) -> dict:
-    """Marginal cost of a period and fixed cost of a run of the compiled loop, from this run
-    and one of ``_SHORT_RUN`` times its length."""
-    short = run_scenario(sc, {"simulation.duration_s": duration * _SHORT_RUN})
-    n_short, wall_short = len(short.t), float(short.metrics["wall_time"])
+def _compiled_costs(sc, duration: float, repeats: int = 5) -> dict:
+    """The compiled loop's ``wall_time`` split into a marginal cost per period and a fixed
+    cost per run, from the best of ``repeats`` runs of ``duration`` and of ``_SHORT_RUN``
+    times it (the best: the runs least disturbed by other processes)."""
+    def best(d):
+        runs = [run_scenario(sc, {"simulation.duration_s": d}) for _ in range(repeats)]
+        return len(runs[0].t), min(float(r.metrics["wall_time"]) for r in runs)
+
+    (steps, wall), (n_short, wall_short) = best(duration), best(duration * _SHORT_RUN)
     marginal = max((wall - wall_short) / max(steps - n_short, 1), 1e-12)
-    fixed = max(wall - marginal * steps, 0.0)
-    return {"compiled_loop_us_per_step": 1e6 * marginal, "compiled_loop_fixed_ms": 1e3 * fixed,
+    return {"compiled_loop_us_per_step": 1e6 * marginal,
+            "compiled_loop_fixed_ms": 1e3 * max(wall - marginal * steps, 0.0),
             "compiled_loop_ceiling_real_time_factor": sc.controller.period_s / marginal}
 
 
@@ -138,12 +152,11 @@ def bench_scenario(name: str, duration_s: float) -> dict:
     try:
         result, built = run_scenario(sc, {"simulation.duration_s": duration}, with_built=True)
         loop, compile_s, compiled_rtf = _loop_name(result), result.metrics["compile_s"], None
-        compiled_costs = {"compiled_loop_us_per_step": None, "compiled_loop_fixed_ms": None,
-                          "compiled_loop_ceiling_real_time_factor": None}
+        compiled_costs = dict.fromkeys(("compiled_loop_us_per_step", "compiled_loop_fixed_ms",
+                                        "compiled_loop_ceiling_real_time_factor"))
         if result.meta.get("compiled_loop"):
             compiled_rtf = result.metrics["real_time_factor"]
-            compiled_costs = _compiled_costs(sc, duration, float(result.metrics["wall_time"]),
-                                             len(result.t))
+            compiled_costs = _compiled_costs(sc, duration)
             # the compiled loop does not time the controller apart: time it in the readable loop
             result = run_scenario(sc, {"simulation.duration_s": duration,
                                        "simulation.compiled_loop": False})
@@ -165,7 +178,7 @@ def bench_scenario(name: str, duration_s: float) -> dict:
                real_time_factor=duration / wall, wall_s=wall, compile_s=compile_s,
                compiled_loop_real_time_factor=compiled_rtf,
                plant_us_per_period=plant_us, plant_ceiling_real_time_factor=row["period_us"] / plant_us,
-               **compiled_costs)
+               load_average=os.getloadavg()[0], **compiled_costs)
     return dict(row, reason=reason(row))
 
 
