@@ -6,8 +6,11 @@
    hand with python-control (``nlsys`` + ``input_output_response``, continuous PD) as a
    whole process, and the ratio. Goal: flexarm >= 5x faster than the hand-written loop.
 2. The same ``flexarm run`` with a cold (empty) cache: the first run on a machine.
-3. ``import flexarm`` (goal <= 0.3 s), ``import flexarm.cli``, ``flexarm --help`` and
-   ``flexarm list`` as whole processes.
+3. ``flexarm run demo/ge_pd_regulation`` (warm), ``import flexarm`` (goal <= 0.3 s),
+   ``import flexarm.cli``, ``flexarm --help`` and ``flexarm list`` as whole processes.
+
+Each line gives the median wall time and the median CPU time (user + system) of the
+process: on a machine shared with other work, the CPU time is the steadier figure.
 
 Run from the repository: ``PYTHONPATH=src .venv/bin/python benchmarks/bench_startup.py``
 (``--src DIR`` times another checkout's sources, e.g. main's, for a before/after table).
@@ -18,6 +21,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -94,15 +98,24 @@ print(f"python-control: rms e1 = {np.sqrt(np.mean(e ** 2)):.3e} rad")
 """
 
 
+CPU = {}  # command label -> median CPU seconds (user + system) of its runs
+
+
 def timed(cmd, env, repeats=1):
-    """Median wall time (s) of running ``cmd`` ``repeats`` times; raises on failure."""
-    walls = []
+    """Median wall time (s) of running ``cmd`` ``repeats`` times; raises on failure. The
+    median CPU time of the runs (user + system, which other processes on a loaded machine
+    do not inflate as much) goes to ``CPU[cmd]``."""
+    walls, cpus = [], []
     for _ in range(repeats):
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
         t0 = time.perf_counter()
         proc = subprocess.run(cmd, env=env, capture_output=True, text=True)
         walls.append(time.perf_counter() - t0)
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpus.append(after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime)
         if proc.returncode != 0:
             raise RuntimeError(f"{' '.join(map(str, cmd))} failed:\n{proc.stderr[-2000:]}")
+    CPU[tuple(map(str, cmd))] = statistics.median(cpus)
     return statistics.median(walls), walls
 
 
@@ -124,18 +137,23 @@ def main() -> None:
     run = [py, "-m", "flexarm.cli", "run", str(scenario), "--json"]
     rows = []
 
+    def row(name, cmd, env_=env, repeats=args.repeats):
+        wall, walls = timed(cmd, env_, repeats)
+        rows.append((name, wall, CPU[tuple(map(str, cmd))], repeats))
+        return wall, walls
+
     cold_cache = tmp / "cold_cache"
     cold_env = dict(env, FLEXARM_CACHE_DIR=str(cold_cache), NUMBA_CACHE_DIR=str(cold_cache / "numba"))
-    cold, _ = timed(run, cold_env)
-    rows.append(("flexarm run, cold cache (first run on a machine)", cold, 1))
+    row("flexarm run, cold cache (first run on a machine)", run, cold_env, 1)
     timed(run, env)  # warm the user's cache
-    warm, walls = timed(run, env, args.repeats)
-    rows.append(("flexarm run, warm cache", warm, args.repeats))
+    warm, walls = row("flexarm run, warm cache", run)
     proc = subprocess.run(run, env=env, capture_output=True, text=True)
     metrics = {m["metric"]: m["value"] for m in json.loads(proc.stdout).get("metrics", [])}
     if not args.skip_python_control:
-        pc, _ = timed([py, str(pc_script)], env, args.repeats)
-        rows.append(("python-control loop by hand (nlsys + input_output_response)", pc, args.repeats))
+        pc, _ = row("python-control loop by hand (nlsys + input_output_response)", [py, str(pc_script)])
+    demo = [py, "-m", "flexarm.cli", "run", "demo/ge_pd_regulation", "--json"]
+    timed(demo, env)
+    row("flexarm run demo/ge_pd_regulation (4 s), warm cache", demo)
     imp = [py, "-c", "import time; t0 = time.perf_counter(); import flexarm; "
                      "print(time.perf_counter() - t0)"]
     inproc = statistics.median(float(subprocess.run(imp, env=env, capture_output=True, text=True).stdout)
@@ -145,18 +163,20 @@ def main() -> None:
                       ("python -c 'import flexarm.cli' (process)", ["-c", "import flexarm.cli"]),
                       ("flexarm --help", ["-m", "flexarm.cli", "--help"]),
                       ("flexarm list", ["-m", "flexarm.cli", "list"])):
-        rows.append((name, timed([py, *cmd], env, args.repeats)[0], args.repeats))
+        row(name, [py, *cmd])
 
-    print(f"sources: {args.src}")
-    print(f"{'what':62s} {'wall s':>8s} {'runs':>5s}")
-    for name, wall, n in rows:
-        print(f"{name:62s} {wall:8.3f} {n:5d}")
+    print(f"sources: {args.src}; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
+    print(f"{'what (median of runs)':62s} {'wall s':>8s} {'CPU s':>7s} {'runs':>5s}")
+    for name, wall, cpu, n in rows:
+        print(f"{name:62s} {wall:8.3f} {cpu:7.3f} {n:5d}")
     print(f"{'import flexarm, in-process (goal <= 0.3 s)':62s} {inproc:8.3f}")
     print(f"warm runs: {', '.join(f'{w:.2f}' for w in walls)} s")
     print("in-run metrics: " + ", ".join(f"{k} = {metrics[k]:.4g}" for k in
                                          ("wall_time", "real_time_factor", "compile_s") if k in metrics))
     if not args.skip_python_control:
-        print(f"python-control / flexarm (warm), whole process: {pc / warm:.2f}x (goal >= 5x)")
+        cpu_ratio = rows[2][2] / rows[1][2]
+        print(f"python-control / flexarm (warm), whole process: {pc / warm:.2f}x wall, "
+              f"{cpu_ratio:.2f}x CPU (goal >= 5x)")
 
 
 if __name__ == "__main__":
