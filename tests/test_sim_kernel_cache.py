@@ -167,3 +167,8 @@ def test_a_kernel_is_keyed_by_the_constants_it_reads(tmp_path, monkeypatch):
     key = dependency_digest([probe.rhs])  # SCALE is read by helper, reached from a comprehension
     monkeypatch.setattr(probe, "SCALE", 3.0)
     assert dependency_digest([probe.rhs]) != key
+    table = np.zeros(5000)  # in a tuple, a long array (whose repr is abridged) counts whole
+    monkeypatch.setattr(probe, "SCALE", (1.0, table))
+    key = dependency_digest([probe.rhs])
+    table[2500] = 1.0
+    assert dependency_digest([probe.rhs]) != key

@@ -139,7 +139,9 @@ def _constant_bytes(value) -> bytes | None:
     for what it does not freeze (functions, classes, modules)."""
     if isinstance(value, np.ndarray):
         return f"{value.dtype}{value.shape}".encode() + value.tobytes()
-    if isinstance(value, (bool, int, float, complex, str, bytes, tuple, np.generic)):
+    if isinstance(value, tuple):  # by element: the repr of a long array is abridged
+        return b"(" + b",".join(_constant_bytes(v) or repr(v).encode() for v in value) + b")"
+    if isinstance(value, (bool, int, float, complex, str, bytes, np.generic)):
         return repr(value).encode()
     return None
 
