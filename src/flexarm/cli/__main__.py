@@ -1,5 +1,5 @@
 """``python -m flexarm.cli``: the ``flexarm`` command."""
 
-from flexarm.cli import app
+from flexarm.cli import main
 
-app()
+main()
