@@ -9,7 +9,8 @@ the controller's computing cycle (mean wall time of ``step`` per control period,
 the readable loop), the simulator's cost per period besides the controller (sensors, plant
 integration, logging), the share of the control period the controller uses, and the
 real-time factor (simulated time / wall time, > 1 is faster than real time) of the
-readable loop and, where it applies, of the compiled loop. Controllers and robots that no
+readable loop and, where it applies, of the compiled loop (the best of six runs: the one
+least disturbed by other processes). Controllers and robots that no
 scenario uses are listed apart: they cannot be timed without a plant or a controller.
 
 Every scenario below :data:`TARGET_RTF` gets the measured reason (``reason``), from:
@@ -128,17 +129,19 @@ def _loaded(row: dict, text: str) -> str:
     return text
 
 
-def _compiled_costs(sc, duration: float, repeats: int = 5) -> dict:
+def _compiled_costs(sc, duration: float, first, repeats: int = 5) -> dict:
     """The compiled loop's ``wall_time`` split into a marginal cost per period and a fixed
-    cost per run, from the best of ``repeats`` runs of ``duration`` and of ``_SHORT_RUN``
-    times it (the best: the runs least disturbed by other processes)."""
-    def best(d):
-        runs = [run_scenario(sc, {"simulation.duration_s": d}) for _ in range(repeats)]
+    cost per run, from the best of the ``first`` run and ``repeats`` more of ``duration``,
+    and of ``repeats`` runs of ``_SHORT_RUN`` times it (the best: the runs least disturbed
+    by other processes); the real-time factor of the best run."""
+    def best(d, runs=()):
+        runs = [*runs, *(run_scenario(sc, {"simulation.duration_s": d}) for _ in range(repeats))]
         return len(runs[0].t), min(float(r.metrics["wall_time"]) for r in runs)
 
-    (steps, wall), (n_short, wall_short) = best(duration), best(duration * _SHORT_RUN)
+    (steps, wall), (n_short, wall_short) = best(duration, [first]), best(duration * _SHORT_RUN)
     marginal = max((wall - wall_short) / max(steps - n_short, 1), 1e-12)
-    return {"compiled_loop_us_per_step": 1e6 * marginal,
+    return {"compiled_loop_real_time_factor": steps * sc.controller.period_s / wall,
+            "compiled_loop_us_per_step": 1e6 * marginal,
             "compiled_loop_fixed_ms": 1e3 * max(wall - marginal * steps, 0.0),
             "compiled_loop_ceiling_real_time_factor": sc.controller.period_s / marginal}
 
@@ -151,12 +154,11 @@ def bench_scenario(name: str, duration_s: float) -> dict:
            "period_us": 1e6 * sc.controller.period_s, "simulated_s": duration}
     try:
         result, built = run_scenario(sc, {"simulation.duration_s": duration}, with_built=True)
-        loop, compile_s, compiled_rtf = _loop_name(result), result.metrics["compile_s"], None
-        compiled_costs = dict.fromkeys(("compiled_loop_us_per_step", "compiled_loop_fixed_ms",
-                                        "compiled_loop_ceiling_real_time_factor"))
+        loop, compile_s = _loop_name(result), result.metrics["compile_s"]
+        compiled_costs = dict.fromkeys(("compiled_loop_real_time_factor", "compiled_loop_us_per_step",
+                                        "compiled_loop_fixed_ms", "compiled_loop_ceiling_real_time_factor"))
         if result.meta.get("compiled_loop"):
-            compiled_rtf = result.metrics["real_time_factor"]
-            compiled_costs = _compiled_costs(sc, duration)
+            compiled_costs = _compiled_costs(sc, duration, result)
             # the compiled loop does not time the controller apart: time it in the readable loop
             result = run_scenario(sc, {"simulation.duration_s": duration,
                                        "simulation.compiled_loop": False})
@@ -176,7 +178,6 @@ def bench_scenario(name: str, duration_s: float) -> dict:
                controller_us_per_step=ctrl_us, simulator_us_per_step=loop_us - ctrl_us,
                controller_period_share=ctrl_us / row["period_us"],
                real_time_factor=duration / wall, wall_s=wall, compile_s=compile_s,
-               compiled_loop_real_time_factor=compiled_rtf,
                plant_us_per_period=plant_us, plant_ceiling_real_time_factor=row["period_us"] / plant_us,
                load_average=os.getloadavg()[0], **compiled_costs)
     return dict(row, reason=reason(row))
@@ -209,10 +210,11 @@ def run_bench(duration_s: float = 0.5, pattern: str = "*", variants: bool = Fals
                     "compilation excluded (compile_s); loop = the loop a run takes by default; "
                     "controller_us_per_step is the mean wall time of controller.step (in the readable loop); "
                     "compiled_loop_real_time_factor is that of the fully compiled loop where it "
-                    "applies; plant_us_per_period is the plant's RK4 over one period timed alone "
-                    "(plant_ceiling_real_time_factor = period / it); compiled_loop_us_per_step and "
-                    "compiled_loop_fixed_ms split the compiled run into a cost per period and a "
-                    f"fixed cost (two run lengths); reason: why a row is below {TARGET_RTF:g}x"}
+                    "applies (best of 6 runs); plant_us_per_period is the plant's RK4 over one "
+                    "period timed alone (plant_ceiling_real_time_factor = period / it); "
+                    "compiled_loop_us_per_step and compiled_loop_fixed_ms split the compiled run "
+                    f"into a cost per period and a fixed cost (two run lengths); reason: why a row "
+                    f"is below {TARGET_RTF:g}x"}
 
 
 __all__ = ["TARGET_RTF", "bench_scenario", "plant_us_per_period", "reason", "run_bench"]
