@@ -26,9 +26,10 @@ Loading without numba's compiler set-up
 Numba's cache loader first refreshes the target context, which imports and registers the
 implementations of everything numba can compile (about half a second per process, half of
 a warm ``flexarm run``); machine code loaded from the cache needs only numba's runtime.
-:func:`_load_cached_without_compiler` (installed when this module is imported) loads with
-the runtime only; a compilation still sets the compiler up first (numba's compiler does),
-and a load that fails this way is retried the usual way.
+:func:`_load_cached_without_compiler` (installed when this module is imported, for every
+numba cache of the process) loads with the runtime only; a compilation still sets the
+compiler up first (numba's compiler does), and a load that fails this way is retried the
+usual way.
 """
 
 from __future__ import annotations
