@@ -72,20 +72,21 @@ def _best_call_s(call, min_s: float) -> float:
 
 def plant_us_per_period(built, result, min_s: float = 0.02) -> float:
     """CPU time (us) of the plant's RK4 over one control period, alone: the integrator the
-    run used, from the initial state with the run's first input held, less the cost of the
-    same call over no substep (calling into numba from Python, which the compiled loop does
-    not pay)."""
+    run used, from the initial state with the run's first input held, over a few periods in
+    a call (at least 20 RK4 steps, a few ms of simulated time), less the cost of the same
+    call over no step (calling into numba from Python, which the compiled loop does not pay)."""
     from flexarm.sim.integrators import Integrator
 
     sim = built.scenario.simulation
     stepper = Integrator(built.plant, built.controller.period_s, method=sim.integrator,
                          substep_s=sim.substep_s, compiled=sim.compiled)
+    periods = -(-20 // stepper.nsub)
     x, u = np.array(built.x0, float), np.array(result.signals["u"][0], float)
-    w_seq = np.zeros((stepper.nsub, built.plant.n_disturbances))
+    w_seq = np.zeros((periods * stepper.nsub, built.plant.n_disturbances))
     stepper.advance(0.0, x, u, w_seq)  # loads the compiled step
-    period = _best_call_s(lambda: stepper.advance(0.0, x, u, w_seq), min_s)
-    call = _best_call_s(lambda: stepper.advance(0.0, x, u, w_seq[:0]), min_s / 4)
-    return 1e6 * max(period - call, 1e-9)
+    call = _best_call_s(lambda: stepper.advance(0.0, x, u, w_seq), min_s)
+    empty = _best_call_s(lambda: stepper.advance(0.0, x, u, w_seq[:0]), min_s / 4)
+    return 1e6 * max(call - empty, 1e-9) / periods
 
 
 def _si(x: float) -> str:
