@@ -9,25 +9,28 @@ the controller's computing cycle (mean wall time of ``step`` per control period,
 the readable loop), the simulator's cost per period besides the controller (sensors, plant
 integration, logging), the share of the control period the controller uses, and the
 real-time factor (simulated time / wall time, > 1 is faster than real time) of the
-readable loop and, where it applies, of the compiled loop. Controllers and robots that no
+readable loop and, where it applies, of the compiled loop (the best of six runs: the one
+least disturbed by other processes). Controllers and robots that no
 scenario uses are listed apart: they cannot be timed without a plant or a controller.
 
 Every scenario below :data:`TARGET_RTF` gets the measured reason (``reason``), from:
 
 - the plant alone: its RK4 over one control period (the compiled step, or the readable
-  Python right-hand side where the plant has none), timed by itself; the real-time factor
-  it allows is ``period / that`` (``plant_ceiling_real_time_factor``);
+  Python right-hand side where the plant has none), timed by itself in CPU time (other
+  processes on a shared machine do not count); the real-time factor it allows is
+  ``period / that`` (``plant_ceiling_real_time_factor``);
 - in the compiled loop, the cost of a period beyond the plant's (the controller kernel and
-  the loop's sensors and logging) and the run's fixed cost, from two runs of different
-  lengths (``compiled_loop_us_per_step`` the marginal cost of a period,
-  ``compiled_loop_fixed_ms`` what a run costs besides, ``compiled_loop_ceiling_...`` the
-  factor without it);
+  the loop's sensors and logging) and the run's fixed cost (calling the loop, assembling
+  its logs), from the run's ``wall_time`` at two lengths, best of five
+  (``compiled_loop_us_per_step`` the marginal cost of a period, ``compiled_loop_fixed_ms``
+  the rest, ``compiled_loop_ceiling_real_time_factor`` the factor without it);
 - in the readable loop, the controller's and the simulator's cost per period.
 """
 
 from __future__ import annotations
 
 import fnmatch
+import os
 import time
 
 import numpy as np
@@ -52,14 +55,15 @@ _SHORT_RUN = 0.2
 
 
 def _best_call_s(call, min_s: float) -> float:
-    """Seconds per ``call()``: the best of 3 batches of at least ``min_s`` each."""
+    """CPU seconds of this process per ``call()`` (other processes on a shared machine do
+    not count): the best of 3 batches of at least ``min_s`` each."""
     best, n = float("inf"), 1
     for _ in range(3):
         while True:
-            t0 = time.perf_counter()
+            t0 = time.process_time()
             for _ in range(n):
                 call()
-            elapsed = time.perf_counter() - t0
+            elapsed = time.process_time() - t0
             if elapsed >= min_s:
                 break
             n = max(2 * n, int(n * 1.2 * min_s / max(elapsed, 1e-9)))
@@ -68,21 +72,22 @@ def _best_call_s(call, min_s: float) -> float:
 
 
 def plant_us_per_period(built, result, min_s: float = 0.02) -> float:
-    """Wall time (us) of the plant's RK4 over one control period, alone: the integrator the
-    run used, from the initial state with the run's first input held, less the cost of the
-    same call over no substep (calling into numba from Python, which the compiled loop does
-    not pay)."""
+    """CPU time (us) of the plant's RK4 over one control period, alone: the integrator the
+    run used, from the initial state with the run's first input held, over a few periods in
+    a call (at least 20 RK4 steps, a few ms of simulated time), less the cost of the same
+    call over no step (calling into numba from Python, which the compiled loop does not pay)."""
     from flexarm.sim.integrators import Integrator
 
     sim = built.scenario.simulation
     stepper = Integrator(built.plant, built.controller.period_s, method=sim.integrator,
                          substep_s=sim.substep_s, compiled=sim.compiled)
+    periods = -(-20 // stepper.nsub)
     x, u = np.array(built.x0, float), np.array(result.signals["u"][0], float)
-    w_seq = np.zeros((stepper.nsub, built.plant.n_disturbances))
+    w_seq = np.zeros((periods * stepper.nsub, built.plant.n_disturbances))
     stepper.advance(0.0, x, u, w_seq)  # loads the compiled step
-    period = _best_call_s(lambda: stepper.advance(0.0, x, u, w_seq), min_s)
-    call = _best_call_s(lambda: stepper.advance(0.0, x, u, w_seq[:0]), min_s / 4)
-    return 1e6 * max(period - call, 1e-9)
+    call = _best_call_s(lambda: stepper.advance(0.0, x, u, w_seq), min_s)
+    empty = _best_call_s(lambda: stepper.advance(0.0, x, u, w_seq[:0]), min_s / 4)
+    return 1e6 * max(call - empty, 1e-9) / periods
 
 
 def _si(x: float) -> str:
@@ -102,31 +107,44 @@ def reason(row: dict) -> str:
                         f"{'s' if nsub > 1 else ''}: ceiling {_si(row['plant_ceiling_real_time_factor'])}x")]
     if row["loop"] == "compiled":
         if row["compiled_loop_ceiling_real_time_factor"] >= TARGET_RTF:
-            return (f"per-run fixed cost {_si(row['compiled_loop_fixed_ms'])} ms in a "
-                    f"{_si(row['simulated_s'])} s run; without it "
-                    f"{_si(row['compiled_loop_ceiling_real_time_factor'])}x")
-        rest = row["compiled_loop_us_per_step"] - plant_us
+            return _loaded(row, f"per-run fixed cost {_si(row['compiled_loop_fixed_ms'])} ms in a "
+                                f"{_si(row['simulated_s'])} s run; without it "
+                                f"{_si(row['compiled_loop_ceiling_real_time_factor'])}x")
+        rest = max(row["compiled_loop_us_per_step"] - plant_us, 0.0)
         costs.append((rest, f"compiled controller + loop {_si(rest)} us/period"))
     else:
         why = (f"no compiled controller for {row['controller']}" if not row["controller_has_kernel"]
                else "the compiled loop does not apply to this reference or sensors")
-        ctrl, loop = row["controller_us_per_step"], row["simulator_us_per_step"] - plant_us
+        ctrl, loop = row["controller_us_per_step"], max(row["simulator_us_per_step"] - plant_us, 0.0)
         costs.append((ctrl + loop, f"readable Python loop ({why}): controller {_si(ctrl)} + loop "
                                    f"{_si(loop)} us/period"))
     text = "; ".join(t for _, t in sorted(costs, key=lambda c: -c[0]))
     if period < 100:
         text += f"; controller period {_si(period)} us: {_si(1e6 / period)} steps/s"
+    return _loaded(row, text)
+
+
+def _loaded(row: dict, text: str) -> str:
+    """``text``, and the load average where other processes competed for the cores."""
+    if row["load_average"] > (os.cpu_count() or 1):
+        return f"{text} (load average {_si(row['load_average'])} on {os.cpu_count()} cores)"
     return text
 
 
-def _compiled_costs(sc, duration: float, wall: float, steps: int) -> dict:
-    """Marginal cost of a period and fixed cost of a run of the compiled loop, from this run
-    and one of ``_SHORT_RUN`` times its length."""
-    short = run_scenario(sc, {"simulation.duration_s": duration * _SHORT_RUN})
-    n_short, wall_short = len(short.t), float(short.metrics["wall_time"])
+def _compiled_costs(sc, duration: float, first, repeats: int = 5) -> dict:
+    """The compiled loop's ``wall_time`` split into a marginal cost per period and a fixed
+    cost per run, from the best of the ``first`` run and ``repeats`` more of ``duration``,
+    and of ``repeats`` runs of ``_SHORT_RUN`` times it (the best: the runs least disturbed
+    by other processes); the real-time factor of the best run."""
+    def best(d, runs=()):
+        runs = [*runs, *(run_scenario(sc, {"simulation.duration_s": d}) for _ in range(repeats))]
+        return len(runs[0].t), min(float(r.metrics["wall_time"]) for r in runs)
+
+    (steps, wall), (n_short, wall_short) = best(duration, [first]), best(duration * _SHORT_RUN)
     marginal = max((wall - wall_short) / max(steps - n_short, 1), 1e-12)
-    fixed = max(wall - marginal * steps, 0.0)
-    return {"compiled_loop_us_per_step": 1e6 * marginal, "compiled_loop_fixed_ms": 1e3 * fixed,
+    return {"compiled_loop_real_time_factor": steps * sc.controller.period_s / wall,
+            "compiled_loop_us_per_step": 1e6 * marginal,
+            "compiled_loop_fixed_ms": 1e3 * max(wall - marginal * steps, 0.0),
             "compiled_loop_ceiling_real_time_factor": sc.controller.period_s / marginal}
 
 
@@ -138,13 +156,11 @@ def bench_scenario(name: str, duration_s: float) -> dict:
            "period_us": 1e6 * sc.controller.period_s, "simulated_s": duration}
     try:
         result, built = run_scenario(sc, {"simulation.duration_s": duration}, with_built=True)
-        loop, compile_s, compiled_rtf = loop_name(result), result.metrics["compile_s"], None
-        compiled_costs = {"compiled_loop_us_per_step": None, "compiled_loop_fixed_ms": None,
-                          "compiled_loop_ceiling_real_time_factor": None}
+        loop, compile_s = loop_name(result), result.metrics["compile_s"]
+        compiled_costs = dict.fromkeys(("compiled_loop_real_time_factor", "compiled_loop_us_per_step",
+                                        "compiled_loop_fixed_ms", "compiled_loop_ceiling_real_time_factor"))
         if result.meta.get("compiled_loop"):
-            compiled_rtf = result.metrics["real_time_factor"]
-            compiled_costs = _compiled_costs(sc, duration, float(result.metrics["wall_time"]),
-                                             len(result.t))
+            compiled_costs = _compiled_costs(sc, duration, result)
             # the compiled loop does not time the controller apart: time it in the readable loop
             result = run_scenario(sc, {"simulation.duration_s": duration,
                                        "simulation.compiled_loop": False})
@@ -164,9 +180,8 @@ def bench_scenario(name: str, duration_s: float) -> dict:
                controller_us_per_step=ctrl_us, simulator_us_per_step=loop_us - ctrl_us,
                controller_period_share=ctrl_us / row["period_us"],
                real_time_factor=duration / wall, wall_s=wall, compile_s=compile_s,
-               compiled_loop_real_time_factor=compiled_rtf,
                plant_us_per_period=plant_us, plant_ceiling_real_time_factor=row["period_us"] / plant_us,
-               **compiled_costs)
+               load_average=os.getloadavg()[0], **compiled_costs)
     return dict(row, reason=reason(row))
 
 
@@ -197,10 +212,11 @@ def run_bench(duration_s: float = 0.5, pattern: str = "*", variants: bool = Fals
                     "compilation excluded (compile_s); loop = the loop a run takes by default; "
                     "controller_us_per_step is the mean wall time of controller.step (in the readable loop); "
                     "compiled_loop_real_time_factor is that of the fully compiled loop where it "
-                    "applies; plant_us_per_period is the plant's RK4 over one period timed alone "
-                    "(plant_ceiling_real_time_factor = period / it); compiled_loop_us_per_step and "
-                    "compiled_loop_fixed_ms split the compiled run into a cost per period and a "
-                    f"fixed cost (two run lengths); reason: why a row is below {TARGET_RTF:g}x"}
+                    "applies (best of 6 runs); plant_us_per_period is the plant's RK4 over one "
+                    "period timed alone (plant_ceiling_real_time_factor = period / it); "
+                    "compiled_loop_us_per_step and compiled_loop_fixed_ms split the compiled run "
+                    f"into a cost per period and a fixed cost (two run lengths); reason: why a row "
+                    f"is below {TARGET_RTF:g}x"}
 
 
 __all__ = ["TARGET_RTF", "bench_scenario", "plant_us_per_period", "reason", "run_bench"]
