@@ -22,6 +22,18 @@ import numba
 import numpy as np
 
 from flexarm.control.bounded_adaptive import BoundedAdaptiveOFT
+from flexarm.control.estimators_compiled import (
+    N_STATE,
+    ST,
+    X2,
+    P,
+    desired_regressor_rates,
+    filtered_rate,
+    initial_state,
+    observe,
+    pack_estimators,
+    sat,
+)
 from flexarm.control.saturation import KINDS
 from flexarm.errors import ParameterError
 from flexarm.kernel import Kernel, block, pack_blocks
@@ -29,23 +41,8 @@ from flexarm.models.planar2r import GeTwoLinkArm, ge_bias, ge_mass_matrix, ge_re
 from flexarm.paths.references import Sinusoid
 from flexarm.registry import register_controller
 
-# State layout (floats): r(2) e_prev(2) x1_hat(4) x2_hat(4) x1_prev(4) p_hat(5) started(1)
-_R, _EP, _X1, _X2, _XP, _P, _ST = 0, 2, 4, 8, 12, 16, 21
-_N_STATE = 22
 # Log layout: xi(2) eta(2) eta_dot_hat(2) u_s(2) u_f(2) z_d(2) ff_bound(2)
 _N_LOG = 14
-# 5-point central-difference weights of the second derivative, as in motor_reference._D2
-_D2 = np.array([-1.0, 16.0, -30.0, 16.0, -1.0]) / 12.0
-
-
-@numba.njit(cache=True)
-def _sat(kind, x, c):
-    s = c * x
-    if kind == 0 or kind == 3:  # arctan / arctan_div (c = 1/sigma precomputed)
-        return np.arctan(s)
-    if kind == 1:
-        return np.tanh(s)
-    return s / np.sqrt(1.0 + s * s)
 
 
 @numba.njit(cache=True)
@@ -69,19 +66,11 @@ def _ba_oft_kernel(qd, dqd, ddqd, q, theta, g, s, w, log, ddy_d):
     buf = np.empty(20)
     e, xi, u, x1, z_d = buf[0:2], buf[2:4], buf[4:6], buf[6:10], buf[10:12]
     p6, dq_r = buf[12:18], buf[18:20]
+    estimators = g[26:66]
     for i in range(2):
         e[i] = qd[i] - q[i]
-    if s[_ST] < 0.5:  # first sample: r(0) = -U e(0), x1_hat(0) = x1(0), x2_hat(0) = 0
-        for i in range(2):
-            s[_R + i] = -g[26 + i] * e[i]
-            s[_EP + i] = e[i]
-    else:  # filter (63)-(65), first-order hold
-        for i in range(2):
-            s[_R + i] = (g[28 + i] * s[_R + i] + g[30 + i] * s[_EP + i]
-                         + g[32 + i] * (e[i] - s[_EP + i]))
-            s[_EP + i] = e[i]
+    filtered_rate(s, estimators, e, xi)  # (63)-(65)
     for i in range(2):
-        xi[i] = g[26 + i] * e[i] + s[_R + i]
         dq_r[i] = dqd[i] - xi[i]
     if measured:
         y1 = ge_regressor(q, dq_r, dqd, ddqd, grav)
@@ -91,14 +80,14 @@ def _ba_oft_kernel(qd, dqd, ddqd, q, theta, g, s, w, log, ddy_d):
         ff = 0.0
         bnd = 0.0
         for j in range(5):
-            ff += y1[i, j] * s[_P + j]
+            ff += y1[i, j] * s[P + j]
             bnd += abs(y1[i, j]) * g[66 + j]
-        sat_e = _sat(kind, e[i], g[14 + i])
-        us = ff + g[24 + i] * ddqd[i] + g[6 + i] * sat_e + g[8 + i] * _sat(kind, xi[i], g[16 + i])
+        sat_e = sat(kind, e[i], g[14 + i])
+        us = ff + g[24 + i] * ddqd[i] + g[6 + i] * sat_e + g[8 + i] * sat(kind, xi[i], g[16 + i])
         if corrective:
             corr = 0.0
             for j in range(5):
-                corr += ddy_d[i, j] * s[_P + j]
+                corr += ddy_d[i, j] * s[P + j]
             us = us + g[88 + i] * corr
         log[i] = xi[i]
         log[6 + i] = us
@@ -106,7 +95,7 @@ def _ba_oft_kernel(qd, dqd, ddqd, q, theta, g, s, w, log, ddy_d):
         w[i] = sat_e
         z_d[i] = ff
     if slow_manifold:  # h_0 = J (M + J)^-1 (C dq + G + M J^-1 u_s), Eq. (18), at P_hat
-        p6[:5] = s[_P:_P + 5]
+        p6[:5] = s[P:P + 5]
         p6[5] = grav
         m = ge_mass_matrix(q, p6)
         rhs = ge_bias(q, dq_r, p6)
@@ -121,23 +110,10 @@ def _ba_oft_kernel(qd, dqd, ddqd, q, theta, g, s, w, log, ddy_d):
         x1[2 + i] = qd[i] + z_d[i] / g[22 + i] - theta[i]
         log[2 + i] = z_d[i] - g[22 + i] * (theta[i] - q[i])  # eta = Z_d - Z
         log[10 + i] = z_d[i]
-    # observer (73) on x1 = [e, e_m], first-order hold
-    if s[_ST] < 0.5:
-        for i in range(4):
-            s[_X1 + i] = x1[i]
-            s[_X2 + i] = 0.0
-            s[_XP + i] = x1[i]
-        s[_ST] = 1.0
-    else:
-        for i in range(4):
-            a, b, u0 = s[_X1 + i], s[_X2 + i], s[_XP + i]
-            du = x1[i] - u0
-            s[_X1 + i] = g[34 + i] * a + g[38 + i] * b + g[50 + i] * u0 + g[58 + i] * du
-            s[_X2 + i] = g[42 + i] * a + g[46 + i] * b + g[54 + i] * u0 + g[62 + i] * du
-            s[_XP + i] = x1[i]
+    observe(s, estimators, x1)  # (73) on x1 = [e, e_m]
     for i in range(2):
-        eta_dot = g[22 + i] * (s[_X2 + 2 + i] - s[_X2 + i])  # (75)
-        uf = g[10 + i] * _sat(kind, log[2 + i], g[18 + i]) + g[12 + i] * _sat(
+        eta_dot = g[22 + i] * (s[X2 + 2 + i] - s[X2 + i])  # (75)
+        uf = g[10 + i] * sat(kind, log[2 + i], g[18 + i]) + g[12 + i] * sat(
             kind, eta_dot, g[20 + i])
         log[4 + i] = eta_dot
         log[8 + i] = uf
@@ -148,12 +124,12 @@ def _ba_oft_kernel(qd, dqd, ddqd, q, theta, g, s, w, log, ddy_d):
             for i in range(2):
                 phi += y1[i, j] * (xi[i] + eps * w[i])
             om = g[71 + j] * phi
-            p = s[_P + j]
+            p = s[P + j]
             lo, hi = g[76 + j], g[81 + j]
             if (p >= hi and om > 0.0) or (p <= lo and om < 0.0):
                 om = 0.0
             p += period * om
-            s[_P + j] = min(max(p, lo), hi)
+            s[P + j] = min(max(p, lo), hi)
     return u
 
 
@@ -179,17 +155,6 @@ _LOG_CC = ("ddh0_bound", 2)
 
 
 @numba.njit(inline="always")  # takes functions: see flexarm.kernel
-def desired_regressor_dd(t, ref_fn, ref, h, grav):
-    """ddY_d(t) by central differences of ``Y(q_d, dq_d, dq_d, ddq_d)`` along the reference,
-    as :meth:`~flexarm.control.motor_reference.DesiredMotorTrajectory.regressor_jet`."""
-    acc = np.zeros((2, 5))
-    for k in range(5):
-        r = ref_fn(t + (k - 2) * h, ref, 2)
-        acc += _D2[k] * ge_regressor(r[0], r[1], r[1], r[2], grav)
-    return acc / (h * h)
-
-
-@numba.njit(inline="always")  # takes functions: see flexarm.kernel
 def ba_oft_loop_kernel(t, y, s, params, log, ref_fn):
     """:func:`_ba_oft_kernel` in the compiled loop's protocol; ``y = [q, theta]``,
     ``params = pack_blocks(gains, reference)``.
@@ -198,13 +163,13 @@ def ba_oft_loop_kernel(t, y, s, params, log, ref_fn):
     used in this step (before its update).
     """
     g, ref = block(params, 0), block(params, 1)
-    log[_N_LOG:_N_LOG + 5] = s[_P:_P + 5]
+    log[_N_LOG:_N_LOG + 5] = s[P:P + 5]
     r = ref_fn(t, ref, 2)
     scratch = np.zeros(12)  # the kernel's work vector (2), ddY_d (2, 5) without the corrective term
     work = scratch[:2]
     ddy_d = scratch[2:].reshape((2, 5))
     if g[87] > 0.5:
-        ddy_d[:, :] = desired_regressor_dd(t, ref_fn, ref, g[90], g[5])
+        ddy_d[:, :] = desired_regressor_rates(t, ref_fn, ref, g[90], g[5])[1]
         for i in range(2):
             bound = 0.0
             for j in range(5):
@@ -215,17 +180,14 @@ def ba_oft_loop_kernel(t, y, s, params, log, ref_fn):
 
 def pack_gains(c: BoundedAdaptiveOFT) -> np.ndarray:
     """The gain block of :func:`_ba_oft_kernel` from a BA-OFT controller (layout by index)."""
-    f, obs = c.filter, c.observer.observer
-    sat = c.sat
+    saturation = c.sat
     return np.concatenate([
-        [KINDS.index(sat.kind), c.regressor_mode == "measured", c.adapt,
+        [KINDS.index(saturation.kind), c.regressor_mode == "measured", c.adapt,
          c.epsilon, c.period_s, c.rigid.g],                            # 0..5
         c.kp, c.kd, c.kp_fast, c.kd_fast,                              # 6..13
-        sat.slope_factor(c.k_e), sat.slope_factor(c.k_xi),             # 14..17
-        sat.slope_factor(c.k_eta), sat.slope_factor(c.k_eta_dot),      # 18..21
-        c.K, c.J, f.upsilon, f._phi, f._g0, f._g1,                     # 22..33
-        obs._p00, obs._p01, obs._p10, obs._p11,                        # 34..49
-        obs._g0[0], obs._g0[1], obs._g1[0], obs._g1[1],                # 50..65
+        saturation.slope_factor(c.k_e), saturation.slope_factor(c.k_xi),             # 14..17
+        saturation.slope_factor(c.k_eta), saturation.slope_factor(c.k_eta_dot),      # 18..21
+        c.K, c.J, pack_estimators(c),                                  # 22..25, 26..65
         c.p_abs_max, 1.0 / c.adaptation.gamma,                         # 66..75
         c.adaptation.lower, c.adaptation.upper,                        # 76..85
         [c.torque_reference == "slow_manifold", c.corrective],         # 86, 87
@@ -236,13 +198,6 @@ def pack_gains(c: BoundedAdaptiveOFT) -> np.ndarray:
 def supported(c: BoundedAdaptiveOFT) -> bool:
     """Whether the kernel covers this controller: BA-OFT (+CC) on the Ge two-link arm."""
     return isinstance(c.rigid, GeTwoLinkArm)
-
-
-def initial_state(p_hat0) -> np.ndarray:
-    """The kernel's state after a reset: filter and observer not started, ``P_hat = P_hat0``."""
-    s = np.zeros(_N_STATE)
-    s[_P:_P + 5] = p_hat0
-    return s
 
 
 def loop_kernel(c: BoundedAdaptiveOFT, ref, state, gains=None):
@@ -282,15 +237,15 @@ class CompiledBoundedAdaptiveOFT(BoundedAdaptiveOFT):
 
     @property
     def p_hat(self):
-        return self._state[_P:_P + 5].copy() if hasattr(self, "_state") else self.p_hat0
+        return self._state[P:P + 5].copy() if hasattr(self, "_state") else self.p_hat0
 
     @p_hat.setter
     def p_hat(self, value):
         if hasattr(self, "_state"):
-            self._state[_P:_P + 5] = value
+            self._state[P:P + 5] = value
 
     def step(self, t, y, ref):
-        self._p_prev = self._state[_P:_P + 5].copy()
+        self._p_prev = self._state[P:P + 5].copy()
         if self.corrective:
             self._ddy_d = self.motor_reference.regressor_jet(t, ref, 2)[2]
         if type(ref) is Sinusoid:
@@ -310,14 +265,14 @@ class CompiledBoundedAdaptiveOFT(BoundedAdaptiveOFT):
 
     def internal_state(self) -> np.ndarray:
         """``[r, e_prev, x1_hat, x2_hat, x1_prev, p_hat]``, as the Python class."""
-        return self._state[:_ST].copy()
+        return self._state[:ST].copy()
 
     def set_internal_state(self, z) -> None:
         z = np.asarray(z, float)
-        if z.shape != (_N_STATE - 1,):
-            raise ParameterError(f"internal state: expected shape ({_N_STATE - 1},), got {z.shape}")
-        self._state[:_ST] = z
-        self._state[_ST] = 1.0
+        if z.shape != (N_STATE - 1,):
+            raise ParameterError(f"internal state: expected shape ({N_STATE - 1},), got {z.shape}")
+        self._state[:ST] = z
+        self._state[ST] = 1.0
 
     def log(self):
         b = self._log_buf

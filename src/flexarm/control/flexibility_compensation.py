@@ -8,15 +8,20 @@ With ``K_a = K_tp + I`` the motor equation ``J ddtheta + Z = u'`` becomes
 ``J (I + K_tp)^-1 ddtheta + Z = u_s + u_f`` (spec R20): the apparent motor inertia is
 divided by ``1 + K_tp``. The compensation is unbounded: a large ``K_a`` multiplies every
 transient of the inner law.
+
+Around an inner law with a compiled kernel the compensation runs in the compiled loop too
+(:func:`compensated_kernel`).
 """
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 from flexarm.control.base import Controller
 from flexarm.control.gain_sets import gain, gain_set
 from flexarm.errors import per_joint_vector
+from flexarm.kernel import Kernel, block, pack_blocks
 
 
 @gain_set
@@ -25,6 +30,22 @@ class FlexibilityCompensationGains:
 
     k_a: list[float] = gain("diagonal of K_a (dimensionless, positive), one per joint")
     k_tp: list[float] = gain("diagonal of K_tp (dimensionless, positive)")
+
+
+@numba.njit(inline="always")  # takes functions: see flexarm.kernel
+def compensated_kernel(t, y, s, params, log, inner_fn, ref_fn):
+    """Eqs. (95)-(96) around the inner kernel ``inner_fn(t, y, s, params, log, ref_fn)`` in the
+    compiled loop's protocol; ``y = [q, theta]``, ``params = pack_blocks(inner params, K_a,
+    K_tp, K)``; the log is the inner one, then ``u_inner``."""
+    k_a, k_tp, stiffness = block(params, 1), block(params, 2), block(params, 3)
+    n = k_a.shape[0]
+    m = log.shape[0] - n
+    u_inner = inner_fn(t, y, s, block(params, 0), log[:m], ref_fn)
+    u = np.empty(n)
+    for i in range(n):
+        log[m + i] = u_inner[i]
+        u[i] = k_a[i] * u_inner[i] - k_tp[i] * (stiffness[i] * (y[n + i] - y[i]))
+    return u
 
 
 class FlexibilityCompensation(Controller):
@@ -58,6 +79,19 @@ class FlexibilityCompensation(Controller):
         self._u_inner = u_inner
         z = self.K * (y["theta"] - y["q"])
         return self.k_a * u_inner - self.k_tp * z  # Eqs. (95)-(96)
+
+    def compiled_kernel(self, ref):
+        """Kernel of the compiled loop (:func:`compensated_kernel`) around the inner law's kernel
+        for ``ref``: None unless the inner law measures ``[q, theta]`` and has a kernel of the
+        form ``Kernel(fn, (ref_fn,))`` (BA-OFT, TA-OFT)."""
+        inner = self.inner.compiled_kernel(ref) if (
+            hasattr(self.inner, "compiled_kernel") and self.inner.measurements == ("q", "theta")) else None
+        if inner is None or not (isinstance(inner[0], Kernel) and len(inner[0].deps) == 1):
+            return None
+        (fn, state, params, log_names), n = inner, self.K.size
+        packed = pack_blocks(params, self.k_a, self.k_tp, self.K)
+        return (Kernel(compensated_kernel, (fn.fn, *fn.deps)), state, packed,
+                list(log_names) + [("u_inner", n)])
 
     def internal_state(self):
         """The inner controller's internal state (the compensation itself has none)."""

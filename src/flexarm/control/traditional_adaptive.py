@@ -109,6 +109,17 @@ class TraditionalAdaptiveOFT(PositionFeedbackStateMixin, Controller):
         self._log = {"p_hat": p_hat, "xi": xi, "s": s, "dz_hat": dz_hat, "u_s": u_s, "u_f": u_f}
         return u_s + u_f
 
+    def compiled_kernel(self, ref):
+        """The same law in the compiled loop, on the Ge two-link arm with a compiled reference
+        (:func:`flexarm.control.traditional_adaptive_compiled.loop_kernel`), else None.
+
+        Such a run advances the kernel's copy of the state: the logs hold the trajectory,
+        this object stays as reset.
+        """
+        from flexarm.control import traditional_adaptive_compiled as compiled  # numba: on demand
+
+        return compiled.loop_kernel(self, ref)
+
     def log_units(self):
         return {"p_hat": "SI", "xi": "rad/s", "s": "rad/s", "dz_hat": "N m/s",
                 "u_s": "N m", "u_f": "N m"}
