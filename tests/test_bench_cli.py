@@ -50,6 +50,14 @@ def test_failing_scenario_is_a_row_with_its_error(tmp_path):
     row = bench_scenario(str(path), 0.05)
     assert row["error"].startswith("DivergenceError")
     assert row["controller"] == "pd_gravity" and "controller_us_per_step" not in row
+    # documented to diverge (expected_error): timed up to the divergence, and said so
+    documented = tmp_path / "documented.toml"
+    documented.write_text('expected_error = "DivergenceError"\n' + path.read_text())
+    row = bench_scenario(str(documented), 0.05)
+    assert row["error"] == "" and row["ended"].startswith("DivergenceError at t = ")
+    assert 0 < row["simulated_s"] < 0.05
+    assert row["steps"] == round(row["simulated_s"] / (row["period_us"] * 1e-6))
+    assert row["real_time_factor"] > 0 and row["controller_us_per_step"] > 0
 
 
 def test_long_commands_save_each_row_as_it_finishes(tmp_path):

@@ -193,7 +193,8 @@ def bench_cmd(
             return f"{row['scenario']}: [red]{row['error'][:80]}[/]"
         rtf = row.get("compiled_loop_real_time_factor") or row.get("real_time_factor")
         return (f"{row['scenario']}: {row['loop']} loop, {format_value(rtf)}x real time, "
-                f"compile {format_value(row['compile_s'])} s")
+                f"compile {format_value(row['compile_s'])} s"
+                + (f" ({row['ended']})" if row.get("ended") else ""))
 
     on_row = row_saver(folder / "bench.json", None if as_json else describe)
 
@@ -221,6 +222,9 @@ def bench_cmd(
     for row in content["rows"]:
         if row.get("error"):
             console.print(f"[red]{row['scenario']} failed:[/] {row['error'][:200]}")
+        elif row.get("ended"):
+            console.print(f"{row['scenario']}: timed over {format_value(row['simulated_s'])} s, "
+                          f"ended by a {row['ended']}")
     for kind, names in content["unbenched"].items():
         if names:
             console.print(f"{kind} used by no scenario (not benched): {', '.join(names)}")
