@@ -1,11 +1,12 @@
-"""The thesis' flexible-link loops compiled: VSC and UBC kernels, the switched stabilizer and
-the third-order command equal the readable laws sample by sample (issue 12, item 4)."""
+"""The thesis' flexible-link loops compiled: VSC and UBC kernels, the switched stabilizer, the
+chapter-5 DSP law and the third-order and discrete commands equal the readable laws sample by
+sample (issue 12, item 4)."""
 
 import numpy as np
 import pytest
 
 from flexarm.errors import DivergenceError
-from flexarm.paths.command_generator import ThirdOrderCommandGenerator
+from flexarm.paths.command_generator import DiscreteCommandGenerator, ThirdOrderCommandGenerator
 from flexarm.registry import ROBOTS
 from flexarm.scenario import load_scenario, run_scenario
 
@@ -33,6 +34,13 @@ CASES = {
         "reference.type": "constant", "reference.params": {"value": [100 * DEG, 50 * DEG]},
         "plant.initial.theta": [99 * DEG, 49.5 * DEG], "controller.gains.stabilizer": "neighbourhood",
         "controller.gains.switch_rate_tol_deg_s": 5.0, "simulation.duration_s": 0.4}),
+    # chapter 5 on the single flexible link: relay K sgn(S) on quantized potentiometer and
+    # tachometer (noise off: the compiled loop's sensors are noiseless), 50 Hz filter
+    "dsp_relay": ("thesis/dsp", {"sensors.noise_std": {}, "simulation.duration_s": 1.0}),
+    # sat(S / eps1) with a layer thin enough to be left and entered within the run
+    "dsp_saturation": ("thesis/dsp:saturation", {"sensors.noise_std": {},
+                                                 "controller.gains.boundary_layer": 2e-4,
+                                                 "simulation.duration_s": 1.0}),
 }
 
 
@@ -45,6 +53,11 @@ def test_compiled_thesis_loop_equals_readable_loop(case):
         np.testing.assert_allclose(fast[name], slow[name], rtol=1e-9, atol=1e-9, err_msg=name)
     np.testing.assert_allclose(fast.meta["x_final"], slow.meta["x_final"], rtol=1e-9, atol=1e-9)
     assert np.ptp(slow["u"]) > 1.0  # the case exercises the law
+    if case == "dsp_saturation":  # both the linear part and the clip of sat(S / eps1)
+        outside = np.abs(slow["ctrl.S"]) > 2e-4
+        assert outside.any() and not outside.all()
+    if case.startswith("dsp"):
+        return
     closed = slow["ctrl.stabilizer_closed"]
     if case != "vsc_sign":  # the switch happens inside the run, not at its ends
         assert closed[0] == 0.0 and closed[-1] == 1.0
@@ -76,6 +89,15 @@ def test_third_order_command_compiled_and_sampled_equal_closed_form():
         np.testing.assert_allclose(fn(t, packed, 2), g.evaluate(t, 2), rtol=1e-12, atol=1e-15)
         np.testing.assert_allclose(row, g.evaluate(t, 2), rtol=1e-12, atol=1e-15)
     assert g.compiled(3) is None  # C2 only
+
+
+def test_discrete_command_compiled_equals_recursion_to_the_last_bit():
+    g = DiscreteCommandGenerator.zoh(np.deg2rad([46.0, -20.0]), period_s=5e-4)
+    fn, packed = g.compiled(2)
+    times = [k * 5e-4 for k in (0, 1, 2, 3, 700, 701, 5, 6000)]  # forward, then back: restart
+    for t in times:
+        np.testing.assert_array_equal(fn(t, packed, 2), g.evaluate(t, 2))
+    assert packed[-7] == 6000  # the memo's sample
 
 
 @pytest.mark.parametrize("robot", ["thesis_two_link_flexible", "thesis_two_link_fe"])

@@ -29,6 +29,7 @@ from flexarm.control.stabilizer import (
     make_switch,
 )
 from flexarm.errors import ParameterError
+from flexarm.kernel import Kernel, block, pack_blocks
 from flexarm.registry import register_controller
 
 
@@ -110,6 +111,42 @@ class VariableStructureControl(StabilizedJointController):
         return {**super().log_units(), "S": "rad/s"}
 
 
+@numba.njit(inline="always")  # takes functions: see flexarm.kernel
+def dsp_vsc_kernel(t, y, s, params, log, ref_fn):
+    """:meth:`DiscreteVariableStructureControl.step` in the compiled loop's protocol:
+    ``y = [theta (n), dtheta (n)]``, ``params = pack_blocks([T, K, k_p, k_v, k_i, eps1 (0: the
+    relay), alpha (0: no filter), n], reference)``, state ``[started, y(n-1), e_p(n-1), r,
+    filter started, f_p, f_v]`` (n each), log ``[S, e_p, e_v]``."""
+    g, ref = block(params, 0), block(params, 1)
+    period, amplitude, kp, kv, ki, eps1, alpha = g[0], g[1], g[2], g[3], g[4], g[5], g[6]
+    n = int(g[7])
+    yc = ref_fn(t, ref, n)[0]
+    started = s[0] > 0.5
+    f_started = s[1 + 3 * n] > 0.5
+    u = np.empty(n)
+    for i in range(n):
+        fp, fv = y[i], y[n + i]
+        if alpha > 0.0:  # first-order low-pass feedback filter
+            if f_started:
+                fp = s[2 + 3 * n + i] + alpha * (fp - s[2 + 3 * n + i])
+                fv = s[2 + 4 * n + i] + alpha * (fv - s[2 + 4 * n + i])
+            s[2 + 3 * n + i], s[2 + 4 * n + i] = fp, fv
+        y_prev = s[1 + i] if started else yc[i]
+        ep = yc[i] - fp  # (5.6)
+        ev = (yc[i] - y_prev) / period - fv  # (5.7)
+        r = period / 2 * (ep + s[1 + n + i]) + s[1 + 2 * n + i] if started else 0.0  # (5.8)
+        sv = kp * ep + kv * ev + ki * r  # (5.5)
+        s[1 + i], s[1 + n + i], s[1 + 2 * n + i] = yc[i], ep, r
+        if eps1 > 0.0:
+            u[i] = amplitude * min(max(sv / eps1, -1.0), 1.0)
+        else:
+            u[i] = amplitude * np.sign(sv)
+        log[i], log[n + i], log[2 * n + i] = sv, ep, ev
+    s[0] = 1.0
+    s[1 + 3 * n] = 1.0
+    return u
+
+
 class DiscreteVariableStructureControl(Controller):
     """Chapter-5 DSP law on one joint: (5.4)-(5.8) and a relay of amplitude K.
 
@@ -184,6 +221,20 @@ class DiscreteVariableStructureControl(Controller):
         u = self.K * switching_function(s, self.boundary_layer)
         self._log = {"S": s, "e_p": ep, "e_v": ev}
         return u
+
+    def compiled_kernel(self, ref):
+        """Kernel of the compiled loop (:func:`dsp_vsc_kernel`) for a reference with a compiled
+        form (the discrete command has one), else None; this object stays as reset."""
+        reference = ref.compiled(2) if hasattr(ref, "compiled") else None
+        if reference is None:
+            return None
+        ref_fn, ref_packed = reference
+        n = ref.n
+        eps1 = 0.0 if self.boundary_layer is None else float(self.boundary_layer)
+        params = pack_blocks([self.period_s, self.K, self.kp, self.kv, self.ki, eps1,
+                              self._alpha or 0.0, n], ref_packed)
+        return (Kernel(dsp_vsc_kernel, (ref_fn,)), np.zeros(2 + 5 * n), params,
+                [("S", n), ("e_p", n), ("e_v", n)])
 
     def log(self):
         return self._log

@@ -268,6 +268,50 @@ class DiscreteCommandGenerator(Reference):
             out[2] = (y[0] - 2 * y[1] + y[2]) / self.period_s**2
         return out
 
+    def compiled(self, order=2):
+        """``(discrete_command_at, packed)``: the same recursion and differences in numba."""
+        if order > self.smoothness:
+            return None
+        return discrete_command_at, np.concatenate([
+            [self.period_s, self.a1, self.a2, self.b1, self.b2], self.theta_final,
+            np.zeros(1 + 3 * self.n)])
+
+
+@numba.njit(cache=True)
+def discrete_command_at(t, packed, n):
+    """theta_c and its two backward differences of a packed :class:`DiscreteCommandGenerator`,
+    shape (3, n), the values of :meth:`DiscreteCommandGenerator.evaluate` to the last bit.
+
+    ``packed = [T, a1, a2, b1, b2, theta* (n), m, y(m-2) (n), y(m-1) (n), y(m) (n)]``: the
+    tail is the recursion's memo, advanced in place to the requested sample (a run's calls
+    go forward, each O(1)); a request before sample m restarts the recursion from y(0) = 0.
+    """
+    period, a1, a2, b1, b2 = packed[0], packed[1], packed[2], packed[3], packed[4]
+    x = packed[5:5 + n]
+    memo = packed[5 + n:]
+    k = max(0, int(math.floor(t / period + 1e-9)))
+    if k < memo[0]:
+        memo[:] = 0.0
+    m = int(memo[0])
+    y2, y1, y0 = memo[1:1 + n], memo[1 + n:1 + 2 * n], memo[1 + 2 * n:1 + 3 * n]
+    while m < k:  # y(m) = b1 x + b2 x(m-2) + a1 y(m-1) - a2 y(m-2), x = theta* from m = 0
+        m += 1
+        for i in range(n):
+            if m >= 2:
+                new = b1 * x[i] + b2 * x[i] + a1 * y0[i] - a2 * y1[i]
+            else:
+                new = b1 * x[i] + b2 * 0.0 + a1 * y0[i] - a2 * 0.0
+            y2[i] = y1[i]
+            y1[i] = y0[i]
+            y0[i] = new
+    memo[0] = m
+    out = np.empty((3, n))
+    for i in range(n):
+        out[0, i] = y0[i]
+        out[1, i] = (y0[i] - y1[i]) / period
+        out[2, i] = (y0[i] - 2 * y1[i] + y2[i]) / period**2
+    return out
+
 
 @register_reference("third_order_command", "thesis section 3.4 third-order step command generator")
 def third_order_command(theta_final_deg: list[float], theta_initial_deg: list[float] | None = None,
