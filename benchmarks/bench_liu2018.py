@@ -8,7 +8,9 @@ Celeron 1007U; not comparable across platforms) and the ratio, then the compiled
 against the Python reference, and the whole closed loop per step: the simulator with either
 controller in the Python loop, and the compiled loop (:mod:`flexarm.sim.compiled_loop`, which
 ``simulate`` runs for the compiled BA-OFT) with the projected CPU of a 1000-run Monte Carlo of
-the 10 s weak scenario (``bench_sweep.py`` measures it).
+the 10 s weak scenario (``bench_sweep.py`` measures it). Last, for every shipped scenario of
+the six controllers, the real-time factor of the compiled loop and of the readable loop (the
+same ``run_scenario``, compilation excluded) over 2000 control periods, and their ratio.
 Targets (issue 3): BA-OFT <= 50 us in plain Python, compiled <= 5 us.
 """
 
@@ -21,7 +23,8 @@ import time
 import numpy as np
 
 from flexarm.control.bounded_adaptive_compiled import CompiledBoundedAdaptiveOFT
-from flexarm.scenario import build, load_scenario
+from flexarm.errors import DivergenceError
+from flexarm.scenario import build, load_scenario, run_scenario
 from flexarm.sim import simulate
 
 CONTROLLERS = {  # label -> (scenario, paper computing cycle in ms or None)
@@ -95,7 +98,36 @@ def main(steps: int) -> None:
           "CPU per worker (measured on Dask: benchmarks/bench_sweep.py)")
 
 
+def loop_rtf(name: str, steps: int, compiled_loop: bool) -> tuple[float, str]:
+    """Real-time factor of ``steps`` periods of a shipped scenario in one loop, and how the run
+    ended (a documented divergence is timed up to it)."""
+    sc = load_scenario(name)
+    over = {"simulation.duration_s": steps * sc.controller.period_s,
+            "simulation.compiled_loop": compiled_loop}
+    try:
+        res, ended = run_scenario(sc, over), ""
+    except DivergenceError as exc:
+        res, ended = exc.partial, f"diverged at {exc.t:.4g} s"
+    if res.meta["compiled_loop"] != compiled_loop:
+        raise SystemExit(f"{name}: compiled_loop = {compiled_loop} did not run that loop")
+    return res.metrics["real_time_factor"], ended
+
+
+def compiled_loops(steps: int = 2000) -> None:
+    print(f"\nwhole closed loop, {steps} control periods per scenario (real-time factor, "
+          "compilation excluded)")
+    print(f"{'scenario':<40} {'compiled':>9} {'readable':>9} {'ratio':>7}  ended")
+    names = sorted({n.split(":")[0] for n, _ in CONTROLLERS.values()})
+    for name in [v for n in names for v in (n, f"{n}:alternative")]:
+        loop_rtf(name, 10, True)  # load (or compile) the kernels
+        fast, ended = loop_rtf(name, steps, True)
+        slow, _ = loop_rtf(name, steps, False)
+        print(f"{name:<40} {fast:8.2f}x {slow:8.3f}x {fast / slow:6.0f}x  {ended}")
+
+
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--steps", type=int, default=5000)
-    main(parser.parse_args().steps)
+    args = parser.parse_args()
+    main(args.steps)
+    compiled_loops()

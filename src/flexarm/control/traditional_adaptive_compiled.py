@@ -14,17 +14,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from flexarm.control.estimators_compiled import (
-    X2,
-    P,
-    desired_regressor,
-    desired_regressor_rates,
-    filtered_rate,
-    initial_state,
-    observe,
-    pack_estimators,
-    sat,
-)
+from flexarm.control import estimators_compiled as est
+from flexarm.control.estimators_compiled import X2, P
 from flexarm.control.saturation import KINDS
 from flexarm.kernel import Kernel, block, pack_blocks
 from flexarm.models.planar2r import GeTwoLinkArm, ge_regressor
@@ -48,15 +39,15 @@ def ta_oft_loop_kernel(t, y, s, params, log, ref_fn):
     x1, u = buf[12:16], buf[16:18]
     for i in range(2):
         e[i] = r[0, i] - q[i]
-    filtered_rate(s, estimators, e, xi)  # (63)-(65)
+    est.filtered_rate(s, estimators, e, xi)  # (63)-(65)
     for i in range(2):
         sv[i] = xi[i] + lam[i] * e[i]
         dq_hat[i] = r[1, i] - xi[i]
         dq_r[i] = r[1, i] + lam[i] * e[i]
         ddq_r[i] = r[2, i] + lam[i] * xi[i]
     y_r = ge_regressor(q, dq_hat, dq_r, ddq_r, grav)
-    y_d = desired_regressor(r, grav)
-    dy_d = desired_regressor_rates(t, ref_fn, ref, h, grav)[0]
+    y_d = est.desired_regressor(r, grav)
+    dy_d = est.desired_regressor_rates(t, ref_fn, ref, h, grav)[0]
     log[0:5] = s[P:P + 5]
     for i in range(2):
         ff = 0.0
@@ -66,12 +57,12 @@ def ta_oft_loop_kernel(t, y, s, params, log, ref_fn):
             ff += y_r[i, j] * s[P + j]
             z_d += y_d[i, j] * s[P + j]  # h_0 = Y_d P_hat (67) and its rate, P_hat frozen
             dz_d += dy_d[i, j] * s[P + j]
-        feedback = ks[i] * (sat(kind, sv[i], 1.0) if saturate else sv[i])
+        feedback = ks[i] * (est.sat(kind, sv[i], 1.0) if saturate else sv[i])
         log[11 + i] = ff + j_ff[i] * ddq_r[i] + feedback  # u_s (90)
         log[9 + i] = dz_d
         x1[i] = e[i]
         x1[2 + i] = r[0, i] + z_d / stiffness[i] - theta[i]  # theta_d - theta
-    observe(s, estimators, x1)  # (73) on [e, theta_d - theta]
+    est.observe(s, estimators, x1)  # (73) on [e, theta_d - theta]
     for i in range(2):
         dz_hat = log[9 + i] - stiffness[i] * (s[X2 + 2 + i] - s[X2 + i])  # Z'_d - eta'_hat (75)
         log[5 + i] = xi[i]
@@ -91,7 +82,7 @@ def pack_gains(c) -> np.ndarray:
     """The gain block of :func:`ta_oft_loop_kernel` from a TA-OFT controller (layout by index)."""
     return np.concatenate([
         [c.saturate_s, KINDS.index(c.sat.kind), c.period_s, c.rigid.g, c.motor_reference.h_s],
-        c.ks, c.lam, c.kd_fast, c.K, c.j_ff, c.inv_gamma, pack_estimators(c),
+        c.ks, c.lam, c.kd_fast, c.K, c.j_ff, c.inv_gamma, est.pack_estimators(c),
     ]).astype(float)
 
 
@@ -103,4 +94,4 @@ def loop_kernel(c, ref):
         return None
     ref_fn, ref_packed = reference
     params = pack_blocks(pack_gains(c), ref_packed)
-    return Kernel(ta_oft_loop_kernel, (ref_fn,)), initial_state(c.p_hat0), params, list(LOG_NAMES)
+    return Kernel(ta_oft_loop_kernel, (ref_fn,)), est.initial_state(c.p_hat0), params, list(LOG_NAMES)
