@@ -155,7 +155,8 @@ class Scenario(_Strict):
     #: Build steps, in order; a bare string is a step without parameters.
     steps: list[StepSpec] = Field(default_factory=list)
     #: The error class a full run of this scenario is documented to end with (e.g. the
-    #: causal inversion's ``DivergenceError``); metadata for users and tests, never caught.
+    #: causal inversion's ``DivergenceError``); metadata for users, tests and the bench (which
+    #: times such a run up to the divergence), never caught by a run; "" in a variant: none.
     expected_error: str | None = None
     plant: PlantSpec
     controller: ControllerSpec
