@@ -137,10 +137,11 @@ def _compiled_costs(sc, duration: float, first, repeats: int = 5) -> dict:
     and of ``repeats`` runs of ``_SHORT_RUN`` times it (the best: the runs least disturbed
     by other processes); the real-time factor of the best run."""
     def best(d, runs=()):
-        runs = [*runs, *(run_scenario(sc, {"simulation.duration_s": d}) for _ in range(repeats))]
+        runs = [*runs, *(_run(sc, {"simulation.duration_s": d})[0] for _ in range(repeats))]
         return len(runs[0].t), min(float(r.metrics["wall_time"]) for r in runs)
 
-    (steps, wall), (n_short, wall_short) = best(duration, [first]), best(duration * _SHORT_RUN)
+    ran_s = len(first.t) * sc.controller.period_s  # less than duration where it diverged
+    (steps, wall), (n_short, wall_short) = best(duration, [first]), best(ran_s * _SHORT_RUN)
     marginal = max((wall - wall_short) / max(steps - n_short, 1), 1e-12)
     return {"compiled_loop_real_time_factor": steps * sc.controller.period_s / wall,
             "compiled_loop_us_per_step": 1e6 * marginal,
@@ -148,22 +149,39 @@ def _compiled_costs(sc, duration: float, first, repeats: int = 5) -> dict:
             "compiled_loop_ceiling_real_time_factor": sc.controller.period_s / marginal}
 
 
+def _run(sc, overrides, **kw):
+    """``(result, ended)``: the run, or the partial run up to a divergence the scenario
+    documents (``expected_error``), with ``ended`` saying where it stopped."""
+    documented = sc.expected_error == "DivergenceError"
+    out = run_scenario(sc, overrides, keep_partial=documented, **kw)
+    result = out[0] if kw.get("with_built") else out
+    t = result.meta.get("diverged_at_s")
+    if t is not None and not len(result.t):
+        raise DivergenceError(f"simulation diverged at t = {t:.4g} s, before the first sample", t)
+    ended = "" if t is None else f"DivergenceError at t = {t:.4g} s, as documented (expected_error)"
+    return out, ended
+
+
 def bench_scenario(name: str, duration_s: float) -> dict:
-    """Time one scenario for ``min(duration_s, its duration)`` simulated seconds."""
+    """Time one scenario for ``min(duration_s, its duration)`` simulated seconds.
+
+    A scenario documented to diverge (``expected_error``) is timed up to its divergence when
+    that comes first; ``ended`` says so and ``simulated_s`` is the time it ran.
+    """
     sc = load_scenario(name)
     duration = min(duration_s, sc.simulation.duration_s)
     row = {"scenario": name, "robot": sc.plant.robot, "controller": sc.controller.type,
-           "period_us": 1e6 * sc.controller.period_s, "simulated_s": duration}
+           "period_us": 1e6 * sc.controller.period_s, "simulated_s": duration, "ended": ""}
     try:
-        result, built = run_scenario(sc, {"simulation.duration_s": duration}, with_built=True)
+        (result, built), ended = _run(sc, {"simulation.duration_s": duration}, with_built=True)
         loop, compile_s = loop_name(result), result.metrics["compile_s"]
         compiled_costs = dict.fromkeys(("compiled_loop_real_time_factor", "compiled_loop_us_per_step",
                                         "compiled_loop_fixed_ms", "compiled_loop_ceiling_real_time_factor"))
         if result.meta.get("compiled_loop"):
             compiled_costs = _compiled_costs(sc, duration, result)
             # the compiled loop does not time the controller apart: time it in the readable loop
-            result = run_scenario(sc, {"simulation.duration_s": duration,
-                                       "simulation.compiled_loop": False})
+            result, ended = _run(sc, {"simulation.duration_s": duration,
+                                      "simulation.compiled_loop": False})
             compile_s += result.metrics["compile_s"]
         plant_us = plant_us_per_period(built, result)
     except DivergenceError as exc:
@@ -171,15 +189,17 @@ def bench_scenario(name: str, duration_s: float) -> dict:
     except Exception as exc:  # a broken scenario is a row of the table, not the end of it
         return dict(row, error=f"{type(exc).__name__}: {exc}")
     steps = len(result.t)
+    simulated = steps * sc.controller.period_s if ended else duration
     wall = float(result.metrics["wall_time"])
     ctrl_us = float(result.metrics["controller_us_per_step"])
     loop_us = 1e6 * wall / steps
-    row = dict(row, error="", loop=loop, steps=steps, substeps=int(result.meta["substeps"]),
-               compiled=bool(result.meta["compiled"]),
+    simulated = steps * sc.controller.period_s if ended else duration
+    row = dict(row, error="", ended=ended, simulated_s=simulated, loop=loop, steps=steps,
+               substeps=int(result.meta["substeps"]), compiled=bool(result.meta["compiled"]),
                controller_has_kernel=hasattr(built.controller, "compiled_kernel"),
                controller_us_per_step=ctrl_us, simulator_us_per_step=loop_us - ctrl_us,
                controller_period_share=ctrl_us / row["period_us"],
-               real_time_factor=duration / wall, wall_s=wall, compile_s=compile_s,
+               real_time_factor=simulated / wall, wall_s=wall, compile_s=compile_s,
                plant_us_per_period=plant_us, plant_ceiling_real_time_factor=row["period_us"] / plant_us,
                load_average=os.getloadavg()[0], **compiled_costs)
     return dict(row, reason=reason(row))
@@ -216,7 +236,8 @@ def run_bench(duration_s: float = 0.5, pattern: str = "*", variants: bool = Fals
                     "period timed alone (plant_ceiling_real_time_factor = period / it); "
                     "compiled_loop_us_per_step and compiled_loop_fixed_ms split the compiled run "
                     f"into a cost per period and a fixed cost (two run lengths); reason: why a row "
-                    f"is below {TARGET_RTF:g}x"}
+                    f"is below {TARGET_RTF:g}x; ended: a documented divergence (expected_error) "
+                    "that ended the run before duration_s, the row timing the simulated_s it ran"}
 
 
 __all__ = ["TARGET_RTF", "bench_scenario", "plant_us_per_period", "reason", "run_bench"]
