@@ -104,6 +104,54 @@ def test_pinned_roots_against_boundary_value_problem(Jh):
     np.testing.assert_allclose(fam.omega_rad_s, fam.beta_l**2 * np.sqrt(EI / (RHO * L**4)))
 
 
+def pinned_tip_rows(Jh, M, S, J):
+    def rows(z):
+        w2 = EI * (z / L) ** 4 / RHO
+        return np.array([basis(z, 0, 0), EI * basis(z, 0, 2) + Jh * w2 * basis(z, 0, 1),
+                         *tip_body_rows(M, S, J)(z)[2:]])
+    return rows
+
+
+@pytest.mark.parametrize("Jh,M,S,J", [(0.0, 2.0, 0.0, 0.0), (0.3, 2.0, 0.0, 0.0),
+                                      (1.0, 4.34, 0.0, 0.0), (0.8, 4.0, 0.0, 1.0),
+                                      (0.3, 10.0, 6.5, 7.5)])
+def test_pinned_tip_body_roots_against_boundary_value_problem(Jh, M, S, J):
+    fam = PinnedHubModes(L, 3, MASS, EI, Jh, TipBody(M, S, J))
+    np.testing.assert_allclose(fam.beta_l, roots_4x4(pinned_tip_rows(Jh, M, S, J), 3), rtol=1e-6)
+    np.testing.assert_allclose(fam.omega_rad_s, fam.beta_l**2 * np.sqrt(EI / (RHO * L**4)))
+    if Jh == 0.0:  # by hand, phi = a sin + b sinh: tan z - tanh z + 2 mu z tan z tanh z = 0
+        mu = M / (RHO * L)
+        f = lambda z: np.tan(z) - np.tanh(z) + 2 * mu * z * np.tan(z) * np.tanh(z)  # noqa: E731
+        expected = [brentq(f, k * np.pi + 1e-9, (k + 0.5) * np.pi - 1e-9, xtol=1e-15)
+                    for k in (1, 2, 3)]  # between k pi (mu -> inf) and the pinned-free root
+        np.testing.assert_allclose(fam.beta_l, expected, rtol=1e-6)
+
+
+def test_pinned_tip_body_tends_to_clamped_tip_body_for_a_rigid_hub():
+    tip = TipBody(10.0, 6.5, 7.5)
+    np.testing.assert_allclose(PinnedHubModes(L, 3, MASS, EI, 1e9, tip).beta_l,
+                               TipBodyModes(L, 3, MASS, tip).beta_l, rtol=1e-6)
+
+
+def test_pinned_tip_body_shapes_unit_modal_mass_and_orthogonal_to_rigid_rotation():
+    Jh, tip = 0.7, TipBody(3.0, 1.0, 2.0)
+    fam = PinnedHubModes(L, 4, MASS, EI, Jh, tip)
+    mi = modal_integrals(fam, MASS, EI, n_quad=48)
+    e0, e1, r1 = mi.phi_tip, mi.dphi_tip, mi.dphi_root
+    body = np.array([[tip.mass_kg, tip.first_moment_kgm], [tip.first_moment_kgm, tip.inertia_kgm2]])
+    ends = np.array([e0, e1])
+    Mt = mi.modal_mass + Jh * np.outer(r1, r1) + ends.T @ body @ ends
+    np.testing.assert_allclose(Mt, np.eye(4), atol=1e-9)
+    np.testing.assert_allclose(mi.modal_stiffness, np.diag(fam.omega_rad_s**2),
+                               rtol=1e-8, atol=1e-6 * mi.modal_stiffness.max())
+    xg, wg = np.polynomial.legendre.leggauss(48)
+    x, w = 0.5 * L * (xg + 1), 0.5 * L * wg
+    rigid = RHO * fam.evaluate(x) @ (w * x) + Jh * r1 + np.array([L, 1.0]) @ body @ ends
+    np.testing.assert_allclose(rigid, 0.0, atol=1e-9)
+    assert np.all(r1 > 0)
+    np.testing.assert_allclose(fam.evaluate([0.0]), 0.0, atol=1e-12)
+
+
 def test_polynomials_are_ritz_upper_bounds_converging_to_cantilever_roots():
     exact = clamped_free_roots(2) ** 2 * np.sqrt(EI / (RHO * L**4))
     prev = np.full(2, np.inf)
@@ -145,3 +193,6 @@ def test_bad_family_input_is_rejected_with_named_field():
     with pytest.raises(ParameterError, match="n_modes"):
         PolynomialModes(L, 9)
     assert isinstance(link_modes("clamped_free", L, 2, MASS, EI), ClampedFreeModes)
+    tip = TipBody(2.0)
+    assert link_modes("pinned_tip_body", L, 2, MASS, EI, tip, 0.3).tip == tip
+    assert link_modes("pinned", L, 2, MASS, EI, tip, 0.3).tip == TipBody()

@@ -38,7 +38,7 @@ def thesis_two_link_flexible(payload_mass_kg: float = 4.0, payload_inertia_kgm2:
                              mode_family: str = "clamped_free",
                              mode_theta_deg: tuple[float, float] = (0.0, 0.0),
                              tip_body_first_moment: bool = True,
-                             tip_body_joint: str = "locked",
+                             tip_body_joint: str | None = None,
                              geometric_stiffening: bool = False,
                              sensor_modes: int = 0) -> FlexibleLinkArm:
     """Thesis Appendix A: m1 = m2 = 5 kg (OCR "bkg", spec R16), EI = 1000 N m^2, L = 1 m,
@@ -50,7 +50,10 @@ def thesis_two_link_flexible(payload_mass_kg: float = 4.0, payload_inertia_kgm2:
     modes by default; ``tip_body`` takes each link's tip body (the distal arm, rigid) at
     the joint angles ``mode_theta_deg`` (only joint 2 matters), with or without its first
     moment, with joint 2 locked (the distal arm rigidly on link 1's tip) or free
-    (``tip_body_joint="free"``: pivoting on it; see ``distal_tip_bodies``).
+    (``tip_body_joint="free"``: pivoting on it; see ``distal_tip_bodies``);
+    ``pinned_tip_body`` is the free-joint family: each link pinned at its hub (its own hub
+    inertia) with the free-joint tip body. ``tip_body_joint`` defaults to the family's own
+    condition (locked for ``tip_body``, free for ``pinned_tip_body``).
     ``geometric_stiffening`` is off by default: the thesis' model (2.1)-(2.3) has no
     foreshortening. ``sensor_modes > 0``: the ``delta`` outputs are the deflection's
     coordinates on that many clamped-free modes per link (a many-mode plant read by a

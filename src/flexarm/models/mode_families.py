@@ -14,6 +14,10 @@ takes any of them through ``modes=``. The families, by name (:data:`FAMILIES`):
 ``pinned``
     :class:`PinnedHubModes`: pinned at a hub of inertia ``J_h`` that turns with the root slope
     (``J_h = 0``: the pinned-free beam), free tip. The input torque then acts on the hub.
+``pinned_tip_body``
+    :class:`PinnedHubModes` with a tip body: each link's own boundary-value problem with its
+    joints free (pinned at its hub, the distal arm pivoting on its tip; the free-joint tip
+    bodies of :func:`distal_tip_bodies`).
 ``polynomial``
     :class:`PolynomialModes`: the admissible monomials ``(x / L)^(i + 1)``.
 
@@ -41,7 +45,7 @@ from flexarm.errors import ParameterError
 from flexarm.models.beam_modes import ClampedFreeModes, ModeShapes
 from flexarm.models.flexible_link import FlexibleArmParameters
 
-FAMILIES = ("clamped_free", "tip_body", "pinned", "polynomial")
+FAMILIES = ("clamped_free", "tip_body", "pinned", "pinned_tip_body", "polynomial")
 
 
 def _hyperbolic_derivatives(z, derivative):
@@ -194,17 +198,26 @@ class TipBodyModes:
 
 @dataclass(frozen=True)
 class PinnedHubModes:
-    """Flexible eigenfunctions of a uniform beam on a rotating hub of inertia ``J_h`` (free tip).
+    """Flexible eigenfunctions of a uniform beam on a rotating hub of inertia ``J_h``, with an
+    optional rigid body at its tip.
 
-    The beam is pinned at the hub and the hub rotates with the beam slope at the root, so
-    ``phi(0) = 0``, ``EI phi''(0) + J_h omega^2 phi'(0) = 0``, ``phi''(L) = phi'''(L) = 0``
-    (Bellezza, Lanari & Ulivi 1990; ``J_h = 0`` is the pinned-free beam, ``tan bL = tanh bL``).
-    With ``phi = a sin(bx) + b sinh(bx) + c (cos(bx) - cosh(bx))`` and
-    ``omega^2 = EI b^4 / rho`` the boundary conditions give a 3 by 3 homogeneous system whose
-    determinant vanishes at the modal wavenumbers. The shapes are scaled to unit modal mass,
-    ``int rho phi_i phi_j dx + J_h phi_i'(0) phi_j'(0) = delta_ij`` (kg), with
-    ``phi_i'(0) > 0``; they are orthogonal to the rigid rotation,
-    ``int rho x phi_i dx + J_h phi_i'(0) = 0``.
+    The beam is pinned at the hub and the hub rotates with the beam slope at the root; the tip
+    carries a body of mass M, first moment S and inertia J about the tip (:class:`TipBody`;
+    none by default: the free tip). With ``omega^2 = EI b^4 / rho``:
+
+        phi(0) = 0,   EI phi''(0) + J_h omega^2 phi'(0) = 0           (hub)
+        EI phi''(L)  =  omega^2 (J phi'(L) + S phi(L))                (tip body, as in
+        EI phi'''(L) = -omega^2 (M phi(L) + S phi'(L))                :class:`TipBodyModes`)
+
+    (Bellezza, Lanari & Ulivi 1990 for the hub; De Luca & Siciliano 1991, eq. (11), for the
+    tip; ``J_h = 0`` without a tip body is the pinned-free beam, ``tan bL = tanh bL``). With
+    ``phi = a sin(bx) + b sinh(bx) + c (cos(bx) - cosh(bx))`` the hub and tip conditions give a
+    3 by 3 homogeneous system whose determinant vanishes at the modal wavenumbers. The shapes
+    are scaled to unit modal mass counting the hub and the tip body,
+    ``int rho phi_i phi_j dx + J_h phi_i'(0) phi_j'(0)
+    + [phi_i, phi_i'](L) [[M, S], [S, J]] [phi_j, phi_j'](L)^T = delta_ij`` (kg), with
+    ``phi_i'(0) > 0``; then ``int EI phi_i'' phi_j'' dx = omega_i^2 delta_ij``. In the same
+    inner product they are orthogonal to the rigid rotation ``phi = x`` (the omega = 0 solution).
 
     Parameters
     ----------
@@ -218,6 +231,8 @@ class PinnedHubModes:
         EI, N m^2 (only the modal frequencies depend on it, not the shapes).
     hub_inertia_kgm2 : float
         Rotor inertia J_h rotating with the beam root, kg m^2.
+    tip : TipBody
+        Rigid body at the tip (default: none).
     """
 
     length_m: float
@@ -225,6 +240,7 @@ class PinnedHubModes:
     mass_kg: float
     flexural_rigidity_nm2: float
     hub_inertia_kgm2: float
+    tip: TipBody = TipBody()
     _beta: np.ndarray = field(init=False, repr=False, compare=False)
     _coef: np.ndarray = field(init=False, repr=False, compare=False)
 
@@ -235,15 +251,19 @@ class PinnedHubModes:
                                  f"{self.flexural_rigidity_nm2}")
         if not np.isfinite(self.hub_inertia_kgm2) or self.hub_inertia_kgm2 < 0:
             raise ParameterError(f"hub_inertia_kgm2: must be >= 0, got {self.hub_inertia_kgm2}")
-        L, rho, Jh = self.length_m, self.mass_kg / self.length_m, self.hub_inertia_kgm2
+        L, rho, Jh, t = self.length_m, self.mass_kg / self.length_m, self.hub_inertia_kgm2, self.tip
+        jh, mu, s, j = (Jh / (rho * L**3), t.mass_kg / (rho * L),
+                        t.first_moment_kgm / (rho * L**2), t.inertia_kgm2 / (rho * L**3))
 
-        def bc_matrix(bl):
-            # rows: hub moment balance, phi''(L) = 0, phi'''(L) = 0 (the last two over cosh(bL))
-            g = Jh * (bl / L) ** 3 / rho
-            s, c, sh, ch = np.sin(bl), np.cos(bl), np.sinh(bl), np.cosh(bl)
-            return np.array([[g, g, -2.0],
-                             [-s / ch, sh / ch, -(c + ch) / ch],
-                             [-c / ch, 1.0, (s - sh) / ch]])
+        def bc_matrix(z):
+            # columns (a, b, c); rows: the hub moment balance over (1 + g), and the tip
+            # conditions of TipBodyModes on phi^(k)(L) / b^k, over cosh(bL)
+            g = jh * z**3
+            v = [np.array([sn, sh, cs - ch]) for sn, cs, sh, ch in
+                 (_hyperbolic_derivatives(z, k) for k in range(4))]
+            return np.array([np.array([g, g, -2.0]) / (1.0 + g),
+                             (v[2] - z * z * (j * z * v[1] + s * v[0])) / np.cosh(z),
+                             (v[3] + z * (mu * v[0] + s * z * v[1])) / np.cosh(z)])
 
         roots = _roots(lambda z: np.linalg.det(bc_matrix(z)), self.n_modes,
                        3.5 * (self.n_modes + 1), "PinnedHubModes")
@@ -254,8 +274,10 @@ class PinnedHubModes:
         xg, wg = np.polynomial.legendre.leggauss(48)
         x, w = 0.5 * L * (xg + 1), 0.5 * L * wg
         phi, dphi0 = self.evaluate(x, 0), self.evaluate(np.array([0.0]), 1)[:, 0]
-        scale = np.sign(dphi0) / np.sqrt(rho * (phi**2) @ w + Jh * dphi0**2)
-        object.__setattr__(self, "_coef", self._coef * scale[:, None])
+        end, dend = self.evaluate(np.array([L]))[:, 0], self.evaluate(np.array([L]), 1)[:, 0]
+        norm = (rho * (phi**2) @ w + Jh * dphi0**2 + t.mass_kg * end**2
+                + 2 * t.first_moment_kgm * end * dend + t.inertia_kgm2 * dend**2)
+        object.__setattr__(self, "_coef", self._coef * (np.sign(dphi0) / np.sqrt(norm))[:, None])
 
     @property
     def beta_l(self) -> np.ndarray:
@@ -375,20 +397,26 @@ def link_modes(family: str, length_m: float, n_modes: int, mass_kg: float,
         return ClampedFreeModes(length_m, n_modes)
     if family == "tip_body":
         return TipBodyModes(length_m, n_modes, mass_kg, tip or TipBody())
-    if family == "pinned":
-        return PinnedHubModes(length_m, n_modes, mass_kg, flexural_rigidity_nm2, hub_inertia_kgm2)
+    if family in ("pinned", "pinned_tip_body"):
+        return PinnedHubModes(length_m, n_modes, mass_kg, flexural_rigidity_nm2, hub_inertia_kgm2,
+                              tip if family == "pinned_tip_body" and tip else TipBody())
     if family == "polynomial":
         return PolynomialModes(length_m, n_modes)
     raise ParameterError(f"mode_family: expected one of {', '.join(FAMILIES)}, got {family!r}")
 
 
 def with_mode_family(params: FlexibleArmParameters, family: str, theta=None,
-                     first_moment: bool = True, joint: str = "locked") -> FlexibleArmParameters:
+                     first_moment: bool = True, joint: str | None = None
+                     ) -> FlexibleArmParameters:
     """``params`` with every link's mode family set to ``family``.
 
-    ``tip_body`` modes take each link's tip body from :func:`distal_tip_bodies` at ``theta``
-    (``first_moment`` and ``joint`` as there); ``pinned`` modes use the link's own hub inertia.
+    ``tip_body`` and ``pinned_tip_body`` modes take each link's tip body from
+    :func:`distal_tip_bodies` at ``theta`` (``first_moment`` and ``joint`` as there; ``joint``
+    defaults to the family's own condition: ``"locked"`` for ``tip_body``, ``"free"`` for
+    ``pinned_tip_body``); ``pinned`` modes and ``pinned_tip_body`` use the link's own hub inertia.
     """
+    if joint is None:
+        joint = "free" if family == "pinned_tip_body" else "locked"
     tips = distal_tip_bodies(params, theta, first_moment, joint)
     links = tuple(
         replace(lk, modes=link_modes(family, lk.length_m, lk.n_modes, lk.mass_kg,
