@@ -1,5 +1,7 @@
 """Finite-element reference links (flexarm.models.beam_fe): convergence, energy, kinematics."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 import scipy.linalg
@@ -8,6 +10,7 @@ from flexarm.errors import ParameterError
 from flexarm.models.beam_fe import HermiteElements
 from flexarm.models.beam_modes import clamped_free_roots, modal_integrals
 from flexarm.models.flexible_forearm import flexarm_beam, flexarm_beam_fe
+from flexarm.models.flexible_link import FlexibleLinkArm
 from flexarm.models.flexible_link_library import thesis_two_link_fe, thesis_two_link_flexible
 from flexarm.registry import ROBOTS
 from flexarm.sim.integrators import compiled_rk4_hold
@@ -73,14 +76,32 @@ def test_free_joint_tip_bodies_fit_free_joints_and_not_locked_ones(fe_reference,
                                                                    free_tol):
     """Why 2 modes a link cannot give both: each link's own eigenproblem depends on the joint
     condition. With joint 2 free (the distal arm pivoting on link 1's tip) the free-joint
-    frequencies are within 1.6 % (the rest is joint 1's hub, free here, clamped in the
-    basis), 0.06 % with 3 modes, while the locked ones are up to 14 % high; the locked-joint
+    frequencies are within 1.6 % (the rest is link 2's basis: its root rides on link 1's
+    tip; see the pinned tip-body family below), 0.06 % with 3 modes, while the locked ones
+    are up to 14 % high; the locked-joint
     bodies (above) do the reverse, 28 % on the fourth free frequency."""
     locked, free = fe_reference
     am = thesis_two_link_flexible(n_modes=n_modes, gravity_m_s2=0.0, mode_family="tip_body",
                                   tip_body_joint="free")
     np.testing.assert_allclose(free_frequencies(am), free, rtol=free_tol)
     assert np.max(am.clamped_joint_frequencies(THETA)[:4] / locked[:4] - 1) > 0.05
+
+
+def test_pinned_tip_body_family_fits_free_joints_but_link_2s_pinned_root_leaves_1_5_percent(
+        fe_reference):
+    """Each link's own free-joint problem (pinned at its hub, the distal arm pivoting on its
+    tip), 2 modes a link: the free-joint frequencies +0.00, +0.04, +0.33, +1.47 %. The
+    fourth is not within 1 %: link 2's root, pinned in its basis, rides on link 1's moving
+    tip; with 4 modes on link 2 (2 on link 1) all four are within 0.03 %."""
+    _, free = fe_reference
+    am = thesis_two_link_flexible(gravity_m_s2=0.0, mode_family="pinned_tip_body")
+    err = free_frequencies(am) / free - 1
+    np.testing.assert_allclose(err[:3], 0.0, atol=1e-2)
+    assert 0.01 < err[3] < 0.015
+    link2 = thesis_two_link_flexible(n_modes=4, gravity_m_s2=0.0,
+                                     mode_family="pinned_tip_body").params.links[1]
+    mixed = FlexibleLinkArm(replace(am.params, links=(am.params.links[0], link2)))
+    np.testing.assert_allclose(free_frequencies(mixed), free, rtol=5e-4)
 
 
 def test_clamped_free_modes_are_not_within_one_percent(fe_reference):
