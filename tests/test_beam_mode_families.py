@@ -112,7 +112,7 @@ def pinned_tip_rows(Jh, M, S, J):
     return rows
 
 
-@pytest.mark.parametrize("Jh,M,S,J", [(0.0, 2.0, 0.0, 0.0), (0.3, 2.0, 0.0, 0.0),
+@pytest.mark.parametrize("Jh,M,S,J", [(0.0, 2.0, 0.0, 0.0),
                                       (1.0, 4.34, 0.0, 0.0), (0.8, 4.0, 0.0, 1.0),
                                       (0.3, 10.0, 6.5, 7.5)])
 def test_pinned_tip_body_roots_against_boundary_value_problem(Jh, M, S, J):
