@@ -287,19 +287,18 @@ def _foreshortening_forms(P, iS, m, q, dq, c0, s):
 
 
 @njit(cache=True)
-def _point_integrals(q, dq, P, ig, m, c0, vec, mss):
+def _point_integrals(q, dq, P, ig, m, c0, vec, mss, s):
     """The foreshortening integrals of a link summed over its rule's points.
 
     Returns ``(u0, u1, uw, uu, ud0, ud1, ub0, ubw, uud)``, the integrals ``int rho f dx`` of
     ``f = u, x u, w u, u^2, u', x u', u_b, w u_b, u u'`` (``u' = du/dt``, ``u_b`` the bias of
     ``d2u/dt2``), and fills the rows of ``vec`` with ``int rho g s dx`` for ``g = 1, x, w, u,
     w', u_b`` (``s = S delta``) and ``int rho phi u``, ``int rho phi u'``, and ``mss`` with
-    ``int rho s s^T``.
+    ``int rho s s^T``; ``s`` (m,) is work space.
     """
     ng = int(P[ig])
     stride = 2 + m + m * m
     ip = ig + 1 + m * m
-    s = np.empty(m)
     u0 = u1 = uw = uu = ud0 = ud1 = ub0 = ubw = uud = 0.0
     for g in range(ng):
         o = ip + g * stride
@@ -335,11 +334,12 @@ def _point_integrals(q, dq, P, ig, m, c0, vec, mss):
 
 
 @njit(cache=True)
-def _tensor_integrals(q, dq, P, it, m, c0, vec, mss):
+def _tensor_integrals(q, dq, P, it, m, c0, vec, mss, tmp):
     """What :func:`_point_integrals` returns and fills, from the rule's moment tensors at
     ``P[it:]``: ``A0 = int rho S``, ``A1 = int rho x S``, ``T[r, s, t] = int rho phi_r S_st``,
     ``Q[a, b, c, e] = int rho S_ab S_ce`` (the same sums over the same points, taken once at
-    construction; every integral is a polynomial in delta and its rate of degree <= 4)."""
+    construction; every integral is a polynomial in delta and its rate of degree <= 4).
+    ``tmp`` (3, m, m) is work space."""
     mm = m * m
     iA1, iT = it + mm, it + 2 * mm
     iQ = iT + m * mm
@@ -356,9 +356,10 @@ def _tensor_integrals(q, dq, P, it, m, c0, vec, mss):
             ud0 -= d[r] * a0 * v[t]
             ud1 -= d[r] * a1 * v[t]
             ub0 -= v[r] * a0 * v[t]
-    ws = np.zeros((m, m))  # int rho w S
-    vsm = np.zeros((m, m))  # int rho w' S
-    td = np.zeros((m, m))  # int rho phi (S delta)^T
+    tmp[:, :, :] = 0.0
+    ws = tmp[0]  # int rho w S
+    vsm = tmp[1]  # int rho w' S
+    td = tmp[2]  # int rho phi (S delta)^T
     for r in range(m):
         for s in range(m):
             for t in range(m):
@@ -398,7 +399,7 @@ def _tensor_integrals(q, dq, P, it, m, c0, vec, mss):
 
 
 @njit(cache=True)
-def _add_foreshortening(q, dq, P, ig, m, c0, cx, cy, beta, g0x, g0y, dalpha, M, h):
+def _add_foreshortening(q, dq, P, ig, m, c0, cx, cy, beta, g0x, g0y, dalpha, M, h, work):
     """Add the link's distributed-mass terms of the foreshortening ``u(x)`` to M and h.
 
     With ``p(x) = [x + u(x), w(x)]`` in the link frame, ``u = -1/2 delta^T S(x) delta``
@@ -408,15 +409,21 @@ def _add_foreshortening(q, dq, P, ig, m, c0, cx, cy, beta, g0x, g0y, dalpha, M, 
     forces are completed by ``int (J_A^T J_B + J_B^T J_A + J_B^T J_B) dm`` and
     ``int (J_A^T a_B + J_B^T (a_A + a_B)) dm`` over the rule's points (any rule keeps the
     Lagrangian structure: Kane's form is linear in the mass measure), summed point by point
-    or from the rule's moment tensors (``_FS_TENSORS``).
+    or from the rule's moment tensors (``_FS_TENSORS``). ``work``: at least
+    ``_link_work_size(m)`` values of work space.
     """
     nq = M.shape[0]
-    vec = np.zeros((8, m))
-    mss = np.zeros((m, m))
+    mm = m * m
+    vec = work[:8 * m].reshape((8, m))
+    mss = work[8 * m:8 * m + mm].reshape((m, m))
+    vec[:, :] = 0.0
+    mss[:, :] = 0.0
+    rest = work[8 * m + mm:]
     if P[ig] == _FS_TENSORS:
-        sums = _tensor_integrals(q, dq, P, ig + 1 + m * m, m, c0, vec, mss)
+        sums = _tensor_integrals(q, dq, P, ig + 1 + mm, m, c0, vec, mss,
+                                 rest[:3 * mm].reshape((3, m, m)))
     else:
-        sums = _point_integrals(q, dq, P, ig, m, c0, vec, mss)
+        sums = _point_integrals(q, dq, P, ig, m, c0, vec, mss, rest[:m])
     u0, u1, uw, uu, ud0, ud1, ub0, ubw, uud = sums
     dal2 = dalpha * dalpha
     for i in range(nq):
@@ -439,8 +446,30 @@ def _add_foreshortening(q, dq, P, ig, m, c0, cx, cy, beta, g0x, g0y, dalpha, M, 
 
 
 @njit(cache=True)
+def _link_work_size(m):
+    """Work space of :func:`_add_foreshortening` for a link of m modes."""
+    return 8 * m + 4 * m * m
+
+
+@njit(cache=True)
+def _work_size(P):
+    """Work space of :func:`_fill_mass_bias` for the arm packed in ``P``."""
+    nq = int(P[_H_NQ])
+    m_max = 0
+    for k in range(int(P[_H_N])):
+        m_max = max(m_max, int(P[int(P[_H_LINKS + k]) + 4]))
+    return 7 * nq + 2 + _link_work_size(m_max)
+
+
+@njit(cache=True)
 def _mass_bias(q, dq, P, M, h):
-    """Fill M(q) and h0(q, dq) + dP_g/dq (no strain, damping or input), in place.
+    """Fill M(q) and h0(q, dq) + dP_g/dq (no strain, damping or input), in place."""
+    _fill_mass_bias(q, dq, P, M, h, np.empty(_work_size(P)))
+
+
+@njit(cache=True)
+def _fill_mass_bias(q, dq, P, M, h, work):
+    """:func:`_mass_bias` with ``work`` (``_work_size(P)`` values) as its work space.
 
     Written with scalar loops (no temporaries, no BLAS calls on tiny arrays) for speed.
     """
@@ -449,15 +478,19 @@ def _mass_bias(q, dq, P, M, h):
     slope = P[_H_SLOPE]
     M[:, :] = 0.0
     h[:] = 0.0
-    jr = np.zeros((2, nq))  # partial velocities of the link root, world frame
-    ar = np.array([-P[_H_G], 0.0])  # bias acceleration of the root (gravity as base accel.)
-    beta = np.zeros(nq)  # d alpha_k / d dq
+    jr = work[:2 * nq].reshape((2, nq))  # partial velocities of the link root, world frame
+    ar = work[2 * nq:2 * nq + 2]  # bias acceleration of the root (gravity as base accel.)
+    beta = work[2 * nq + 2:3 * nq + 2]  # d alpha_k / d dq
+    cx = work[3 * nq + 2:4 * nq + 2]
+    cy = work[4 * nq + 2:5 * nq + 2]
+    cs = work[5 * nq + 2:6 * nq + 2]
+    ah = work[6 * nq + 2:7 * nq + 2]
+    fs_work = work[7 * nq + 2:]
+    sl = cs  # S(L) delta of the current link (first m entries; cs is free by then)
+    jr[:, :] = 0.0
+    ar[0], ar[1] = -P[_H_G], 0.0
+    beta[:] = 0.0
     beta[0] = 1.0
-    cx = np.empty(nq)
-    cy = np.empty(nq)
-    cs = np.empty(nq)
-    ah = np.empty(nq)
-    sl = np.zeros(nq)  # S(L) delta of the current link (first m entries)
     for k in range(n):
         o = int(P[_H_LINKS + k])
         L, mass, s1, s2 = P[o], P[o + 1], P[o + 2], P[o + 3]
@@ -530,7 +563,8 @@ def _mass_bias(q, dq, P, M, h):
         ul = udl = ubl = 0.0
         sl[:m] = 0.0
         if P[ig] != 0:
-            _add_foreshortening(q, dq, P, ig, m, c0, cx, cy, beta, g0x, g0y, dalpha, M, h)
+            _add_foreshortening(q, dq, P, ig, m, c0, cx, cy, beta, g0x, g0y, dalpha, M, h,
+                                fs_work)
             ul, udl, ubl = _foreshortening_forms(P, ig + 1, m, q, dq, c0, sl)
         # tip of link k: partials and bias acceleration, back in the world frame
         atx = g0x - dal2 * (L + ul) - 2.0 * dalpha * dwl + ubl
@@ -624,72 +658,70 @@ def _tips_batch(qs, P):
 
 
 @njit(cache=True)
-def _generalized_forces(x, u, w, P, M):
-    """Fill M(q) and return ``B (u + w) - h(q, dq)`` (everything but the inertia forces)."""
+def _generalized_forces(x, u, w, P, M, f, work):
+    """Fill M(q) and ``f = B (u + w) - h(q, dq)`` (everything but the inertia forces);
+    ``work``: ``_work_size(P)`` values of work space."""
     n = int(P[_H_N])
     nq = int(P[_H_NQ])
     q = x[:nq]
     dq = x[nq:]
-    h = np.empty(nq)
-    _mass_bias(q, dq, P, M, h)
+    _fill_mass_bias(q, dq, P, M, f, work)
     ok, od, ob = int(P[_H_K]), int(P[_H_D]), int(P[_H_B])
-    f = -h
     for i in range(nq):
+        f[i] = -f[i]
         for j in range(n):
             f[i] += P[ob + i * n + j] * (u[j] + w[j])
         for j in range(nq):
             f[i] -= P[ok + i * nq + j] * q[j] + P[od + i * nq + j] * dq[j]
-    return f
 
 
 @njit(cache=True)
 def _rhs(x, u, w, P):
     """dx/dt of the arm for torques u (n,) and joint-torque disturbances w (n,)."""
     nq = int(P[_H_NQ])
-    M = np.empty((nq, nq))
-    f = _generalized_forces(x, u, w, P, M)
+    work = np.empty(nq * nq + _work_size(P))  # M, then the work space of the M and h sums
+    M = work[:nq * nq].reshape((nq, nq))
     out = np.empty(2 * nq)
     out[:nq] = x[nq:]
-    out[nq:] = _cho_solve(_cholesky(M), f)
+    ddq = out[nq:]
+    _generalized_forces(x, u, w, P, M, ddq, work[nq * nq:])
+    _cholesky_in_place(M)
+    _cho_solve_in_place(M, ddq)
     return out
 
 
 @njit(cache=True)
-def _cholesky(M):
-    """Lower Cholesky factor of a small symmetric positive definite matrix (unblocked)."""
+def _cholesky_in_place(M):
+    """Overwrite the lower triangle of a small symmetric positive definite matrix (of which
+    only the lower triangle is read) with its lower Cholesky factor (unblocked)."""
     n = M.shape[0]
-    Lc = np.zeros((n, n))
     for j in range(n):
         d = M[j, j]
         for k in range(j):
-            d -= Lc[j, k] * Lc[j, k]
+            d -= M[j, k] * M[j, k]
         d = math.sqrt(d)
-        Lc[j, j] = d
+        M[j, j] = d
         for i in range(j + 1, n):
             s = M[i, j]
             for k in range(j):
-                s -= Lc[i, k] * Lc[j, k]
-            Lc[i, j] = s / d
-    return Lc
+                s -= M[i, k] * M[j, k]
+            M[i, j] = s / d
 
 
 @njit(cache=True)
-def _cho_solve(Lc, f):
-    """Solve ``Lc Lc^T x = f``."""
+def _cho_solve_in_place(Lc, f):
+    """Overwrite f with the solution x of ``Lc Lc^T x = f`` (Lc: lower triangle read)."""
     n = f.size
-    y = np.empty(n)
     for i in range(n):
         s = f[i]
         for k in range(i):
-            s -= Lc[i, k] * y[k]
-        y[i] = s / Lc[i, i]
-    x = np.empty(n)
+            s -= Lc[i, k] * f[k]
+        f[i] = s / Lc[i, i]
     for i in range(n - 1, -1, -1):
-        s = y[i]
+        s = f[i]
         for k in range(i + 1, n):
-            s -= Lc[k, i] * x[k]
-        x[i] = s / Lc[i, i]
-    return x
+            s -= Lc[k, i] * f[k]
+        f[i] = s / Lc[i, i]
 
 
 @njit(cache=True)
@@ -726,16 +758,19 @@ def joint_space_terms_at(x, P):
     nq = int(P[_H_NQ])
     M = np.empty((nq, nq))
     zero = np.zeros(n)
-    f0 = _generalized_forces(x, zero, zero, P, M)
-    Lc = _cholesky(M)
-    a0 = _cho_solve(Lc, f0)[:n].copy()
+    f0 = np.empty(nq)
+    _generalized_forces(x, zero, zero, P, M, f0, np.empty(_work_size(P)))
+    _cholesky_in_place(M)
+    _cho_solve_in_place(M, f0)
+    a0 = f0[:n].copy()
     ob = int(P[_H_B])
     G = np.empty((n, n))
+    col = np.empty(nq)
     for j in range(n):
-        col = np.empty(nq)
         for i in range(nq):
             col[i] = P[ob + i * n + j]
-        G[:, j] = _cho_solve(Lc, col)[:n]
+        _cho_solve_in_place(M, col)
+        G[:, j] = col[:n]
     return a0, G, _inverse(G)
 
 
