@@ -19,11 +19,14 @@ Accuracy of the reduction: the tip deflections of the reduced and the full 10-el
 models (gravity, stiffening, undamped) over a hub-torque pulse, the full one integrated
 with omega_max h = 0.5, are compared at the end.
 
-    PYTHONPATH=src python benchmarks/bench_flexible_link.py
+    PYTHONPATH=src python benchmarks/bench_flexible_link.py [--fe10]
+
+``--fe10``: only the target's row (FE 10 el/link, reduced) and the target line.
 """
 
 from __future__ import annotations
 
+import argparse
 import os
 import subprocess
 import sys
@@ -136,6 +139,11 @@ def reduction_accuracy():
 
 
 def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--fe10", action="store_true",
+                        help="only the target's row (FE 10 el/link, reduced) and the target line")
+    fe10_only = parser.parse_args().fe10
+    target_label = f"FE 10, {REDUCED_MODES} modes"
     nominal = thesis_two_link_flexible()
     ref = ThirdOrderCommandGenerator(np.deg2rad([100.0, 50.0]))
     print(f"two-link flexible arm (thesis), VSC + stabilizer at t_s = 5 s, T = {PERIOD_S} s, RK4")
@@ -144,6 +152,8 @@ def main():
           f"{'RTF loop':>9} {'RTF plant':>10}")
     rtf_fe10 = None
     for label, arm, substep, duration in models():
+        if fe10_only and label != target_label:
+            continue
         ctrl = thesis_vsc(nominal, PERIOD_S)
         x0 = arm.initial_state(theta=[0.0, 0.0])
         simulate(arm, ctrl, ref, PERIOD_S, x0, tracked_output="theta", substep_s=substep)
@@ -155,7 +165,7 @@ def main():
         rhs, rhs_pts = rhs_us(arm, x_mid), rhs_points_us(arm, x_mid)
         rtf = duration / wall  # per-sample cost is constant: the 10 s run has the same factor
         rtf_plant = duration / plant_seconds(arm, substep, x0, res["u"])
-        if label == f"FE 10, {REDUCED_MODES} modes":
+        if label == target_label:
             rtf_fe10 = (rtf, rtf_cpu, rtf_plant, res.meta["substeps"], rhs)
         note = "" if duration == DURATION_S else " (projected)"
         pts = "-" if rhs_pts is None else f"{rhs_pts:.1f}"
@@ -163,10 +173,11 @@ def main():
         print(f"{label:>16} {2 * arm.nq:>6} {rhs:>8.1f} {pts:>7} {arm.fastest_mode_rad_s():>10.0f} "
               f"{res.meta['substeps']:>8} {duration:>6.2f} {wall:>7.2f} {loop:>8} {rtf:>9.3g}x "
               f"{rtf_cpu:>8.3g}x {rtf_plant:>9.3g}x{note}", flush=True)
-    env = dict(os.environ, NUMBA_DISABLE_JIT="1")
-    rhs_py = float(subprocess.run([sys.executable, "-c", PURE_PYTHON_RHS], env=env, check=True,
-                                  capture_output=True, text=True).stdout.split()[-1])
-    print(f"pure-Python RHS of the 2-mode model (NUMBA_DISABLE_JIT): {rhs_py:.1f} us")
+    if not fe10_only:
+        env = dict(os.environ, NUMBA_DISABLE_JIT="1")
+        rhs_py = float(subprocess.run([sys.executable, "-c", PURE_PYTHON_RHS], env=env,
+                                      check=True, capture_output=True, text=True).stdout.split()[-1])
+        print(f"pure-Python RHS of the 2-mode model (NUMBA_DISABLE_JIT): {rhs_py:.1f} us")
     rtf, rtf_cpu, rtf_plant, nsub, rhs = rtf_fe10
     budget_us = 1e6 * PERIOD_S / TARGET_RTF
     print(f"target: FE 10 el/link ({REDUCED_MODES} modes a link) closed loop >= {TARGET_RTF:g}x "
@@ -174,7 +185,8 @@ def main():
           f"process's CPU time, {rtf:.3g}x wall; plant alone {rtf_plant:.3g}x). Budget "
           f"{budget_us:.0f} us a sample; the top kept mode ({REDUCED_MODES} a link) sets {nsub} "
           f"RK4 substeps = {4 * nsub} RHS calls of {rhs:.1f} us = {4 * nsub * rhs:.0f} us a sample")
-    reduction_accuracy()
+    if not fe10_only:
+        reduction_accuracy()
 
 
 if __name__ == "__main__":

@@ -253,12 +253,21 @@ def _dot(a, b):
 
 
 @njit(cache=True)
-def _add_point_mass(mass, jr, ar, M, h):
-    """M += m J^T J and h += m J^T a for a point mass with partials J (2, nq), bias accel. a."""
-    nq = M.shape[0]
-    for i in range(nq):
+def _coord(ii, k, n):
+    """The ii-th coordinate that terms of links 0..k can depend on: joints 0..k, then the
+    modes of links 0..k (coordinates are ordered joints first, then modes link by link)."""
+    return ii if ii <= k else n + ii - k - 1
+
+
+@njit(cache=True)
+def _add_point_mass(mass, jr, ar, k, na, n, M, h):
+    """M += m J^T J (lower triangle) and h += m J^T a for a point mass with partials J (2, nq)
+    and bias acceleration a, J nonzero on the first ``na`` coordinates of links 0..k only."""
+    for ii in range(na):
+        i = _coord(ii, k, n)
         h[i] += mass * (jr[0, i] * ar[0] + jr[1, i] * ar[1])
-        for j in range(nq):
+        for jj in range(ii + 1):
+            j = _coord(jj, k, n)
             M[i, j] += mass * (jr[0, i] * jr[0, j] + jr[1, i] * jr[1, j])
 
 
@@ -290,8 +299,8 @@ def _foreshortening_forms(P, iS, m, q, dq, c0, s):
 def _point_integrals(q, dq, P, ig, m, c0, vec, mss, s):
     """The foreshortening integrals of a link summed over its rule's points.
 
-    Returns ``(u0, u1, uw, uu, ud0, ud1, ub0, ubw, uud)``, the integrals ``int rho f dx`` of
-    ``f = u, x u, w u, u^2, u', x u', u_b, w u_b, u u'`` (``u' = du/dt``, ``u_b`` the bias of
+    Returns ``(u0, u1, uu, ud0, ud1, ub0, ubw, uud)``, the integrals ``int rho f dx`` of
+    ``f = u, x u, u^2, u', x u', u_b, w u_b, u u'`` (``u' = du/dt``, ``u_b`` the bias of
     ``d2u/dt2``), and fills the rows of ``vec`` with ``int rho g s dx`` for ``g = 1, x, w, u,
     w', u_b`` (``s = S delta``) and ``int rho phi u``, ``int rho phi u'``, and ``mss`` with
     ``int rho s s^T``; ``s`` (m,) is work space.
@@ -299,7 +308,7 @@ def _point_integrals(q, dq, P, ig, m, c0, vec, mss, s):
     ng = int(P[ig])
     stride = 2 + m + m * m
     ip = ig + 1 + m * m
-    u0 = u1 = uw = uu = ud0 = ud1 = ub0 = ubw = uud = 0.0
+    u0 = u1 = uu = ud0 = ud1 = ub0 = ubw = uud = 0.0
     for g in range(ng):
         o = ip + g * stride
         x, wt = P[o], P[o + 1]
@@ -311,7 +320,6 @@ def _point_integrals(q, dq, P, ig, m, c0, vec, mss, s):
             wd += P[iph + r] * dq[c0 + r]
         u0 += wt * u
         u1 += wt * x * u
-        uw += wt * w * u
         uu += wt * u * u
         ud0 += wt * ud
         ud1 += wt * x * ud
@@ -330,7 +338,7 @@ def _point_integrals(q, dq, P, ig, m, c0, vec, mss, s):
             vec[7, r] += wt * P[iph + r] * ud
             for t in range(m):
                 mss[r, t] += ws * s[t]
-    return u0, u1, uw, uu, ud0, ud1, ub0, ubw, uud
+    return u0, u1, uu, ud0, ud1, ub0, ubw, uud
 
 
 @njit(cache=True)
@@ -367,10 +375,9 @@ def _tensor_integrals(q, dq, P, it, m, c0, vec, mss, tmp):
                 ws[s, t] += d[r] * T
                 vsm[s, t] += v[r] * T
                 td[r, s] += T * d[t]
-    uw = ubw = 0.0
+    ubw = 0.0
     for s in range(m):
         for t in range(m):
-            uw -= 0.5 * d[s] * ws[s, t] * d[t]
             ubw -= v[s] * ws[s, t] * v[t]
             vec[2, s] += ws[s, t] * d[t]
             vec[4, s] += vsm[s, t] * d[t]
@@ -395,24 +402,15 @@ def _tensor_integrals(q, dq, P, it, m, c0, vec, mss, tmp):
         vec[3, r] = -0.5 * md
         uu += 0.25 * d[r] * md
         uud += 0.5 * md * v[r]
-    return u0, u1, uw, uu, ud0, ud1, ub0, ubw, uud
+    return u0, u1, uu, ud0, ud1, ub0, ubw, uud
 
 
 @njit(cache=True)
-def _add_foreshortening(q, dq, P, ig, m, c0, cx, cy, beta, g0x, g0y, dalpha, M, h, work):
-    """Add the link's distributed-mass terms of the foreshortening ``u(x)`` to M and h.
-
-    With ``p(x) = [x + u(x), w(x)]`` in the link frame, ``u = -1/2 delta^T S(x) delta``
-    (second-order axial shortening of the inextensible beam; Kane, Ryan & Banerjee 1987),
-    the partial velocities gain ``J_B = (-S delta on the link's modes, u beta)`` and the
-    bias acceleration ``a_B = (-dalpha^2 u + u_bias'', 2 dalpha u')``; the generalized inertia
-    forces are completed by ``int (J_A^T J_B + J_B^T J_A + J_B^T J_B) dm`` and
-    ``int (J_A^T a_B + J_B^T (a_A + a_B)) dm`` over the rule's points (any rule keeps the
-    Lagrangian structure: Kane's form is linear in the mass measure), summed point by point
-    or from the rule's moment tensors (``_FS_TENSORS``). ``work``: at least
-    ``_link_work_size(m)`` values of work space.
-    """
-    nq = M.shape[0]
+def _foreshortening_integrals(q, dq, P, ig, m, c0, work):
+    """The integrals of a link's foreshortening ``u(x)`` that enter M and h, and ``vec``
+    (8, m) and ``mss`` (m, m) filled as :func:`_point_integrals` says (views into ``work``,
+    ``_link_work_size(m)`` values), summed point by point or from the rule's moment tensors
+    (``_FS_TENSORS``); all zero for a link without stiffening."""
     mm = m * m
     vec = work[:8 * m].reshape((8, m))
     mss = work[8 * m:8 * m + mm].reshape((m, m))
@@ -422,32 +420,16 @@ def _add_foreshortening(q, dq, P, ig, m, c0, cx, cy, beta, g0x, g0y, dalpha, M, 
     if P[ig] == _FS_TENSORS:
         sums = _tensor_integrals(q, dq, P, ig + 1 + mm, m, c0, vec, mss,
                                  rest[:3 * mm].reshape((3, m, m)))
-    else:
+    elif P[ig] != 0:
         sums = _point_integrals(q, dq, P, ig, m, c0, vec, mss, rest[:m])
-    u0, u1, uw, uu, ud0, ud1, ub0, ubw, uud = sums
-    dal2 = dalpha * dalpha
-    for i in range(nq):
-        for j in range(nq):
-            bb = beta[i] * beta[j]
-            M[i, j] += u0 * (cy[i] * beta[j] + beta[i] * cy[j]) + (2.0 * u1 + uu) * bb
-        h[i] += (cx[i] * (-dal2 * u0 + ub0) - beta[i] * (-dal2 * uw + ubw)
-                 + 2.0 * dalpha * (cy[i] * ud0 + beta[i] * ud1)
-                 + beta[i] * (g0y * u0 - dal2 * uw + 2.0 * dalpha * uud))
-    for r in range(m):
-        for i in range(nq):
-            col = -cx[i] * vec[0, r] + beta[i] * (vec[2, r] + vec[6, r])
-            M[i, c0 + r] += col
-            M[c0 + r, i] += col
-        for t in range(m):
-            M[c0 + r, c0 + t] += mss[r, t]
-        # int rho s (a_x - g0x + dalpha^2 x), a_x - g0x + dalpha^2 x = -dalpha^2 u - 2 dalpha w' + u_b
-        vax = -dal2 * vec[3, r] - 2.0 * dalpha * vec[4, r] + vec[5, r]
-        h[c0 + r] += 2.0 * dalpha * vec[7, r] - (g0x * vec[0, r] - dal2 * vec[1, r] + vax)
+    else:
+        sums = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    return sums, vec, mss
 
 
 @njit(cache=True)
 def _link_work_size(m):
-    """Work space of :func:`_add_foreshortening` for a link of m modes."""
+    """Work space of :func:`_foreshortening_integrals` for a link of m modes."""
     return 8 * m + 4 * m * m
 
 
@@ -465,13 +447,38 @@ def _work_size(P):
 def _mass_bias(q, dq, P, M, h):
     """Fill M(q) and h0(q, dq) + dP_g/dq (no strain, damping or input), in place."""
     _fill_mass_bias(q, dq, P, M, h, np.empty(_work_size(P)))
+    for i in range(M.shape[0]):
+        for j in range(i):
+            M[j, i] = M[i, j]
+
+
+@njit(cache=True)
+def _add_to_lower(M, i, a, v):
+    """Add v to M[i, a] and to M[a, i], in M's lower triangle."""
+    if i > a:
+        M[i, a] += v
+    elif i < a:
+        M[a, i] += v
+    else:
+        M[a, a] += 2.0 * v
 
 
 @njit(cache=True)
 def _fill_mass_bias(q, dq, P, M, h, work):
-    """:func:`_mass_bias` with ``work`` (``_work_size(P)`` values) as its work space.
+    """:func:`_mass_bias` with M's lower triangle only (the upper one zero) and ``work``
+    (``_work_size(P)`` values) as its work space.
 
-    Written with scalar loops (no temporaries, no BLAS calls on tiny arrays) for speed.
+    Written with scalar loops (no temporaries, no BLAS calls on tiny arrays) for speed. The
+    terms of link k depend on joints 0..k and the modes of links 0..k only (``_coord``).
+
+    Foreshortening: with ``p(x) = [x + u(x), w(x)]`` in the link frame,
+    ``u = -1/2 delta^T S(x) delta`` (second-order axial shortening of the inextensible beam;
+    Kane, Ryan & Banerjee 1987), the partial velocities gain ``J_B = (-S delta on the link's
+    modes, u beta)`` and the bias acceleration ``a_B = (-dalpha^2 u + u_bias'', 2 dalpha u')``;
+    the generalized inertia forces are completed by ``int (J_A^T J_B + J_B^T J_A + J_B^T J_B)
+    dm`` and ``int (J_A^T a_B + J_B^T (a_A + a_B)) dm`` over the rule's points (any rule keeps
+    the Lagrangian structure: Kane's form is linear in the mass measure), added to the rigid
+    and modal terms of the same link in the same loops.
     """
     n = int(P[_H_N])
     nq = int(P[_H_NQ])
@@ -503,12 +510,14 @@ def _fill_mass_bias(q, dq, P, M, h, work):
         iphil = imm + m * m
         idphil = iphil + m
         idphi0 = idphil + m
+        na = k + 1 + c0 + m - n  # coordinates this link's terms depend on
         alpha = _dot(beta, q)
         dalpha = _dot(beta, dq)
+        dal2 = dalpha * dalpha
         ca, sa = math.cos(alpha), math.sin(alpha)
         # point mass at the root (joint k >= 2) and hub rotor (angle alpha_k + w_k'(0))
         if mj > 0.0:
-            _add_point_mass(mj, jr, ar, M, h)
+            _add_point_mass(mj, jr, ar, k - 1, k + c0 - n, n, M, h)
         for i in range(nq):
             ah[i] = beta[i]
         for r in range(m):
@@ -533,38 +542,46 @@ def _fill_mass_bias(q, dq, P, M, h, work):
             for s in range(m):
                 qmq += q[c0 + r] * P[imm + r * m + s] * q[c0 + s]
                 qmdq += dq[c0 + r] * P[imm + r * m + s] * q[c0 + s]
-        smx, smy = -aq, s1  # S mu, with mu = int rho [x, w] dx in the link frame
+        ig = _foreshortening_start(o, m)
+        sums, vec, mss = _foreshortening_integrals(q, dq, P, ig, m, c0, fs_work)
+        u0, u1, uu, ud0, ud1, ub0, ubw, uud = sums
+        # S mu with mu = int rho [x + u, w] dx in the link frame, and its u beta part
+        smx, smy = -aq, s1
         for i in range(nq):
-            cs[i] = cx[i] * smx + cy[i] * smy
-        for i in range(nq):
-            for j in range(nq):
+            cs[i] = cx[i] * smx + cy[i] * (smy + u0)
+        cbb = s2 + qmq + 2.0 * u1 + uu
+        for ii in range(na):
+            i = _coord(ii, k, n)
+            for jj in range(ii + 1):
+                j = _coord(jj, k, n)
                 M[i, j] += (mass * (cx[i] * cx[j] + cy[i] * cy[j]) + cs[i] * beta[j]
-                            + beta[i] * cs[j] + (s2 + qmq) * beta[i] * beta[j]
-                            + jh * ah[i] * ah[j])
+                            + beta[i] * cs[j] + cbb * beta[i] * beta[j] + jh * ah[i] * ah[j])
         for r in range(m):
-            for i in range(nq):
-                col = cy[i] * P[ia + r] + beta[i] * P[ib + r]
-                M[i, c0 + r] += col
-                M[c0 + r, i] += col
-            for s in range(m):
-                M[c0 + r, c0 + s] += P[imm + r * m + s]
-        dal2 = dalpha * dalpha
-        vx = mass * g0x - dal2 * s1 - 2.0 * dalpha * adq
-        vy = mass * g0y - dal2 * aq
-        vb = smx * g0x + smy * g0y + 2.0 * dalpha * qmdq
-        for i in range(nq):
+            br = P[ib + r] + vec[2, r] + vec[6, r]
+            for ii in range(na):
+                i = _coord(ii, k, n)
+                _add_to_lower(M, i, c0 + r,
+                              cy[i] * P[ia + r] - cx[i] * vec[0, r] + beta[i] * br)
+            for s in range(r + 1):
+                M[c0 + r, c0 + s] += P[imm + r * m + s] + mss[r, s]
+        vx = mass * g0x - dal2 * s1 - 2.0 * dalpha * adq - dal2 * u0 + ub0
+        vy = mass * g0y - dal2 * aq + 2.0 * dalpha * ud0
+        vb = (smx * g0x + smy * g0y + 2.0 * dalpha * qmdq
+              - ubw + g0y * u0 + 2.0 * dalpha * (ud1 + uud))
+        for ii in range(na):
+            i = _coord(ii, k, n)
             h[i] += cx[i] * vx + cy[i] * vy + beta[i] * vb
         for r in range(m):
             mq = 0.0
             for s in range(m):
                 mq += P[imm + r * m + s] * q[c0 + s]
-            h[c0 + r] += g0y * P[ia + r] - dal2 * mq
-        ig = _foreshortening_start(o, m)
+            # int rho s (a_x - g0x + dalpha^2 x), a_x - g0x + dalpha^2 x = -dalpha^2 u - 2 dalpha w' + u_b
+            vax = -dal2 * vec[3, r] - 2.0 * dalpha * vec[4, r] + vec[5, r]
+            h[c0 + r] += (g0y * P[ia + r] - dal2 * mq + 2.0 * dalpha * vec[7, r]
+                          - (g0x * vec[0, r] - dal2 * vec[1, r] + vax))
         ul = udl = ubl = 0.0
         sl[:m] = 0.0
         if P[ig] != 0:
-            _add_foreshortening(q, dq, P, ig, m, c0, cx, cy, beta, g0x, g0y, dalpha, M, h,
-                                fs_work)
             ul, udl, ubl = _foreshortening_forms(P, ig + 1, m, q, dq, c0, sl)
         # tip of link k: partials and bias acceleration, back in the world frame
         atx = g0x - dal2 * (L + ul) - 2.0 * dalpha * dwl + ubl
@@ -585,10 +602,10 @@ def _fill_mass_bias(q, dq, P, M, h, work):
             beta[c0 + r] += c_tip * P[idphil + r]
         if k < n - 1:
             beta[k + 1] += 1.0
-    _add_point_mass(P[_H_MP], jr, ar, M, h)
+    _add_point_mass(P[_H_MP], jr, ar, n - 1, nq, n, M, h)
     jp = P[_H_JP]
     for i in range(nq):
-        for j in range(nq):
+        for j in range(i + 1):
             M[i, j] += jp * beta[i] * beta[j]
 
 
