@@ -342,12 +342,12 @@ def _point_integrals(q, dq, P, ig, m, c0, vec, mss, s):
 
 
 @njit(cache=True)
-def _tensor_integrals(q, dq, P, it, m, c0, vec, mss, tmp):
+def _tensor_integrals(q, dq, P, it, m, c0, vec, mss, td):
     """What :func:`_point_integrals` returns and fills, from the rule's moment tensors at
     ``P[it:]``: ``A0 = int rho S``, ``A1 = int rho x S``, ``T[r, s, t] = int rho phi_r S_st``,
     ``Q[a, b, c, e] = int rho S_ab S_ce`` (the same sums over the same points, taken once at
     construction; every integral is a polynomial in delta and its rate of degree <= 4).
-    ``tmp`` (3, m, m) is work space."""
+    ``td`` (m, m) is work space."""
     mm = m * m
     iA1, iT = it + mm, it + 2 * mm
     iQ = iT + m * mm
@@ -364,25 +364,22 @@ def _tensor_integrals(q, dq, P, it, m, c0, vec, mss, tmp):
             ud0 -= d[r] * a0 * v[t]
             ud1 -= d[r] * a1 * v[t]
             ub0 -= v[r] * a0 * v[t]
-    tmp[:, :, :] = 0.0
-    ws = tmp[0]  # int rho w S
-    vsm = tmp[1]  # int rho w' S
-    td = tmp[2]  # int rho phi (S delta)^T
-    for r in range(m):
+    ubw = 0.0
+    for r in range(m):  # td = int rho phi (S delta)^T; T is symmetric in its last two indices
         for s in range(m):
+            tdd = tdv = 0.0
             for t in range(m):
                 T = P[iT + (r * m + s) * m + t]
-                ws[s, t] += d[r] * T
-                vsm[s, t] += v[r] * T
-                td[r, s] += T * d[t]
-    ubw = 0.0
-    for s in range(m):
-        for t in range(m):
-            ubw -= v[s] * ws[s, t] * v[t]
-            vec[2, s] += ws[s, t] * d[t]
-            vec[4, s] += vsm[s, t] * d[t]
-            vec[6, s] -= 0.5 * td[s, t] * d[t]
-            vec[7, s] -= td[s, t] * v[t]
+                tdd += T * d[t]
+                tdv += T * v[t]
+            td[r, s] = tdd
+            ubw -= d[r] * v[s] * tdv
+    for r in range(m):
+        for s in range(m):
+            vec[2, s] += d[r] * td[r, s]
+            vec[4, s] += v[r] * td[r, s]
+            vec[6, r] -= 0.5 * td[r, s] * d[s]
+            vec[7, r] -= td[r, s] * v[s]
     for a in range(m):  # Q contracted with delta on its last index: int rho S_ab s_c
         for b in range(a, m):  # symmetric in (a, b)
             for c in range(m):
@@ -419,7 +416,7 @@ def _foreshortening_integrals(q, dq, P, ig, m, c0, work):
     rest = work[8 * m + mm:]
     if P[ig] == _FS_TENSORS:
         sums = _tensor_integrals(q, dq, P, ig + 1 + mm, m, c0, vec, mss,
-                                 rest[:3 * mm].reshape((3, m, m)))
+                                 rest[:mm].reshape((m, m)))
     elif P[ig] != 0:
         sums = _point_integrals(q, dq, P, ig, m, c0, vec, mss, rest[:m])
     else:
@@ -430,7 +427,7 @@ def _foreshortening_integrals(q, dq, P, ig, m, c0, work):
 @njit(cache=True)
 def _link_work_size(m):
     """Work space of :func:`_foreshortening_integrals` for a link of m modes."""
-    return 8 * m + 4 * m * m
+    return 8 * m + 2 * m * m
 
 
 @njit(cache=True)
