@@ -253,12 +253,21 @@ def _dot(a, b):
 
 
 @njit(cache=True)
-def _add_point_mass(mass, jr, ar, M, h):
-    """M += m J^T J and h += m J^T a for a point mass with partials J (2, nq), bias accel. a."""
-    nq = M.shape[0]
-    for i in range(nq):
+def _coord(ii, k, n):
+    """The ii-th coordinate that terms of links 0..k can depend on: joints 0..k, then the
+    modes of links 0..k (coordinates are ordered joints first, then modes link by link)."""
+    return ii if ii <= k else n + ii - k - 1
+
+
+@njit(cache=True)
+def _add_point_mass(mass, jr, ar, k, na, n, M, h):
+    """M += m J^T J (lower triangle) and h += m J^T a for a point mass with partials J (2, nq)
+    and bias acceleration a, J nonzero on the first ``na`` coordinates of links 0..k only."""
+    for ii in range(na):
+        i = _coord(ii, k, n)
         h[i] += mass * (jr[0, i] * ar[0] + jr[1, i] * ar[1])
-        for j in range(nq):
+        for jj in range(ii + 1):
+            j = _coord(jj, k, n)
             M[i, j] += mass * (jr[0, i] * jr[0, j] + jr[1, i] * jr[1, j])
 
 
@@ -287,20 +296,19 @@ def _foreshortening_forms(P, iS, m, q, dq, c0, s):
 
 
 @njit(cache=True)
-def _point_integrals(q, dq, P, ig, m, c0, vec, mss):
+def _point_integrals(q, dq, P, ig, m, c0, vec, mss, s):
     """The foreshortening integrals of a link summed over its rule's points.
 
-    Returns ``(u0, u1, uw, uu, ud0, ud1, ub0, ubw, uud)``, the integrals ``int rho f dx`` of
-    ``f = u, x u, w u, u^2, u', x u', u_b, w u_b, u u'`` (``u' = du/dt``, ``u_b`` the bias of
+    Returns ``(u0, u1, uu, ud0, ud1, ub0, ubw, uud)``, the integrals ``int rho f dx`` of
+    ``f = u, x u, u^2, u', x u', u_b, w u_b, u u'`` (``u' = du/dt``, ``u_b`` the bias of
     ``d2u/dt2``), and fills the rows of ``vec`` with ``int rho g s dx`` for ``g = 1, x, w, u,
     w', u_b`` (``s = S delta``) and ``int rho phi u``, ``int rho phi u'``, and ``mss`` with
-    ``int rho s s^T``.
+    ``int rho s s^T``; ``s`` (m,) is work space.
     """
     ng = int(P[ig])
     stride = 2 + m + m * m
     ip = ig + 1 + m * m
-    s = np.empty(m)
-    u0 = u1 = uw = uu = ud0 = ud1 = ub0 = ubw = uud = 0.0
+    u0 = u1 = uu = ud0 = ud1 = ub0 = ubw = uud = 0.0
     for g in range(ng):
         o = ip + g * stride
         x, wt = P[o], P[o + 1]
@@ -312,7 +320,6 @@ def _point_integrals(q, dq, P, ig, m, c0, vec, mss):
             wd += P[iph + r] * dq[c0 + r]
         u0 += wt * u
         u1 += wt * x * u
-        uw += wt * w * u
         uu += wt * u * u
         ud0 += wt * ud
         ud1 += wt * x * ud
@@ -331,15 +338,16 @@ def _point_integrals(q, dq, P, ig, m, c0, vec, mss):
             vec[7, r] += wt * P[iph + r] * ud
             for t in range(m):
                 mss[r, t] += ws * s[t]
-    return u0, u1, uw, uu, ud0, ud1, ub0, ubw, uud
+    return u0, u1, uu, ud0, ud1, ub0, ubw, uud
 
 
 @njit(cache=True)
-def _tensor_integrals(q, dq, P, it, m, c0, vec, mss):
+def _tensor_integrals(q, dq, P, it, m, c0, vec, mss, td):
     """What :func:`_point_integrals` returns and fills, from the rule's moment tensors at
     ``P[it:]``: ``A0 = int rho S``, ``A1 = int rho x S``, ``T[r, s, t] = int rho phi_r S_st``,
     ``Q[a, b, c, e] = int rho S_ab S_ce`` (the same sums over the same points, taken once at
-    construction; every integral is a polynomial in delta and its rate of degree <= 4)."""
+    construction; every integral is a polynomial in delta and its rate of degree <= 4).
+    ``td`` (m, m) is work space."""
     mm = m * m
     iA1, iT = it + mm, it + 2 * mm
     iQ = iT + m * mm
@@ -356,25 +364,22 @@ def _tensor_integrals(q, dq, P, it, m, c0, vec, mss):
             ud0 -= d[r] * a0 * v[t]
             ud1 -= d[r] * a1 * v[t]
             ub0 -= v[r] * a0 * v[t]
-    ws = np.zeros((m, m))  # int rho w S
-    vsm = np.zeros((m, m))  # int rho w' S
-    td = np.zeros((m, m))  # int rho phi (S delta)^T
-    for r in range(m):
+    ubw = 0.0
+    for r in range(m):  # td = int rho phi (S delta)^T; T is symmetric in its last two indices
         for s in range(m):
+            tdd = tdv = 0.0
             for t in range(m):
                 T = P[iT + (r * m + s) * m + t]
-                ws[s, t] += d[r] * T
-                vsm[s, t] += v[r] * T
-                td[r, s] += T * d[t]
-    uw = ubw = 0.0
-    for s in range(m):
-        for t in range(m):
-            uw -= 0.5 * d[s] * ws[s, t] * d[t]
-            ubw -= v[s] * ws[s, t] * v[t]
-            vec[2, s] += ws[s, t] * d[t]
-            vec[4, s] += vsm[s, t] * d[t]
-            vec[6, s] -= 0.5 * td[s, t] * d[t]
-            vec[7, s] -= td[s, t] * v[t]
+                tdd += T * d[t]
+                tdv += T * v[t]
+            td[r, s] = tdd
+            ubw -= d[r] * v[s] * tdv
+    for r in range(m):
+        for s in range(m):
+            vec[2, s] += d[r] * td[r, s]
+            vec[4, s] += v[r] * td[r, s]
+            vec[6, r] -= 0.5 * td[r, s] * d[s]
+            vec[7, r] -= td[r, s] * v[s]
     for a in range(m):  # Q contracted with delta on its last index: int rho S_ab s_c
         for b in range(a, m):  # symmetric in (a, b)
             for c in range(m):
@@ -394,70 +399,102 @@ def _tensor_integrals(q, dq, P, it, m, c0, vec, mss):
         vec[3, r] = -0.5 * md
         uu += 0.25 * d[r] * md
         uud += 0.5 * md * v[r]
-    return u0, u1, uw, uu, ud0, ud1, ub0, ubw, uud
+    return u0, u1, uu, ud0, ud1, ub0, ubw, uud
 
 
 @njit(cache=True)
-def _add_foreshortening(q, dq, P, ig, m, c0, cx, cy, beta, g0x, g0y, dalpha, M, h):
-    """Add the link's distributed-mass terms of the foreshortening ``u(x)`` to M and h.
-
-    With ``p(x) = [x + u(x), w(x)]`` in the link frame, ``u = -1/2 delta^T S(x) delta``
-    (second-order axial shortening of the inextensible beam; Kane, Ryan & Banerjee 1987),
-    the partial velocities gain ``J_B = (-S delta on the link's modes, u beta)`` and the
-    bias acceleration ``a_B = (-dalpha^2 u + u_bias'', 2 dalpha u')``; the generalized inertia
-    forces are completed by ``int (J_A^T J_B + J_B^T J_A + J_B^T J_B) dm`` and
-    ``int (J_A^T a_B + J_B^T (a_A + a_B)) dm`` over the rule's points (any rule keeps the
-    Lagrangian structure: Kane's form is linear in the mass measure), summed point by point
-    or from the rule's moment tensors (``_FS_TENSORS``).
-    """
-    nq = M.shape[0]
-    vec = np.zeros((8, m))
-    mss = np.zeros((m, m))
+def _foreshortening_integrals(q, dq, P, ig, m, c0, work):
+    """The integrals of a link's foreshortening ``u(x)`` that enter M and h, and ``vec``
+    (8, m) and ``mss`` (m, m) filled as :func:`_point_integrals` says (views into ``work``,
+    ``_link_work_size(m)`` values), summed point by point or from the rule's moment tensors
+    (``_FS_TENSORS``); all zero for a link without stiffening."""
+    mm = m * m
+    vec = work[:8 * m].reshape((8, m))
+    mss = work[8 * m:8 * m + mm].reshape((m, m))
+    vec[:, :] = 0.0
+    mss[:, :] = 0.0
+    rest = work[8 * m + mm:]
     if P[ig] == _FS_TENSORS:
-        sums = _tensor_integrals(q, dq, P, ig + 1 + m * m, m, c0, vec, mss)
+        sums = _tensor_integrals(q, dq, P, ig + 1 + mm, m, c0, vec, mss,
+                                 rest[:mm].reshape((m, m)))
+    elif P[ig] != 0:
+        sums = _point_integrals(q, dq, P, ig, m, c0, vec, mss, rest[:m])
     else:
-        sums = _point_integrals(q, dq, P, ig, m, c0, vec, mss)
-    u0, u1, uw, uu, ud0, ud1, ub0, ubw, uud = sums
-    dal2 = dalpha * dalpha
-    for i in range(nq):
-        for j in range(nq):
-            bb = beta[i] * beta[j]
-            M[i, j] += u0 * (cy[i] * beta[j] + beta[i] * cy[j]) + (2.0 * u1 + uu) * bb
-        h[i] += (cx[i] * (-dal2 * u0 + ub0) - beta[i] * (-dal2 * uw + ubw)
-                 + 2.0 * dalpha * (cy[i] * ud0 + beta[i] * ud1)
-                 + beta[i] * (g0y * u0 - dal2 * uw + 2.0 * dalpha * uud))
-    for r in range(m):
-        for i in range(nq):
-            col = -cx[i] * vec[0, r] + beta[i] * (vec[2, r] + vec[6, r])
-            M[i, c0 + r] += col
-            M[c0 + r, i] += col
-        for t in range(m):
-            M[c0 + r, c0 + t] += mss[r, t]
-        # int rho s (a_x - g0x + dalpha^2 x), a_x - g0x + dalpha^2 x = -dalpha^2 u - 2 dalpha w' + u_b
-        vax = -dal2 * vec[3, r] - 2.0 * dalpha * vec[4, r] + vec[5, r]
-        h[c0 + r] += 2.0 * dalpha * vec[7, r] - (g0x * vec[0, r] - dal2 * vec[1, r] + vax)
+        sums = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    return sums, vec, mss
+
+
+@njit(cache=True)
+def _link_work_size(m):
+    """Work space of :func:`_foreshortening_integrals` for a link of m modes."""
+    return 8 * m + 2 * m * m
+
+
+@njit(cache=True)
+def _work_size(P):
+    """Work space of :func:`_fill_mass_bias` for the arm packed in ``P``."""
+    nq = int(P[_H_NQ])
+    m_max = 0
+    for k in range(int(P[_H_N])):
+        m_max = max(m_max, int(P[int(P[_H_LINKS + k]) + 4]))
+    return 7 * nq + 2 + _link_work_size(m_max)
 
 
 @njit(cache=True)
 def _mass_bias(q, dq, P, M, h):
-    """Fill M(q) and h0(q, dq) + dP_g/dq (no strain, damping or input), in place.
+    """Fill M(q) and h0(q, dq) + dP_g/dq (no strain, damping or input), in place."""
+    _fill_mass_bias(q, dq, P, M, h, np.empty(_work_size(P)))
+    for i in range(M.shape[0]):
+        for j in range(i):
+            M[j, i] = M[i, j]
 
-    Written with scalar loops (no temporaries, no BLAS calls on tiny arrays) for speed.
+
+@njit(cache=True)
+def _add_to_lower(M, i, a, v):
+    """Add v to M[i, a] and to M[a, i], in M's lower triangle."""
+    if i > a:
+        M[i, a] += v
+    elif i < a:
+        M[a, i] += v
+    else:
+        M[a, a] += 2.0 * v
+
+
+@njit(cache=True)
+def _fill_mass_bias(q, dq, P, M, h, work):
+    """:func:`_mass_bias` with M's lower triangle only (the upper one zero) and ``work``
+    (``_work_size(P)`` values) as its work space.
+
+    Written with scalar loops (no temporaries, no BLAS calls on tiny arrays) for speed. The
+    terms of link k depend on joints 0..k and the modes of links 0..k only (``_coord``).
+
+    Foreshortening: with ``p(x) = [x + u(x), w(x)]`` in the link frame,
+    ``u = -1/2 delta^T S(x) delta`` (second-order axial shortening of the inextensible beam;
+    Kane, Ryan & Banerjee 1987), the partial velocities gain ``J_B = (-S delta on the link's
+    modes, u beta)`` and the bias acceleration ``a_B = (-dalpha^2 u + u_bias'', 2 dalpha u')``;
+    the generalized inertia forces are completed by ``int (J_A^T J_B + J_B^T J_A + J_B^T J_B)
+    dm`` and ``int (J_A^T a_B + J_B^T (a_A + a_B)) dm`` over the rule's points (any rule keeps
+    the Lagrangian structure: Kane's form is linear in the mass measure), added to the rigid
+    and modal terms of the same link in the same loops.
     """
     n = int(P[_H_N])
     nq = int(P[_H_NQ])
     slope = P[_H_SLOPE]
     M[:, :] = 0.0
     h[:] = 0.0
-    jr = np.zeros((2, nq))  # partial velocities of the link root, world frame
-    ar = np.array([-P[_H_G], 0.0])  # bias acceleration of the root (gravity as base accel.)
-    beta = np.zeros(nq)  # d alpha_k / d dq
+    jr = work[:2 * nq].reshape((2, nq))  # partial velocities of the link root, world frame
+    ar = work[2 * nq:2 * nq + 2]  # bias acceleration of the root (gravity as base accel.)
+    beta = work[2 * nq + 2:3 * nq + 2]  # d alpha_k / d dq
+    cx = work[3 * nq + 2:4 * nq + 2]
+    cy = work[4 * nq + 2:5 * nq + 2]
+    cs = work[5 * nq + 2:6 * nq + 2]
+    ah = work[6 * nq + 2:7 * nq + 2]
+    fs_work = work[7 * nq + 2:]
+    sl = cs  # S(L) delta of the current link (first m entries; cs is free by then)
+    jr[:, :] = 0.0
+    ar[0], ar[1] = -P[_H_G], 0.0
+    beta[:] = 0.0
     beta[0] = 1.0
-    cx = np.empty(nq)
-    cy = np.empty(nq)
-    cs = np.empty(nq)
-    ah = np.empty(nq)
-    sl = np.zeros(nq)  # S(L) delta of the current link (first m entries)
     for k in range(n):
         o = int(P[_H_LINKS + k])
         L, mass, s1, s2 = P[o], P[o + 1], P[o + 2], P[o + 3]
@@ -470,12 +507,14 @@ def _mass_bias(q, dq, P, M, h):
         iphil = imm + m * m
         idphil = iphil + m
         idphi0 = idphil + m
+        na = k + 1 + c0 + m - n  # coordinates this link's terms depend on
         alpha = _dot(beta, q)
         dalpha = _dot(beta, dq)
+        dal2 = dalpha * dalpha
         ca, sa = math.cos(alpha), math.sin(alpha)
         # point mass at the root (joint k >= 2) and hub rotor (angle alpha_k + w_k'(0))
         if mj > 0.0:
-            _add_point_mass(mj, jr, ar, M, h)
+            _add_point_mass(mj, jr, ar, k - 1, k + c0 - n, n, M, h)
         for i in range(nq):
             ah[i] = beta[i]
         for r in range(m):
@@ -500,37 +539,46 @@ def _mass_bias(q, dq, P, M, h):
             for s in range(m):
                 qmq += q[c0 + r] * P[imm + r * m + s] * q[c0 + s]
                 qmdq += dq[c0 + r] * P[imm + r * m + s] * q[c0 + s]
-        smx, smy = -aq, s1  # S mu, with mu = int rho [x, w] dx in the link frame
+        ig = _foreshortening_start(o, m)
+        sums, vec, mss = _foreshortening_integrals(q, dq, P, ig, m, c0, fs_work)
+        u0, u1, uu, ud0, ud1, ub0, ubw, uud = sums
+        # S mu with mu = int rho [x + u, w] dx in the link frame, and its u beta part
+        smx, smy = -aq, s1
         for i in range(nq):
-            cs[i] = cx[i] * smx + cy[i] * smy
-        for i in range(nq):
-            for j in range(nq):
+            cs[i] = cx[i] * smx + cy[i] * (smy + u0)
+        cbb = s2 + qmq + 2.0 * u1 + uu
+        for ii in range(na):
+            i = _coord(ii, k, n)
+            for jj in range(ii + 1):
+                j = _coord(jj, k, n)
                 M[i, j] += (mass * (cx[i] * cx[j] + cy[i] * cy[j]) + cs[i] * beta[j]
-                            + beta[i] * cs[j] + (s2 + qmq) * beta[i] * beta[j]
-                            + jh * ah[i] * ah[j])
+                            + beta[i] * cs[j] + cbb * beta[i] * beta[j] + jh * ah[i] * ah[j])
         for r in range(m):
-            for i in range(nq):
-                col = cy[i] * P[ia + r] + beta[i] * P[ib + r]
-                M[i, c0 + r] += col
-                M[c0 + r, i] += col
-            for s in range(m):
-                M[c0 + r, c0 + s] += P[imm + r * m + s]
-        dal2 = dalpha * dalpha
-        vx = mass * g0x - dal2 * s1 - 2.0 * dalpha * adq
-        vy = mass * g0y - dal2 * aq
-        vb = smx * g0x + smy * g0y + 2.0 * dalpha * qmdq
-        for i in range(nq):
+            br = P[ib + r] + vec[2, r] + vec[6, r]
+            for ii in range(na):
+                i = _coord(ii, k, n)
+                _add_to_lower(M, i, c0 + r,
+                              cy[i] * P[ia + r] - cx[i] * vec[0, r] + beta[i] * br)
+            for s in range(r + 1):
+                M[c0 + r, c0 + s] += P[imm + r * m + s] + mss[r, s]
+        vx = mass * g0x - dal2 * s1 - 2.0 * dalpha * adq - dal2 * u0 + ub0
+        vy = mass * g0y - dal2 * aq + 2.0 * dalpha * ud0
+        vb = (smx * g0x + smy * g0y + 2.0 * dalpha * qmdq
+              - ubw + g0y * u0 + 2.0 * dalpha * (ud1 + uud))
+        for ii in range(na):
+            i = _coord(ii, k, n)
             h[i] += cx[i] * vx + cy[i] * vy + beta[i] * vb
         for r in range(m):
             mq = 0.0
             for s in range(m):
                 mq += P[imm + r * m + s] * q[c0 + s]
-            h[c0 + r] += g0y * P[ia + r] - dal2 * mq
-        ig = _foreshortening_start(o, m)
+            # int rho s (a_x - g0x + dalpha^2 x), a_x - g0x + dalpha^2 x = -dalpha^2 u - 2 dalpha w' + u_b
+            vax = -dal2 * vec[3, r] - 2.0 * dalpha * vec[4, r] + vec[5, r]
+            h[c0 + r] += (g0y * P[ia + r] - dal2 * mq + 2.0 * dalpha * vec[7, r]
+                          - (g0x * vec[0, r] - dal2 * vec[1, r] + vax))
         ul = udl = ubl = 0.0
         sl[:m] = 0.0
         if P[ig] != 0:
-            _add_foreshortening(q, dq, P, ig, m, c0, cx, cy, beta, g0x, g0y, dalpha, M, h)
             ul, udl, ubl = _foreshortening_forms(P, ig + 1, m, q, dq, c0, sl)
         # tip of link k: partials and bias acceleration, back in the world frame
         atx = g0x - dal2 * (L + ul) - 2.0 * dalpha * dwl + ubl
@@ -551,10 +599,10 @@ def _mass_bias(q, dq, P, M, h):
             beta[c0 + r] += c_tip * P[idphil + r]
         if k < n - 1:
             beta[k + 1] += 1.0
-    _add_point_mass(P[_H_MP], jr, ar, M, h)
+    _add_point_mass(P[_H_MP], jr, ar, n - 1, nq, n, M, h)
     jp = P[_H_JP]
     for i in range(nq):
-        for j in range(nq):
+        for j in range(i + 1):
             M[i, j] += jp * beta[i] * beta[j]
 
 
@@ -624,72 +672,70 @@ def _tips_batch(qs, P):
 
 
 @njit(cache=True)
-def _generalized_forces(x, u, w, P, M):
-    """Fill M(q) and return ``B (u + w) - h(q, dq)`` (everything but the inertia forces)."""
+def _generalized_forces(x, u, w, P, M, f, work):
+    """Fill M(q) and ``f = B (u + w) - h(q, dq)`` (everything but the inertia forces);
+    ``work``: ``_work_size(P)`` values of work space."""
     n = int(P[_H_N])
     nq = int(P[_H_NQ])
     q = x[:nq]
     dq = x[nq:]
-    h = np.empty(nq)
-    _mass_bias(q, dq, P, M, h)
+    _fill_mass_bias(q, dq, P, M, f, work)
     ok, od, ob = int(P[_H_K]), int(P[_H_D]), int(P[_H_B])
-    f = -h
     for i in range(nq):
+        f[i] = -f[i]
         for j in range(n):
             f[i] += P[ob + i * n + j] * (u[j] + w[j])
         for j in range(nq):
             f[i] -= P[ok + i * nq + j] * q[j] + P[od + i * nq + j] * dq[j]
-    return f
 
 
 @njit(cache=True)
 def _rhs(x, u, w, P):
     """dx/dt of the arm for torques u (n,) and joint-torque disturbances w (n,)."""
     nq = int(P[_H_NQ])
-    M = np.empty((nq, nq))
-    f = _generalized_forces(x, u, w, P, M)
+    work = np.empty(nq * nq + _work_size(P))  # M, then the work space of the M and h sums
+    M = work[:nq * nq].reshape((nq, nq))
     out = np.empty(2 * nq)
     out[:nq] = x[nq:]
-    out[nq:] = _cho_solve(_cholesky(M), f)
+    ddq = out[nq:]
+    _generalized_forces(x, u, w, P, M, ddq, work[nq * nq:])
+    _cholesky_in_place(M)
+    _cho_solve_in_place(M, ddq)
     return out
 
 
 @njit(cache=True)
-def _cholesky(M):
-    """Lower Cholesky factor of a small symmetric positive definite matrix (unblocked)."""
+def _cholesky_in_place(M):
+    """Overwrite the lower triangle of a small symmetric positive definite matrix (of which
+    only the lower triangle is read) with its lower Cholesky factor (unblocked)."""
     n = M.shape[0]
-    Lc = np.zeros((n, n))
     for j in range(n):
         d = M[j, j]
         for k in range(j):
-            d -= Lc[j, k] * Lc[j, k]
+            d -= M[j, k] * M[j, k]
         d = math.sqrt(d)
-        Lc[j, j] = d
+        M[j, j] = d
         for i in range(j + 1, n):
             s = M[i, j]
             for k in range(j):
-                s -= Lc[i, k] * Lc[j, k]
-            Lc[i, j] = s / d
-    return Lc
+                s -= M[i, k] * M[j, k]
+            M[i, j] = s / d
 
 
 @njit(cache=True)
-def _cho_solve(Lc, f):
-    """Solve ``Lc Lc^T x = f``."""
+def _cho_solve_in_place(Lc, f):
+    """Overwrite f with the solution x of ``Lc Lc^T x = f`` (Lc: lower triangle read)."""
     n = f.size
-    y = np.empty(n)
     for i in range(n):
         s = f[i]
         for k in range(i):
-            s -= Lc[i, k] * y[k]
-        y[i] = s / Lc[i, i]
-    x = np.empty(n)
+            s -= Lc[i, k] * f[k]
+        f[i] = s / Lc[i, i]
     for i in range(n - 1, -1, -1):
-        s = y[i]
+        s = f[i]
         for k in range(i + 1, n):
-            s -= Lc[k, i] * x[k]
-        x[i] = s / Lc[i, i]
-    return x
+            s -= Lc[k, i] * f[k]
+        f[i] = s / Lc[i, i]
 
 
 @njit(cache=True)
@@ -726,16 +772,19 @@ def joint_space_terms_at(x, P):
     nq = int(P[_H_NQ])
     M = np.empty((nq, nq))
     zero = np.zeros(n)
-    f0 = _generalized_forces(x, zero, zero, P, M)
-    Lc = _cholesky(M)
-    a0 = _cho_solve(Lc, f0)[:n].copy()
+    f0 = np.empty(nq)
+    _generalized_forces(x, zero, zero, P, M, f0, np.empty(_work_size(P)))
+    _cholesky_in_place(M)
+    _cho_solve_in_place(M, f0)
+    a0 = f0[:n].copy()
     ob = int(P[_H_B])
     G = np.empty((n, n))
+    col = np.empty(nq)
     for j in range(n):
-        col = np.empty(nq)
         for i in range(nq):
             col[i] = P[ob + i * n + j]
-        G[:, j] = _cho_solve(Lc, col)[:n]
+        _cho_solve_in_place(M, col)
+        G[:, j] = col[:n]
     return a0, G, _inverse(G)
 
 
