@@ -168,9 +168,12 @@ def test_forearm_sensor_reads_pinned_coordinates_relative_to_the_hub():
     slope0 = pinned.evaluate([0.0], 1)[:, 0]
     w = eta @ (pinned.evaluate(nodes) - np.outer(slope0, nodes))  # seen from the hub tangent
     dw = eta @ (pinned.evaluate(nodes, 1) - slope0[:, None])
+    nodal = np.ravel(np.column_stack([w, dw]))  # the element coordinates of that deflection
     x = np.zeros(2 * (2 + fe.n_modes))
-    x[2:2 + fe.n_modes] = np.ravel(np.column_stack([w, dw]))
-    np.testing.assert_allclose(fe.outputs(x)["delta"], eta, rtol=1e-4)
+    x[2:2 + fe.n_modes] = np.linalg.solve(fe.fe_coordinates, nodal)  # in sensor coordinates
+    y = fe.outputs(x)
+    np.testing.assert_allclose(y["fe_delta"], nodal, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(y["delta"], eta, rtol=1e-4)
 
 
 @pytest.mark.parametrize("stiffening", [False, True])

@@ -27,7 +27,7 @@ from numba import njit
 from flexarm.errors import ParameterError, ShapeError, WorkspaceError
 from flexarm.kernel import Kernel
 from flexarm.models.base import Plant
-from flexarm.models.beam_fe import HermiteElements, ReducedElements, modal_projection
+from flexarm.models.beam_fe import HermiteElements, ReducedElements, SensorCoordinates, modal_projection
 from flexarm.models.beam_modes import ClampedFreeModes
 from flexarm.models.flexible_link import (
     FlexibleArmParameters,
@@ -112,8 +112,10 @@ class FlexibleArmPlant(Plant):
     """
 
     n_joints = 2
-    #: maps the state's deformation coordinates to the ``delta`` output (None: identity)
-    sensor_matrix = None
+    #: the ``delta`` output is the first ``sensed_modes`` deformation coordinates (None: all)
+    sensed_modes = None
+    #: maps the deformation coordinates to the ``fe_delta`` output (None: no such output)
+    fe_coordinates = None
 
     def _labels(self):
         m = self.n_modes
@@ -224,11 +226,12 @@ class FlexibleArmPlant(Plant):
         y = self.tip_angles(x)
         dy = x[n + m:2 * n + m] + self.tip_output_matrix() @ x[2 * n + m:]
         delta, ddelta = x[n:n + m], x[2 * n + m:]
-        if self.sensor_matrix is not None:
-            delta, ddelta = self.sensor_matrix @ delta, self.sensor_matrix @ ddelta
-        return {"theta": x[:n], "delta": delta, "dtheta": x[n + m:2 * n + m],
-                "ddelta": ddelta, "q": x[:n], "dq": x[n + m:2 * n + m],
-                "tip": y, "dtip": dy, "tip_position": self.tip_position(y)}
+        out = {"theta": x[:n], "delta": delta[:self.sensed_modes], "dtheta": x[n + m:2 * n + m],
+               "ddelta": ddelta[:self.sensed_modes], "q": x[:n], "dq": x[n + m:2 * n + m],
+               "tip": y, "dtip": dy, "tip_position": self.tip_position(y)}
+        if self.fe_coordinates is not None:
+            out["fe_delta"], out["fe_ddelta"] = self.fe_coordinates @ delta, self.fe_coordinates @ ddelta
+        return out
 
     def outputs_batch(self, xs):
         """:meth:`outputs` of many states ``xs`` (N, n_states), vectorized."""
@@ -238,26 +241,33 @@ class FlexibleArmPlant(Plant):
         dtheta, ddelta = xs[:, n + m:2 * n + m], xs[:, 2 * n + m:]
         Jy = self.tip_output_matrix()
         y, dy = theta + delta @ Jy.T, dtheta + ddelta @ Jy.T
-        if self.sensor_matrix is not None:
-            delta, ddelta = delta @ self.sensor_matrix.T, ddelta @ self.sensor_matrix.T
         position = np.column_stack([self.l1 * np.cos(y[:, 0]) + self.l2 * np.cos(y[:, 0] + y[:, 1]),
                                     self.l1 * np.sin(y[:, 0]) + self.l2 * np.sin(y[:, 0] + y[:, 1])])
-        return {"theta": theta, "delta": delta, "dtheta": dtheta, "ddelta": ddelta, "q": theta,
-                "dq": dtheta, "tip": y, "dtip": dy, "tip_position": position}
+        k = self.sensed_modes
+        out = {"theta": theta, "delta": delta[:, :k], "dtheta": dtheta, "ddelta": ddelta[:, :k],
+               "q": theta, "dq": dtheta, "tip": y, "dtip": dy, "tip_position": position}
+        if self.fe_coordinates is not None:
+            out["fe_delta"] = delta @ self.fe_coordinates.T
+            out["fe_ddelta"] = ddelta @ self.fe_coordinates.T
+        return out
 
     def state_indices(self, name):
-        """State indices of ``theta``/``q``, ``dtheta``/``dq`` and (without a sensor matrix)
-        ``delta``, ``ddelta``; None for the other outputs (see :class:`flexarm.models.base.Plant`)."""
+        """State indices of ``theta``/``q``, ``dtheta``/``dq``, ``delta`` and ``ddelta`` (the
+        sensed deformation coordinates); None for the other outputs (see
+        :class:`flexarm.models.base.Plant`)."""
         n, m = self.n_joints, self.n_modes
         N = n + m
-        spans = {"theta": (0, n), "q": (0, n), "dtheta": (N, N + n), "dq": (N, N + n)}
-        if self.sensor_matrix is None:
-            spans.update(delta=(n, N), ddelta=(N + n, 2 * N))
+        k = m if self.sensed_modes is None else self.sensed_modes
+        spans = {"theta": (0, n), "q": (0, n), "dtheta": (N, N + n), "dq": (N, N + n),
+                 "delta": (n, n + k), "ddelta": (N + n, N + n + k)}
         return np.arange(*spans[name]) if name in spans else None
 
     def output_units(self):
-        return {"theta": "rad", "delta": "1", "dtheta": "rad/s", "ddelta": "1/s", "q": "rad",
-                "dq": "rad/s", "tip": "rad", "dtip": "rad/s", "tip_position": "m"}
+        units = {"theta": "rad", "delta": "1", "dtheta": "rad/s", "ddelta": "1/s", "q": "rad",
+                 "dq": "rad/s", "tip": "rad", "dtip": "rad/s", "tip_position": "m"}
+        if self.fe_coordinates is not None:
+            units.update(fe_delta="m, rad", fe_ddelta="m/s, rad/s")
+        return units
 
     def energy(self, x):
         N = self.n_joints + self.n_modes
@@ -438,7 +448,10 @@ class FlexarmBeamParameters:
     sensor_modes : int
         ``fe`` model: its ``delta``/``ddelta`` outputs are the coordinates of the forearm
         deflection on this many pinned modes (those of the published model, relative to the
-        hub tangent), by :func:`flexarm.models.beam_fe.modal_projection`.
+        hub tangent), by :func:`flexarm.models.beam_fe.modal_projection`. The forearm is
+        expressed in :class:`~flexarm.models.beam_fe.SensorCoordinates`, so these are the
+        first deformation coordinates of the state (which the compiled loop reads); the
+        element (reduced) coordinates are the outputs ``fe_delta``/``fe_ddelta``.
     geometric_stiffening : bool
         Foreshortening of the forearm (see ``FlexibleArmParameters``); off for the published
         model, on for the ``fe`` reference robot.
@@ -593,6 +606,13 @@ class FlexibleForearm(FlexibleArmPlant):
             if p.reduced_modes:
                 modes = ReducedElements(modes, m, p.m2, p.EI,
                                         TipBody(p.payload_mass, 0.0, p.payload_inertia))
+            # the controller reads the deflection seen from the hub tangent on sensor_modes
+            # pinned modes: in SensorCoordinates that reading is the first state coordinates
+            pinned = PinnedHubModes(p.l2, p.sensor_modes, p.m2, p.EI, p.Jh2)
+            slope0 = pinned.evaluate(np.array([0.0]), 1)[:, 0]
+            modes = SensorCoordinates(modes, modal_projection(
+                modes, lambda x: pinned.evaluate(x) - np.outer(slope0, x)))
+            self.sensed_modes, self.fe_coordinates = p.sensor_modes, modes.to_base
         else:
             modes = ClampedFreeModes(p.l2, m)
         links = (FlexibleLink(p.l1, 0.0, 1.0, n_modes=0),
@@ -614,11 +634,6 @@ class FlexibleForearm(FlexibleArmPlant):
         self._D = self.arm.damping_matrix[2:, 2:]
         self._Jy = np.zeros((2, m))
         self._Jy[1] = p.output_alpha * self.phi_e / p.l2 - self.dphi0
-        if p.mode_type == "fe":
-            pinned = PinnedHubModes(p.l2, p.sensor_modes, p.m2, p.EI, p.Jh2)
-            slope0 = pinned.evaluate(np.array([0.0]), 1)[:, 0]
-            self.sensor_matrix = modal_projection(
-                modes, lambda x: pinned.evaluate(x) - np.outer(slope0, x))
         self._labels()
 
     def with_parameters(self, **changes) -> FlexibleForearm:
