@@ -1,6 +1,9 @@
 """The FE truth plant in the compiled loop (issue 15): its stiffening terms from the rule's
 moment tensors equal the point sums; its sensor coordinates are a change of coordinates of
-the element model; the thesis VSC/UBC on it run compiled, equal to the readable loop."""
+the element model; the thesis VSC/UBC and the forearm regulator on it run compiled, equal to
+the readable loop."""
+
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -9,6 +12,7 @@ import scipy.linalg
 from flexarm.errors import DivergenceError, ParameterError
 from flexarm.models.beam_fe import fe_arm_parameters, modal_projection
 from flexarm.models.beam_modes import ClampedFreeModes
+from flexarm.models.flexible_forearm import flexarm_beam, flexarm_beam_fe
 from flexarm.models.flexible_link import FlexibleLinkArm, _mass_bias, _rhs
 from flexarm.models.flexible_link_library import thesis_two_link_fe, thesis_two_link_flexible
 from flexarm.scenario import load_scenario, run_scenario
@@ -130,3 +134,48 @@ def test_fe_truth_diverges_compiled_at_the_readable_loop_sample():
 def test_more_sensed_modes_than_the_link_has_is_refused_by_name():
     with pytest.raises(ParameterError, match="sensor_modes: 2 modal coordinates"):
         thesis_two_link_fe(n_elements=10, reduced_modes=1)
+
+
+def forearm_base(fe):
+    """The forearm FE plant's arm on its element (reduced) coordinates."""
+    links = list(fe.arm.params.links)
+    links[1] = replace(links[1], modes=links[1].modes.base)
+    return FlexibleLinkArm(replace(fe.arm.params, links=tuple(links)))
+
+
+def test_forearm_sensor_coordinates_are_a_change_of_coordinates_of_the_element_model():
+    fe = flexarm_beam_fe(n_elements=10, reduced_modes=6)
+    base = forearm_base(fe)
+    assert np.array_equal(fe.T_hub, np.eye(fe.T_hub.shape[0]))  # clamped elements: hub = reference
+    to_base = scipy.linalg.block_diag(np.eye(2), fe.fe_coordinates)
+    pinned = flexarm_beam().arm.params.links[1].shapes()
+    slope0 = pinned.evaluate([0.0], 1)[:, 0]
+    pi = modal_projection(base.params.links[1].shapes(),
+                          lambda x: pinned.evaluate(x) - np.outer(slope0, x))
+    rng = np.random.default_rng(3)
+    for x in random_states(base, rng, 3):
+        q, dq = x[:base.nq], x[base.nq:]
+        xb = np.r_[to_base @ q, to_base @ dq]
+        u = rng.normal(size=2) * 5
+        f, fb = fe.dynamics(0.0, x, u, np.zeros(2)), base.dynamics(0.0, xb, u)
+        np.testing.assert_allclose(to_base @ f[base.nq:], fb[base.nq:], rtol=0,
+                                   atol=1e-11 * np.abs(fb).max())
+        assert fe.energy(x) == pytest.approx(base.energy(xb), rel=1e-12)
+        y = fe.outputs(x)
+        np.testing.assert_allclose(y["delta"], pi @ xb[2:base.nq], rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(y["ddelta"], pi @ xb[base.nq + 2:], rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(y["fe_delta"], xb[2:base.nq], rtol=1e-12, atol=1e-15)
+        w_tip = base.outputs(xb)["tip_deflection"][-1]  # the forearm's w(l2) of the elements
+        np.testing.assert_allclose(y["tip"] - x[:2], [0.0, w_tip / fe.l2], rtol=1e-12, atol=1e-15)
+        np.testing.assert_array_equal(x[fe.state_indices("delta")], y["delta"])
+        np.testing.assert_array_equal(x[fe.state_indices("ddelta")], y["ddelta"])
+
+
+@pytest.mark.parametrize("name", ["deluca1998_flexible/rest_to_rest:fe_truth",
+                                  "deluca1998_flexible/periodic:fe_truth"])
+def test_forearm_fe_truth_regulator_runs_compiled_equal_to_the_readable_loop(name):
+    (fast, t_fast), (slow, t_slow) = both_loops(name, {"simulation.duration_s": 1.5})
+    assert t_fast is t_slow is None
+    assert_same_samples(fast, slow)
+    np.testing.assert_allclose(fast.meta["x_final"], slow.meta["x_final"], rtol=1e-9, atol=1e-9)
+    assert np.ptp(slow["u"]) > 0.1 and np.ptp(slow["y.delta"]) > 1e-4  # the loop is exercised
