@@ -65,28 +65,37 @@ def base_arm(n_elements, reduced_modes, damping_ratio):
                                                  reduced_modes))
 
 
+def assert_change_of_coordinates(plant, base, pi, rng, u_scale):
+    """``plant`` (sensor coordinates) is ``base`` (element coordinates) in other coordinates at
+    random states: equal accelerations and energy; ``delta``/``ddelta`` are the projection
+    ``pi`` of the element coordinates and state components, ``fe_delta`` the element
+    coordinates. Returns the states ``(x, x_base)``."""
+    nq = base.nq
+    to_base = scipy.linalg.block_diag(np.eye(2), plant.fe_coordinates)  # q_base = to_base q
+    states = []
+    for x in random_states(base, rng, 3):
+        xb = np.r_[to_base @ x[:nq], to_base @ x[nq:]]
+        u, w = rng.normal(size=2) * u_scale, np.zeros(2)
+        f, fb = plant.dynamics(0.0, x, u, w), base.dynamics(0.0, xb, u, w)
+        np.testing.assert_allclose(to_base @ f[nq:], fb[nq:], rtol=0, atol=1e-11 * np.abs(fb).max())
+        assert plant.energy(x) == pytest.approx(base.energy(xb), rel=1e-12)
+        y = plant.outputs(x)
+        np.testing.assert_allclose(y["delta"], pi @ xb[2:nq], rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(y["ddelta"], pi @ xb[nq + 2:], rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(y["fe_delta"], xb[2:nq], rtol=1e-12, atol=1e-15)
+        np.testing.assert_array_equal(x[plant.state_indices("delta")], y["delta"])
+        np.testing.assert_array_equal(x[plant.state_indices("ddelta")], y["ddelta"])
+        states.append((x, xb))
+    return states
+
+
 def test_sensor_coordinates_are_a_change_of_coordinates_of_the_element_model():
     fe, base = base_arm(n_elements=10, reduced_modes=4, damping_ratio=0.01)
-    to_base = scipy.linalg.block_diag(np.eye(2), fe.fe_coordinates)  # q_base = to_base q
-    rng = np.random.default_rng(5)
     pi = scipy.linalg.block_diag(*(modal_projection(lk.shapes(), ClampedFreeModes(1.0, 2).evaluate)
                                    for lk in base.params.links))
-    for x in random_states(fe, rng, 3):
-        q, dq = x[:fe.nq], x[fe.nq:]
-        xb = np.r_[to_base @ q, to_base @ dq]
-        u = rng.normal(size=2) * 20
-        f, fb = fe.dynamics(0.0, x, u), base.dynamics(0.0, xb, u)
-        np.testing.assert_allclose(to_base @ f[fe.nq:], fb[fe.nq:], rtol=0,
-                                   atol=1e-11 * np.abs(fb).max())
-        assert fe.energy(x) == pytest.approx(base.energy(xb), rel=1e-12)
-        y = fe.outputs(x)
-        np.testing.assert_allclose(y["delta"], pi @ xb[2:fe.nq], rtol=1e-12, atol=1e-15)
-        np.testing.assert_allclose(y["ddelta"], pi @ xb[fe.nq + 2:], rtol=1e-12, atol=1e-15)
-        np.testing.assert_allclose(y["fe_delta"], xb[2:fe.nq], rtol=1e-12, atol=1e-15)
-        np.testing.assert_allclose(y["tip_deflection"], base.outputs(xb)["tip_deflection"],
-                                   rtol=1e-12)
-        np.testing.assert_array_equal(x[fe.state_indices("delta")], y["delta"])
-        np.testing.assert_array_equal(x[fe.state_indices("ddelta")], y["ddelta"])
+    for x, xb in assert_change_of_coordinates(fe, base, pi, np.random.default_rng(5), 20.0):
+        np.testing.assert_allclose(fe.outputs(x)["tip_deflection"],
+                                   base.outputs(xb)["tip_deflection"], rtol=1e-12)
 
 
 def both_loops(name, overrides):
@@ -147,28 +156,14 @@ def test_forearm_sensor_coordinates_are_a_change_of_coordinates_of_the_element_m
     fe = flexarm_beam_fe(n_elements=10, reduced_modes=6)
     base = forearm_base(fe)
     assert np.array_equal(fe.T_hub, np.eye(fe.T_hub.shape[0]))  # clamped elements: hub = reference
-    to_base = scipy.linalg.block_diag(np.eye(2), fe.fe_coordinates)
     pinned = flexarm_beam().arm.params.links[1].shapes()
     slope0 = pinned.evaluate([0.0], 1)[:, 0]
     pi = modal_projection(base.params.links[1].shapes(),
                           lambda x: pinned.evaluate(x) - np.outer(slope0, x))
-    rng = np.random.default_rng(3)
-    for x in random_states(base, rng, 3):
-        q, dq = x[:base.nq], x[base.nq:]
-        xb = np.r_[to_base @ q, to_base @ dq]
-        u = rng.normal(size=2) * 5
-        f, fb = fe.dynamics(0.0, x, u, np.zeros(2)), base.dynamics(0.0, xb, u)
-        np.testing.assert_allclose(to_base @ f[base.nq:], fb[base.nq:], rtol=0,
-                                   atol=1e-11 * np.abs(fb).max())
-        assert fe.energy(x) == pytest.approx(base.energy(xb), rel=1e-12)
-        y = fe.outputs(x)
-        np.testing.assert_allclose(y["delta"], pi @ xb[2:base.nq], rtol=1e-12, atol=1e-15)
-        np.testing.assert_allclose(y["ddelta"], pi @ xb[base.nq + 2:], rtol=1e-12, atol=1e-15)
-        np.testing.assert_allclose(y["fe_delta"], xb[2:base.nq], rtol=1e-12, atol=1e-15)
+    for x, xb in assert_change_of_coordinates(fe, base, pi, np.random.default_rng(3), 5.0):
         w_tip = base.outputs(xb)["tip_deflection"][-1]  # the forearm's w(l2) of the elements
-        np.testing.assert_allclose(y["tip"] - x[:2], [0.0, w_tip / fe.l2], rtol=1e-12, atol=1e-15)
-        np.testing.assert_array_equal(x[fe.state_indices("delta")], y["delta"])
-        np.testing.assert_array_equal(x[fe.state_indices("ddelta")], y["ddelta"])
+        np.testing.assert_allclose(fe.outputs(x)["tip"] - x[:2], [0.0, w_tip / fe.l2],
+                                   rtol=1e-12, atol=1e-15)
 
 
 @pytest.mark.parametrize("name", ["deluca1998_flexible/rest_to_rest:fe_truth",
