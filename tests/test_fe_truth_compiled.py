@@ -1,7 +1,7 @@
 """The FE truth plant in the compiled loop (issue 15): its stiffening terms from the rule's
 moment tensors equal the point sums; its sensor coordinates are a change of coordinates of
-the element model; the thesis VSC/UBC and the forearm regulator on it run compiled, equal to
-the readable loop."""
+the element model (the thesis arm's and the forearm's); the thesis VSC/UBC on it run
+compiled, equal to the readable loop (the forearm regulator: tests/test_forearm_compiled.py)."""
 
 from dataclasses import replace
 
@@ -164,13 +164,3 @@ def test_forearm_sensor_coordinates_are_a_change_of_coordinates_of_the_element_m
         w_tip = base.outputs(xb)["tip_deflection"][-1]  # the forearm's w(l2) of the elements
         np.testing.assert_allclose(fe.outputs(x)["tip"] - x[:2], [0.0, w_tip / fe.l2],
                                    rtol=1e-12, atol=1e-15)
-
-
-@pytest.mark.parametrize("name", ["deluca1998_flexible/rest_to_rest:fe_truth",
-                                  "deluca1998_flexible/periodic:fe_truth"])
-def test_forearm_fe_truth_regulator_runs_compiled_equal_to_the_readable_loop(name):
-    (fast, t_fast), (slow, t_slow) = both_loops(name, {"simulation.duration_s": 1.5})
-    assert t_fast is t_slow is None
-    assert_same_samples(fast, slow)
-    np.testing.assert_allclose(fast.meta["x_final"], slow.meta["x_final"], rtol=1e-9, atol=1e-9)
-    assert np.ptp(slow["u"]) > 0.1 and np.ptp(slow["y.delta"]) > 1e-4  # the loop is exercised

@@ -91,6 +91,9 @@ CASES = {  # scenario, duration (s): past the start of the motion at t = 1 s
     "matrix_computed_torque": ("matrix/flexible_forearm:computed_torque", 2.9),  # on the rigid limit
     "matrix_pd_gravity_periodic": ("matrix/flexible_forearm_periodic:pd_gravity", 1.6),
     "joint_pd_fe_truth": ("deluca1998_flexible/rest_to_rest:fe_truth_joint_pd", 1.3),
+    # the FE truth plant read in its sensor coordinates (delta/ddelta are state components)
+    "regulator_fe_truth_rest_to_rest": ("deluca1998_flexible/rest_to_rest:fe_truth", 1.6),
+    "regulator_fe_truth_periodic": ("deluca1998_flexible/periodic:fe_truth", 1.6),
 }
 
 
