@@ -1,6 +1,9 @@
 """The FE truth plant in the compiled loop (issue 15): its stiffening terms from the rule's
 moment tensors equal the point sums; its sensor coordinates are a change of coordinates of
-the element model; the thesis VSC/UBC on it run compiled, equal to the readable loop."""
+the element model (the thesis arm's and the forearm's); the thesis VSC/UBC on it run
+compiled, equal to the readable loop (the forearm regulator: tests/test_forearm_compiled.py)."""
+
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -9,6 +12,7 @@ import scipy.linalg
 from flexarm.errors import DivergenceError, ParameterError
 from flexarm.models.beam_fe import fe_arm_parameters, modal_projection
 from flexarm.models.beam_modes import ClampedFreeModes
+from flexarm.models.flexible_forearm import flexarm_beam, flexarm_beam_fe
 from flexarm.models.flexible_link import FlexibleLinkArm, _mass_bias, _rhs
 from flexarm.models.flexible_link_library import thesis_two_link_fe, thesis_two_link_flexible
 from flexarm.scenario import load_scenario, run_scenario
@@ -61,28 +65,37 @@ def base_arm(n_elements, reduced_modes, damping_ratio):
                                                  reduced_modes))
 
 
+def assert_change_of_coordinates(plant, base, pi, rng, u_scale):
+    """``plant`` (sensor coordinates) is ``base`` (element coordinates) in other coordinates at
+    random states: equal accelerations and energy; ``delta``/``ddelta`` are the projection
+    ``pi`` of the element coordinates and state components, ``fe_delta`` the element
+    coordinates. Returns the states ``(x, x_base)``."""
+    nq = base.nq
+    to_base = scipy.linalg.block_diag(np.eye(2), plant.fe_coordinates)  # q_base = to_base q
+    states = []
+    for x in random_states(base, rng, 3):
+        xb = np.r_[to_base @ x[:nq], to_base @ x[nq:]]
+        u, w = rng.normal(size=2) * u_scale, np.zeros(2)
+        f, fb = plant.dynamics(0.0, x, u, w), base.dynamics(0.0, xb, u, w)
+        np.testing.assert_allclose(to_base @ f[nq:], fb[nq:], rtol=0, atol=1e-11 * np.abs(fb).max())
+        assert plant.energy(x) == pytest.approx(base.energy(xb), rel=1e-12)
+        y = plant.outputs(x)
+        np.testing.assert_allclose(y["delta"], pi @ xb[2:nq], rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(y["ddelta"], pi @ xb[nq + 2:], rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(y["fe_delta"], xb[2:nq], rtol=1e-12, atol=1e-15)
+        np.testing.assert_array_equal(x[plant.state_indices("delta")], y["delta"])
+        np.testing.assert_array_equal(x[plant.state_indices("ddelta")], y["ddelta"])
+        states.append((x, xb))
+    return states
+
+
 def test_sensor_coordinates_are_a_change_of_coordinates_of_the_element_model():
     fe, base = base_arm(n_elements=10, reduced_modes=4, damping_ratio=0.01)
-    to_base = scipy.linalg.block_diag(np.eye(2), fe.fe_coordinates)  # q_base = to_base q
-    rng = np.random.default_rng(5)
     pi = scipy.linalg.block_diag(*(modal_projection(lk.shapes(), ClampedFreeModes(1.0, 2).evaluate)
                                    for lk in base.params.links))
-    for x in random_states(fe, rng, 3):
-        q, dq = x[:fe.nq], x[fe.nq:]
-        xb = np.r_[to_base @ q, to_base @ dq]
-        u = rng.normal(size=2) * 20
-        f, fb = fe.dynamics(0.0, x, u), base.dynamics(0.0, xb, u)
-        np.testing.assert_allclose(to_base @ f[fe.nq:], fb[fe.nq:], rtol=0,
-                                   atol=1e-11 * np.abs(fb).max())
-        assert fe.energy(x) == pytest.approx(base.energy(xb), rel=1e-12)
-        y = fe.outputs(x)
-        np.testing.assert_allclose(y["delta"], pi @ xb[2:fe.nq], rtol=1e-12, atol=1e-15)
-        np.testing.assert_allclose(y["ddelta"], pi @ xb[fe.nq + 2:], rtol=1e-12, atol=1e-15)
-        np.testing.assert_allclose(y["fe_delta"], xb[2:fe.nq], rtol=1e-12, atol=1e-15)
-        np.testing.assert_allclose(y["tip_deflection"], base.outputs(xb)["tip_deflection"],
-                                   rtol=1e-12)
-        np.testing.assert_array_equal(x[fe.state_indices("delta")], y["delta"])
-        np.testing.assert_array_equal(x[fe.state_indices("ddelta")], y["ddelta"])
+    for x, xb in assert_change_of_coordinates(fe, base, pi, np.random.default_rng(5), 20.0):
+        np.testing.assert_allclose(fe.outputs(x)["tip_deflection"],
+                                   base.outputs(xb)["tip_deflection"], rtol=1e-12)
 
 
 def both_loops(name, overrides):
@@ -130,3 +143,24 @@ def test_fe_truth_diverges_compiled_at_the_readable_loop_sample():
 def test_more_sensed_modes_than_the_link_has_is_refused_by_name():
     with pytest.raises(ParameterError, match="sensor_modes: 2 modal coordinates"):
         thesis_two_link_fe(n_elements=10, reduced_modes=1)
+
+
+def forearm_base(fe):
+    """The forearm FE plant's arm on its element (reduced) coordinates."""
+    links = list(fe.arm.params.links)
+    links[1] = replace(links[1], modes=links[1].modes.base)
+    return FlexibleLinkArm(replace(fe.arm.params, links=tuple(links)))
+
+
+def test_forearm_sensor_coordinates_are_a_change_of_coordinates_of_the_element_model():
+    fe = flexarm_beam_fe(n_elements=10, reduced_modes=6)
+    base = forearm_base(fe)
+    assert np.array_equal(fe.T_hub, np.eye(fe.T_hub.shape[0]))  # clamped elements: hub = reference
+    pinned = flexarm_beam().arm.params.links[1].shapes()
+    slope0 = pinned.evaluate([0.0], 1)[:, 0]
+    pi = modal_projection(base.params.links[1].shapes(),
+                          lambda x: pinned.evaluate(x) - np.outer(slope0, x))
+    for x, xb in assert_change_of_coordinates(fe, base, pi, np.random.default_rng(3), 5.0):
+        w_tip = base.outputs(xb)["tip_deflection"][-1]  # the forearm's w(l2) of the elements
+        np.testing.assert_allclose(fe.outputs(x)["tip"] - x[:2], [0.0, w_tip / fe.l2],
+                                   rtol=1e-12, atol=1e-15)
