@@ -6,6 +6,7 @@ import pytest
 from flexarm.errors import DivergenceError
 from flexarm.scenario import build, load_scenario
 from flexarm.sim import simulate
+from flexarm.sim.sensors import SensorSuite
 
 
 def both_loops(name, overrides=None):
@@ -50,6 +51,9 @@ CASES = {
         "reference.params": {"q0": [0.0, 0.0], "q1": [0.5, -0.3], "duration_s": 0.3, "t0_s": 0.05,
                              "rest_order": 2},
         "simulation.duration_s": 0.5}),
+    # Gaussian noise on two sources, then quantized, then differenced: drawn in the sensors' order
+    "sp_noise": ("demo/ge_singular_perturbation", {"sensors.noise_std": {"q": 1e-5, "theta": 2e-5},
+                                                   "simulation.duration_s": 0.5}),
 }
 
 
@@ -84,3 +88,20 @@ def test_compiled_loop_reports_divergence_like_the_python_loop():
     assert errors[0].t == pytest.approx(errors[1].t)
     assert len(errors[0].partial.t) == len(errors[1].partial.t)
     np.testing.assert_allclose(errors[0].partial["x"], errors[1].partial["x"], rtol=1e-9)
+
+
+class UniformNoiseSensors(SensorSuite):
+    """Another noise model (uniform, not the suite's Gaussian): the compiled loop cannot know it."""
+
+    def _measure(self, name, value):
+        return np.asarray(value, float) + self._rng.uniform(-1e-4, 1e-4, np.shape(value))
+
+
+def test_sensors_with_another_noise_model_run_the_readable_loop():
+    b = build(load_scenario("demo/ge_singular_perturbation", {"simulation.duration_s": 0.1}))
+    sensors = UniformNoiseSensors(b.sensors.signals, differentiate=b.sensors.differentiate, seed=3)
+    res = simulate(b.plant, b.controller, b.reference, 0.1, b.x0, sensors=sensors,
+                   actuators=b.actuators, substep_s=b.scenario.simulation.substep_s)
+    assert not res.meta["compiled_loop"]
+    offset = np.ravel(res["y.q"]) - np.ravel(res["q"])  # its own noise was applied
+    assert 0 < np.abs(offset).max() <= 1e-4

@@ -35,11 +35,11 @@ CASES = {
         "plant.initial.theta": [99 * DEG, 49.5 * DEG], "controller.gains.stabilizer": "neighbourhood",
         "controller.gains.switch_rate_tol_deg_s": 5.0, "simulation.duration_s": 0.4}),
     # chapter 5 on the single flexible link: relay K sgn(S) on quantized potentiometer and
-    # tachometer (noise off: the compiled loop's sensors are noiseless), 50 Hz filter
-    "dsp_relay": ("thesis/dsp", {"sensors.noise_std": {}, "simulation.duration_s": 1.0}),
+    # tachometer, 50 Hz filter; as shipped (tachometer noise) and noiseless
+    "dsp_relay": ("thesis/dsp", {"simulation.duration_s": 1.0}),
+    "dsp_relay_noiseless": ("thesis/dsp", {"sensors.noise_std": {}, "simulation.duration_s": 1.0}),
     # sat(S / eps1) with a layer thin enough to be left and entered within the run
-    "dsp_saturation": ("thesis/dsp:saturation", {"sensors.noise_std": {},
-                                                 "controller.gains.boundary_layer": 2e-4,
+    "dsp_saturation": ("thesis/dsp:saturation", {"controller.gains.boundary_layer": 2e-4,
                                                  "simulation.duration_s": 1.0}),
 }
 
@@ -61,6 +61,19 @@ def test_compiled_thesis_loop_equals_readable_loop(case):
     closed = slow["ctrl.stabilizer_closed"]
     if case != "vsc_sign":  # the switch happens inside the run, not at its ends
         assert closed[0] == 0.0 and closed[-1] == 1.0
+
+
+def test_compiled_tachometer_noise_is_the_seeded_gaussian_of_the_sensors():
+    first, again, other = (run_scenario(load_scenario("thesis/dsp", {"simulation.duration_s": 0.5,
+                                                                     "simulation.seed": seed}))
+                           for seed in (5, 5, 6))
+    assert first.meta["compiled_loop"] and again.meta["compiled_loop"] and other.meta["compiled_loop"]
+    np.testing.assert_array_equal(first["y.dtheta"], again["y.dtheta"])
+    assert not np.array_equal(first["y.dtheta"], other["y.dtheta"])
+    # tachometer minus the true rate: the 0.01 rad/s Gaussian (1000 samples: +-7 % at 3 sigma;
+    # the 3.05e-4 rad/s quantization adds 8e-9 to its variance)
+    error = np.ravel(first["y.dtheta"]) - np.ravel(first["dtheta"])
+    assert 0.0093 < np.std(error) < 0.0107 and abs(np.mean(error)) < 1e-3
 
 
 def test_compiled_thesis_loop_diverges_like_the_readable_loop():

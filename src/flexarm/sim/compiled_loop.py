@@ -2,9 +2,13 @@
 
 :func:`flexarm.sim.simulate` uses it automatically when the plant offers
 ``compiled_rhs()``, the controller offers ``compiled_kernel(ref)`` (a kernel for that
-reference) and every measured signal is a noiseless selection of state components
-(``plant.state_indices(name)``), quantized or differenced. The timing is exactly that of
-the Python loop (``sim/loop.py``); ``tests/test_sim_compiled.py`` holds the two equal.
+reference) and every measured signal is a selection of state components
+(``plant.state_indices(name)``) with the :class:`~flexarm.sim.sensors.SensorSuite`'s own
+Gaussian noise, quantization or differencing (a subclass with another noise model runs the
+readable loop). The noise is drawn before the run by the sensors' generator, in the order
+the readable loop draws it (:meth:`~flexarm.sim.sensors.SensorSuite.noise_table`):
+``n_samples`` x (noisy channels) floats, no more than the logged measurements. The timing
+is exactly that of the Python loop (``sim/loop.py``); ``tests/test_sim_compiled.py`` holds the two equal.
 
 Controller kernel protocol
 --------------------------
@@ -26,15 +30,17 @@ import numba
 import numpy as np
 
 from flexarm.sim.integrators import rk4_hold_steps
+from flexarm.sim.sensors import SensorSuite
 
 
 @numba.njit(inline="always")  # takes functions: see flexarm.kernel
-def closed_loop(x0, n_samples, period, h, w_all, ch_index, ch_res, ch_src, limits, delay,
-                cstate, cparams, n_log, p, max_state, f, ctrl_fn):
+def closed_loop(x0, n_samples, period, h, w_all, ch_index, ch_res, ch_src, ch_noise, noise,
+                limits, delay, cstate, cparams, n_log, p, max_state, f, ctrl_fn):
     """The loop for plant right-hand side ``f`` and controller kernel ``ctrl_fn``.
 
     Generic over both; :func:`flexarm.sim.kernel_cache.loop_kernel` gives the cached entry
-    point for one pair.
+    point for one pair. Channel ``j`` adds ``noise[k, ch_noise[j]]`` (none where -1) before
+    it is quantized, as :class:`~flexarm.sim.sensors.SensorSuite` does.
     """
     nx = x0.shape[0]
     nsub = w_all.shape[0] // n_samples
@@ -55,9 +61,11 @@ def closed_loop(x0, n_samples, period, h, w_all, ch_index, ch_res, ch_src, limit
     n_done = n_samples
     for k in range(n_samples):
         t = k * period
-        for j in range(ny):  # sensors: quantized state components, then differences
+        for j in range(ny):  # sensors: noisy, quantized state components, then differences
             if ch_src[j] < 0:
                 v = x[ch_index[j]]
+                if ch_noise[j] >= 0:
+                    v = v + noise[k, ch_noise[j]]
                 if ch_res[j] > 0.0:
                     v = np.rint(v / ch_res[j]) * ch_res[j]
                 y[j] = v
@@ -99,17 +107,17 @@ def closed_loop(x0, n_samples, period, h, w_all, ch_index, ch_res, ch_src, limit
     return xs, ys, u_cmds, us, logs, x, status, n_done
 
 
-
 def sensor_channels(plant, sensors, measurements):
-    """Channel tables of the compiled loop, or None when the sensors need the Python loop.
+    """Channel tables of the compiled loop, or None when the sensors need the readable loop.
 
     The controller's measurements come first, in its order (the kernel's ``y``), then
     any other listed signal and the sources of differences. Returns
-    ``(index, resolution, source, layout)``: per channel the state index, the quantization
-    step (0: none) and the channel it is differenced from (-1: read directly); ``layout``
-    maps each signal name to its channel slice.
+    ``(index, resolution, source, noise_column, layout)``: per channel the state index, the
+    quantization step (0: none), the channel it is differenced from (-1: read directly) and
+    its column of :meth:`SensorSuite.noise_table` (-1: noiseless); ``layout`` maps each
+    signal name to its channel slice.
     """
-    if any(v > 0 for v in sensors.noise_std.values()):
+    if type(sensors) is not SensorSuite:  # a subclass: another noise model, its own read
         return None
     names = list(measurements) + [s for s in sensors.signals if s not in measurements]
     names += [src for s, src in sensors.differentiate.items() if s in names and src not in names]
@@ -125,4 +133,8 @@ def sensor_channels(plant, sensors, measurements):
         src_name.extend([None if direct else (sensors.differentiate[name], i) for i in range(len(idx))])
         layout[name] = slice(start, len(index))
     source = [-1 if s is None else layout[s[0]].start + s[1] for s in src_name]
-    return np.array(index, np.int64), np.array(res, float), np.array(source, np.int64), layout
+    column = np.full(len(index), -1, np.int64)  # noise columns in the order sensors draw
+    noisy = [i for name in sensors.noisy_sources() for i in range(len(index))[layout[name]]]
+    column[noisy] = np.arange(len(noisy))
+    return (np.array(index, np.int64), np.array(res, float), np.array(source, np.int64), column,
+            layout)

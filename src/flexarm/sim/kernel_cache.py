@@ -76,10 +76,10 @@ def rk4(x, u, w_seq, p, h):
 _LOOP = '''
 
 @numba.njit(cache=True)
-def loop(x0, n_samples, period, h, w_all, ch_index, ch_res, ch_src, limits, delay,
-         cstate, cparams, n_log, p, max_state):
-    return closed_loop(x0, n_samples, period, h, w_all, ch_index, ch_res, ch_src, limits, delay,
-                       cstate, cparams, n_log, p, max_state, rhs, ctrl)
+def loop(x0, n_samples, period, h, w_all, ch_index, ch_res, ch_src, ch_noise, noise, limits,
+         delay, cstate, cparams, n_log, p, max_state):
+    return closed_loop(x0, n_samples, period, h, w_all, ch_index, ch_res, ch_src, ch_noise, noise,
+                       limits, delay, cstate, cparams, n_log, p, max_state, rhs, ctrl)
 '''
 
 

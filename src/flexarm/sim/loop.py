@@ -305,7 +305,7 @@ def _compiled_plan(plant, controller, reference, sensors, stepper, x, n_samples,
     kernel = controller.compiled_kernel(reference)
     if kernel is None:
         return None
-    (index, res, source, layout), (fn, cstate, cparams, log_names) = channels, kernel
+    (index, res, source, noise_column, layout), (fn, cstate, cparams, log_names) = channels, kernel
     f, p = stepper.rhs
     nsub = stepper.nsub
     if disturbance.profiles:
@@ -316,8 +316,9 @@ def _compiled_plan(plant, controller, reference, sensors, stepper, x, n_samples,
     limits = (np.full(plant.n_inputs, np.inf) if actuators.limit is None
               else np.asarray(actuators.limit, float))
     n_log = sum(_log_width(size) for _, size in log_names)
-    args = (x, n_samples, period, stepper.h, w_all, index, res, source, limits, int(delay_steps),
-            cstate, cparams, n_log, p, float(max_state))
+    noise = sensors.noise_table(n_samples, {name: sl.stop - sl.start for name, sl in layout.items()})
+    args = (x, n_samples, period, stepper.h, w_all, index, res, source, noise_column, noise, limits,
+            int(delay_steps), cstate, cparams, n_log, p, float(max_state))
     with clock.loading():  # import the generated module, load the loop from the cache (or compile)
         loop = loop_kernel(f, fn)
         loop.compile(tuple(numba.typeof(a) for a in args))

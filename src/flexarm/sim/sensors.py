@@ -78,6 +78,20 @@ class SensorSuite:
             value = np.round(value / res) * res
         return value
 
+    def noisy_sources(self) -> list[str]:
+        """The signals noise is added to, in the order :meth:`read` draws it."""
+        return [s for s in self.sources if self.noise_std.get(s, 0.0) > 0]
+
+    def noise_table(self, n_samples: int, sizes: dict) -> np.ndarray:
+        """The noise :meth:`read` would add over ``n_samples`` reads, drawn now from this
+        generator in the same order (per read, each of :meth:`noisy_sources` in turn, of
+        ``sizes[name]`` values): ``(n_samples, sum of sizes)``, for the compiled loop."""
+        names = self.noisy_sources()
+        widths = [int(sizes[s]) for s in names]
+        table = self._rng.standard_normal((n_samples, sum(widths)))
+        table *= np.repeat([self.noise_std[s] for s in names], widths)
+        return table
+
     def read(self, outputs: dict, period_s: float) -> dict:
         measured = {src: self._measure(src, outputs[src]) for src in self.sources}
         y = {name: measured[name] for name in self.signals if name not in self.differentiate}
