@@ -1,9 +1,8 @@
 """Benchmark: the thesis' flexible-link loops in the compiled loop, and what bounds them.
 
 Plain script (not a timed unit test). For the shipped VSC and UBC scenarios and the chapter-5
-DSP law on the single flexible link (``thesis/dsp`` with its tachometer noise off: the
-compiled loop's sensors are noiseless, so the shipped noisy scenario runs the readable loop;
-its own row is printed too) it prints the
+DSP law on the single flexible link (``thesis/dsp``, its tachometer noise pre-drawn for the
+compiled loop) it prints the
 real-time factor of the compiled loop and of the readable loop (in this process,
 compilation excluded), their ratio, and the cost floor of the compiled loop: one control
 period needs ``4 x substeps`` right-hand-side evaluations of the arm (RK4) plus one
@@ -30,7 +29,7 @@ TARGET_RTF = 100.0
 
 #: scenario label -> (scenario, overrides)
 CASES = {"thesis/vsc": ("thesis/vsc", {}), "thesis/ubc": ("thesis/ubc", {}),
-         "dsp noiseless": ("thesis/dsp", {"sensors.noise_std": {}})}
+         "thesis/dsp": ("thesis/dsp", {})}
 
 
 def rtf(case, duration, compiled_loop):
@@ -67,9 +66,6 @@ def main():
               f"{1e6 * period / fast:>9.1f} {evals:>10} {rk4_us:>13.1f} "
               f"{1e6 * period / rk4_us:>13.1f}x {rk4_us / evals:>7.2f} "
               f"{1e6 * period / TARGET_RTF / evals:>15.2f}")
-    shipped = run_scenario("thesis/dsp", {"simulation.duration_s": READABLE_S})
-    print(f"{'thesis/dsp':>13} (shipped, tachometer noise): {shipped.metrics['real_time_factor']:.2f}x "
-          f"real time, compiled loop {shipped.meta['compiled_loop']}")
     print(f"target >= {TARGET_RTF:g}x real time: the loop costs at least the plant's RK4 "
           "(plant-only RTF is its ceiling, the dispatch of one call included); 100x needs the "
           "right-hand side at the last column's cost.")
