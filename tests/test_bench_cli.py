@@ -89,12 +89,11 @@ def test_bench_gives_the_measured_reason_below_100x(tmp_path):
         rtf = r["compiled_loop_real_time_factor"] or r["real_time_factor"]
         assert rtf < TARGET_RTF and r["reason"] == reason(r) != ""
         assert f"plant RK4 {r['plant_us_per_period']:.3g} us/period" in r["reason"]
-    vsc, dsp = rows["thesis/vsc"], rows["thesis/dsp"]
-    assert vsc["loop"] == "compiled" and "compiled controller + loop" in vsc["reason"]
-    assert 0 < vsc["compiled_loop_us_per_step"] and vsc["compiled_loop_fixed_ms"] >= 0
-    assert vsc["compiled_loop_ceiling_real_time_factor"] == pytest.approx(
-        vsc["period_us"] / vsc["compiled_loop_us_per_step"])
-    assert dsp["loop"] == "python (compiled RK4)" and "readable Python loop" in dsp["reason"]
+    for r in rows.values():  # both run the compiled loop (the DSP's tachometer noise included)
+        assert r["loop"] == "compiled" and "compiled controller + loop" in r["reason"]
+        assert 0 < r["compiled_loop_us_per_step"] and r["compiled_loop_fixed_ms"] >= 0
+        assert r["compiled_loop_ceiling_real_time_factor"] == pytest.approx(
+            r["period_us"] / r["compiled_loop_us_per_step"])
 
 
 def test_reason_names_the_largest_cost_and_the_fixed_cost():
