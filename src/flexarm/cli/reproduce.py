@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import time
 from pathlib import Path
 
 import typer
@@ -63,6 +64,7 @@ def reproduce_cmd(
         ctx.out_dir.mkdir(parents=True, exist_ok=True)
         if not as_json:
             console.print(f"[bold]reproducing {sid}[/] -> {shown(ctx.out_dir)}")
+        start = time.perf_counter()
         try:
             with quick_mode(quick):  # figures of shortened runs carry a visible mark
                 report = entry.factory(ctx)
@@ -77,7 +79,8 @@ def reproduce_cmd(
         except Exception as exc:  # noqa: BLE001 - the reproduction stands without its animation
             console.print(f"[yellow]{sid}: no animation:[/] {type(exc).__name__}: {exc}")
         # quick: shortened runs; `flexarm report` leaves them out unless --include-quick
-        saved = dict(report.as_dict(), quick=quick, animation=animation)
+        wall_s = time.perf_counter() - start
+        saved = dict(report.as_dict(), quick=quick, animation=animation, wall_s=wall_s)
         (ctx.out_dir / "report.json").write_text(json.dumps(jsonable(saved), indent=2))
         if not as_json:
             out.print(f"[bold]{report.study}: {report.title}[/]")
@@ -90,6 +93,7 @@ def reproduce_cmd(
                 out.print(f"  {mark}: {shown(c['claim'])}" + (f" ({shown(c['why'])})" if c["why"] else ""))
             for f in report.figures:
                 console.print(f"  figure: {shown(f)}")
+            console.print(f"  {sid}: {wall_s:.1f} s wall, runs and figures included")
     if as_json:
         records = [r.as_dict() for rep in reports for r in rep.records]
         emit_json({"records": records, "claims": {rep.study: rep.claims for rep in reports},

@@ -275,9 +275,9 @@ def reproduce(ctx: StudyContext) -> StudyReport:
                  dev1 < EXACT_BAND_RAD, f"max |e - e_designed| = {dev1:.2e} rad over {t_exact} s")
     report.claim("General N (reconstructed §3.3-3.4): the 3R follows (s + 10)^8 within 1e-6 rad",
                  dev3 < EXACT_BAND_RAD, f"max |e - e_designed| = {dev3:.2e} rad over {t_exact_3r} s")
+    max_e = np.abs(e1["e"]).max(axis=0)
+    max_tau = np.abs(e1["u"]).max(axis=0)
     if not quick:
-        max_e = np.abs(e1["e"]).max(axis=0)
-        max_tau = np.abs(e1["tau"]).max(axis=0)
         prototype = load_scenario(f"{GROUP}/planar2r_rest_to_rest").published
         proto = {(p.metric, p.index): p.value for p in prototype}
         proto_e = [proto["max_abs_e", i] for i in range(2)]
