@@ -5,6 +5,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 import scipy.linalg
+import scipy.optimize
 
 from flexarm.errors import ParameterError
 from flexarm.models.beam_fe import HermiteElements
@@ -102,6 +103,43 @@ def test_pinned_tip_body_family_fits_free_joints_but_link_2s_pinned_root_leaves_
                                      mode_family="pinned_tip_body").params.links[1]
     mixed = FlexibleLinkArm(replace(am.params, links=(am.params.links[0], link2)))
     np.testing.assert_allclose(free_frequencies(mixed), free, rtol=5e-4)
+
+
+def test_no_two_shape_basis_puts_all_four_free_joint_frequencies_within_one_percent(
+        fe_reference):
+    """Why no 2-mode family meets 1 % on the free joints, whatever its construction: the best
+    2-dimensional subspace a link, chosen inside a converged 4-mode basis (free joints within
+    0.01 % of the elements), minimizes the largest relative error of the four free-joint
+    frequencies (epigraph form, SLSQP) to 1.07 %, the same from every start. The first three
+    modes ask for nothing better than the pinned tip-body basis, the fourth for a third shape
+    on link 2: 2 modes on link 1 and 3 on link 2 meet 0.05 %."""
+    _, free = fe_reference
+    big = thesis_two_link_flexible(n_modes=4, gravity_m_s2=0.0, mode_family="pinned_tip_body")
+    q = np.zeros(big.nq)
+    M, K = big.mass_matrix(q), big.potential_hessian(q)
+    first_two = np.eye(4)[:, :2]
+
+    def errors(p):  # each link's shapes: its first two modes plus p times the other two
+        T = scipy.linalg.block_diag(np.eye(2), *(first_two + np.vstack([np.zeros((2, 2)), b])
+                                                for b in p.reshape(2, 2, 2)))
+        w2 = scipy.linalg.eigh(T.T @ K @ T, T.T @ M @ T, eigvals_only=True)[2:6]
+        return np.sqrt(w2) / free - 1
+
+    assert errors(np.zeros(8)).max() == pytest.approx(0.0146, abs=5e-4)  # the family itself
+    best = []
+    for start in (np.zeros(8), *np.random.default_rng(0).normal(scale=0.2, size=(2, 8))):
+        r = scipy.optimize.minimize(
+            lambda z: z[-1], np.r_[start, errors(start).max()], method="SLSQP",
+            constraints=[{"type": "ineq", "fun": lambda z: z[-1] - errors(z[:-1])}],
+            options={"maxiter": 500, "ftol": 1e-12})
+        best.append(errors(r.x[:-1]).max())
+    np.testing.assert_allclose(best, best[0], atol=2e-5)
+    assert 0.0105 < best[0] < 0.011
+    two = thesis_two_link_flexible(gravity_m_s2=0.0, mode_family="pinned_tip_body").params
+    link2 = thesis_two_link_flexible(n_modes=3, gravity_m_s2=0.0,
+                                     mode_family="pinned_tip_body").params.links[1]
+    mixed = FlexibleLinkArm(replace(two, links=(two.links[0], link2)))
+    np.testing.assert_allclose(free_frequencies(mixed), free, rtol=6e-4)
 
 
 def test_clamped_free_modes_are_not_within_one_percent(fe_reference):
