@@ -19,8 +19,9 @@ if [ -f scripts/install_chromium.sh ]; then
 fi
 export MPLBACKEND=Agg
 default="$(.venv/bin/python -c 'import sys; print(f"{sys.version_info[0]}.{sys.version_info[1]}")')"
-echo "test: full suite on Python $default (.venv)"
-.venv/bin/python -m pytest "$@"
+# one worker per CPU (pytest-xdist), a test file's tests in the same worker (its fixtures once)
+echo "test: full suite on Python $default (.venv), one worker per CPU"
+.venv/bin/python -m pytest -n auto --dist loadfile "$@"
 
 others="${FLEXARM_OTHER_PYTHONS-3.11 3.12 3.13}"
 for v in $others; do
@@ -29,5 +30,5 @@ for v in $others; do
   venv=".venv${v//./}"
   PYTHON="$py" VENV="$venv" bash scripts/setup.sh
   echo "test: smoke selection on Python $v ($venv)"
-  "$venv/bin/python" -m pytest -q "${SMOKE[@]}"
+  "$venv/bin/python" -m pytest -q -n auto --dist loadfile "${SMOKE[@]}"
 done

@@ -264,7 +264,7 @@ def animate(result: Result, out, plant=None, fps: int = 20, title: str | None = 
         raise ScenarioError(f"--out {out}: no MP4 writer here (ffmpeg not found); write a .gif")
     scene, fr = frames(result, plant, max_frames)
     planar = scene.planar
-    fig = plt.figure(figsize=(5.6, 5.8), layout="constrained")
+    fig = plt.figure(figsize=(5.6, 5.8), dpi=80, layout="constrained")
     ax = fig.add_subplot(projection=None if planar else "3d")
     lims = _limits(fr, 2 if planar else 3)
     names = "xyz"
@@ -323,13 +323,39 @@ def animate(result: Result, out, plant=None, fps: int = 20, title: str | None = 
         stamp.set_text(f"t = {f.t:.2f} s")
         return [path_line, link_line, tip_dots, stamp, *beam_lines, *motor_lines]
 
-    anim = mpl_animation.FuncAnimation(fig, draw, frames=len(fr), blit=False)
-    writer = mpl_animation.PillowWriter(fps=fps) if out.suffix == ".gif" else \
-        mpl_animation.FFMpegWriter(fps=fps)
     out.parent.mkdir(parents=True, exist_ok=True)
-    anim.save(out, writer=writer, dpi=80)
+    if out.suffix == ".gif":
+        _save_gif(fig, draw, len(fr), out, fps)
+    else:
+        fig.canvas.draw()  # lay the figure out once: the frames differ inside the axes only
+        fig.set_layout_engine("none")
+        writer = mpl_animation.FFMpegWriter(fps=fps)
+        with writer.saving(fig, out, dpi=fig.dpi):
+            for i in range(len(fr)):
+                draw(i)
+                writer.grab_frame()
     plt.close(fig)
     return out
+
+
+def _save_gif(fig, draw, n_frames: int, out: Path, fps: int) -> None:
+    """Blitted frames: the static figure (axes, ticks, legend, titles) is drawn and laid out
+    once, then each frame restores it and draws only the moving artists ``draw(i)`` returns."""
+    from PIL import Image
+
+    moving = draw(0)
+    for artist in moving:
+        artist.set_animated(True)
+    fig.canvas.draw()
+    fig.set_layout_engine("none")
+    background = fig.canvas.copy_from_bbox(fig.bbox)
+    images = []
+    for i in range(n_frames):
+        fig.canvas.restore_region(background)
+        for artist in draw(i):
+            fig.draw_artist(artist)
+        images.append(Image.fromarray(np.asarray(fig.canvas.buffer_rgba())[..., :3]))
+    images[0].save(out, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0)
 
 
 def animate_dir(result_dir, out=None) -> Path:
