@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
-from math import comb, factorial
+from math import comb
 
 import numba
 import numpy as np
@@ -168,6 +168,11 @@ class PolynomialRestToRest(Reference):
         self.n = self.q0.size
         self.smoothness = self.r
         self._coef, self._pow = rest_to_rest_polynomial(rest_order)
+        # row j: the coefficients and powers of s^(j)(tau), j = 0..2r+2 (zero beyond the degree)
+        j = np.arange(2 * self.r + 3)[:, None]
+        self._dcoef = self._coef * np.array([[math.perm(pp, jj) for pp in self._pow] for jj in j[:, 0]],
+                                            float)
+        self._dpow = np.clip(self._pow - j, 0, None)
 
     @property
     def final_value(self) -> np.ndarray:
@@ -178,10 +183,8 @@ class PolynomialRestToRest(Reference):
         """s and its tau-derivatives 0..order, shape (len(tau), order + 1), tau in [0, 1]."""
         tau = np.atleast_1d(tau)
         out = np.zeros((tau.size, order + 1))
-        for j in range(order + 1):
-            p = self._pow - j
-            fall = np.array([factorial(pp) / factorial(pp - j) if pp >= j else 0.0 for pp in self._pow])
-            out[:, j] = (tau[:, None] ** np.clip(p, 0, None)) @ (self._coef * fall)
+        for j in range(min(order + 1, len(self._dcoef))):
+            out[:, j] = (tau[:, None] ** self._dpow[j]) @ self._dcoef[j]
         inside = (tau > 0.0) & (tau < 1.0)
         out[~inside, 1:] = 0.0
         return out
