@@ -266,6 +266,8 @@ def animate(result: Result, out, plant=None, fps: int = 20, title: str | None = 
     planar = scene.planar
     fig = plt.figure(figsize=(5.6, 5.8), dpi=80, layout="constrained")
     ax = fig.add_subplot(projection=None if planar else "3d")
+    if not planar:
+        ax.set_box_aspect(None, zoom=0.85)  # room for the z label inside the figure
     lims = _limits(fr, 2 if planar else 3)
     names = "xyz"
     axis_names = [names[i] for i in scene.axes]
