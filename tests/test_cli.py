@@ -94,3 +94,22 @@ def test_run_format_and_animate_the_saved_result(fmt, tmp_path):
 def test_run_refuses_an_unknown_format(tmp_path):
     proc = flexarm("run", "demo/ge_pd_regulation", "--format", "xlsx", check=False)
     assert proc.returncode == 2 and "--format 'xlsx'" in proc.stderr
+
+
+def test_reproduce_in_worker_processes_equals_in_process(tmp_path):
+    """--jobs: a study reproduced in a worker process gives the records of the CLI's own
+    process; a study that fails there is a failure with its reason, the others still come."""
+    from flexarm.cli.reproduce import in_processes, reproduce_one
+
+    here, failure, _ = reproduce_one("demo", tmp_path / "here", True, False)
+    assert failure is None
+    done = dict(in_processes(["demo", "no-such-study"], tmp_path / "pool", True, 2))
+    report, failure, wall_s = done["demo"]
+    assert failure is None and wall_s > 0
+    def computed(rep):  # the records but the timing
+        return [r.as_dict() for r in rep.records if r.metric != "real_time_factor"]
+
+    assert computed(report) == computed(here) and len(computed(here)) > 4
+    assert json.loads((tmp_path / "pool" / "demo" / "report.json").read_text())["wall_s"] > 0
+    lost, reason, _ = done["no-such-study"]
+    assert lost is None and "unknown study 'no-such-study'" in reason
