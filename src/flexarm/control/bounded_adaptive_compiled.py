@@ -37,17 +37,26 @@ from flexarm.control.estimators_compiled import (
 from flexarm.control.saturation import KINDS
 from flexarm.errors import ParameterError
 from flexarm.kernel import Kernel, block, pack_blocks
-from flexarm.models.planar2r import GeTwoLinkArm, ge_bias, ge_mass_matrix, ge_regressor
-from flexarm.paths.references import Sinusoid
+from flexarm.models.planar2r import (
+    GeTwoLinkArm,
+    ge_bias_terms,
+    ge_mass_terms,
+    ge_regressor_into,
+    ge_trig,
+)
+from flexarm.paths.references import Sinusoid, sinusoid_at
 from flexarm.registry import register_controller
 
 # Log layout: xi(2) eta(2) eta_dot_hat(2) u_s(2) u_f(2) z_d(2) ff_bound(2)
 _N_LOG = 14
+#: Floats of the kernel's work array (see _ba_oft_kernel)
+N_WORK = 32
 
 
 @numba.njit(cache=True)
-def _ba_oft_kernel(qd, dqd, ddqd, q, theta, g, s, w, log, ddy_d):
-    """One BA-OFT step; updates the state ``s`` in place, returns u (shape (2,)).
+def _ba_oft_kernel(qd, dqd, ddqd, q, theta, g, s, work, log, ddy_d):
+    """One BA-OFT step; updates the state ``s`` in place, returns u (shape (2,), a view of
+    ``work``, the caller's scratch array of :data:`N_WORK` floats: the kernel allocates nothing).
 
     ``ddy_d`` is the second time derivative of the desired regressor (2, 5) for the
     corrective control ``mu J ddY_d P_hat`` (56) in (78); unused without it.
@@ -61,21 +70,22 @@ def _ba_oft_kernel(qd, dqd, ddqd, q, theta, g, s, w, log, ddy_d):
     eps = g[3]
     period = g[4]
     grav = g[5]
-    # one scratch array for the small vectors (e, xi, u, x1, z_d, the slow-manifold
-    # parameters, dq_d - xi): an allocation costs as much as a few dozen flops here
-    buf = np.empty(20)
-    e, xi, u, x1, z_d = buf[0:2], buf[2:4], buf[4:6], buf[6:10], buf[10:12]
-    p6, dq_r = buf[12:18], buf[18:20]
+    # the small vectors in the caller's scratch: e, xi, u, x1, z_d, the slow-manifold
+    # parameters, dq_d - xi, Sat(e), Y_1
+    e, xi, u, x1, z_d = work[0:2], work[2:4], work[4:6], work[6:10], work[10:12]
+    p6, dq_r, w = work[12:18], work[18:20], work[20:22]
+    y1 = work[22:32].reshape((2, 5))
     estimators = g[26:66]
     for i in range(2):
         e[i] = qd[i] - q[i]
     filtered_rate(s, estimators, e, xi)  # (63)-(65)
     for i in range(2):
         dq_r[i] = dqd[i] - xi[i]
+    trig = ge_trig(q if measured else qd)  # reused for M(q), C, g of the slow manifold
     if measured:
-        y1 = ge_regressor(q, dq_r, dqd, ddqd, grav)
+        ge_regressor_into(y1, trig, dq_r, dqd, ddqd, grav)
     else:
-        y1 = ge_regressor(qd, dqd, dqd, ddqd, grav)
+        ge_regressor_into(y1, trig, dqd, dqd, ddqd, grav)
     for i in range(2):
         ff = 0.0
         bnd = 0.0
@@ -97,14 +107,16 @@ def _ba_oft_kernel(qd, dqd, ddqd, q, theta, g, s, w, log, ddy_d):
     if slow_manifold:  # h_0 = J (M + J)^-1 (C dq + G + M J^-1 u_s), Eq. (18), at P_hat
         p6[:5] = s[P:P + 5]
         p6[5] = grav
-        m = ge_mass_matrix(q, p6)
-        rhs = ge_bias(q, dq_r, p6)
-        for i in range(2):
-            rhs[i] += m[i, 0] * log[6] / g[24] + m[i, 1] * log[7] / g[25]
-        a00, a01, a10, a11 = m[0, 0] + g[24], m[0, 1], m[1, 0], m[1, 1] + g[25]
+        if not measured:
+            trig = ge_trig(q)
+        m00, m01, m11 = ge_mass_terms(trig[1], p6)
+        b0, b1 = ge_bias_terms(trig, dq_r, p6)
+        r0 = b0 + (m00 * log[6] / g[24] + m01 * log[7] / g[25])
+        r1 = b1 + (m01 * log[6] / g[24] + m11 * log[7] / g[25])
+        a00, a01, a10, a11 = m00 + g[24], m01, m01, m11 + g[25]
         det = a00 * a11 - a01 * a10
-        z_d[0] = g[24] * (a11 * rhs[0] - a01 * rhs[1]) / det
-        z_d[1] = g[25] * (a00 * rhs[1] - a10 * rhs[0]) / det
+        z_d[0] = g[24] * (a11 * r0 - a01 * r1) / det
+        z_d[1] = g[25] * (a00 * r1 - a10 * r0) / det
     for i in range(2):
         x1[i] = e[i]
         x1[2 + i] = qd[i] + z_d[i] / g[22 + i] - theta[i]
@@ -134,18 +146,10 @@ def _ba_oft_kernel(qd, dqd, ddqd, q, theta, g, s, w, log, ddy_d):
 
 
 @numba.njit(cache=True)
-def ba_oft_sinusoid_step(t, ref, q, theta, g, s, w, log, ddy_d):
+def ba_oft_sinusoid_step(t, ref, q, theta, g, s, work, log, ddy_d):
     """The kernel with a Sinusoid reference ``ref = [amplitude(2), omega(2), phase(2), offset(2)]``."""
-    qd = np.empty(2)
-    dqd = np.empty(2)
-    ddqd = np.empty(2)
-    for i in range(2):
-        a, om, ph = ref[i], ref[2 + i], ref[4 + i]
-        sn, cs = np.sin(om * t + ph), np.cos(om * t + ph)
-        qd[i] = ref[6 + i] + a * sn
-        dqd[i] = a * om * cs
-        ddqd[i] = -a * om * om * sn
-    return _ba_oft_kernel(qd, dqd, ddqd, q, theta, g, s, w, log, ddy_d)
+    r = sinusoid_at(t, ref, 2)
+    return _ba_oft_kernel(r[0], r[1], r[2], q, theta, g, s, work, log, ddy_d)
 
 
 _LOG_NAMES = (("xi", 2), ("eta", 2), ("eta_dot_hat", 2), ("u_s", 2), ("u_f", 2), ("z_d", 2),
@@ -165,9 +169,9 @@ def ba_oft_loop_kernel(t, y, s, params, log, ref_fn):
     g, ref = block(params, 0), block(params, 1)
     log[_N_LOG:_N_LOG + 5] = s[P:P + 5]
     r = ref_fn(t, ref, 2)
-    scratch = np.zeros(12)  # the kernel's work vector (2), ddY_d (2, 5) without the corrective term
-    work = scratch[:2]
-    ddy_d = scratch[2:].reshape((2, 5))
+    scratch = np.empty(N_WORK + 10)  # the kernel's work array, ddY_d (2, 5) (with the corrective term)
+    work = scratch[:N_WORK]
+    ddy_d = scratch[N_WORK:].reshape((2, 5))
     if g[87] > 0.5:
         ddy_d[:, :] = desired_regressor_rates(t, ref_fn, ref, g[90], g[5])[1]
         for i in range(2):
@@ -225,7 +229,7 @@ class CompiledBoundedAdaptiveOFT(BoundedAdaptiveOFT):
             raise ParameterError("compiled BA-OFT: the nominal arm must be a GeTwoLinkArm "
                                  f"(got {type(self.rigid).__name__}); use 'ba_oft'")
         self._gains = pack_gains(self)
-        self._work = np.zeros(2)
+        self._work = np.zeros(N_WORK)
         self._ddy_d = np.zeros((2, 5))
         self._log_buf = np.zeros(_N_LOG)
         self._ref_cache = (None, None)

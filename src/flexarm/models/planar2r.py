@@ -27,14 +27,37 @@ if TYPE_CHECKING:
 
 
 @numba.njit(cache=True)
+def ge_trig(q):
+    """``(cos q1, cos q2, sin q2, cos(q1 + q2))``: the trigonometry of M, C, g and Y at q,
+    computed once where several of them are needed at the same q."""
+    return np.cos(q[0]), np.cos(q[1]), np.sin(q[1]), np.cos(q[0] + q[1])
+
+
+@numba.njit(cache=True)
+def ge_mass_terms(c2, p):
+    """``(M11, M12, M22)`` at ``cos q2 = c2``, p = [p1..p5, g]."""
+    return p[0] + p[1] + 2.0 * p[2] * c2, p[1] + p[2] * c2, p[1]
+
+
+@numba.njit(cache=True)
+def ge_bias_terms(trig, dq, p):
+    """``C(q, dq) dq + g(q)`` as a pair, from ``trig = ge_trig(q)``."""
+    c1, _, s2, c12 = trig
+    h = p[2] * s2
+    g12 = p[4] * p[5] * c12
+    return (p[3] * p[5] * c1 + g12 - h * dq[1] * dq[0] - h * (dq[0] + dq[1]) * dq[1],
+            g12 + h * dq[0] * dq[0])
+
+
+@numba.njit(cache=True)
 def ge_mass_matrix(q, p):
     """M(q), p = [p1..p5, g]."""
-    c2 = np.cos(q[1])
+    m11, m12, m22 = ge_mass_terms(np.cos(q[1]), p)
     m = np.empty((2, 2))
-    m[0, 0] = p[0] + p[1] + 2.0 * p[2] * c2
-    m[0, 1] = p[1] + p[2] * c2
-    m[1, 0] = m[0, 1]
-    m[1, 1] = p[1]
+    m[0, 0] = m11
+    m[0, 1] = m12
+    m[1, 0] = m12
+    m[1, 1] = m22
     return m
 
 
@@ -61,25 +84,21 @@ def ge_gravity(q, p):
 @numba.njit(cache=True)
 def ge_bias(q, dq, p):
     """C(q, dq) dq + g(q)."""
-    h = p[2] * np.sin(q[1])
-    g12 = p[4] * p[5] * np.cos(q[0] + q[1])
+    b1, b2 = ge_bias_terms(ge_trig(q), dq, p)
     out = np.empty(2)
-    out[0] = p[3] * p[5] * np.cos(q[0]) + g12 - h * dq[1] * dq[0] - h * (dq[0] + dq[1]) * dq[1]
-    out[1] = g12 + h * dq[0] * dq[0]
+    out[0] = b1
+    out[1] = b2
     return out
 
 
 @numba.njit(cache=True)
 def ge_forward_dynamics(q, dq, tau, p):
     """ddq = M(q)^-1 (tau - C(q, dq) dq - g(q)) with the closed-form 2x2 inverse."""
-    c2, s2 = np.cos(q[1]), np.sin(q[1])
-    h = p[2] * s2
-    g12 = p[4] * p[5] * np.cos(q[0] + q[1])
-    r1 = tau[0] - (p[3] * p[5] * np.cos(q[0]) + g12 - h * dq[1] * dq[0] - h * (dq[0] + dq[1]) * dq[1])
-    r2 = tau[1] - (g12 + h * dq[0] * dq[0])
-    m11 = p[0] + p[1] + 2.0 * p[2] * c2
-    m12 = p[1] + p[2] * c2
-    m22 = p[1]
+    trig = ge_trig(q)
+    b1, b2 = ge_bias_terms(trig, dq, p)
+    r1 = tau[0] - b1
+    r2 = tau[1] - b2
+    m11, m12, m22 = ge_mass_terms(trig[1], p)
     det = m11 * m22 - m12 * m12
     out = np.empty(2)
     out[0] = (m22 * r1 - m12 * r2) / det
@@ -88,19 +107,26 @@ def ge_forward_dynamics(q, dq, tau, p):
 
 
 @numba.njit(cache=True)
-def ge_regressor(q, dq, v, a, g):
-    """Y(q, dq, v, a) with M(q) a + C(q, dq) v + g(q) = Y P (Liu 2018 §10.2), shape (2, 5)."""
-    c2, s2 = np.cos(q[1]), np.sin(q[1])
-    c1, c12 = np.cos(q[0]), np.cos(q[0] + q[1])
-    y = np.zeros((2, 5))
+def ge_regressor_into(y, trig, dq, v, a, g):
+    """Y(q, dq, v, a) of :func:`ge_regressor` into ``y`` (2, 5), from ``trig = ge_trig(q)``."""
+    c1, c2, s2, c12 = trig
     y[0, 0] = a[0]
     y[0, 1] = a[0] + a[1]
     y[0, 2] = c2 * (2.0 * a[0] + a[1]) - s2 * (dq[1] * v[0] + (dq[0] + dq[1]) * v[1])
     y[0, 3] = g * c1
     y[0, 4] = g * c12
+    y[1, 0] = 0.0
     y[1, 1] = a[0] + a[1]
     y[1, 2] = c2 * a[0] + s2 * dq[0] * v[0]
+    y[1, 3] = 0.0
     y[1, 4] = g * c12
+
+
+@numba.njit(cache=True)
+def ge_regressor(q, dq, v, a, g):
+    """Y(q, dq, v, a) with M(q) a + C(q, dq) v + g(q) = Y P (Liu 2018 §10.2), shape (2, 5)."""
+    y = np.empty((2, 5))
+    ge_regressor_into(y, ge_trig(q), dq, v, a, g)
     return y
 
 

@@ -220,9 +220,12 @@ class PolynomialRestToRest(Reference):
 def sinusoid_at(t, packed, n):
     """q_d, dq_d, ddq_d of a packed :class:`Sinusoid` (compiled controllers), shape (3, n)."""
     out = np.empty((3, n))
+    arg, sn, cs = np.nan, 0.0, 0.0
     for i in range(n):
         a, om, ph = packed[i], packed[n + i], packed[2 * n + i]
-        sn, cs = np.sin(om * t + ph), np.cos(om * t + ph)
+        if om * t + ph != arg:  # joints on one sine (same omega and phase) share its sin, cos
+            arg = om * t + ph
+            sn, cs = np.sin(arg), np.cos(arg)
         out[0, i] = packed[3 * n + i] + a * sn
         out[1, i] = a * om * cs
         out[2, i] = -a * om * om * sn
