@@ -520,15 +520,16 @@ def code_version() -> str:
 
 
 def run_scenario(scenario, overrides=None, progress=None, on_compile=None, *,
-                 with_built: bool = False, keep_partial: bool = False):
+                 with_built: bool = False, keep_partial: bool = False, record: str = "all"):
     """Load (if needed), build (with the scenario's steps) and simulate.
 
     The one way anything in flexarm runs a scenario (CLI, studies, sweeps, bench, compare).
     Returns the :class:`~flexarm.sim.Result`, or ``(result, built)`` with ``with_built``
     (for analyses that need the plant or reference objects). A divergence raises
     :class:`~flexarm.errors.DivergenceError`; with ``keep_partial`` its partial Result
-    (``success`` False, ``meta["diverged_at_s"]``) is returned instead. ``progress`` and
-    ``on_compile`` are passed to :func:`~flexarm.sim.simulate`.
+    (``success`` False, ``meta["diverged_at_s"]``) is returned instead. ``progress``,
+    ``on_compile`` and ``record`` (``"metrics"``: no measurement or controller logs, the same
+    metrics; for sweeps) are passed to :func:`~flexarm.sim.simulate`.
     """
     from flexarm.sim.loop import simulate  # numba: not needed to load or list scenarios
 
@@ -546,7 +547,7 @@ def run_scenario(scenario, overrides=None, progress=None, on_compile=None, *,
             delay_steps=sc.simulation.delay_steps, tracked_output=sc.metrics.output,
             compiled=sc.simulation.compiled, compiled_loop=sc.simulation.compiled_loop,
             progress=progress, meta=meta, on_compile=on_compile,
-            adjusting_band=sc.metrics.band)
+            adjusting_band=sc.metrics.band, record=record)
     except ParameterError as exc:  # the run's sizes: simulation.duration_s, substep_s, delay_steps
         raise ScenarioError(f"simulation.{exc}") from None
     except DivergenceError as exc:

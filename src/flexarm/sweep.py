@@ -328,7 +328,7 @@ def run_row(base: dict, row: dict, scenario_name: str = "sweep") -> dict:
     cpu0 = time.process_time()
     try:
         sc = parse_scenario(apply_overrides(base, row["overrides"]), scenario_name)
-        result = run_scenario(sc)
+        result = run_scenario(sc, record="metrics")  # the table holds metrics: no logs kept
         out.update(flatten_metrics(result.metrics))
         out["success"] = bool(result.success)
         out["error"] = "" if result.success else str(result.message)

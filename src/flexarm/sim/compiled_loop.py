@@ -35,22 +35,25 @@ from flexarm.sim.sensors import SensorSuite
 
 @numba.njit(inline="always")  # takes functions: see flexarm.kernel
 def closed_loop(x0, n_samples, period, h, w_all, ch_index, ch_res, ch_src, ch_noise, noise,
-                limits, delay, cstate, cparams, n_log, p, max_state, f, ctrl_fn):
+                limits, delay, cstate, cparams, n_log, p, max_state, keep_logs, f, ctrl_fn):
     """The loop for plant right-hand side ``f`` and controller kernel ``ctrl_fn``.
 
     Generic over both; :func:`flexarm.sim.kernel_cache.loop_kernel` gives the cached entry
     point for one pair. Channel ``j`` adds ``noise[k, ch_noise[j]]`` (none where -1) before
-    it is quantized, as :class:`~flexarm.sim.sensors.SensorSuite` does.
+    it is quantized, as :class:`~flexarm.sim.sensors.SensorSuite` does. Without
+    ``keep_logs`` the measurements and the controller's log are not stored (``ys`` and
+    ``logs`` have no rows): a run for its metrics only.
     """
     nx = x0.shape[0]
     nsub = w_all.shape[0] // n_samples
     ny = ch_index.shape[0]
     nu = limits.shape[0]
     xs = np.empty((n_samples, nx))
-    ys = np.empty((n_samples, ny))
+    n_kept = n_samples if keep_logs else 0
+    ys = np.empty((n_kept, ny))
     u_cmds = np.empty((n_samples, nu))
     us = np.empty((n_samples, nu))
-    logs = np.empty((n_samples, n_log))
+    logs = np.empty((n_kept, n_log))
     y = np.empty(ny)
     prev = np.empty(ny)
     log = np.zeros(n_log)
@@ -91,10 +94,11 @@ def closed_loop(x0, n_samples, period, h, w_all, ch_index, ch_res, ch_src, ch_no
         for d in range(delay):
             pending[d] = pending[d + 1]
         xs[k] = x
-        ys[k] = y
         u_cmds[k] = u_cmd
         us[k] = u
-        logs[k] = log
+        if keep_logs:
+            ys[k] = y
+            logs[k] = log
         x = rk4_hold_steps(x, u, w_all[k * nsub:(k + 1) * nsub], p, h, f)  # input held, w per substep
         bounded = True  # max |x| <= max_state, False for NaN too (no temporary array)
         for i in range(nx):

@@ -77,9 +77,9 @@ _LOOP = '''
 
 @numba.njit(cache=True)
 def loop(x0, n_samples, period, h, w_all, ch_index, ch_res, ch_src, ch_noise, noise, limits,
-         delay, cstate, cparams, n_log, p, max_state):
+         delay, cstate, cparams, n_log, p, max_state, keep_logs):
     return closed_loop(x0, n_samples, period, h, w_all, ch_index, ch_res, ch_src, ch_noise, noise,
-                       limits, delay, cstate, cparams, n_log, p, max_state, rhs, ctrl)
+                       limits, delay, cstate, cparams, n_log, p, max_state, keep_logs, rhs, ctrl)
 '''
 
 

@@ -25,7 +25,7 @@ import numba
 import numpy as np
 
 from flexarm.errors import DivergenceError, ParameterError
-from flexarm.metrics import tracking_metrics
+from flexarm.metrics import max_abs, tracking_metrics
 from flexarm.sim.actuators import TorqueLimits
 from flexarm.sim.compiled_loop import sensor_channels
 from flexarm.sim.disturbances import Disturbance
@@ -38,12 +38,14 @@ from flexarm.sim.sensors import SensorSuite
 MAX_LOGGED_VALUES = 100_000_000
 #: Most integrator substeps per control period.
 MAX_SUBSTEPS = 100_000
+#: What a run may record (``simulate(record=...)``).
+RECORDS = ("all", "metrics")
 
 
 def simulate(plant, controller, reference, duration_s, x0, *, sensors=None, actuators=None,
              disturbance=None, integrator="rk4", substep_s=None, delay_steps=0,
              tracked_output="q", compiled=True, compiled_loop=True, max_state=1e8, progress=None,
-             meta=None, adjusting_band=1e-3, on_compile=None) -> Result:
+             meta=None, adjusting_band=1e-3, on_compile=None, record="all") -> Result:
     """Run the closed loop and return a :class:`Result` with metrics.
 
     Parameters
@@ -74,6 +76,11 @@ def simulate(plant, controller, reference, duration_s, x0, *, sensors=None, actu
     on_compile : callable(), optional
         Called once if numba has to compile (not just load) a kernel: the first run of a
         plant and controller on this machine.
+    record : {"all", "metrics"}
+        ``"all"``: every signal. ``"metrics"``: what the metrics are computed from (state,
+        inputs, disturbance, plant outputs, ``ref`` and ``e``), not the measurements
+        (``y.*``), the controller's logs (``ctrl.*``) nor the reference's derivatives
+        (``ref_d1``, ``ref_d2``): the same metrics, bit for bit, at less cost (sweeps).
 
     ``metrics["wall_time"]`` and ``real_time_factor`` exclude compilation and the loading
     of compiled kernels, which ``metrics["compile_s"]`` (also in meta) reports.
@@ -94,6 +101,9 @@ def simulate(plant, controller, reference, duration_s, x0, *, sensors=None, actu
     n_samples = int(round(periods))
     if n_samples < 1:
         raise ParameterError(f"duration_s ({duration_s}) is shorter than one period ({period})")
+    if record not in RECORDS:
+        raise ParameterError(f"record: expected one of {RECORDS}, got {record!r}")
+    keep_logs = record == "all"
     if not 0 <= delay_steps < n_samples:
         raise ParameterError(f"delay_steps: must be >= 0 and less than the run's {n_samples} samples, "
                              f"got {delay_steps}")
@@ -116,7 +126,8 @@ def simulate(plant, controller, reference, duration_s, x0, *, sensors=None, actu
         plan = None
         if compiled_loop:
             plan = _compiled_plan(plant, controller, reference, sensors, stepper, x, n_samples,
-                                  period, actuators, disturbance, delay_steps, max_state, clock)
+                                  period, actuators, disturbance, delay_steps, max_state, clock,
+                                  keep_logs)
         compiling_before = clock.seconds
         wall0 = time.perf_counter()
         raw = None
@@ -129,7 +140,7 @@ def simulate(plant, controller, reference, duration_s, x0, *, sensors=None, actu
                 plan = None
         if raw is None:
             raw = _run_python(plant, controller, reference, x, n_samples, period, sensors, actuators,
-                              disturbance, stepper, delay_steps, max_state, progress)
+                              disturbance, stepper, delay_steps, max_state, progress, keep_logs)
         elapsed = time.perf_counter() - wall0
     compiling_in_run = clock.seconds - compiling_before
     wall = elapsed - compiling_in_run
@@ -149,12 +160,13 @@ def simulate(plant, controller, reference, duration_s, x0, *, sensors=None, actu
               "u_cmd": list(plant.input_labels), "w": list(plant.disturbance_labels)}
     metrics = {}
     if hasattr(reference, "evaluate") and n_done > 0:
-        ref_order = int(min(2, reference.smoothness))
+        ref_order = int(min(2, reference.smoothness)) if keep_logs else 0
         ref_log = reference.sample(t_arr, ref_order)
-        if ref_order < 2:  # a C0/C1 reference: the missing derivatives are not logged
-            ref_log = np.concatenate([ref_log, np.full((n_done, 2 - ref_order, reference.n), np.nan)], axis=1)
-        signals["ref"], signals["ref_d1"], signals["ref_d2"] = (
-            ref_log[:, 0], ref_log[:, 1], ref_log[:, 2])
+        signals["ref"] = ref_log[:, 0]
+        if keep_logs:  # a C0/C1 reference: the missing derivatives are NaN
+            for order in (1, 2):
+                signals[f"ref_d{order}"] = (ref_log[:, order] if order <= ref_order
+                                            else np.full((n_done, reference.n), np.nan))
         units["ref"] = units.get(tracked_output, "")
         e = tracking_error(reference, signals, tracked_output, t_arr)
         if e is not None:
@@ -163,9 +175,9 @@ def simulate(plant, controller, reference, duration_s, x0, *, sensors=None, actu
             if n_done > 1:
                 metrics.update(tracking_metrics(t_arr, signals["e"], signals["u"], adjusting_band))
     if "tau_elastic" in signals and n_done > 0:
-        metrics["max_abs_tau_elastic"] = np.max(np.abs(signals["tau_elastic"]), axis=0).tolist()
+        metrics["max_abs_tau_elastic"] = max_abs(signals["tau_elastic"]).tolist()
     if n_done > 0:
-        metrics["max_abs_u_cmd"] = np.max(np.abs(signals["u_cmd"]), axis=0).tolist()
+        metrics["max_abs_u_cmd"] = max_abs(signals["u_cmd"]).tolist()
     metrics["wall_time"] = wall
     metrics["compile_s"] = compile_s
     metrics["real_time_factor"] = n_done * period / wall if wall > 0 else float("inf")
@@ -228,8 +240,9 @@ class _ControllerFault(Exception):
 
 
 def _run_python(plant, controller, reference, x, n_samples, period, sensors, actuators, disturbance,
-                stepper, delay_steps, max_state, progress):
-    """The readable loop (the reference for the compiled one)."""
+                stepper, delay_steps, max_state, progress, keep_logs=True):
+    """The readable loop (the reference for the compiled one); without ``keep_logs`` the
+    measurements and the controller's logs are not kept."""
     nu = plant.n_inputs
     logs = {"x": np.empty((n_samples, plant.n_states)), "u_cmd": np.empty((n_samples, nu)),
             "u": np.empty((n_samples, nu)), "w": np.empty((n_samples, plant.n_disturbances))}
@@ -266,12 +279,13 @@ def _run_python(plant, controller, reference, x, n_samples, period, sensors, act
         logs["w"][k] = w_seq[0]
         for name, v in outputs.items():
             out_logs[name][k] = v
-        for name, v in y.items():
-            if name not in y_logs:
-                y_logs[name] = np.empty((n_samples,) + np.shape(v))
-            y_logs[name][k] = v
-        for name, v in controller.log().items():
-            ctrl_logs.setdefault(name, []).append(np.array(v, float))
+        if keep_logs:
+            for name, v in y.items():
+                if name not in y_logs:
+                    y_logs[name] = np.empty((n_samples,) + np.shape(v))
+                y_logs[name][k] = v
+            for name, v in controller.log().items():
+                ctrl_logs.setdefault(name, []).append(np.array(v, float))
         x_prev = x
         try:
             x = stepper.advance(t, x, u_applied, w_seq)
@@ -294,7 +308,7 @@ def _run_python(plant, controller, reference, x, n_samples, period, sensors, act
 
 
 def _compiled_plan(plant, controller, reference, sensors, stepper, x, n_samples, period, actuators,
-                   disturbance, delay_steps, max_state, clock):
+                   disturbance, delay_steps, max_state, clock, keep_logs):
     """The compiled loop and its arguments, loaded (or compiled) here, or None when the
     whole loop cannot run compiled (see :mod:`flexarm.sim.compiled_loop` for the conditions)."""
     if not (stepper.is_compiled and hasattr(controller, "compiled_kernel")):
@@ -318,7 +332,7 @@ def _compiled_plan(plant, controller, reference, sensors, stepper, x, n_samples,
     n_log = sum(_log_width(size) for _, size in log_names)
     noise = sensors.noise_table(n_samples, {name: sl.stop - sl.start for name, sl in layout.items()})
     args = (x, n_samples, period, stepper.h, w_all, index, res, source, noise_column, noise, limits,
-            int(delay_steps), cstate, cparams, n_log, p, float(max_state))
+            int(delay_steps), cstate, cparams, n_log, p, float(max_state), bool(keep_logs))
     with clock.loading():  # import the generated module, load the loop from the cache (or compile)
         loop = loop_kernel(f, fn)
         loop.compile(tuple(numba.typeof(a) for a in args))
@@ -339,9 +353,10 @@ def _run_compiled(plan, plant, sensors, progress):
         progress(n_samples, n_samples)
     logs = {"x": xs, "u_cmd": u_cmds, "u": us, "w": w_all[::nsub]}
     out_logs = plant.outputs_batch(xs[:n_done])
-    y_logs = {name: ys[:, sl] for name, sl in layout.items() if name in sensors.signals}
+    keep_logs = args[-1]
+    y_logs = {name: ys[:, sl] for name, sl in layout.items() if keep_logs and name in sensors.signals}
     ctrl, start = {}, 0
-    for name, size in log_names:
+    for name, size in log_names if keep_logs else ():
         width = _log_width(size)
         ctrl[name] = clog[:, start] if size == () else clog[:, start:start + width]
         start += width
