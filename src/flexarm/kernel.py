@@ -27,16 +27,21 @@ class Kernel:
 
     Calling it from Python works (numba specializes ``fn`` on the dependencies) but is
     compiled anew in every process; the simulator calls it through the cached module.
+
+    ``into``, optional, is the same function writing its array result into a given one:
+    ``into(*args, out, *deps)``, ``fn`` allocating ``out`` and calling it. The integrators
+    use it where it exists (a plant right-hand side: no allocation per RK4 stage).
     """
 
     fn: Any
     deps: tuple = ()
+    into: Any = None
 
     def __call__(self, *args):
         return self.fn(*args, *self.deps)
 
     def __post_init__(self):
-        for f in (self.fn, *self.deps):
+        for f in (self.fn, *self.deps, *([] if self.into is None else [self.into])):
             qualname = getattr(getattr(f, "py_func", None), "__qualname__", "")
             if not qualname or "<locals>" in qualname:
                 raise TypeError(f"Kernel: {f!r} is not a module-level numba function")

@@ -189,7 +189,7 @@ class ElasticJointRobot(Plant):
         disturbance map ``add_w`` and the parameters ``rigid_params`` they read."""
         params = np.concatenate([self.K, self.J, self.D, self.Bv, self.Fc,
                                  [self.coulomb_velocity], rigid_params])
-        return Kernel(elastic_rhs, (forward_fn, add_w)), params
+        return Kernel(elastic_rhs, (forward_fn, add_w), into=elastic_rhs_into), params
 
 
 def elastic_initial_state(plant, q=None, dq=None, theta="static", dtheta=None):
@@ -222,13 +222,20 @@ def elastic_rhs(x, u, w, p, forward_fn, add_w):
     """Numba right-hand side of the reduced elastic-joint model on a closed-form arm
     with forward dynamics ``forward_fn(q, dq, tau, p_rigid)``; ``add_w(q, w, p_rigid, tau)``
     adds the link torques of the disturbance ``w``."""
+    out = np.empty(x.shape[0])
+    elastic_rhs_into(x, u, w, p, out, forward_fn, add_w)
+    return out
+
+
+@numba.njit(inline="always")  # takes functions: see flexarm.kernel
+def elastic_rhs_into(x, u, w, p, out, forward_fn, add_w):
+    """:func:`elastic_rhs` writing dx/dt into ``out`` (the integrators' form)."""
     # Element-wise loops: no temporaries besides ddq (the link torque is held in out's ddq slot).
     n = x.shape[0] // 4
     q = x[0:n]
     dq = x[2 * n:3 * n]
     rp = p[5 * n + 1:]
     vc = p[5 * n]
-    out = np.empty(4 * n)
     tau_link = out[2 * n:3 * n]
     for i in range(n):
         tau_j = p[i] * (x[n + i] - x[i]) + p[2 * n + i] * (x[3 * n + i] - x[2 * n + i])
@@ -244,4 +251,3 @@ def elastic_rhs(x, u, w, p, forward_fn, add_w):
     ddq = forward_fn(q, dq, tau_link, rp)
     for i in range(n):
         out[2 * n + i] = ddq[i]
-    return out

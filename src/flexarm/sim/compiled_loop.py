@@ -29,14 +29,15 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from flexarm.sim.integrators import rk4_hold_steps
+from flexarm.sim.integrators import rk4_hold_into
 from flexarm.sim.sensors import SensorSuite
 
 
 @numba.njit(inline="always")  # takes functions: see flexarm.kernel
 def closed_loop(x0, n_samples, period, h, w_all, ch_index, ch_res, ch_src, ch_noise, noise,
                 limits, delay, cstate, cparams, n_log, p, max_state, keep_logs, f, ctrl_fn):
-    """The loop for plant right-hand side ``f`` and controller kernel ``ctrl_fn``.
+    """The loop for plant right-hand side ``f(x, u, w, p, out)`` (writing dx/dt into ``out``)
+    and controller kernel ``ctrl_fn``.
 
     Generic over both; :func:`flexarm.sim.kernel_cache.loop_kernel` gives the cached entry
     point for one pair. Channel ``j`` adds ``noise[k, ch_noise[j]]`` (none where -1) before
@@ -60,6 +61,7 @@ def closed_loop(x0, n_samples, period, h, w_all, ch_index, ch_res, ch_src, ch_no
     pending = np.zeros((delay + 1, nu))
     u = np.empty(nu)
     x = x0.copy()
+    work = np.empty((5, nx))  # the integrator's stages
     status = 0
     n_done = n_samples
     for k in range(n_samples):
@@ -99,7 +101,7 @@ def closed_loop(x0, n_samples, period, h, w_all, ch_index, ch_res, ch_src, ch_no
         if keep_logs:
             ys[k] = y
             logs[k] = log
-        x = rk4_hold_steps(x, u, w_all[k * nsub:(k + 1) * nsub], p, h, f)  # input held, w per substep
+        rk4_hold_into(x, u, w_all[k * nsub:(k + 1) * nsub], p, h, f, work)  # input held, w per substep
         bounded = True  # max |x| <= max_state, False for NaN too (no temporary array)
         for i in range(nx):
             if not abs(x[i]) <= max_state:

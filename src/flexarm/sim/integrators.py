@@ -24,28 +24,36 @@ def rk4_hold(f, t, x, u, w_seq, h):
 
 
 @numba.njit(inline="always")  # takes functions: see flexarm.kernel
+def rk4_hold_into(x, u, w_seq, p, h, f, work):
+    """Compiled :func:`rk4_hold` advancing ``x`` in place, for a time-invariant numba
+    ``f(x, u, w, p, out)`` that writes dx/dt into ``out``; ``work`` is (5, len(x)) scratch
+    (the stages and the trial state): the closed loop allocates nothing per step."""
+    m = x.shape[0]
+    k1, k2, k3, k4, xt = work[0], work[1], work[2], work[3], work[4]
+    for i in range(w_seq.shape[0]):
+        w = w_seq[i]
+        f(x, u, w, p, k1)
+        for j in range(m):
+            xt[j] = x[j] + 0.5 * h * k1[j]
+        f(xt, u, w, p, k2)
+        for j in range(m):
+            xt[j] = x[j] + 0.5 * h * k2[j]
+        f(xt, u, w, p, k3)
+        for j in range(m):
+            xt[j] = x[j] + h * k3[j]
+        f(xt, u, w, p, k4)
+        for j in range(m):
+            x[j] += (h / 6.0) * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+
+
+@numba.njit(inline="always")  # takes functions: see flexarm.kernel
 def rk4_hold_steps(x, u, w_seq, p, h, f):
-    """Compiled :func:`rk4_hold` for a time-invariant numba ``f(x, u, w, p)``.
+    """:func:`rk4_hold_into` on a copy of ``x``, returned.
 
     Generic over ``f``; :func:`compiled_rk4_hold` gives the cached entry point for one plant.
     """
-    m = x.shape[0]
     x = x.copy()
-    xt = np.empty(m)
-    for i in range(w_seq.shape[0]):
-        w = w_seq[i]
-        k1 = f(x, u, w, p)
-        for j in range(m):
-            xt[j] = x[j] + 0.5 * h * k1[j]
-        k2 = f(xt, u, w, p)
-        for j in range(m):
-            xt[j] = x[j] + 0.5 * h * k2[j]
-        k3 = f(xt, u, w, p)
-        for j in range(m):
-            xt[j] = x[j] + h * k3[j]
-        k4 = f(xt, u, w, p)
-        for j in range(m):
-            x[j] += (h / 6.0) * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+    rk4_hold_into(x, u, w_seq, p, h, f, np.empty((5, x.shape[0])))
     return x
 
 

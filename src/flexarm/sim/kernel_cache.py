@@ -70,7 +70,15 @@ _RK4 = '''
 
 @numba.njit(cache=True)
 def rk4(x, u, w_seq, p, h):
-    return rk4_hold_steps(x, u, w_seq, p, h, rhs)
+    return rk4_hold_steps(x, u, w_seq, p, h, rhs_into)
+'''
+
+#: ``rhs_into`` of a right-hand side without an in-place form
+_COPY_INTO = '''
+
+@numba.njit
+def rhs_into(x, u, w, p, out):
+    out[:] = rhs(x, u, w, p)
 '''
 
 _LOOP = '''
@@ -79,7 +87,7 @@ _LOOP = '''
 def loop(x0, n_samples, period, h, w_all, ch_index, ch_res, ch_src, ch_noise, noise, limits,
          delay, cstate, cparams, n_log, p, max_state, keep_logs):
     return closed_loop(x0, n_samples, period, h, w_all, ch_index, ch_res, ch_src, ch_noise, noise,
-                       limits, delay, cstate, cparams, n_log, p, max_state, keep_logs, rhs, ctrl)
+                       limits, delay, cstate, cparams, n_log, p, max_state, keep_logs, rhs_into, ctrl)
 '''
 
 
@@ -110,21 +118,30 @@ def _name(f) -> tuple[str, str]:
 
 
 def _bind(alias: str, kernel: Kernel, args: str) -> tuple[list[str], str]:
-    """Import lines and the njit wrapper ``alias(args) = fn(args, *deps)``."""
+    """Import lines and the njit wrapper ``alias(args) = fn(args, *deps)``, and
+    ``alias_into(args, out) = into(args, out, *deps)`` where the kernel has ``into``."""
     imports, names = [], []
-    for i, f in enumerate((kernel.fn, *kernel.deps)):
+    for i, f in enumerate((kernel.fn, *kernel.deps, *_into(kernel))):
         module, qualname = _name(f)
         local = f"_{alias}_{i}"
         imports.append(f"from {module} import {qualname} as {local}")
         names.append(local)
-    call = ", ".join([args, *names[1:]])
-    return imports, f"\n\n@numba.njit\ndef {alias}({args}):\n    return {names[0]}({call})\n"
+    deps = names[1:1 + len(kernel.deps)]
+    text = f"\n\n@numba.njit\ndef {alias}({args}):\n    return {names[0]}({', '.join([args, *deps])})\n"
+    if kernel.into is not None:
+        text += (f"\n\n@numba.njit\ndef {alias}_into({args}, out):\n"
+                 f"    {names[-1]}({', '.join([args, 'out', *deps])})\n")
+    return imports, text
+
+
+def _into(kernel: Kernel) -> list:
+    return [] if kernel.into is None else [kernel.into]
 
 
 def _describe(kernel: Kernel | None) -> str:
     if kernel is None:
         return "-"
-    return " ".join(".".join(_name(f)) for f in (kernel.fn, *kernel.deps))
+    return " ".join(".".join(_name(f)) for f in (kernel.fn, *kernel.deps, *_into(kernel)))
 
 
 def _code_objects(code):
@@ -204,7 +221,7 @@ def _roots(rhs: Kernel, ctrl: Kernel | None) -> list:
 
     kernels = (rhs,) if ctrl is None else (rhs, ctrl)
     loops = [integrators.rk4_hold_steps] + ([] if ctrl is None else [compiled_loop.closed_loop])
-    return loops + [f for k in kernels for f in (k.fn, *k.deps)]
+    return loops + [f for k in kernels for f in (k.fn, *k.deps, *_into(k))]
 
 
 def kernels_dir() -> Path:
@@ -226,7 +243,7 @@ def _prune(folder: Path, combo: str) -> None:
 def _module(rhs: Kernel, ctrl: Kernel | None):
     """The generated module for plant ``rhs`` (and controller ``ctrl``), imported."""
     imports, body = _bind("rhs", rhs, "x, u, w, p")
-    text_body = body + _RK4
+    text_body = body + ("" if rhs.into is not None else _COPY_INTO) + _RK4
     if ctrl is not None:
         ctrl_imports, ctrl_body = _bind("ctrl", ctrl, "t, y, s, p, log")
         imports += ctrl_imports
