@@ -11,8 +11,13 @@ of the full sweep (measured with ``--runs 1000``, else extrapolated from the mea
 and said so).
 
 The runs use ``ba_oft_compiled`` (the same BA-OFT law in one numba kernel per step, held
-equal to ``ba_oft`` by its module's tests) through the standard simulator; the in-process
-lines compare it with the scenario's own controller.
+equal to ``ba_oft`` by its module's tests) through the standard simulator, the whole closed
+loop compiled; a sweep's run records what its metrics need only (``record="metrics"``: the
+same metrics, bit for bit, no measurement or controller logs). The in-process lines give the
+CPU of one run with the scenario's own controller and with ``ba_oft_compiled``, fully recorded
+and as a sweep runs it (``run_row``, min and median of a few): the CPU per run is the figure
+that does not depend on the machine's load; 0.12 s of it per run is 60 s for 1000 runs on 2
+idle cores.
 
 Run: .venv/bin/python benchmarks/bench_sweep.py [--runs 1000] [--duration 10]
 """
@@ -29,6 +34,9 @@ import pandas as pd
 
 from flexarm.scenario import load_scenario, run_scenario
 from flexarm.sweep import dask_client, execute, make_plan, run_row, validate_plan
+
+#: Runs of the in-process measurement of a sweep's run (min and median printed)
+IN_PROCESS_ROWS = 5
 
 SCENARIO = "liu2018/weak_ba_oft:alternative"
 CONTROLLER = "ba_oft_compiled"
@@ -73,15 +81,27 @@ def cache_files() -> set:
 
 
 def in_process(scenario: str, overrides: dict, label: str) -> None:
-    """CPU time of one run in this process, after a numba warm-up."""
+    """CPU time of one fully recorded run in this process, after a numba warm-up."""
     run_scenario(scenario, dict(overrides, **{"simulation.duration_s": 0.01}))
     cpu0 = time.process_time()
     res = run_scenario(scenario, overrides)
     cpu = time.process_time() - cpu0
     steps = len(res.t)
-    print(f"  one run in-process, {label}: {cpu:.2f} s CPU = {1e6 * cpu / steps:.1f} us per step "
-          f"(controller {res.metrics['controller_us_per_step']:.1f} us), "
+    loop = "compiled loop" if res.meta["compiled_loop"] else "readable loop"
+    print(f"  one run in-process, {label}, all signals recorded: {cpu:.3f} s CPU = "
+          f"{1e6 * cpu / steps:.2f} us per step ({loop}), "
           f"rms_e_total {res.metrics['rms_e_total']:.9g} rad")
+
+
+def in_process_rows(plan) -> None:
+    """CPU of a sweep's runs in this process (``run_row``: parse, build, run, metrics)."""
+    cpu = sorted(run_row(plan.base, row, plan.scenario)["cpu_time_s"]
+                 for row in plan.rows[:IN_PROCESS_ROWS])
+    steps = round(plan.base["simulation"]["duration_s"] / plan.base["controller"]["period_s"])
+    print(f"  a sweep's run in-process (run_row, metrics recorded), {len(cpu)} runs: CPU per run "
+          f"min {cpu[0]:.3f} s, median {cpu[len(cpu) // 2]:.3f} s = "
+          f"{1e6 * cpu[len(cpu) // 2] / steps:.2f} us per step all-in; load average "
+          f"{os.getloadavg()[0]:.1f}")
 
 
 def main():
@@ -104,6 +124,7 @@ def main():
 
     plan = make_plan(args.scenario, VARY, samples=args.runs, seed=0, overrides=fixed)
     validate_plan(plan)
+    in_process_rows(plan)
     print(f"load average before the sweeps: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
     walls = {n: timed_sweep(plan, fixed, n) for n in args.workers}
     if 1 in walls and 2 in walls:
