@@ -590,12 +590,25 @@ def dask_client(scheduler: str | None = None, n_workers: int = 2,
         finally:
             client.close()
         return
+    import dask
+
+    malloc = {f"distributed.nanny.pre-spawn-environ.{k}": v for k, v in WORKER_MALLOC_ENV.items()}
     # No dashboard; the scheduler's small HTTP server (health routes) on a free port, not 8787.
-    with LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
-                      dashboard_address=None, scheduler_kwargs={"dashboard_address": ":0"},
-                      silence_logs=logging.ERROR) as cluster, \
+    with dask.config.set(malloc), \
+            LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
+                         dashboard_address=None, scheduler_kwargs={"dashboard_address": ":0"},
+                         silence_logs=logging.ERROR) as cluster, \
             Client(cluster) as client:
         yield client
+
+
+#: glibc malloc settings of the LocalCluster's worker processes (set before they start; the
+#: user's own environment wins). Dask's default (``MALLOC_TRIM_THRESHOLD_=65536``) hands every
+#: freed array back to the system, so each run faults in its ~40 MB of arrays anew (a 10 s run
+#: at 10 kHz: ~11 000 page faults, a fifth of its CPU). Chunks below 32 MiB come from the heap
+#: and up to 128 MiB of freed heap stays for the next run; a worker's memory stays bounded by
+#: one run's arrays.
+WORKER_MALLOC_ENV = {"MALLOC_MMAP_THRESHOLD_": 32 * 2**20, "MALLOC_TRIM_THRESHOLD_": 128 * 2**20}
 
 
 @dataclass
