@@ -32,7 +32,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from flexarm.scenario import load_scenario, run_scenario
+from flexarm.scenario import apply_overrides, build, load_scenario, parse_scenario, run_scenario
 from flexarm.sweep import dask_client, execute, make_plan, run_row, validate_plan
 
 #: Runs of the in-process measurement of a sweep's run (min and median printed)
@@ -52,13 +52,14 @@ def timed_sweep(plan, fixed: dict, n_workers: int) -> float:
     warm = make_plan(plan.scenario, VARY, samples=1, seed=99,
                      overrides=dict(fixed, **{"simulation.duration_s": 0.01}))
     with dask_client(n_workers=n_workers) as client, tempfile.TemporaryDirectory() as tmp:
-        before = cache_files()
+        module = kernel_module(warm)
+        before = cache_files(module)
         # every worker runs one short row: imports, and loads the kernels from the cache
         first = client.run(run_row, warm.base, warm.rows[0], warm.scenario)
-        new = cache_files() - before
+        new = cache_files(module) - before
         loads = ", ".join(f"{row['compile_s']:.2f}" for row in first.values())
         print(f"  {n_workers} worker(s) started; first run's compile_s (loading kernels) per worker: "
-              f"{loads} s; new files in the numba cache: {len(new)}"
+              f"{loads} s; new files of the sweep's kernels ({module}) in the numba cache: {len(new)}"
               + (" (the workers compiled)" if new else " (the workers loaded the cache)"))
         load0 = os.getloadavg()[0]
         t0 = time.perf_counter()
@@ -72,12 +73,22 @@ def timed_sweep(plan, fixed: dict, n_workers: int) -> float:
     return wall
 
 
-def cache_files() -> set:
-    """The files of numba's cache (what a worker that compiles adds to)."""
+def kernel_module(plan) -> str:
+    """The generated module of the plan's compiled loop (:mod:`flexarm.sim.kernel_cache`)."""
+    from flexarm.sim.kernel_cache import loop_kernel
+
+    b = build(parse_scenario(apply_overrides(plan.base, plan.rows[0]["overrides"])))
+    fn = b.controller.compiled_kernel(b.reference)[0]
+    return loop_kernel(b.plant.compiled_rhs()[0], fn).py_func.__module__
+
+
+def cache_files(module: str) -> set:
+    """The files of numba's cache for the generated ``module`` (what a worker that compiles
+    the sweep's loop adds; other processes on the machine write their own files meanwhile)."""
     import numba
 
     root = Path(numba.config.CACHE_DIR)
-    return {p for p in root.rglob("*") if p.is_file()} if root.is_dir() else set()
+    return set(root.rglob(f"{module}.*")) if root.is_dir() else set()
 
 
 def in_process(scenario: str, overrides: dict, label: str) -> None:
