@@ -71,9 +71,10 @@ class RigidDynamics(ABC):
     def compiled(self):
         """Numba-compiled closed form, or None.
 
-        Returns ``(forward_dynamics_fn, params)`` where ``forward_dynamics_fn(q, dq, tau, params)``
-        is a ``numba.njit`` function returning ``ddq = M(q)^-1 (tau - C(q, dq) dq - g(q))`` and
-        ``params`` a float array. Plants built on this arm then integrate entirely in compiled code.
+        Returns ``(forward_dynamics_fn, params)`` where ``forward_dynamics_fn(q, dq, tau, params,
+        out)`` is a ``numba.njit`` function writing ``ddq = M(q)^-1 (tau - C(q, dq) dq - g(q))``
+        into ``out`` (which may be ``tau`` itself) and ``params`` a float array. Plants built on
+        this arm then integrate entirely in compiled code.
         """
         return None
 

@@ -220,8 +220,9 @@ def add_joint_torque(q, w, p_rigid, tau):
 @numba.njit(inline="always")  # takes functions: see flexarm.kernel
 def elastic_rhs(x, u, w, p, forward_fn, add_w):
     """Numba right-hand side of the reduced elastic-joint model on a closed-form arm
-    with forward dynamics ``forward_fn(q, dq, tau, p_rigid)``; ``add_w(q, w, p_rigid, tau)``
-    adds the link torques of the disturbance ``w``."""
+    with forward dynamics ``forward_fn(q, dq, tau, p_rigid, out)`` (writing ddq into ``out``,
+    :meth:`~flexarm.models.base.RigidDynamics.compiled`); ``add_w(q, w, p_rigid, tau)`` adds
+    the link torques of the disturbance ``w``."""
     out = np.empty(x.shape[0])
     elastic_rhs_into(x, u, w, p, out, forward_fn, add_w)
     return out
@@ -230,7 +231,8 @@ def elastic_rhs(x, u, w, p, forward_fn, add_w):
 @numba.njit(inline="always")  # takes functions: see flexarm.kernel
 def elastic_rhs_into(x, u, w, p, out, forward_fn, add_w):
     """:func:`elastic_rhs` writing dx/dt into ``out`` (the integrators' form)."""
-    # Element-wise loops: no temporaries besides ddq (the link torque is held in out's ddq slot).
+    # Element-wise loops, no temporaries: the link torque is held in out's ddq slot, where the
+    # forward dynamics writes ddq over it.
     n = x.shape[0] // 4
     q = x[0:n]
     dq = x[2 * n:3 * n]
@@ -248,6 +250,4 @@ def elastic_rhs_into(x, u, w, p, out, forward_fn, add_w):
         out[n + i] = dth
         out[3 * n + i] = (u[i] - tau_j - friction) / p[n + i]
     add_w(q, w, rp, tau_link)
-    ddq = forward_fn(q, dq, tau_link, rp)
-    for i in range(n):
-        out[2 * n + i] = ddq[i]
+    forward_fn(q, dq, tau_link, rp, tau_link)

@@ -92,17 +92,24 @@ def ge_bias(q, dq, p):
 
 
 @numba.njit(cache=True)
-def ge_forward_dynamics(q, dq, tau, p):
-    """ddq = M(q)^-1 (tau - C(q, dq) dq - g(q)) with the closed-form 2x2 inverse."""
+def ge_forward_dynamics_into(q, dq, tau, p, out):
+    """ddq = M(q)^-1 (tau - C(q, dq) dq - g(q)) into ``out`` (which may be ``tau``), with the
+    closed-form 2x2 inverse."""
     trig = ge_trig(q)
     b1, b2 = ge_bias_terms(trig, dq, p)
     r1 = tau[0] - b1
     r2 = tau[1] - b2
     m11, m12, m22 = ge_mass_terms(trig[1], p)
     det = m11 * m22 - m12 * m12
-    out = np.empty(2)
     out[0] = (m22 * r1 - m12 * r2) / det
     out[1] = (m11 * r2 - m12 * r1) / det
+
+
+@numba.njit(cache=True)
+def ge_forward_dynamics(q, dq, tau, p):
+    """ddq = M(q)^-1 (tau - C(q, dq) dq - g(q))."""
+    out = np.empty(2)
+    ge_forward_dynamics_into(q, dq, tau, p, out)
     return out
 
 
@@ -242,7 +249,7 @@ class GeTwoLinkArm(RigidDynamics):
         return float(self.g * (self.p[3] * np.sin(q[0]) + self.p[4] * np.sin(q[0] + q[1])))
 
     def compiled(self):
-        return ge_forward_dynamics, self._params
+        return ge_forward_dynamics_into, self._params
 
     def compiled_terms(self):
         """``(mass_matrix_fn(q, p), bias_fn(q, dq, p), gravity_fn(q, p), p)``, numba, for

@@ -14,7 +14,7 @@ from flexarm.models.rigid_tree_compiled import (
     pack_tree,
     tree_add_ee_force,
     tree_bias,
-    tree_forward_dynamics,
+    tree_forward_dynamics_into,
     tree_gravity,
     tree_mass_matrix,
 )
@@ -191,9 +191,9 @@ class RigidArm(RigidDynamics):
 
     # -- compiled (flexarm.models.rigid_tree_compiled: Pinocchio's algorithms in numba) ----
     def compiled(self):
-        """``(tree_forward_dynamics, p)``: CRBA + RNEA on the exported tree ``p``; None when
-        a joint is neither revolute nor prismatic."""
-        return None if self._tree is None else (tree_forward_dynamics, self._tree)
+        """``(tree_forward_dynamics_into, p)``: CRBA + RNEA on the exported tree ``p``; None
+        when a joint is neither revolute nor prismatic."""
+        return None if self._tree is None else (tree_forward_dynamics_into, self._tree)
 
     def compiled_terms(self):
         if self._tree is None:

@@ -426,6 +426,13 @@ def tree_forward_dynamics(q, dq, tau, p):
 
 
 @numba.njit(cache=True)
+def tree_forward_dynamics_into(q, dq, tau, p, out):
+    """:func:`tree_forward_dynamics` into ``out`` (which may be ``tau``): the form of
+    :meth:`~flexarm.models.base.RigidDynamics.compiled`."""
+    out[:] = tree_forward_dynamics(q, dq, tau, p)
+
+
+@numba.njit(cache=True)
 def tree_add_ee_force(q, w, p, tau):
     """tau += J_v(q)^T w: the link torques of the force ``w`` (3,) N at the end-effector frame."""
     n = q.shape[0]
