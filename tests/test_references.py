@@ -58,3 +58,13 @@ def test_rest_order_beyond_what_float64_evaluates_is_refused():
     assert abs(end[0][0] - 1.0) < 1e-9 and abs(end[1][0]) < 1e-9 and abs(end[2][0]) < 1e-9
     with pytest.raises(ParameterError, match="rest_order: at most"):
         PolynomialRestToRest([0.0], [1.0], 1.0, rest_order=MAX_REST_ORDER + 1)
+
+
+def test_sinusoid_joints_on_one_sine_sample_as_each_alone():
+    """Columns with the same omega and phase share their sin: bit for bit as each joint alone."""
+    ref = Sinusoid([0.1, 0.3, 0.2, 0.4], [10.0, 10.0, 3.0, 10.0], [0.0, 0.0, 0.5, -0.0], [0.5, 0.0, 0.1, 0.0])
+    t = np.linspace(0.0, 2.0, 2001)
+    for i in range(ref.n):
+        alone = Sinusoid([ref.amplitude[i]], ref.omega[i], ref.phase[i], ref.offset[i])
+        np.testing.assert_array_equal(ref.sample(t, 2)[..., i].view(np.int64),
+                                      alone.sample(t, 2)[..., 0].view(np.int64))

@@ -126,7 +126,12 @@ class Sinusoid(Reference):
     def sample(self, t, order=0):
         k = np.arange(order + 1)[None, :, None]
         t = np.asarray(t, float)[:, None, None]
-        out = self.amplitude * self.omega**k * np.sin(self.omega * t + self.phase + k * (np.pi / 2))
+        # joints on one sine (the same omega and phase, bit for bit) share its sin
+        pairs, column = np.unique(np.stack([self.omega, self.phase]).view(np.int64), axis=1,
+                                  return_inverse=True)
+        omega, phase = pairs.view(float)
+        sines = np.sin(omega * t + phase + k * (np.pi / 2))[..., column.ravel()]
+        out = self.amplitude * self.omega**k * sines
         out[:, 0] += self.offset
         return out
 
