@@ -126,7 +126,12 @@ class Sinusoid(Reference):
     def sample(self, t, order=0):
         k = np.arange(order + 1)[None, :, None]
         t = np.asarray(t, float)[:, None, None]
-        out = self.amplitude * self.omega**k * np.sin(self.omega * t + self.phase + k * (np.pi / 2))
+        # joints on one sine (the same omega and phase, bit for bit) share its sin
+        pairs, column = np.unique(np.stack([self.omega, self.phase]).view(np.int64), axis=1,
+                                  return_inverse=True)
+        omega, phase = pairs.view(float)
+        sines = np.sin(omega * t + phase + k * (np.pi / 2))[..., column.ravel()]
+        out = self.amplitude * self.omega**k * sines
         out[:, 0] += self.offset
         return out
 
@@ -223,9 +228,12 @@ class PolynomialRestToRest(Reference):
 def sinusoid_at(t, packed, n):
     """q_d, dq_d, ddq_d of a packed :class:`Sinusoid` (compiled controllers), shape (3, n)."""
     out = np.empty((3, n))
+    arg, sn, cs = np.nan, 0.0, 0.0
     for i in range(n):
         a, om, ph = packed[i], packed[n + i], packed[2 * n + i]
-        sn, cs = np.sin(om * t + ph), np.cos(om * t + ph)
+        if om * t + ph != arg:  # joints on one sine (same omega and phase) share its sin, cos
+            arg = om * t + ph
+            sn, cs = np.sin(arg), np.cos(arg)
         out[0, i] = packed[3 * n + i] + a * sn
         out[1, i] = a * om * cs
         out[2, i] = -a * om * om * sn
