@@ -342,61 +342,84 @@ def _point_integrals(q, dq, P, ig, m, c0, vec, mss, s):
 
 
 @njit(cache=True)
-def _tensor_integrals(q, dq, P, it, m, c0, vec, mss, td):
-    """What :func:`_point_integrals` returns and fills, from the rule's moment tensors at
-    ``P[it:]``: ``A0 = int rho S``, ``A1 = int rho x S``, ``T[r, s, t] = int rho phi_r S_st``,
-    ``Q[a, b, c, e] = int rho S_ab S_ce`` (the same sums over the same points, taken once at
-    construction; every integral is a polynomial in delta and its rate of degree <= 4).
-    ``td`` (m, m) is work space."""
+def _tensor_integrals(q, dq, P, it, m, c0, vec, mss, work):
+    """What :func:`_point_integrals` returns and fills (``mss`` flat, m * m), from the rule's
+    moment tensors at ``P[it:]`` (the same sums over the same points, taken once at
+    construction, :meth:`FlexibleLinkArm._foreshortening_block`; every integral is a
+    polynomial in delta and its rate of degree <= 4): ``A0 = int rho S``, ``A1 = int rho x S``,
+    ``T[t, r, s] = int rho phi_r S_st`` and, over the pairs ``a <= b``, ``Qz[ab, c, e]`` and
+    ``Qs[ab, c, e]``, ``Q[a, b, c, e] = int rho S_ab S_ce`` summed over the pair's two orders
+    on its first and middle indices respectively (``mss = int rho s s^T = sum d_a d_b Qs``,
+    ``int rho s (v^T S v) = sum v_a v_b Qz d``). The inner loops run over m * m independent
+    entries (no reduction chain). ``work``: 3 m^2 + m values."""
     mm = m * m
     iA1, iT = it + mm, it + 2 * mm
-    iQ = iT + m * mm
+    iQz = iT + m * mm
+    iQs = iQz + (m * (m + 1) // 2) * mm
+    td, tv, z, a0v = work[:mm], work[mm:2 * mm], work[2 * mm:3 * mm], work[3 * mm:3 * mm + m]
     d = q[c0:c0 + m]
     v = dq[c0:c0 + m]
-    u0 = u1 = ud0 = ud1 = ub0 = 0.0
     for r in range(m):
-        for t in range(m):
-            a0, a1 = P[it + r * m + t], P[iA1 + r * m + t]
-            vec[0, r] += a0 * d[t]
-            vec[1, r] += a1 * d[t]
-            u0 -= 0.5 * d[r] * a0 * d[t]
-            u1 -= 0.5 * d[r] * a1 * d[t]
-            ud0 -= d[r] * a0 * v[t]
-            ud1 -= d[r] * a1 * v[t]
-            ub0 -= v[r] * a0 * v[t]
+        vec[0, r] = vec[1, r] = a0v[r] = 0.0
+    for t in range(m):  # A0 and A1 are symmetric: row t is column t
+        dt, vt = d[t], v[t]
+        for r in range(m):
+            a0 = P[it + t * m + r]
+            vec[0, r] += a0 * dt
+            vec[1, r] += P[iA1 + t * m + r] * dt
+            a0v[r] += a0 * vt
+    u0 = -0.5 * _dot(d, vec[0])
+    u1 = -0.5 * _dot(d, vec[1])
+    ud0 = -_dot(v, vec[0])
+    ud1 = -_dot(v, vec[1])
+    ub0 = -_dot(v, a0v)
+    td[:] = 0.0  # td[r, s] = int rho phi_r (S delta)_s, tv the same with the rate
+    tv[:] = 0.0
+    T = P[iT:iQz].reshape((m, mm))
+    for t in range(m):
+        dt, vt = d[t], v[t]
+        for j in range(mm):
+            td[j] += T[t, j] * dt
+            tv[j] += T[t, j] * vt
+    for r in range(m):
+        vec[2, r] = vec[4, r] = 0.0
     ubw = 0.0
-    for r in range(m):  # td = int rho phi (S delta)^T; T is symmetric in its last two indices
-        for s in range(m):
-            tdd = tdv = 0.0
-            for t in range(m):
-                T = P[iT + (r * m + s) * m + t]
-                tdd += T * d[t]
-                tdv += T * v[t]
-            td[r, s] = tdd
-            ubw -= d[r] * v[s] * tdv
     for r in range(m):
+        dr, vr = d[r], v[r]
+        s6 = s7 = sw = 0.0
         for s in range(m):
-            vec[2, s] += d[r] * td[r, s]
-            vec[4, s] += v[r] * td[r, s]
-            vec[6, r] -= 0.5 * td[r, s] * d[s]
-            vec[7, r] -= td[r, s] * v[s]
-    for a in range(m):  # Q contracted with delta on its last index: int rho S_ab s_c
-        for b in range(a, m):  # symmetric in (a, b)
-            for c in range(m):
-                qd = 0.0
-                for e in range(m):
-                    qd += P[iQ + ((a * m + b) * m + c) * m + e] * d[e]
-                pair = 1.0 if a == b else 2.0
-                vec[5, c] -= pair * v[a] * v[b] * qd
-                mss[a, c] += d[b] * qd
-                if a != b:
-                    mss[b, c] += d[a] * qd
+            x = td[r * m + s]
+            vec[2, s] += dr * x
+            vec[4, s] += vr * x
+            s6 += x * d[s]
+            s7 += x * v[s]
+            sw += tv[r * m + s] * v[s]
+        vec[6, r] = -0.5 * s6
+        vec[7, r] = -s7
+        ubw -= dr * sw
+    n_pairs = m * (m + 1) // 2
+    qz = P[iQz:iQz + n_pairs * mm].reshape((n_pairs, mm))
+    qs = P[iQs:iQs + n_pairs * mm].reshape((n_pairs, mm))
+    mss[:] = 0.0
+    z[:] = 0.0
+    a = b = 0
+    for p in range(n_pairs):  # the pairs a <= b
+        cd, cv = d[a] * d[b], v[a] * v[b]
+        for j in range(mm):
+            mss[j] += qs[p, j] * cd
+            z[j] += qz[p, j] * cv
+        b += 1
+        if b == m:
+            a += 1
+            b = a
     uu = uud = 0.0
     for r in range(m):
-        md = 0.0
+        md = zd = 0.0
         for t in range(m):
-            md += mss[r, t] * d[t]
+            md += mss[r * m + t] * d[t]
+            zd += z[r * m + t] * d[t]
         vec[3, r] = -0.5 * md
+        vec[5, r] = -zd
         uu += 0.25 * d[r] * md
         uud += 0.5 * md * v[r]
     return u0, u1, uu, ud0, ud1, ub0, ubw, uud
@@ -410,24 +433,24 @@ def _foreshortening_integrals(q, dq, P, ig, m, c0, work):
     (``_FS_TENSORS``); all zero for a link without stiffening."""
     mm = m * m
     vec = work[:8 * m].reshape((8, m))
-    mss = work[8 * m:8 * m + mm].reshape((m, m))
-    vec[:, :] = 0.0
-    mss[:, :] = 0.0
+    mss_flat = work[8 * m:8 * m + mm]
+    mss = mss_flat.reshape((m, m))
     rest = work[8 * m + mm:]
     if P[ig] == _FS_TENSORS:
-        sums = _tensor_integrals(q, dq, P, ig + 1 + mm, m, c0, vec, mss,
-                                 rest[:mm].reshape((m, m)))
-    elif P[ig] != 0:
-        sums = _point_integrals(q, dq, P, ig, m, c0, vec, mss, rest[:m])
+        sums = _tensor_integrals(q, dq, P, ig + 1 + mm, m, c0, vec, mss_flat, rest)
     else:
+        vec[:, :] = 0.0
+        mss[:, :] = 0.0
         sums = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        if P[ig] != 0:
+            sums = _point_integrals(q, dq, P, ig, m, c0, vec, mss, rest[:m])
     return sums, vec, mss
 
 
 @njit(cache=True)
 def _link_work_size(m):
     """Work space of :func:`_foreshortening_integrals` for a link of m modes."""
-    return 8 * m + 2 * m * m
+    return 9 * m + 4 * m * m
 
 
 @njit(cache=True)
@@ -896,12 +919,17 @@ class FlexibleLinkArm(Plant):
         rho = lk.mass_kg / lk.length_m
         m, ng = lk.n_modes, fq.x.size
         if tensors is None:
-            tensors = m**4 / 2 + 4 * m**3 < ng * (4 * m * m + 12 * m)
+            tensors = m**3 * (m + 3) < ng * (4 * m * m + 12 * m)
         if tensors:
             w = rho * fq.weights
+            Q = np.einsum("g,gab,gce->abce", w, fq.S, fq.S)
+            a, b = np.triu_indices(m)
+            pair = np.where(a == b, 1.0, 2.0)[:, None, None]
             moments = (np.einsum("g,grs->rs", w, fq.S), np.einsum("g,grs->rs", w * fq.x, fq.S),
-                       np.einsum("g,gr,gst->rst", w, fq.phi, fq.S),
-                       np.einsum("g,gab,gce->abce", w, fq.S, fq.S))
+                       np.einsum("g,gr,gst->trs", w, fq.phi, fq.S),
+                       pair * Q[a, b],  # Qz
+                       np.where(a == b, 0.5, 1.0)[:, None, None]  # Qs
+                       * (Q[:, a, :, b] + Q[:, b, :, a]))
             return np.concatenate([[_FS_TENSORS], fq.S_tip.ravel(),
                                    *(t.ravel() for t in moments)])
         pts = np.hstack([fq.x[:, None], rho * fq.weights[:, None], fq.phi,
