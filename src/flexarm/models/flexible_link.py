@@ -460,7 +460,7 @@ def _work_size(P):
     m_max = 0
     for k in range(int(P[_H_N])):
         m_max = max(m_max, int(P[int(P[_H_LINKS + k]) + 4]))
-    return 7 * nq + 2 + _link_work_size(m_max)
+    return 9 * nq + 2 + _link_work_size(m_max)
 
 
 @njit(cache=True)
@@ -473,14 +473,10 @@ def _mass_bias(q, dq, P, M, h):
 
 
 @njit(cache=True)
-def _add_to_lower(M, i, a, v):
-    """Add v to M[i, a] and to M[a, i], in M's lower triangle."""
-    if i > a:
-        M[i, a] += v
-    elif i < a:
-        M[a, i] += v
-    else:
-        M[a, a] += 2.0 * v
+def _add_row(M, i, lo, hi, a0, v0, a1, v1, a2, v2, a3, v3):
+    """``M[i, lo:hi] += a0 v0 + a1 v1 + a2 v2 + a3 v3`` (scalars a, vectors v)."""
+    for j in range(lo, hi):
+        M[i, j] += a0 * v0[j] + a1 * v1[j] + a2 * v2[j] + a3 * v3[j]
 
 
 @njit(cache=True)
@@ -489,7 +485,10 @@ def _fill_mass_bias(q, dq, P, M, h, work):
     (``_work_size(P)`` values) as its work space.
 
     Written with scalar loops (no temporaries, no BLAS calls on tiny arrays) for speed. The
-    terms of link k depend on joints 0..k and the modes of links 0..k only (``_coord``).
+    terms of link k depend on joints 0..k and the modes of links 0..k only (``_coord``); its
+    root's partials (and ``beta``) on joints 0..k and the modes of links 0..k-1 only, so the
+    link's block of M is assembled as that block, the rows of its own modes, and their
+    diagonal block, each row a contiguous update (``_add_row``).
 
     Foreshortening: with ``p(x) = [x + u(x), w(x)]`` in the link frame,
     ``u = -1/2 delta^T S(x) delta`` (second-order axial shortening of the inextensible beam;
@@ -511,8 +510,10 @@ def _fill_mass_bias(q, dq, P, M, h, work):
     cx = work[3 * nq + 2:4 * nq + 2]
     cy = work[4 * nq + 2:5 * nq + 2]
     cs = work[5 * nq + 2:6 * nq + 2]
-    ah = work[6 * nq + 2:7 * nq + 2]
-    fs_work = work[7 * nq + 2:]
+    mcx = work[6 * nq + 2:7 * nq + 2]  # mass cx, mass cy, cs + (cbb + J_hub) beta
+    mcy = work[7 * nq + 2:8 * nq + 2]
+    csb = work[8 * nq + 2:9 * nq + 2]
+    fs_work = work[9 * nq + 2:]
     sl = cs  # S(L) delta of the current link (first m entries; cs is free by then)
     jr[:, :] = 0.0
     ar[0], ar[1] = -P[_H_G], 0.0
@@ -530,7 +531,7 @@ def _fill_mass_bias(q, dq, P, M, h, work):
         iphil = imm + m * m
         idphil = iphil + m
         idphi0 = idphil + m
-        na = k + 1 + c0 + m - n  # coordinates this link's terms depend on
+        ni = k + 1 + c0 - n  # coordinates the root depends on (joints 0..k, modes before)
         alpha = _dot(beta, q)
         dalpha = _dot(beta, dq)
         dal2 = dalpha * dalpha
@@ -538,12 +539,9 @@ def _fill_mass_bias(q, dq, P, M, h, work):
         # point mass at the root (joint k >= 2) and hub rotor (angle alpha_k + w_k'(0))
         if mj > 0.0:
             _add_point_mass(mj, jr, ar, k - 1, k + c0 - n, n, M, h)
-        for i in range(nq):
-            ah[i] = beta[i]
-        for r in range(m):
-            ah[c0 + r] += P[idphi0 + r]
         # root partials and bias acceleration in the link frame
-        for i in range(nq):
+        for ii in range(ni):
+            i = _coord(ii, k, n)
             cx[i] = ca * jr[0, i] + sa * jr[1, i]
             cy[i] = -sa * jr[0, i] + ca * jr[1, i]
         g0x = ca * ar[0] + sa * ar[1]
@@ -565,30 +563,33 @@ def _fill_mass_bias(q, dq, P, M, h, work):
         ig = _foreshortening_start(o, m)
         sums, vec, mss = _foreshortening_integrals(q, dq, P, ig, m, c0, fs_work)
         u0, u1, uu, ud0, ud1, ub0, ubw, uud = sums
-        # S mu with mu = int rho [x + u, w] dx in the link frame, and its u beta part
+        # S mu with mu = int rho [x + u, w] dx in the link frame, and its u beta part; the
+        # hub rotor turns with alpha_k + w'(0), i.e. beta on the root's coordinates
         smx, smy = -aq, s1
-        for i in range(nq):
-            cs[i] = cx[i] * smx + cy[i] * (smy + u0)
         cbb = s2 + qmq + 2.0 * u1 + uu
-        for ii in range(na):
+        for ii in range(ni):
             i = _coord(ii, k, n)
-            for jj in range(ii + 1):
-                j = _coord(jj, k, n)
-                M[i, j] += (mass * (cx[i] * cx[j] + cy[i] * cy[j]) + cs[i] * beta[j]
-                            + beta[i] * cs[j] + cbb * beta[i] * beta[j] + jh * ah[i] * ah[j])
+            cs[i] = cx[i] * smx + cy[i] * (smy + u0)
+            mcx[i] = mass * cx[i]
+            mcy[i] = mass * cy[i]
+            csb[i] = cs[i] + (cbb + jh) * beta[i]
+        for ii in range(ni):
+            i = _coord(ii, k, n)
+            for lo, hi in ((0, min(i, k) + 1), (n, i + 1)):
+                _add_row(M, i, lo, hi, cx[i], mcx, cy[i], mcy, cs[i], beta, beta[i], csb)
         for r in range(m):
-            br = P[ib + r] + vec[2, r] + vec[6, r]
-            for ii in range(na):
-                i = _coord(ii, k, n)
-                _add_to_lower(M, i, c0 + r,
-                              cy[i] * P[ia + r] - cx[i] * vec[0, r] + beta[i] * br)
-            for s in range(r + 1):
-                M[c0 + r, c0 + s] += P[imm + r * m + s] + mss[r, s]
+            i = c0 + r
+            br = P[ib + r] + vec[2, r] + vec[6, r] + jh * P[idphi0 + r]
+            for lo, hi in ((0, k + 1), (n, c0)):
+                _add_row(M, i, lo, hi, P[ia + r], cy, -vec[0, r], cx, br, beta, 0.0, beta)
+            for t in range(r + 1):
+                M[i, c0 + t] += (P[imm + r * m + t] + mss[r, t]
+                                 + jh * P[idphi0 + r] * P[idphi0 + t])
         vx = mass * g0x - dal2 * s1 - 2.0 * dalpha * adq - dal2 * u0 + ub0
         vy = mass * g0y - dal2 * aq + 2.0 * dalpha * ud0
         vb = (smx * g0x + smy * g0y + 2.0 * dalpha * qmdq
               - ubw + g0y * u0 + 2.0 * dalpha * (ud1 + uud))
-        for ii in range(na):
+        for ii in range(ni):
             i = _coord(ii, k, n)
             h[i] += cx[i] * vx + cy[i] * vy + beta[i] * vb
         for r in range(m):
@@ -606,7 +607,8 @@ def _fill_mass_bias(q, dq, P, M, h, work):
         # tip of link k: partials and bias acceleration, back in the world frame
         atx = g0x - dal2 * (L + ul) - 2.0 * dalpha * dwl + ubl
         aty = g0y - dal2 * wl + 2.0 * dalpha * udl
-        for i in range(nq):
+        for ii in range(ni):  # the link's own modes only through phi(L) and S(L) delta
+            i = _coord(ii, k, n)
             jtx = cx[i] - wl * beta[i]
             jty = cy[i] + (L + ul) * beta[i]
             jr[0, i] = ca * jtx - sa * jty
