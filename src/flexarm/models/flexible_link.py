@@ -706,12 +706,19 @@ def _generalized_forces(x, u, w, P, M, f, work):
     dq = x[nq:]
     _fill_mass_bias(q, dq, P, M, f, work)
     ok, od, ob = int(P[_H_K]), int(P[_H_D]), int(P[_H_B])
+    Kt = P[ok:ok + nq * nq].reshape((nq, nq))  # K, D and B are stored transposed: column by
+    Dt = P[od:od + nq * nq].reshape((nq, nq))  # column, the updates of f are independent
+    Bt = P[ob:ob + n * nq].reshape((n, nq))
     for i in range(nq):
         f[i] = -f[i]
-        for j in range(n):
-            f[i] += P[ob + i * n + j] * (u[j] + w[j])
-        for j in range(nq):
-            f[i] -= P[ok + i * nq + j] * q[j] + P[od + i * nq + j] * dq[j]
+    for j in range(n):
+        uj = u[j] + w[j]
+        for i in range(nq):
+            f[i] += Bt[j, i] * uj
+    for j in range(nq):
+        qj, dqj = q[j], dq[j]
+        for i in range(nq):
+            f[i] -= Kt[j, i] * qj + Dt[j, i] * dqj
 
 
 @njit(cache=True)
@@ -904,7 +911,7 @@ class FlexibleLinkArm(Plant):
             pos += blk.size
         for idx, mat in ((_H_K, self._K), (_H_D, self._D), (_H_B, self._B)):
             head[idx] = pos
-            blocks.append(mat.ravel())
+            blocks.append(mat.T.ravel())  # transposed (_generalized_forces)
             pos += mat.size
         return np.ascontiguousarray(np.concatenate([head] + blocks))
 
