@@ -473,13 +473,6 @@ def _mass_bias(q, dq, P, M, h):
 
 
 @njit(cache=True)
-def _add_row(M, i, lo, hi, a0, v0, a1, v1, a2, v2, a3, v3):
-    """``M[i, lo:hi] += a0 v0 + a1 v1 + a2 v2 + a3 v3`` (scalars a, vectors v)."""
-    for j in range(lo, hi):
-        M[i, j] += a0 * v0[j] + a1 * v1[j] + a2 * v2[j] + a3 * v3[j]
-
-
-@njit(cache=True)
 def _fill_mass_bias(q, dq, P, M, h, work):
     """:func:`_mass_bias` with M's lower triangle only (the upper one zero) and ``work``
     (``_work_size(P)`` values) as its work space.
@@ -488,7 +481,7 @@ def _fill_mass_bias(q, dq, P, M, h, work):
     terms of link k depend on joints 0..k and the modes of links 0..k only (``_coord``); its
     root's partials (and ``beta``) on joints 0..k and the modes of links 0..k-1 only, so the
     link's block of M is assembled as that block, the rows of its own modes, and their
-    diagonal block, each row a contiguous update (``_add_row``).
+    diagonal block.
 
     Foreshortening: with ``p(x) = [x + u(x), w(x)]`` in the link frame,
     ``u = -1/2 delta^T S(x) delta`` (second-order axial shortening of the inextensible beam;
@@ -575,13 +568,17 @@ def _fill_mass_bias(q, dq, P, M, h, work):
             csb[i] = cs[i] + (cbb + jh) * beta[i]
         for ii in range(ni):
             i = _coord(ii, k, n)
-            for lo, hi in ((0, min(i, k) + 1), (n, i + 1)):
-                _add_row(M, i, lo, hi, cx[i], mcx, cy[i], mcy, cs[i], beta, beta[i], csb)
+            xi, yi, si, bi = cx[i], cy[i], cs[i], beta[i]
+            for jj in range(ii + 1):
+                j = _coord(jj, k, n)
+                M[i, j] += xi * mcx[j] + yi * mcy[j] + si * beta[j] + bi * csb[j]
         for r in range(m):
             i = c0 + r
+            a_r, v0 = P[ia + r], vec[0, r]
             br = P[ib + r] + vec[2, r] + vec[6, r] + jh * P[idphi0 + r]
-            for lo, hi in ((0, k + 1), (n, c0)):
-                _add_row(M, i, lo, hi, P[ia + r], cy, -vec[0, r], cx, br, beta, 0.0, beta)
+            for jj in range(ni):
+                j = _coord(jj, k, n)
+                M[i, j] += a_r * cy[j] - v0 * cx[j] + br * beta[j]
             for t in range(r + 1):
                 M[i, c0 + t] += (P[imm + r * m + t] + mss[r, t]
                                  + jh * P[idphi0 + r] * P[idphi0 + t])
@@ -814,7 +811,7 @@ def joint_space_terms_at(x, P):
     col = np.empty(nq)
     for j in range(n):
         for i in range(nq):
-            col[i] = P[ob + i * n + j]
+            col[i] = P[ob + j * nq + i]  # B is stored transposed
         _cho_solve_in_place(M, col)
         G[:, j] = col[:n]
     return a0, G, _inverse(G)
