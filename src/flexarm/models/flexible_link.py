@@ -375,12 +375,12 @@ def _tensor_integrals(q, dq, P, it, m, c0, vec, mss, work):
     ub0 = -_dot(v, a0v)
     td[:] = 0.0  # td[r, s] = int rho phi_r (S delta)_s, tv the same with the rate
     tv[:] = 0.0
-    T = P[iT:iQz].reshape((m, mm))
     for t in range(m):
         dt, vt = d[t], v[t]
         for j in range(mm):
-            td[j] += T[t, j] * dt
-            tv[j] += T[t, j] * vt
+            T = P[iT + t * mm + j]
+            td[j] += T * dt
+            tv[j] += T * vt
     for r in range(m):
         vec[2, r] = vec[4, r] = 0.0
     ubw = 0.0
