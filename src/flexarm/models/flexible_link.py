@@ -460,7 +460,7 @@ def _work_size(P):
     m_max = 0
     for k in range(int(P[_H_N])):
         m_max = max(m_max, int(P[int(P[_H_LINKS + k]) + 4]))
-    return 9 * nq + 2 + _link_work_size(m_max)
+    return 10 * nq + 2 + _link_work_size(m_max)
 
 
 @njit(cache=True)
@@ -506,7 +506,8 @@ def _fill_mass_bias(q, dq, P, M, h, work):
     mcx = work[6 * nq + 2:7 * nq + 2]  # mass cx, mass cy, cs + (cbb + J_hub) beta
     mcy = work[7 * nq + 2:8 * nq + 2]
     csb = work[8 * nq + 2:9 * nq + 2]
-    fs_work = work[9 * nq + 2:]
+    mbq = work[9 * nq + 2:10 * nq + 2]  # Mbar delta of the current link (first m entries)
+    fs_work = work[10 * nq + 2:]
     sl = cs  # S(L) delta of the current link (first m entries; cs is free by then)
     jr[:, :] = 0.0
     ar[0], ar[1] = -P[_H_G], 0.0
@@ -550,9 +551,12 @@ def _fill_mass_bias(q, dq, P, M, h, work):
             adq += P[ia + r] * dq[c0 + r]
             wl += P[iphil + r] * q[c0 + r]
             dwl += P[iphil + r] * dq[c0 + r]
+            mq = 0.0
             for s in range(m):
-                qmq += q[c0 + r] * P[imm + r * m + s] * q[c0 + s]
-                qmdq += dq[c0 + r] * P[imm + r * m + s] * q[c0 + s]
+                mq += P[imm + r * m + s] * q[c0 + s]
+            mbq[r] = mq  # Mbar delta
+            qmq += q[c0 + r] * mq
+            qmdq += dq[c0 + r] * mq
         ig = _foreshortening_start(o, m)
         sums, vec, mss = _foreshortening_integrals(q, dq, P, ig, m, c0, fs_work)
         u0, u1, uu, ud0, ud1, ub0, ubw, uud = sums
@@ -590,12 +594,9 @@ def _fill_mass_bias(q, dq, P, M, h, work):
             i = _coord(ii, k, n)
             h[i] += cx[i] * vx + cy[i] * vy + beta[i] * vb
         for r in range(m):
-            mq = 0.0
-            for s in range(m):
-                mq += P[imm + r * m + s] * q[c0 + s]
             # int rho s (a_x - g0x + dalpha^2 x), a_x - g0x + dalpha^2 x = -dalpha^2 u - 2 dalpha w' + u_b
             vax = -dal2 * vec[3, r] - 2.0 * dalpha * vec[4, r] + vec[5, r]
-            h[c0 + r] += (g0y * P[ia + r] - dal2 * mq + 2.0 * dalpha * vec[7, r]
+            h[c0 + r] += (g0y * P[ia + r] - dal2 * mbq[r] + 2.0 * dalpha * vec[7, r]
                           - (g0x * vec[0, r] - dal2 * vec[1, r] + vax))
         ul = udl = ubl = 0.0
         sl[:m] = 0.0
