@@ -5,15 +5,17 @@ per link; finite elements with 10, 20 and 40 elements per link, with every nodal
 and reduced to their lowest ``REDUCED_MODES`` constrained modes per link
 (:class:`flexarm.models.beam_fe.ReducedElements`); geometric stiffening on, 1 % modal damping
 so that the closed loop stays bounded (see the study doc) -- it prints the compiled
-right-hand side's cost (for the stiffened links also with the stiffening terms summed point
-by point, as before they were moment tensors), the fastest mode, the RK4 substep, and two
-real-time factors of a 10 s VSC run at 1 kHz: the closed loop's (compiled: plant, modal
-sensors and the VSC kernel in one numba loop; ``loop`` says which loop ran) and the plant
-integration's alone (the same inputs replayed through the compiled RK4 stepper). Costs are
-this process's CPU time (on a shared machine the wall time measures the others' load); the
-closed loop's wall-time factor is printed beside its CPU-time one, and the target is judged
-on the CPU time. The full element models, whose RK4 substep is set by their stiffest element mode, run
-``FE_PROBE_S`` and the 10 s figure is projected from the measured cost per sample.
+right-hand side's cost (a call from Python, about 1 us of it the dispatch; for the stiffened
+links also with the stiffening terms summed point by point, as before they were moment
+tensors), the fastest mode, the RK4 substep, and two real-time factors of a 10 s VSC run at
+1 kHz: the closed loop's (compiled: plant, modal sensors and the VSC kernel in one numba
+loop; ``loop`` says which loop ran) and the plant integration's alone (the same inputs
+replayed through the compiled RK4 stepper; the target line gives its cost a right-hand side
+call). Costs are this process's CPU time (on a shared machine the wall time measures the
+others' load); the closed loop's wall-time factor is printed beside its CPU-time one, and the
+target is judged on the CPU time. The full element models, whose RK4 substep is set by their
+stiffest element mode, run ``FE_PROBE_S`` and the 10 s figure is projected from the measured
+cost per sample.
 
 Accuracy of the reduction: the tip deflections of the reduced and the full 10-element
 models (gravity, stiffening, undamped) over a hub-torque pulse, the full one integrated
@@ -180,11 +182,14 @@ def main():
         print(f"pure-Python RHS of the 2-mode model (NUMBA_DISABLE_JIT): {rhs_py:.1f} us")
     rtf, rtf_cpu, rtf_plant, nsub, rhs = rtf_fe10
     budget_us = 1e6 * PERIOD_S / TARGET_RTF
+    sample_us, plant_us = 1e6 * PERIOD_S / rtf_cpu, 1e6 * PERIOD_S / rtf_plant
     print(f"target: FE 10 el/link ({REDUCED_MODES} modes a link) closed loop >= {TARGET_RTF:g}x "
           f"real time: {'met' if rtf_cpu >= TARGET_RTF else 'NOT met'} ({rtf_cpu:.3g}x of this "
           f"process's CPU time, {rtf:.3g}x wall; plant alone {rtf_plant:.3g}x). Budget "
-          f"{budget_us:.0f} us a sample; the top kept mode ({REDUCED_MODES} a link) sets {nsub} "
-          f"RK4 substeps = {4 * nsub} RHS calls of {rhs:.1f} us = {4 * nsub * rhs:.0f} us a sample")
+          f"{budget_us:.0f} us a sample, used {sample_us:.0f} us: the top kept mode "
+          f"({REDUCED_MODES} a link) sets {nsub} RK4 substeps = {4 * nsub} RHS calls, "
+          f"{plant_us / (4 * nsub):.1f} us a call in the compiled stepper ({rhs:.1f} us called "
+          f"from Python, the RHS column, with the dispatch)")
     if not fe10_only:
         reduction_accuracy()
 
