@@ -351,28 +351,28 @@ def _tensor_integrals(q, dq, P, it, m, c0, vec, mss, work):
     ``Qs[ab, c, e]``, ``Q[a, b, c, e] = int rho S_ab S_ce`` summed over the pair's two orders
     on its first and middle indices respectively (``mss = int rho s s^T = sum d_a d_b Qs``,
     ``int rho s (v^T S v) = sum v_a v_b Qz d``). The inner loops run over m * m independent
-    entries (no reduction chain). ``work``: 3 m^2 + m values."""
+    entries (no reduction chain). ``work``: 3 m^2 values."""
     mm = m * m
     iA1, iT = it + mm, it + 2 * mm
     iQz = iT + m * mm
     iQs = iQz + (m * (m + 1) // 2) * mm
-    td, tv, z, a0v = work[:mm], work[mm:2 * mm], work[2 * mm:3 * mm], work[3 * mm:3 * mm + m]
+    td, tv, z = work[:mm], work[mm:2 * mm], work[2 * mm:3 * mm]
     d = q[c0:c0 + m]
     v = dq[c0:c0 + m]
-    for r in range(m):
-        vec[0, r] = vec[1, r] = a0v[r] = 0.0
-    for t in range(m):  # A0 and A1 are symmetric: row t is column t
-        dt, vt = d[t], v[t]
-        for r in range(m):
-            a0 = P[it + t * m + r]
-            vec[0, r] += a0 * dt
-            vec[1, r] += P[iA1 + t * m + r] * dt
-            a0v[r] += a0 * vt
-    u0 = -0.5 * _dot(d, vec[0])
-    u1 = -0.5 * _dot(d, vec[1])
-    ud0 = -_dot(v, vec[0])
-    ud1 = -_dot(v, vec[1])
-    ub0 = -_dot(v, a0v)
+    u0 = u1 = ud0 = ud1 = ub0 = 0.0
+    for r in range(m):  # A0 and A1 are symmetric
+        a0d = a1d = a0v = 0.0
+        for t in range(m):
+            a0 = P[it + r * m + t]
+            a0d += a0 * d[t]
+            a1d += P[iA1 + r * m + t] * d[t]
+            a0v += a0 * v[t]
+        vec[0, r], vec[1, r] = a0d, a1d
+        u0 -= 0.5 * d[r] * a0d
+        u1 -= 0.5 * d[r] * a1d
+        ud0 -= v[r] * a0d
+        ud1 -= v[r] * a1d
+        ub0 -= v[r] * a0v
     td[:] = 0.0  # td[r, s] = int rho phi_r (S delta)_s, tv the same with the rate
     tv[:] = 0.0
     for t in range(m):
@@ -450,7 +450,7 @@ def _foreshortening_integrals(q, dq, P, ig, m, c0, work):
 @njit(cache=True)
 def _link_work_size(m):
     """Work space of :func:`_foreshortening_integrals` for a link of m modes."""
-    return 9 * m + 4 * m * m
+    return 8 * m + 4 * m * m
 
 
 @njit(cache=True)
