@@ -743,6 +743,8 @@ def _cholesky_in_place(M):
         d = M[j, j]
         for k in range(j):
             d -= M[j, k] * M[j, k]
+        if not d > 0.0:  # M is positive definite: only a blown-up state gets here; NaN (not
+            d = math.nan  # a ZeroDivisionError) lets the loops report the divergence in place
         d = math.sqrt(d)
         M[j, j] = d
         for i in range(j + 1, n):
