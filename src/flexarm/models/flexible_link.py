@@ -94,7 +94,7 @@ _H_N, _H_NQ, _H_G, _H_SLOPE, _H_MP, _H_JP, _H_K, _H_D, _H_B = range(9)
 _H_LINKS = 9  # followed by one offset per link
 # A link block: L, mass, s1, s2, m, c0, J_hub, m_joint, a, b, Mbar, phi(L), phi'(L), phi'(0),
 # then the foreshortening data: n_g (0: no stiffening), S(L), and per point x, rho w, phi, S;
-# or n_g = _FS_TENSORS, S(L) and the rule's moment tensors A0, A1, T, Q (_tensor_integrals).
+# or n_g = _FS_TENSORS, S(L) and the rule's moment tensors A0, A1, T, Qz, Qs (_tensor_integrals).
 _FS_TENSORS = -1.0
 
 
@@ -917,7 +917,7 @@ class FlexibleLinkArm(Plant):
 
     def _foreshortening_block(self, k: int, tensors: bool | None = None) -> np.ndarray:
         """Link k's stiffening data: ``[n_g, S(L), (x, rho w, phi, S) per point]``, or
-        ``[_FS_TENSORS, S(L), A0, A1, T, Q]`` (the same rule's moment tensors, see
+        ``[_FS_TENSORS, S(L), A0, A1, T, Qz, Qs]`` (the same rule's moment tensors, see
         :func:`_tensor_integrals`), or ``[0]`` without stiffening. ``tensors=None`` takes the
         tensors where they cost fewer operations per call than the points (few modes: the
         assumed-modes and reduced element links; the full element links keep the points)."""
@@ -928,7 +928,8 @@ class FlexibleLinkArm(Plant):
         rho = lk.mass_kg / lk.length_m
         m, ng = lk.n_modes, fq.x.size
         if tensors is None:
-            tensors = m**3 * (m + 3) < ng * (4 * m * m + 12 * m)
+            # operations a call; a tie at 8 modes, where the tensors measured faster
+            tensors = m**3 * (m + 3) <= ng * (4 * m * m + 12 * m)
         if tensors:
             w = rho * fq.weights
             Q = np.einsum("g,gab,gce->abce", w, fq.S, fq.S)
