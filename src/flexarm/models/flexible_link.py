@@ -347,11 +347,12 @@ def _tensor_integrals(q, dq, P, it, m, c0, vec, mss, work):
     moment tensors at ``P[it:]`` (the same sums over the same points, taken once at
     construction, :meth:`FlexibleLinkArm._foreshortening_block`; every integral is a
     polynomial in delta and its rate of degree <= 4): ``A0 = int rho S``, ``A1 = int rho x S``,
-    ``T[t, r, s] = int rho phi_r S_st`` and, over the pairs ``a <= b``, ``Qz[ab, c, e]`` and
-    ``Qs[ab, c, e]``, ``Q[a, b, c, e] = int rho S_ab S_ce`` summed over the pair's two orders
-    on its first and middle indices respectively (``mss = int rho s s^T = sum d_a d_b Qs``,
-    ``int rho s (v^T S v) = sum v_a v_b Qz d``). The inner loops run over m * m independent
-    entries (no reduction chain). ``work``: 3 m^2 values."""
+    ``T[t, r, s] = int rho phi_r S_st`` and, with ``Q[a, b, c, e] = int rho S_ab S_ce`` and
+    ``w_ab = 1`` for ``a = b``, 2 otherwise, over the pairs ``a <= b``:
+    ``Qz[ab, c, e] = w_ab Q[a, b, c, e]`` and ``Qs[ab, c, e] = w_ab (Q[c, a, e, b] + Q[c, b, e, a]) / 2``,
+    so that ``mss = int rho s s^T = sum_ab d_a d_b Qs[ab]`` and
+    ``int rho s (v^T S v) = (sum_ab v_a v_b Qz[ab]) delta``: the inner loops run over m * m
+    independent entries (no reduction chain). ``work``: 3 m^2 values."""
     mm = m * m
     iA1, iT = it + mm, it + 2 * mm
     iQz = iT + m * mm
