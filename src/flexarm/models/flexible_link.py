@@ -94,7 +94,7 @@ _H_N, _H_NQ, _H_G, _H_SLOPE, _H_MP, _H_JP, _H_K, _H_D, _H_B = range(9)
 _H_LINKS = 9  # followed by one offset per link
 # A link block: L, mass, s1, s2, m, c0, J_hub, m_joint, a, b, Mbar, phi(L), phi'(L), phi'(0),
 # then the foreshortening data: n_g (0: no stiffening), S(L), and per point x, rho w, phi, S;
-# or n_g = _FS_TENSORS, S(L) and the rule's moment tensors A0, A1, T, Q (_tensor_integrals).
+# or n_g = _FS_TENSORS, S(L) and the rule's moment tensors A0, A1, T, Qz, Qs (_tensor_integrals).
 _FS_TENSORS = -1.0
 
 
@@ -342,61 +342,85 @@ def _point_integrals(q, dq, P, ig, m, c0, vec, mss, s):
 
 
 @njit(cache=True)
-def _tensor_integrals(q, dq, P, it, m, c0, vec, mss, td):
-    """What :func:`_point_integrals` returns and fills, from the rule's moment tensors at
-    ``P[it:]``: ``A0 = int rho S``, ``A1 = int rho x S``, ``T[r, s, t] = int rho phi_r S_st``,
-    ``Q[a, b, c, e] = int rho S_ab S_ce`` (the same sums over the same points, taken once at
-    construction; every integral is a polynomial in delta and its rate of degree <= 4).
-    ``td`` (m, m) is work space."""
+def _tensor_integrals(q, dq, P, it, m, c0, vec, mss, work):
+    """What :func:`_point_integrals` returns and fills (``mss`` flat, m * m), from the rule's
+    moment tensors at ``P[it:]`` (the same sums over the same points, taken once at
+    construction, :meth:`FlexibleLinkArm._foreshortening_block`; every integral is a
+    polynomial in delta and its rate of degree <= 4): ``A0 = int rho S``, ``A1 = int rho x S``,
+    ``T[t, r, s] = int rho phi_r S_st`` and, with ``Q[a, b, c, e] = int rho S_ab S_ce`` and
+    ``w_ab = 1`` for ``a = b``, 2 otherwise, over the pairs ``a <= b``:
+    ``Qz[ab, c, e] = w_ab Q[a, b, c, e]`` and ``Qs[ab, c, e] = w_ab (Q[c, a, e, b] + Q[c, b, e, a]) / 2``,
+    so that ``mss = int rho s s^T = sum_ab d_a d_b Qs[ab]`` and
+    ``int rho s (v^T S v) = (sum_ab v_a v_b Qz[ab]) delta``: the inner loops run over m * m
+    independent entries (no reduction chain). ``work``: 3 m^2 values."""
     mm = m * m
     iA1, iT = it + mm, it + 2 * mm
-    iQ = iT + m * mm
+    iQz = iT + m * mm
+    iQs = iQz + (m * (m + 1) // 2) * mm
+    td, tv, z = work[:mm], work[mm:2 * mm], work[2 * mm:3 * mm]
     d = q[c0:c0 + m]
     v = dq[c0:c0 + m]
     u0 = u1 = ud0 = ud1 = ub0 = 0.0
-    for r in range(m):
+    for r in range(m):  # A0 and A1 are symmetric
+        a0d = a1d = a0v = 0.0
         for t in range(m):
-            a0, a1 = P[it + r * m + t], P[iA1 + r * m + t]
-            vec[0, r] += a0 * d[t]
-            vec[1, r] += a1 * d[t]
-            u0 -= 0.5 * d[r] * a0 * d[t]
-            u1 -= 0.5 * d[r] * a1 * d[t]
-            ud0 -= d[r] * a0 * v[t]
-            ud1 -= d[r] * a1 * v[t]
-            ub0 -= v[r] * a0 * v[t]
-    ubw = 0.0
-    for r in range(m):  # td = int rho phi (S delta)^T; T is symmetric in its last two indices
-        for s in range(m):
-            tdd = tdv = 0.0
-            for t in range(m):
-                T = P[iT + (r * m + s) * m + t]
-                tdd += T * d[t]
-                tdv += T * v[t]
-            td[r, s] = tdd
-            ubw -= d[r] * v[s] * tdv
+            a0 = P[it + r * m + t]
+            a0d += a0 * d[t]
+            a1d += P[iA1 + r * m + t] * d[t]
+            a0v += a0 * v[t]
+        vec[0, r], vec[1, r] = a0d, a1d
+        u0 -= 0.5 * d[r] * a0d
+        u1 -= 0.5 * d[r] * a1d
+        ud0 -= v[r] * a0d
+        ud1 -= v[r] * a1d
+        ub0 -= v[r] * a0v
+    td[:] = 0.0  # td[r, s] = int rho phi_r (S delta)_s, tv the same with the rate
+    tv[:] = 0.0
+    for t in range(m):
+        dt, vt = d[t], v[t]
+        for j in range(mm):
+            T = P[iT + t * mm + j]
+            td[j] += T * dt
+            tv[j] += T * vt
     for r in range(m):
+        vec[2, r] = vec[4, r] = 0.0
+    ubw = 0.0
+    for r in range(m):
+        dr, vr = d[r], v[r]
+        s6 = s7 = sw = 0.0
         for s in range(m):
-            vec[2, s] += d[r] * td[r, s]
-            vec[4, s] += v[r] * td[r, s]
-            vec[6, r] -= 0.5 * td[r, s] * d[s]
-            vec[7, r] -= td[r, s] * v[s]
-    for a in range(m):  # Q contracted with delta on its last index: int rho S_ab s_c
-        for b in range(a, m):  # symmetric in (a, b)
-            for c in range(m):
-                qd = 0.0
-                for e in range(m):
-                    qd += P[iQ + ((a * m + b) * m + c) * m + e] * d[e]
-                pair = 1.0 if a == b else 2.0
-                vec[5, c] -= pair * v[a] * v[b] * qd
-                mss[a, c] += d[b] * qd
-                if a != b:
-                    mss[b, c] += d[a] * qd
+            x = td[r * m + s]
+            vec[2, s] += dr * x
+            vec[4, s] += vr * x
+            s6 += x * d[s]
+            s7 += x * v[s]
+            sw += tv[r * m + s] * v[s]
+        vec[6, r] = -0.5 * s6
+        vec[7, r] = -s7
+        ubw -= dr * sw
+    n_pairs = m * (m + 1) // 2
+    qz = P[iQz:iQz + n_pairs * mm].reshape((n_pairs, mm))
+    qs = P[iQs:iQs + n_pairs * mm].reshape((n_pairs, mm))
+    mss[:] = 0.0
+    z[:] = 0.0
+    a = b = 0
+    for p in range(n_pairs):  # the pairs a <= b
+        cd, cv = d[a] * d[b], v[a] * v[b]
+        for j in range(mm):
+            mss[j] += qs[p, j] * cd
+            z[j] += qz[p, j] * cv
+        b += 1
+        if b == m:
+            a += 1
+            b = a
     uu = uud = 0.0
     for r in range(m):
-        md = 0.0
+        md = zd = 0.0
         for t in range(m):
-            md += mss[r, t] * d[t]
+            md += mss[r * m + t] * d[t]
+            zd += z[r * m + t] * d[t]
         vec[3, r] = -0.5 * md
+        vec[5, r] = -zd
         uu += 0.25 * d[r] * md
         uud += 0.5 * md * v[r]
     return u0, u1, uu, ud0, ud1, ub0, ubw, uud
@@ -410,24 +434,24 @@ def _foreshortening_integrals(q, dq, P, ig, m, c0, work):
     (``_FS_TENSORS``); all zero for a link without stiffening."""
     mm = m * m
     vec = work[:8 * m].reshape((8, m))
-    mss = work[8 * m:8 * m + mm].reshape((m, m))
-    vec[:, :] = 0.0
-    mss[:, :] = 0.0
+    mss_flat = work[8 * m:8 * m + mm]
+    mss = mss_flat.reshape((m, m))
     rest = work[8 * m + mm:]
     if P[ig] == _FS_TENSORS:
-        sums = _tensor_integrals(q, dq, P, ig + 1 + mm, m, c0, vec, mss,
-                                 rest[:mm].reshape((m, m)))
-    elif P[ig] != 0:
-        sums = _point_integrals(q, dq, P, ig, m, c0, vec, mss, rest[:m])
+        sums = _tensor_integrals(q, dq, P, ig + 1 + mm, m, c0, vec, mss_flat, rest)
     else:
+        vec[:, :] = 0.0
+        mss[:, :] = 0.0
         sums = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        if P[ig] != 0:
+            sums = _point_integrals(q, dq, P, ig, m, c0, vec, mss, rest[:m])
     return sums, vec, mss
 
 
 @njit(cache=True)
 def _link_work_size(m):
     """Work space of :func:`_foreshortening_integrals` for a link of m modes."""
-    return 8 * m + 2 * m * m
+    return 8 * m + 4 * m * m
 
 
 @njit(cache=True)
@@ -437,7 +461,7 @@ def _work_size(P):
     m_max = 0
     for k in range(int(P[_H_N])):
         m_max = max(m_max, int(P[int(P[_H_LINKS + k]) + 4]))
-    return 7 * nq + 2 + _link_work_size(m_max)
+    return 10 * nq + 2 + _link_work_size(m_max)
 
 
 @njit(cache=True)
@@ -450,23 +474,15 @@ def _mass_bias(q, dq, P, M, h):
 
 
 @njit(cache=True)
-def _add_to_lower(M, i, a, v):
-    """Add v to M[i, a] and to M[a, i], in M's lower triangle."""
-    if i > a:
-        M[i, a] += v
-    elif i < a:
-        M[a, i] += v
-    else:
-        M[a, a] += 2.0 * v
-
-
-@njit(cache=True)
 def _fill_mass_bias(q, dq, P, M, h, work):
     """:func:`_mass_bias` with M's lower triangle only (the upper one zero) and ``work``
     (``_work_size(P)`` values) as its work space.
 
     Written with scalar loops (no temporaries, no BLAS calls on tiny arrays) for speed. The
-    terms of link k depend on joints 0..k and the modes of links 0..k only (``_coord``).
+    terms of link k depend on joints 0..k and the modes of links 0..k only (``_coord``); its
+    root's partials (and ``beta``) on joints 0..k and the modes of links 0..k-1 only, so the
+    link's block of M is assembled as that block, the rows of its own modes, and their
+    diagonal block.
 
     Foreshortening: with ``p(x) = [x + u(x), w(x)]`` in the link frame,
     ``u = -1/2 delta^T S(x) delta`` (second-order axial shortening of the inextensible beam;
@@ -488,8 +504,11 @@ def _fill_mass_bias(q, dq, P, M, h, work):
     cx = work[3 * nq + 2:4 * nq + 2]
     cy = work[4 * nq + 2:5 * nq + 2]
     cs = work[5 * nq + 2:6 * nq + 2]
-    ah = work[6 * nq + 2:7 * nq + 2]
-    fs_work = work[7 * nq + 2:]
+    mcx = work[6 * nq + 2:7 * nq + 2]  # mass cx, mass cy, cs + (cbb + J_hub) beta
+    mcy = work[7 * nq + 2:8 * nq + 2]
+    csb = work[8 * nq + 2:9 * nq + 2]
+    mbq = work[9 * nq + 2:10 * nq + 2]  # Mbar delta of the current link (first m entries)
+    fs_work = work[10 * nq + 2:]
     sl = cs  # S(L) delta of the current link (first m entries; cs is free by then)
     jr[:, :] = 0.0
     ar[0], ar[1] = -P[_H_G], 0.0
@@ -507,7 +526,7 @@ def _fill_mass_bias(q, dq, P, M, h, work):
         iphil = imm + m * m
         idphil = iphil + m
         idphi0 = idphil + m
-        na = k + 1 + c0 + m - n  # coordinates this link's terms depend on
+        ni = k + 1 + c0 - n  # coordinates the root depends on (joints 0..k, modes before)
         alpha = _dot(beta, q)
         dalpha = _dot(beta, dq)
         dal2 = dalpha * dalpha
@@ -515,12 +534,9 @@ def _fill_mass_bias(q, dq, P, M, h, work):
         # point mass at the root (joint k >= 2) and hub rotor (angle alpha_k + w_k'(0))
         if mj > 0.0:
             _add_point_mass(mj, jr, ar, k - 1, k + c0 - n, n, M, h)
-        for i in range(nq):
-            ah[i] = beta[i]
-        for r in range(m):
-            ah[c0 + r] += P[idphi0 + r]
         # root partials and bias acceleration in the link frame
-        for i in range(nq):
+        for ii in range(ni):
+            i = _coord(ii, k, n)
             cx[i] = ca * jr[0, i] + sa * jr[1, i]
             cy[i] = -sa * jr[0, i] + ca * jr[1, i]
         g0x = ca * ar[0] + sa * ar[1]
@@ -536,45 +552,52 @@ def _fill_mass_bias(q, dq, P, M, h, work):
             adq += P[ia + r] * dq[c0 + r]
             wl += P[iphil + r] * q[c0 + r]
             dwl += P[iphil + r] * dq[c0 + r]
+            mq = 0.0
             for s in range(m):
-                qmq += q[c0 + r] * P[imm + r * m + s] * q[c0 + s]
-                qmdq += dq[c0 + r] * P[imm + r * m + s] * q[c0 + s]
+                mq += P[imm + r * m + s] * q[c0 + s]
+            mbq[r] = mq  # Mbar delta
+            qmq += q[c0 + r] * mq
+            qmdq += dq[c0 + r] * mq
         ig = _foreshortening_start(o, m)
         sums, vec, mss = _foreshortening_integrals(q, dq, P, ig, m, c0, fs_work)
         u0, u1, uu, ud0, ud1, ub0, ubw, uud = sums
-        # S mu with mu = int rho [x + u, w] dx in the link frame, and its u beta part
+        # S mu with mu = int rho [x + u, w] dx in the link frame, and its u beta part; the
+        # hub rotor turns with alpha_k + w'(0), i.e. beta on the root's coordinates
         smx, smy = -aq, s1
-        for i in range(nq):
-            cs[i] = cx[i] * smx + cy[i] * (smy + u0)
         cbb = s2 + qmq + 2.0 * u1 + uu
-        for ii in range(na):
+        for ii in range(ni):
             i = _coord(ii, k, n)
+            cs[i] = cx[i] * smx + cy[i] * (smy + u0)
+            mcx[i] = mass * cx[i]
+            mcy[i] = mass * cy[i]
+            csb[i] = cs[i] + (cbb + jh) * beta[i]
+        for ii in range(ni):
+            i = _coord(ii, k, n)
+            xi, yi, si, bi = cx[i], cy[i], cs[i], beta[i]
             for jj in range(ii + 1):
                 j = _coord(jj, k, n)
-                M[i, j] += (mass * (cx[i] * cx[j] + cy[i] * cy[j]) + cs[i] * beta[j]
-                            + beta[i] * cs[j] + cbb * beta[i] * beta[j] + jh * ah[i] * ah[j])
+                M[i, j] += xi * mcx[j] + yi * mcy[j] + si * beta[j] + bi * csb[j]
         for r in range(m):
-            br = P[ib + r] + vec[2, r] + vec[6, r]
-            for ii in range(na):
-                i = _coord(ii, k, n)
-                _add_to_lower(M, i, c0 + r,
-                              cy[i] * P[ia + r] - cx[i] * vec[0, r] + beta[i] * br)
-            for s in range(r + 1):
-                M[c0 + r, c0 + s] += P[imm + r * m + s] + mss[r, s]
+            i = c0 + r
+            a_r, v0 = P[ia + r], vec[0, r]
+            br = P[ib + r] + vec[2, r] + vec[6, r] + jh * P[idphi0 + r]
+            for jj in range(ni):
+                j = _coord(jj, k, n)
+                M[i, j] += a_r * cy[j] - v0 * cx[j] + br * beta[j]
+            for t in range(r + 1):
+                M[i, c0 + t] += (P[imm + r * m + t] + mss[r, t]
+                                 + jh * P[idphi0 + r] * P[idphi0 + t])
         vx = mass * g0x - dal2 * s1 - 2.0 * dalpha * adq - dal2 * u0 + ub0
         vy = mass * g0y - dal2 * aq + 2.0 * dalpha * ud0
         vb = (smx * g0x + smy * g0y + 2.0 * dalpha * qmdq
               - ubw + g0y * u0 + 2.0 * dalpha * (ud1 + uud))
-        for ii in range(na):
+        for ii in range(ni):
             i = _coord(ii, k, n)
             h[i] += cx[i] * vx + cy[i] * vy + beta[i] * vb
         for r in range(m):
-            mq = 0.0
-            for s in range(m):
-                mq += P[imm + r * m + s] * q[c0 + s]
             # int rho s (a_x - g0x + dalpha^2 x), a_x - g0x + dalpha^2 x = -dalpha^2 u - 2 dalpha w' + u_b
             vax = -dal2 * vec[3, r] - 2.0 * dalpha * vec[4, r] + vec[5, r]
-            h[c0 + r] += (g0y * P[ia + r] - dal2 * mq + 2.0 * dalpha * vec[7, r]
+            h[c0 + r] += (g0y * P[ia + r] - dal2 * mbq[r] + 2.0 * dalpha * vec[7, r]
                           - (g0x * vec[0, r] - dal2 * vec[1, r] + vax))
         ul = udl = ubl = 0.0
         sl[:m] = 0.0
@@ -583,7 +606,8 @@ def _fill_mass_bias(q, dq, P, M, h, work):
         # tip of link k: partials and bias acceleration, back in the world frame
         atx = g0x - dal2 * (L + ul) - 2.0 * dalpha * dwl + ubl
         aty = g0y - dal2 * wl + 2.0 * dalpha * udl
-        for i in range(nq):
+        for ii in range(ni):  # the link's own modes only through phi(L) and S(L) delta
+            i = _coord(ii, k, n)
             jtx = cx[i] - wl * beta[i]
             jty = cy[i] + (L + ul) * beta[i]
             jr[0, i] = ca * jtx - sa * jty
@@ -681,12 +705,19 @@ def _generalized_forces(x, u, w, P, M, f, work):
     dq = x[nq:]
     _fill_mass_bias(q, dq, P, M, f, work)
     ok, od, ob = int(P[_H_K]), int(P[_H_D]), int(P[_H_B])
+    Kt = P[ok:ok + nq * nq].reshape((nq, nq))  # K, D and B are stored transposed: column by
+    Dt = P[od:od + nq * nq].reshape((nq, nq))  # column, the updates of f are independent
+    Bt = P[ob:ob + n * nq].reshape((n, nq))
     for i in range(nq):
         f[i] = -f[i]
-        for j in range(n):
-            f[i] += P[ob + i * n + j] * (u[j] + w[j])
-        for j in range(nq):
-            f[i] -= P[ok + i * nq + j] * q[j] + P[od + i * nq + j] * dq[j]
+    for j in range(n):
+        uj = u[j] + w[j]
+        for i in range(nq):
+            f[i] += Bt[j, i] * uj
+    for j in range(nq):
+        qj, dqj = q[j], dq[j]
+        for i in range(nq):
+            f[i] -= Kt[j, i] * qj + Dt[j, i] * dqj
 
 
 @njit(cache=True)
@@ -713,6 +744,8 @@ def _cholesky_in_place(M):
         d = M[j, j]
         for k in range(j):
             d -= M[j, k] * M[j, k]
+        if not d > 0.0:  # M is positive definite: only a blown-up state gets here; NaN (not
+            d = math.nan  # a ZeroDivisionError) lets the loops report the divergence in place
         d = math.sqrt(d)
         M[j, j] = d
         for i in range(j + 1, n):
@@ -782,7 +815,7 @@ def joint_space_terms_at(x, P):
     col = np.empty(nq)
     for j in range(n):
         for i in range(nq):
-            col[i] = P[ob + i * n + j]
+            col[i] = P[ob + j * nq + i]  # B is stored transposed
         _cho_solve_in_place(M, col)
         G[:, j] = col[:n]
     return a0, G, _inverse(G)
@@ -879,13 +912,13 @@ class FlexibleLinkArm(Plant):
             pos += blk.size
         for idx, mat in ((_H_K, self._K), (_H_D, self._D), (_H_B, self._B)):
             head[idx] = pos
-            blocks.append(mat.ravel())
+            blocks.append(mat.T.ravel())  # transposed (_generalized_forces)
             pos += mat.size
         return np.ascontiguousarray(np.concatenate([head] + blocks))
 
     def _foreshortening_block(self, k: int, tensors: bool | None = None) -> np.ndarray:
         """Link k's stiffening data: ``[n_g, S(L), (x, rho w, phi, S) per point]``, or
-        ``[_FS_TENSORS, S(L), A0, A1, T, Q]`` (the same rule's moment tensors, see
+        ``[_FS_TENSORS, S(L), A0, A1, T, Qz, Qs]`` (the same rule's moment tensors, see
         :func:`_tensor_integrals`), or ``[0]`` without stiffening. ``tensors=None`` takes the
         tensors where they cost fewer operations per call than the points (few modes: the
         assumed-modes and reduced element links; the full element links keep the points)."""
@@ -896,12 +929,18 @@ class FlexibleLinkArm(Plant):
         rho = lk.mass_kg / lk.length_m
         m, ng = lk.n_modes, fq.x.size
         if tensors is None:
-            tensors = m**4 / 2 + 4 * m**3 < ng * (4 * m * m + 12 * m)
+            # operations a call; a tie at 8 modes, where the tensors measured faster
+            tensors = m**3 * (m + 3) <= ng * (4 * m * m + 12 * m)
         if tensors:
             w = rho * fq.weights
+            Q = np.einsum("g,gab,gce->abce", w, fq.S, fq.S)
+            a, b = np.triu_indices(m)
+            pair = np.where(a == b, 1.0, 2.0)[:, None, None]
             moments = (np.einsum("g,grs->rs", w, fq.S), np.einsum("g,grs->rs", w * fq.x, fq.S),
-                       np.einsum("g,gr,gst->rst", w, fq.phi, fq.S),
-                       np.einsum("g,gab,gce->abce", w, fq.S, fq.S))
+                       np.einsum("g,gr,gst->trs", w, fq.phi, fq.S),
+                       pair * Q[a, b],  # Qz
+                       np.where(a == b, 0.5, 1.0)[:, None, None]  # Qs
+                       * (Q[:, a, :, b] + Q[:, b, :, a]))
             return np.concatenate([[_FS_TENSORS], fq.S_tip.ravel(),
                                    *(t.ravel() for t in moments)])
         pts = np.hstack([fq.x[:, None], rho * fq.weights[:, None], fq.phi,
