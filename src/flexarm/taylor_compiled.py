@@ -1,8 +1,10 @@
-"""The numba backend of :mod:`flexarm.taylor`, for scalar jets (1-D coefficient arrays).
+"""The numba backend of :mod:`flexarm.taylor`, for scalar jets (1-D coefficient arrays; a
+vector or matrix jet is operated on component by component, order first).
 
 Same names, layout and results as the NumPy reference (a jet ``c`` holds the normalized
 Taylor coefficients ``c[k] = x^(k)(t0) / k!``); callable from compiled kernels such as the
-complete elastic-joint model's moment balance (:mod:`flexarm.models.elastic_joint_complete`).
+complete elastic-joint model's moment balance (:mod:`flexarm.models.elastic_joint_complete`)
+and the full-state path follower (:mod:`flexarm.control.path_following_full_state_compiled`).
 ``tests/test_taylor_backends.py`` holds the two equal to each other and to finite differences.
 """
 
@@ -51,3 +53,63 @@ def sin_cos(a):
         s[k] = ss / k
         c[k] = -cc / k
     return s, c
+
+
+@numba.njit(cache=True)
+def reciprocal(a):
+    """Jet of ``1 / a``."""
+    out = np.zeros(a.shape[0])
+    out[0] = 1.0 / a[0]
+    for k in range(1, a.shape[0]):
+        acc = 0.0
+        for j in range(1, k + 1):
+            acc += a[j] * out[k - j]
+        out[k] = -acc / a[0]
+    return out
+
+
+@numba.njit(cache=True)
+def sqrt(a):
+    """Jet of ``sqrt(a)`` (a[0] > 0)."""
+    out = np.zeros(a.shape[0])
+    out[0] = np.sqrt(a[0])
+    for k in range(1, a.shape[0]):
+        acc = a[k]
+        for j in range(1, k):
+            acc -= out[j] * out[k - j]
+        out[k] = acc / (2.0 * out[0])
+    return out
+
+
+@numba.njit(cache=True)
+def compose(derivs, a):
+    """Jet (K, d) of ``f(a(t))`` from ``derivs[m] = d^m f / da^m`` at ``a[0]`` (shape (M + 1, d),
+    M >= K - 1) and the scalar jet ``a`` (K,)."""
+    K, d = a.shape[0], derivs.shape[1]
+    delta = a.copy()
+    delta[0] = 0.0
+    out = np.zeros((K, d))
+    out[0] = derivs[0]
+    power = np.zeros(K)
+    power[0] = 1.0
+    factorial = 1.0
+    for m in range(1, K):
+        power = mul(power, delta)  # delta^m: zero below order m
+        factorial *= m
+        for k in range(K):
+            for i in range(d):
+                out[k, i] += power[k] * (derivs[m, i] / factorial)
+    return out
+
+
+@numba.njit(cache=True)
+def solve(A, b):
+    """Jet (K, n) of ``A(t)^-1 b(t)`` for a matrix jet A (K, n, n) and a vector jet b (K, n)."""
+    K = min(A.shape[0], b.shape[0])
+    out = np.zeros((K, b.shape[1]))
+    for k in range(K):
+        rhs = b[k].copy()
+        for j in range(1, k + 1):
+            rhs -= A[j] @ out[k - j]
+        out[k] = np.linalg.solve(A[0], rhs)
+    return out

@@ -193,6 +193,13 @@ class FullStatePathFollowing(Controller):
                      "phi_err": np.array([-e_zeta[0]])}
         return tau
 
+    def compiled_kernel(self, ref):
+        """The kernel of :mod:`flexarm.control.path_following_full_state_compiled` (Pinocchio
+        arm, planar trigonometric path with a cruise profile), or None."""
+        from flexarm.control.path_following_full_state_compiled import full_state_kernel
+
+        return full_state_kernel(self, ref)
+
     def log(self):
         return dict(self._log)
 

@@ -30,6 +30,8 @@ from flexarm.paths.geometric import TrigonometricPath, _trigonometric_derivative
  _FRAME_NORMALS, _FRAME_DERIVS, _ARC_GRID, _ARC_S, _ARC_DS, _CRUISE, _RAMP) = range(17)
 #: sigma_t derivatives the projection and the drift need
 _ORDER = 3
+#: derivatives of sigma the packed table holds (the full-state law needs C5 paths)
+_TABLE_ORDER = 5
 
 
 def pack_path_reference(ref) -> np.ndarray | None:
@@ -49,7 +51,7 @@ def pack_path(coords, tangential=None) -> np.ndarray | None:
     if not isinstance(path, TrigonometricPath):
         return None
     proj, frame = coords.projection, coords.frame
-    k = np.arange(_ORDER + 1)[:, None, None]  # as TrigonometricPath grows its table
+    k = np.arange(_TABLE_ORDER + 1)[:, None, None]  # as TrigonometricPath grows its table
     scaled = path.amplitude[None] * path.omega[None] ** k
     n, terms = path.omega.shape
     spatial = path.n_position == 3
@@ -57,12 +59,12 @@ def pack_path(coords, tangential=None) -> np.ndarray | None:
     if tangential is not None:
         c = tangential
         cruise_block = [c.start, c.end, c.v_max, c.ramp_s, c.t0, c.cruise_s, c.duration_s]
-        ramps = c._ramp[:3]  # the blend's ramp and its derivatives, orders 0..2
-        ramp_coef = np.zeros((3, max(len(r.coef) for r in ramps)))
+        ramps = c._ramp  # the blend's ramp and its derivatives, orders 0..smoothness + 1
+        ramp_coef = np.zeros((len(ramps), max(len(r.coef) for r in ramps)))
         for i, r in enumerate(ramps):
             ramp_coef[i, :len(r.coef)] = r.coef
     return pack_blocks(
-        [n, terms, path.n_position, ramp_coef.shape[1]], path.offset, path.slope, scaled,
+        [n, terms, path.n_position, ramp_coef.shape[1], ramp_coef.shape[0]], path.offset, path.slope, scaled,
         path.omega, path.phase, path.domain, [proj.tol, proj.max_iter, proj.window, proj.alpha_max],
         proj._coarse, frame._grid if spatial else [], frame._normals if spatial else [],
         frame._derivs if spatial else [], coords._grid, coords._s, coords._ds, cruise_block, ramp_coef)
@@ -70,13 +72,13 @@ def pack_path(coords, tangential=None) -> np.ndarray | None:
 
 @numba.njit(cache=True)
 def path_evaluate(lam, order, pp):
-    """sigma and its lam-derivatives 0..order (<= 3), shape (order + 1, n), as
+    """sigma and its lam-derivatives 0..order (<= 5), shape (order + 1, n), as
     ``TrigonometricPath.evaluate``."""
     shape = block(pp, _SHAPE)
     n, terms = int(shape[0]), int(shape[1])
     return _trigonometric_derivatives(
         lam, order, block(pp, _OFFSET), block(pp, _SLOPE),
-        block(pp, _SCALED).reshape((_ORDER + 1, n, terms)), block(pp, _OMEGA).reshape((n, terms)),
+        block(pp, _SCALED).reshape((_TABLE_ORDER + 1, n, terms)), block(pp, _OMEGA).reshape((n, terms)),
         block(pp, _PHASE).reshape((n, terms)))
 
 
@@ -268,24 +270,32 @@ def point_fields(pt, m):
 @numba.njit(cache=True)
 def cruise(t, pp):
     """``CruiseProfile.evaluate(t, 2)[:, 0]``: eta_1,d and its first two derivatives."""
+    return cruise_derivatives(t, 2, pp)
+
+
+@numba.njit(cache=True)
+def cruise_derivatives(t, order, pp):
+    """``CruiseProfile.evaluate(t, order)[:, 0]``: eta_1,d and its derivatives 0..order
+    (order <= the profile's smoothness + 1)."""
     c = block(pp, _CRUISE)
-    width = int(block(pp, _SHAPE)[3])
-    ramp = block(pp, _RAMP).reshape((3, width))
+    shape = block(pp, _SHAPE)
+    ramp = block(pp, _RAMP).reshape((int(shape[4]), int(shape[3])))
     start, end, v, ta, t0, cruise_s, duration = c[0], c[1], c[2], c[3], c[4], c[5], c[6]
-    out = np.zeros(3)
+    out = np.zeros(order + 1)
     tau = t - t0
     if tau <= 0:
         out[0] = start
     elif tau < ta:
-        for k in range(3):
+        for k in range(order + 1):
             out[k] = v * ta ** float(1 - k) * _polyval(tau / ta, ramp[k])
         out[0] += start
     elif tau <= ta + cruise_s:
         out[0] = start + v * ta * 0.5 + v * (tau - ta)
-        out[1] = v
+        if order >= 1:
+            out[1] = v
     elif tau < duration:
         back = (duration - tau) / ta
-        for k in range(3):
+        for k in range(order + 1):
             out[k] = -v * ta * (-1 / ta) ** float(k) * _polyval(back, ramp[k])
         out[0] += end
     else:
