@@ -72,6 +72,38 @@ def test_differentiate_backends_agree_and_match_finite_differences(seed):
                                                 rel=1e-5)
 
 
+@pytest.mark.parametrize("seed", range(3))
+def test_reciprocal_sqrt_backends_agree_and_match_cauchy(seed):
+    (a,) = random_jets(seed, 1)
+    a[0] = 1.5 + abs(a[0])  # away from 0: 1/a and sqrt(a) analytic on the Cauchy circle
+    for name, f in (("reciprocal", lambda v: 1.0 / v), ("sqrt", np.sqrt)):
+        ref = getattr(taylor, name)(a)
+        np.testing.assert_allclose(getattr(taylor_compiled, name)(a), ref, rtol=1e-13, atol=1e-15)
+        exact = cauchy_coefficients(lambda t, f=f: f(series(a, t)), ORDER, radius=0.3)
+        np.testing.assert_allclose(ref, exact, atol=1e-11, err_msg=name)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_compose_backends_agree_and_match_the_chain_rule_on_sine(seed):
+    """f = (sin, cos) composed with a: the Taylor coefficients of sin(a(t)), cos(a(t))."""
+    (a,) = random_jets(seed, 1)
+    m = np.arange(ORDER + 1)
+    derivs = np.column_stack([np.sin(a[0] + m * np.pi / 2), np.cos(a[0] + m * np.pi / 2)])
+    ref = taylor.compose(derivs, a)
+    np.testing.assert_allclose(taylor_compiled.compose(derivs, a), ref, rtol=1e-13, atol=1e-15)
+    s, c = taylor.sin_cos(a)
+    np.testing.assert_allclose(ref, np.column_stack([s, c]), atol=1e-13)
+
+
+def test_solve_backends_agree_and_invert_the_product():
+    rng = np.random.default_rng(3)
+    A = rng.normal(size=(ORDER + 1, 3, 3)) + 4 * np.eye(3)
+    b = rng.normal(size=(ORDER + 1, 3))
+    x = taylor.solve(A, b)
+    np.testing.assert_allclose(taylor_compiled.solve(A, b), x, rtol=1e-13, atol=1e-14)
+    np.testing.assert_allclose(taylor.matmul(A, x), b, atol=1e-12)
+
+
 def test_complete_model_kernels_equal_the_numpy_jets():
     """The compiled moment balance of the complete elastic-joint model (which uses the numba
     backend) against the same chain evaluated with the NumPy jets: the mass-matrix jet of a
