@@ -9,7 +9,7 @@ microseconds per ``step()`` (Pinocchio calls included) for
 * the singular-perturbation path follower and the task-space CTC on the six-axis Racer 1.4
   (target: SP at most 200 us per step), with a breakdown of the SP step;
 * the full-state (Taylor-mode) and the SP path follower on the planar three-link arm,
-  and their ratio.
+  and their ratio, as readable laws and as the compiled kernels the compiled loop calls.
 States are taken along the shipped scenarios' initial pose with a random velocity.
 """
 
@@ -33,6 +33,14 @@ def per_call_us(fn, steps):
     for _ in range(steps):
         fn()
     return 1e6 * (time.process_time() - t0) / steps
+
+
+def kernel_us(ctrl, ref, y, steps):
+    """CPU time per call of the controller's compiled kernel (as the compiled loop calls it), us."""
+    fn, state, params, names = ctrl.compiled_kernel(ref)
+    log = np.zeros(sum(int(np.prod(size)) for _, size in names))
+    y_all = np.concatenate([y[k] for k in ctrl.measurements])
+    return per_call_us(lambda: fn(1.0, y_all, state, params, log), steps)
 
 
 def measurements(built, rng):
@@ -71,6 +79,9 @@ def main(steps: int, duration: float) -> None:
         n = steps if "full-state" not in label else max(steps // 20, 20)
         costs[label] = per_call_us(lambda c=ctrl, y=y, r=ref: c.step(1.0, y, r), n)
         print(f"{label:48s} {costs[label]:10.1f}")
+        if "planar 3R" in label:
+            costs[f"{label}, compiled"] = kernel_us(ctrl, ref, y, steps)
+            print(f"{label + ', compiled kernel':48s} {costs[f'{label}, compiled']:10.1f}")
 
     b = build(load_scenario(SCENARIOS["PFC"]))
     y = measurements(b, rng)
@@ -91,6 +102,9 @@ def main(steps: int, duration: float) -> None:
           f"({'met' if sp <= 200 else 'NOT met'} on this machine)")
     ratio = costs["full-state path following, planar 3R"] / costs["SP path following, planar 3R"]
     print(f"full-state / SP on the planar 3R: {ratio:.1f}x per step")
+    ratio = (costs["full-state path following, planar 3R, compiled"]
+             / costs["SP path following, planar 3R, compiled"])
+    print(f"full-state / SP on the planar 3R, compiled kernels: {ratio:.1f}x per step")
 
 
 if __name__ == "__main__":
