@@ -1,17 +1,17 @@
 """The compiled full-state path follower (bischof2017/planar3r_full_state) equals the readable
-law sample by sample in the compiled loop, down to its pieces: the planar chain's jets, the
-path jets and the cruise profile to order 4."""
+law sample by sample in the compiled loop, down to its pieces: the state jet of the Taylor
+method on the planar chain, the path jets and the cruise profile to order 4."""
 
 import numpy as np
 import pytest
 
 from flexarm import taylor
 from flexarm.control.path_following_full_state import path_jets
-from flexarm.control.path_following_full_state_compiled import full_state_kernel
+from flexarm.control.path_following_full_state_compiled import full_state_kernel, state_jet
 from flexarm.control.path_following_full_state_compiled import path_jets as path_jets_compiled
 from flexarm.errors import DivergenceError, WorkspaceError
 from flexarm.kernel import block
-from flexarm.models.planar_chain_jets_compiled import chain_acceleration, chain_kinematics, pack_chain
+from flexarm.models.planar_chain_jets_compiled import end_effector, pack_chain
 from flexarm.paths.path_compiled import cruise_derivatives
 from flexarm.scenario import build, load_scenario
 from flexarm.sim import simulate
@@ -80,27 +80,33 @@ def _packed_path(b):
     return block(full_state_kernel(b.controller, b.reference)[2], 4)
 
 
-def _random_state_jet(b, seed):
+def _random_state(b, seed):
     rng = np.random.default_rng(seed)
     n = b.controller.chain.n
-    x0 = np.asarray(b.x0, float) + rng.normal(scale=[0.03] * n + [0.03] * n + [1.0] * 2 * n)
-    return taylor.ode_jet(lambda xj: b.controller.rhs(xj, rng.normal(size=n)), x0, 4)
+    return np.asarray(b.x0, float) + rng.normal(scale=[0.03] * n + [0.03] * n + [1.0] * 2 * n)
+
+
+def _readable_state_jet(b, x0):
+    return taylor.ode_jet(lambda xj: b.controller.rhs(xj, np.zeros(b.controller.chain.n)), x0, 4)
 
 
 @pytest.mark.parametrize("seed", range(3))
-def test_chain_jets_equal_the_readable_jets(seed):
+def test_state_and_end_effector_jets_equal_the_readable_jets(seed):
+    """The Taylor method on the chain's coefficients (one at a time) against taylor.ode_jet on
+    the readable chain's whole series, and the end effector's jets against its kinematics."""
     b = _build()
-    chain = b.controller.chain
-    n = chain.n
-    x = _random_state_jet(b, seed)
-    q, dq = x[:, :n].copy(), x[:, 2 * n:3 * n].copy()
-    tau = np.random.default_rng(seed).normal(size=(5, n))
-    pc = pack_chain(chain)
-    for got, ref in zip(chain_kinematics(q, pc), chain.kinematics(q), strict=True):
-        np.testing.assert_allclose(got, ref, rtol=0, atol=1e-12)
-    ref = chain.acceleration(q, dq, tau)
-    np.testing.assert_allclose(chain_acceleration(q, dq, tau, pc), ref, rtol=0,
-                               atol=1e-12 * np.max(np.abs(ref)))
+    ctrl, nm = b.controller, b.controller.nominal
+    n = ctrl.chain.n
+    x0 = _random_state(b, seed)
+    pc = pack_chain(ctrl.chain)
+    x, ws = state_jet(x0, np.concatenate([nm.K, nm.D, nm.Bv, nm.J]), pc)
+    ref = _readable_state_jet(b, x0)
+    np.testing.assert_allclose(x, ref, rtol=0, atol=1e-12 * np.max(np.abs(ref)))
+    assert np.max(np.abs(ref[4])) > 1.0  # the fourth coefficient is not negligible
+    _, _, _, ee, angle = ctrl.chain.kinematics(ref[:, :n])
+    got = end_effector(ws, n, pc)
+    np.testing.assert_allclose(got[0], ee, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(got[1], angle, rtol=0, atol=1e-12)
 
 
 @pytest.mark.parametrize("seed", range(3))
@@ -109,7 +115,7 @@ def test_path_jets_equal_the_readable_jets(seed):
     ref = b.reference
     pp = _packed_path(b)
     chain, n = b.controller.chain, b.controller.chain.n
-    ee = chain.kinematics(_random_state_jet(b, seed)[:, :n])[3]
+    ee = chain.kinematics(_readable_state_jet(b, _random_state(b, seed))[:, :n])[3]
     lam0 = ref.coordinates.projection.project(ee[0])
     got = path_jets_compiled(ee, lam0, pp)
     lam, eta, xi, sigma, _ = path_jets(ref.coordinates, ee, lam0)

@@ -3,7 +3,7 @@ compiled loop (:mod:`flexarm.sim.compiled_loop`).
 
 The readable law is :meth:`flexarm.control.path_following_full_state.FullStatePathFollowing.step`;
 this kernel does the same operations at the fixed order 4 (jets of 5 coefficients): the state
-jet by the Taylor method on the planar chain's jets
+jet by the Taylor method on the planar chain's jets, one coefficient at a time
 (:mod:`flexarm.models.planar_chain_jets_compiled`), the path jets on the compiled
 trigonometric path (:mod:`flexarm.paths.path_compiled`, derivatives to order 5), and D_e on
 the compiled Pinocchio tree (:mod:`flexarm.models.rigid_tree_compiled`).
@@ -17,7 +17,13 @@ import numpy as np
 
 from flexarm import taylor_compiled as tc
 from flexarm.kernel import block, pack_blocks
-from flexarm.models.planar_chain_jets_compiled import chain_acceleration, chain_kinematics, pack_chain
+from flexarm.models.planar_chain_jets_compiled import (
+    dynamics_level,
+    end_effector,
+    kinematics_level,
+    pack_chain,
+    workspace,
+)
 from flexarm.models.rigid_tree_compiled import tree_terms
 from flexarm.paths.path_compiled import (
     arc_length,
@@ -56,30 +62,35 @@ def full_state_kernel(c, ref):
 
 
 @numba.njit(cache=True)
-def _rhs_jet(x, joint, pc):
-    """``FullStatePathFollowing.rhs`` at tau = 0: jet of the elastic-joint right-hand side."""
-    K, n = x.shape[0], x.shape[1] // 4
+def state_jet(x0, joint, pc):
+    """``taylor.ode_jet`` of ``FullStatePathFollowing.rhs`` at tau = 0 to order 4 (the Taylor
+    method: x_(k+1) = f(x)_k / (k + 1)), and the chain's workspace filled to order 4."""
+    n = x0.shape[0] // 4
     stiffness, damping, viscous, inertia = joint[0:n], joint[n:2 * n], joint[2 * n:3 * n], joint[3 * n:]
-    q, theta = x[:, 0:n].copy(), x[:, n:2 * n].copy()
-    dq, dtheta = x[:, 2 * n:3 * n].copy(), x[:, 3 * n:].copy()
-    tau_j = stiffness * (theta - q) + damping * (dtheta - dq)
-    out = np.empty((K, 4 * n))
-    out[:, 0:n] = dq
-    out[:, n:2 * n] = dtheta
-    out[:, 2 * n:3 * n] = chain_acceleration(q, dq, tau_j, pc)
-    out[:, 3 * n:] = (-tau_j - viscous * dtheta) / inertia
-    return out
-
-
-@numba.njit(cache=True)
-def _state_jet(x0, joint, pc):
-    """``taylor.ode_jet`` of the elastic-joint model to order 4 (the Taylor method)."""
-    x = np.zeros((ORDER + 1, x0.shape[0]))
+    x = np.zeros((ORDER + 1, 4 * n))
     x[0] = x0
+    q, dq = np.zeros((ORDER + 1, n)), np.zeros((ORDER + 1, n))
+    ws = workspace(ORDER + 1, n)
+    mass = np.zeros((ORDER + 1, n, n))
+    bias = np.zeros(n)
+    ddq = np.zeros((ORDER + 1, n))
     for k in range(ORDER):
-        fx = _rhs_jet(x[:k + 1], joint, pc)
-        x[k + 1] = fx[k] / (k + 1)
-    return x
+        q[k] = x[k, 0:n]
+        dq[k] = x[k, 2 * n:3 * n]
+        kinematics_level(ws, q, k, pc)
+        dynamics_level(ws, dq, k, pc, mass[k], bias)
+        tau_j = stiffness * (x[k, n:2 * n] - q[k]) + damping * (x[k, 3 * n:] - dq[k])
+        rhs = tau_j - bias
+        for j in range(1, k + 1):  # taylor.solve, coefficient k
+            rhs -= mass[j] @ ddq[k - j]
+        ddq[k] = np.linalg.solve(mass[0], rhs)
+        x[k + 1, 0:n] = dq[k] / (k + 1)
+        x[k + 1, n:2 * n] = x[k, 3 * n:] / (k + 1)
+        x[k + 1, 2 * n:3 * n] = ddq[k] / (k + 1)
+        x[k + 1, 3 * n:] = (-tau_j - viscous * x[k, 3 * n:]) / inertia / (k + 1)
+    q[ORDER] = x[ORDER, 0:n]
+    kinematics_level(ws, q, ORDER, pc)
+    return x, ws
 
 
 @numba.njit(cache=True, inline="always")
@@ -143,8 +154,8 @@ def full_state_path_following_kernel(t, y, state, p, log):
     n = y.shape[0] // 4
     gains, joint, pc, pp = block(p, _GAINS), block(p, _JOINT), block(p, _CHAIN), block(p, _PATH)
     x0 = y.copy()
-    x = _state_jet(x0, joint, pc)
-    _, _, _, ee, angle = chain_kinematics(x[:, 0:n].copy(), pc)
+    _, ws = state_jet(x0, joint, pc)
+    ee, angle = end_effector(ws, n, pc)
     ok, lam0, _ = project(ee[0].copy(), state[0], state[1] > 0, pp)
     if not ok:
         return np.full(n, np.nan)
