@@ -11,7 +11,7 @@ from flexarm.control.path_following_full_state_compiled import full_state_kernel
 from flexarm.control.path_following_full_state_compiled import path_jets as path_jets_compiled
 from flexarm.errors import DivergenceError, WorkspaceError
 from flexarm.kernel import block
-from flexarm.models.planar_chain_jets_compiled import end_effector, pack_chain
+from flexarm.models.planar_chain_jets_compiled import end_effector, pack_chain, planar_jacobian
 from flexarm.paths.path_compiled import cruise_derivatives
 from flexarm.scenario import build, load_scenario
 from flexarm.sim import simulate
@@ -77,7 +77,7 @@ def test_no_kernel_for_a_tangential_reference_below_c4():
 
 def _packed_path(b):
     """The compiled path reference of the kernel's parameters (its last block)."""
-    return block(full_state_kernel(b.controller, b.reference)[2], 4)
+    return block(full_state_kernel(b.controller, b.reference)[2], 3)
 
 
 def _random_state(b, seed):
@@ -93,13 +93,14 @@ def _readable_state_jet(b, x0):
 @pytest.mark.parametrize("seed", range(3))
 def test_state_and_end_effector_jets_equal_the_readable_jets(seed):
     """The Taylor method on the chain's coefficients (one at a time) against taylor.ode_jet on
-    the readable chain's whole series, and the end effector's jets against its kinematics."""
+    the readable chain's whole series, the end effector's jets against its kinematics, D and J
+    against Pinocchio."""
     b = _build()
     ctrl, nm = b.controller, b.controller.nominal
     n = ctrl.chain.n
     x0 = _random_state(b, seed)
     pc = pack_chain(ctrl.chain)
-    x, ws = state_jet(x0, np.concatenate([nm.K, nm.D, nm.Bv, nm.J]), pc)
+    x, ws, mass = state_jet(x0, np.concatenate([nm.K, nm.D, nm.Bv, nm.J]), pc)
     ref = _readable_state_jet(b, x0)
     np.testing.assert_allclose(x, ref, rtol=0, atol=1e-12 * np.max(np.abs(ref)))
     assert np.max(np.abs(ref[4])) > 1.0  # the fourth coefficient is not negligible
@@ -107,6 +108,10 @@ def test_state_and_end_effector_jets_equal_the_readable_jets(seed):
     got = end_effector(ws, n, pc)
     np.testing.assert_allclose(got[0], ee, rtol=0, atol=1e-12)
     np.testing.assert_allclose(got[1], angle, rtol=0, atol=1e-12)
+    # D_e's terms against Pinocchio's (the readable law's source)
+    q = x0[:n]
+    np.testing.assert_allclose(mass, nm.rigid.mass_matrix(q), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(planar_jacobian(ws, n), nm.rigid.jacobian(q)[[0, 1, 5]], rtol=0, atol=1e-12)
 
 
 @pytest.mark.parametrize("seed", range(3))

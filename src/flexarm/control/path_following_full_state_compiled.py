@@ -5,8 +5,9 @@ The readable law is :meth:`flexarm.control.path_following_full_state.FullStatePa
 this kernel does the same operations at the fixed order 4 (jets of 5 coefficients): the state
 jet by the Taylor method on the planar chain's jets, one coefficient at a time
 (:mod:`flexarm.models.planar_chain_jets_compiled`), the path jets on the compiled
-trigonometric path (:mod:`flexarm.paths.path_compiled`, derivatives to order 5), and D_e on
-the compiled Pinocchio tree (:mod:`flexarm.models.rigid_tree_compiled`).
+trigonometric path (:mod:`flexarm.paths.path_compiled`, derivatives to order 5), and D_e from
+the chain's coefficient 0 (the readable law reads D and J from Pinocchio; the chain equals them
+to rounding).
 ``tests/test_full_state_compiled.py`` holds the two equal sample by sample.
 """
 
@@ -22,9 +23,9 @@ from flexarm.models.planar_chain_jets_compiled import (
     end_effector,
     kinematics_level,
     pack_chain,
+    planar_jacobian,
     workspace,
 )
-from flexarm.models.rigid_tree_compiled import tree_terms
 from flexarm.paths.path_compiled import (
     arc_length,
     cruise_derivatives,
@@ -39,23 +40,22 @@ from flexarm.paths.path_compiled import (
 ORDER = 4  # relative degree of every output (as path_following_full_state.ORDER)
 _FACTORIAL = np.array([1.0, 1.0, 2.0, 6.0, 24.0])
 # blocks of the packed parameters
-_GAINS, _JOINT, _CHAIN, _TREE, _PATH = range(5)
+_GAINS, _JOINT, _CHAIN, _PATH = range(4)
 
 
 def full_state_kernel(c, ref):
     """``compiled_kernel(ref)`` of the compiled loop for :class:`FullStatePathFollowing` ``c``,
-    or None (no compiled form of the arm or of the path reference, or a reference the
+    or None (no compiled form of the path reference, or a reference the
     readable law rejects: not planar, or a tangential reference below C4)."""
     from flexarm.paths.path_reference import PathReference
 
-    compiled = c.nominal.rigid.compiled()
     path = pack_path_reference(ref) if isinstance(ref, PathReference) else None
-    if (compiled is None or path is None or ref.path.n_position != 2 or ref.path.n_orientation != 1
+    if (path is None or ref.path.n_position != 2 or ref.path.n_orientation != 1
             or ref.smoothness < ORDER):
         return None
     nm = c.nominal
     params = pack_blocks(np.concatenate(c.gains), np.concatenate([nm.K, nm.D, nm.Bv, nm.J]),
-                         pack_chain(c.chain), compiled[1], path)
+                         pack_chain(c.chain), path)
     names = [("lam", ()), ("eta", ()), ("eta_d", ()), ("xi", 1), ("phi", 1), ("phi_err", 1)]
     state = np.zeros(2)  # lam* of the last sample (the projection's warm start), started
     return full_state_path_following_kernel, state, params, names
@@ -64,7 +64,8 @@ def full_state_kernel(c, ref):
 @numba.njit(cache=True)
 def state_jet(x0, joint, pc):
     """``taylor.ode_jet`` of ``FullStatePathFollowing.rhs`` at tau = 0 to order 4 (the Taylor
-    method: x_(k+1) = f(x)_k / (k + 1)), and the chain's workspace filled to order 4."""
+    method: x_(k+1) = f(x)_k / (k + 1)), the chain's workspace filled to order 4 and the
+    mass matrix D(q) (n, n)."""
     n = x0.shape[0] // 4
     stiffness, damping, viscous, inertia = joint[0:n], joint[n:2 * n], joint[2 * n:3 * n], joint[3 * n:]
     x = np.zeros((ORDER + 1, 4 * n))
@@ -90,7 +91,7 @@ def state_jet(x0, joint, pc):
         x[k + 1, 3 * n:] = (-tau_j - viscous * x[k, 3 * n:]) / inertia / (k + 1)
     q[ORDER] = x[ORDER, 0:n]
     kinematics_level(ws, q, ORDER, pc)
-    return x, ws
+    return x, ws, mass[0]
 
 
 @numba.njit(cache=True, inline="always")
@@ -154,7 +155,7 @@ def full_state_path_following_kernel(t, y, state, p, log):
     n = y.shape[0] // 4
     gains, joint, pc, pp = block(p, _GAINS), block(p, _JOINT), block(p, _CHAIN), block(p, _PATH)
     x0 = y.copy()
-    _, ws = state_jet(x0, joint, pc)
+    _, ws, mass = state_jet(x0, joint, pc)
     ee, angle = end_effector(ws, n, pc)
     ok, lam0, _ = project(ee[0].copy(), state[0], state[1] > 0, pp)
     if not ok:
@@ -169,17 +170,16 @@ def full_state_path_following_kernel(t, y, state, p, log):
         zeta_ref[k] = sigma[k, 2] * _FACTORIAL[k]
     b = y_hat[ORDER]
     # D_e = J_hat D^-1 K_c D_m^-1 (13b); J_hat = L J with the planar rows [x, y, angle]
-    q, dq = x0[0:n].copy(), x0[2 * n:3 * n].copy()
-    pos, rot, jac, _, mass, _ = tree_terms(q, dq, block(p, _TREE))
+    jac = planar_jacobian(ws, n)
     pt = np.empty(point_size(2))
     jac_t = jac[0:2].copy()
-    if not path_point(pos[0:2].copy(), jac_t @ dq, lam0, True, pp, pt):
+    if not path_point(ee[0].copy(), jac_t @ x0[2 * n:3 * n], lam0, True, pp, pt):
         return np.full(n, np.nan)
     sc, _, _, _, tangent, _, normals, _ = point_fields(pt, 2)
     j_hat = np.empty((3, n))
     j_hat[0] = (sc[3] * tangent) @ jac_t
     j_hat[1] = normals[0] @ jac_t
-    j_hat[2] = jac[5]
+    j_hat[2] = jac[2]
     d_e = j_hat @ np.linalg.solve(mass, np.diag(joint[0:n] / joint[3 * n:]))
     eta_d = cruise_derivatives(t, ORDER, pp)
     c_eta, c_xi, c_zeta = gains[0:4], gains[4:8], gains[8:12]
@@ -195,5 +195,5 @@ def full_state_path_following_kernel(t, y, state, p, log):
     v_zeta = zeta_ref4 - c_zeta @ e_zeta
     tau = np.linalg.solve(d_e, np.array([v_par, v_perp, v_zeta]) - b)
     log[0], log[1], log[2], log[3] = lam[0], y_hat[0, 0], eta_d[0], y_hat[0, 1]
-    log[4], log[5] = np.arctan2(rot[1, 0], rot[0, 0]), -e_zeta[0]
+    log[4], log[5] = np.arctan2(np.sin(angle[0]), np.cos(angle[0])), -e_zeta[0]
     return tau

@@ -125,3 +125,14 @@ def dynamics_level(ws, dq, k, pc, mass_k, bias_k):
                     ay -= gravity[1]
                 acc += (ws[j, a, _JY] - ws[j, i, _CY]) * ax + (ws[j, i, _CX] - ws[j, a, _JX]) * ay
             bias_k[a] += mass[i] * acc
+
+
+@numba.njit(cache=True)
+def planar_jacobian(ws, n):
+    """End-effector Jacobian (3, n), rows [x, y, angle], at coefficient 0 of a filled
+    workspace: column a = [z x (P_ee - P_a); 1] (``RigidArm.jacobian`` rows 0, 1, 5)."""
+    jac = np.ones((3, n))
+    for a in range(n):
+        jac[0, a] = ws[0, a, _JY] - ws[0, n, _JY]
+        jac[1, a] = ws[0, n, _JX] - ws[0, a, _JX]
+    return jac
