@@ -83,18 +83,6 @@ def test_reciprocal_sqrt_backends_agree_and_match_cauchy(seed):
         np.testing.assert_allclose(ref, exact, atol=1e-11, err_msg=name)
 
 
-@pytest.mark.parametrize("seed", range(3))
-def test_compose_backends_agree_and_match_the_chain_rule_on_sine(seed):
-    """f = (sin, cos) composed with a: the Taylor coefficients of sin(a(t)), cos(a(t))."""
-    (a,) = random_jets(seed, 1)
-    m = np.arange(ORDER + 1)
-    derivs = np.column_stack([np.sin(a[0] + m * np.pi / 2), np.cos(a[0] + m * np.pi / 2)])
-    ref = taylor.compose(derivs, a)
-    np.testing.assert_allclose(taylor_compiled.compose(derivs, a), ref, rtol=1e-13, atol=1e-15)
-    s, c = taylor.sin_cos(a)
-    np.testing.assert_allclose(ref, np.column_stack([s, c]), atol=1e-13)
-
-
 def test_solve_backends_agree_and_invert_the_product():
     rng = np.random.default_rng(3)
     A = rng.normal(size=(ORDER + 1, 3, 3)) + 4 * np.eye(3)

@@ -82,27 +82,6 @@ def sqrt(a):
 
 
 @numba.njit(cache=True)
-def compose(derivs, a):
-    """Jet (K, d) of ``f(a(t))`` from ``derivs[m] = d^m f / da^m`` at ``a[0]`` (shape (M + 1, d),
-    M >= K - 1) and the scalar jet ``a`` (K,)."""
-    K, d = a.shape[0], derivs.shape[1]
-    delta = a.copy()
-    delta[0] = 0.0
-    out = np.zeros((K, d))
-    out[0] = derivs[0]
-    power = np.zeros(K)
-    power[0] = 1.0
-    factorial = 1.0
-    for m in range(1, K):
-        power = mul(power, delta)  # delta^m: zero below order m
-        factorial *= m
-        for k in range(K):
-            for i in range(d):
-                out[k, i] += power[k] * (derivs[m, i] / factorial)
-    return out
-
-
-@numba.njit(cache=True)
 def solve(A, b):
     """Jet (K, n) of ``A(t)^-1 b(t)`` for a matrix jet A (K, n, n) and a vector jet b (K, n)."""
     K = min(A.shape[0], b.shape[0])

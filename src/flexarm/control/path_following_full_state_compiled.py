@@ -109,17 +109,36 @@ def path_jets(y, lam0, pp):
     ``(lam, eta, xi, sigma, sigma derivatives at lam0)`` for the position jet y (K, 2)."""
     K, m = y.shape
     sig_taylor = path_evaluate(lam0, K, pp)  # sigma in C^(K): C5 for K = 5 coefficients
-    sig_t = sig_taylor[:, :m].copy()
+    d = sig_taylor.shape[1]
     lam = np.zeros(K)
     lam[0] = lam0
-    slope = sig_t[2] @ (y[0] - sig_t[0]) - sig_t[1] @ sig_t[1]
+    slope = sig_taylor[2, :m] @ (y[0] - sig_taylor[0, :m]) - sig_taylor[1, :m] @ sig_taylor[1, :m]
+    # sigma(lam(t)) and sigma_t'(lam(t)) (taylor.compose) one coefficient at a time: coefficient k
+    # is sum_m f^(m)/m! (lam - lam0)^m_k, and the powers' coefficient k holds lam_k only for m = 1
+    power = np.zeros((K, K))  # power[p, k]: coefficient k of (lam - lam0)^p
+    power[0, 0] = 1.0
+    sigma = np.zeros((K, d))
+    dsig = np.zeros((K, m))
+    sigma[0] = sig_taylor[0]
+    dsig[0] = sig_taylor[1, :m]
     for k in range(1, K):
-        sig = tc.compose(sig_t[:-1], lam)
-        dsig = tc.compose(sig_t[1:], lam)
-        cond = _dot(dsig, y - sig)
-        lam[k] = -cond[k] / slope
-    sigma = tc.compose(sig_taylor[:-1], lam)
-    dsig = tc.compose(sig_t[1:], lam)
+        for e in range(2, k + 1):
+            acc = 0.0
+            for j in range(1, k):
+                acc += power[e - 1, j] * power[1, k - j]
+            power[e, k] = acc
+        for e in range(2, k + 1):  # the terms without lam_k
+            scale = power[e, k] / _FACTORIAL[e]
+            sigma[k] += sig_taylor[e] * scale
+            dsig[k] += sig_taylor[e + 1, :m] * scale
+        cond = 0.0  # coefficient k of sigma_t'^T (y - sigma_t) with lam_k = 0
+        for j in range(k + 1):
+            for i in range(m):
+                cond += dsig[j, i] * (y[k - j, i] - sigma[k - j, i])
+        lam[k] = -cond / slope
+        power[1, k] = lam[k]
+        sigma[k] += sig_taylor[1] * lam[k]
+        dsig[k] += sig_taylor[2, :m] * lam[k]
     speed = tc.sqrt(_dot(dsig, dsig))
     inv = tc.reciprocal(speed)
     tangent = np.empty((K, m))
