@@ -20,6 +20,7 @@ from flexarm.reproduce.bischof2017 import (
     coupling_prediction,
     path_metrics,
 )
+from flexarm.reproduce.study import LOOP_COST
 from flexarm.scenario import list_scenarios, run_scenario
 
 CUT = {"simulation.duration_s": 2.05}
@@ -72,7 +73,8 @@ def test_quick_reproduction_smoke(quick_study):
     report, _ = quick_study("bischof2017")
     assert report.records and all(f.is_file() for f in report.figures)
     keys = {(r.experiment, r.controller, r.metric) for r in report.records}
-    assert ("E1 as-printed", "PFC", "controller cost per step") in keys
+    assert ("E1 as-printed", "PFC", LOOP_COST) in keys
+    assert all(r.ours > 0 for r in report.records if r.metric == LOOP_COST)
     assert any(r.experiment.startswith("E5") for r in report.records)
 
 

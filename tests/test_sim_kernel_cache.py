@@ -172,3 +172,32 @@ def test_a_kernel_is_keyed_by_the_constants_it_reads(tmp_path, monkeypatch):
     key = dependency_digest([probe.rhs])
     table[2500] = 1.0
     assert dependency_digest([probe.rhs]) != key
+
+
+def test_numba_keys_a_flexarm_function_by_the_modules_it_imports(tmp_path):
+    """numba alone keys a cached function by its own file: a kernel whose callee in another
+    module changed (the path table's order, 3 -> 5) was loaded compiled against the old
+    callee and failed on the new layout. flexarm's stamp covers the file and every flexarm
+    module it imports: a callee's edit changes it, an unrelated module's does not."""
+    import numba.core.caching as caching
+
+    from flexarm.cachedir import source_stamp
+
+    assert getattr(caching._SourceFileBackedLocatorMixin.get_source_stamp, "flexarm", False)
+    package = tmp_path / "flexarm"
+    shutil.copytree(SRC / "flexarm", package, ignore=shutil.ignore_patterns("__pycache__"))
+    kernel = package / "control" / "path_following_compiled.py"
+
+    def stamp():
+        source_stamp.cache_clear()
+        from flexarm import cachedir
+        cachedir._read.cache_clear()
+        return source_stamp(str(kernel), str(package))
+
+    before = stamp()
+    with open(package / "reproduce" / "demo.py", "a") as fh:  # imports nothing the kernel uses
+        fh.write("\n# edited\n")
+    assert stamp() == before
+    with open(package / "paths" / "path_compiled.py", "a") as fh:  # a callee of the kernel
+        fh.write("\n# edited\n")
+    assert stamp() != before

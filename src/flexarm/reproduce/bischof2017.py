@@ -25,7 +25,13 @@ from flexarm.errors import DivergenceError, WorkspaceError  # noqa: E402
 from flexarm.models.comau_racer import force_coupling_offset  # noqa: E402
 from flexarm.paths import euler_zyx  # noqa: E402
 from flexarm.registry import register_study  # noqa: E402
-from flexarm.reproduce.study import Record, StudyContext, StudyReport  # noqa: E402
+from flexarm.reproduce.study import (  # noqa: E402
+    LOOP_COST,
+    Record,
+    StudyContext,
+    StudyReport,
+    loop_us_per_period,
+)
 from flexarm.scenario import (
     load_scenario,  # noqa: E402
 )
@@ -198,12 +204,13 @@ def planar_metrics(res, settled_s=SETTLED_S) -> dict:
     A run that failed (an exception instead of a Result) gives NaN everywhere.
     """
     if isinstance(res, Exception):
-        return dict.fromkeys(("max_xi", "max_eta_error", "max_angle_error", "us_per_step"), float("nan"))
+        return dict.fromkeys(("max_xi", "max_eta_error", "max_angle_error", "us_per_period"),
+                             float("nan"))
     late = res.t >= settled_s
     return {"max_xi": float(np.max(np.abs(res["ctrl.xi"][late]))),
             "max_eta_error": float(np.max(np.abs(res["ctrl.eta"][late] - res["ctrl.eta_d"][late]))),
             "max_angle_error": float(np.max(np.abs(res["ctrl.phi_err"][late]))),
-            "us_per_step": float(res.metrics["controller_us_per_step"])}
+            "us_per_period": loop_us_per_period(res)}
 
 
 def run_planar_comparison(ctx: StudyContext, scales=PLANAR_SCALES, duration_s=None, progress=None):
@@ -329,8 +336,8 @@ def reproduce(ctx: StudyContext) -> StudyReport:
                 metrics[ctrl] = m = path_metrics(res, reference)
                 exp = ("E1" if ctrl == "PFC" else "E2") + f" {label}"
                 _records(report, exp, ctrl, m)
-                report.records.append(Record(STUDY, exp, ctrl, "controller cost per step", "us", None,
-                                             res.metrics["controller_us_per_step"]))
+                report.records.append(Record(STUDY, exp, ctrl, LOOP_COST, "us", None,
+                                             loop_us_per_period(res)))
                 task.advance()
             pf, tt = metrics["PFC"], metrics["CTC"]
             ratio = tt["max_xi_during"] / pf["max_xi_during"]
@@ -388,7 +395,7 @@ def reproduce(ctx: StudyContext) -> StudyReport:
                    1e3 * m["max_eta_error"]),
             Record(STUDY, exp, ctrl, "max |orientation error| (t >= 0.5 s)", "rad", None,
                    m["max_angle_error"]),
-            Record(STUDY, exp, ctrl, "controller cost per step", "us", None, m["us_per_step"]),
+            Record(STUDY, exp, ctrl, LOOP_COST, "us", None, m["us_per_period"]),
         ]
     if not ctx.quick:
         report.figures.append(figure_planar(planar, out / "bischof2017_e5_full_state_vs_sp.png"))

@@ -42,6 +42,15 @@ class Record:
         }
 
 
+#: The compiled loop times controller and plant together (``controller_us_per_step`` is NaN there).
+LOOP_COST = "loop cost per control period (controller + plant)"
+
+
+def loop_us_per_period(res) -> float:
+    """Wall time of the run (compilation excluded) per control period, us."""
+    return 1e6 * float(res.metrics["wall_time"]) / max(len(res.t), 1)
+
+
 @dataclass
 class StudyContext:
     """Where to write and how long to run.

@@ -31,7 +31,13 @@ from flexarm.control.task_space_pid import TaskSpacePID  # noqa: E402
 from flexarm.models.parallel_h4 import ParallelH4Robot  # noqa: E402
 from flexarm.paths.references import Constant  # noqa: E402
 from flexarm.registry import register_study  # noqa: E402
-from flexarm.reproduce.study import Record, StudyContext, StudyReport  # noqa: E402
+from flexarm.reproduce.study import (  # noqa: E402
+    LOOP_COST,
+    Record,
+    StudyContext,
+    StudyReport,
+    loop_us_per_period,
+)
 from flexarm.scenario import (  # noqa: E402
     load_scenario,  # noqa: E402
     )
@@ -287,8 +293,7 @@ def _tracking(ctx, report):
                         _record(report, name, label, "mean tracking error, corner +-250 ms", "m",
                                 None, np.mean(err[win]))
                 _record(report, name, label, "max |torque|", "N m", None, np.max(np.abs(res["u"])))
-                _record(report, name, label, "controller cost per step", "us", None,
-                        res.metrics["controller_us_per_step"])
+                _record(report, name, label, LOOP_COST, "us", None, loop_us_per_period(res))
             png = ctx.out_dir / f"vivas2005_{name}.png"
             _path_figure(name, spec, {v: runs[v] for v in COMPARED}, png)
             report.figures.append(png)
