@@ -268,7 +268,7 @@ def _bischof(path):
     res = _res({"ee_position": np.column_stack([lam, lam ** 2, 0.3 + 0 * lam]), "ctrl.eta": lam,
                 "ctrl.eta_d": lam, "ctrl.xi": 1e-3 * np.column_stack([np.sin(T), np.cos(T)]) + 1e-6,
                 "ctrl.phi": 0.1 * lam[:, None], "ctrl.lam": lam, "ctrl.phi_err": 1e-3 * np.sin(T),
-                "u": np.cos(T)[:, None] * np.arange(1, 7)}, metrics={"controller_us_per_step": 5.0})
+                "u": np.cos(T)[:, None] * np.arange(1, 7)}, metrics={"wall_time": 0.005})
     bischof2017.figure_path_3d({"PFC": res, "PID": res}, reference, path)
     bischof2017.figure_time_series(res, reference, "PFC", path)
     bischof2017.figure_stiffness({1.0: res, 0.3: res}, path)
