@@ -58,7 +58,7 @@ def pack_blocks(*blocks) -> np.ndarray:
     return np.concatenate([[k], starts, *data]).astype(float)
 
 
-@numba.njit
+@numba.njit(inline="always")  # inlined into the compiled loop: see flexarm.sim.kernel_cache
 def block(p, i):
     """Block ``i`` of a :func:`pack_blocks` array (a view)."""
     return p[int(p[1 + i]):int(p[2 + i])]

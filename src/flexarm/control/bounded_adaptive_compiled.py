@@ -53,7 +53,7 @@ _N_LOG = 14
 N_WORK = 32
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")  # inlined into the compiled loop: see flexarm.sim.kernel_cache
 def _ba_oft_kernel(qd, dqd, ddqd, q, theta, g, s, work, log, ddy_d):
     """One BA-OFT step; updates the state ``s`` in place, returns u (shape (2,), a view of
     ``work``, the caller's scratch array of :data:`N_WORK` floats: the kernel allocates nothing).

@@ -43,7 +43,7 @@ def initial_state(p_hat0) -> np.ndarray:
     return s
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")  # inlined into the compiled loop: see flexarm.sim.kernel_cache
 def sat(kind, x, c):
     """:meth:`~flexarm.control.saturation.SmoothSaturation.with_slope`, kind by index in KINDS."""
     s = c * x
@@ -54,7 +54,7 @@ def sat(kind, x, c):
     return s / np.sqrt(1.0 + s * s)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")  # inlined into the compiled loop: see flexarm.sim.kernel_cache
 def filtered_rate(s, ge, e, xi):
     """xi of the filter (63)-(65) at error ``e`` into ``xi``; the filter state in ``s`` is
     propagated from the previous sample (first-order hold), or started with r(0) = -U e(0)."""
@@ -67,7 +67,7 @@ def filtered_rate(s, ge, e, xi):
         xi[i] = ge[i] * e[i] + s[R + i]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")  # inlined into the compiled loop: see flexarm.sim.kernel_cache
 def observe(s, ge, x1):
     """Propagate the high-gain observer (73) in ``s`` to the measurement ``x1 = [e, e_m]``
     (first-order hold), or start it at x1_hat(0) = x1(0), x2_hat(0) = 0; marks ``s`` started."""

@@ -210,7 +210,7 @@ def elastic_initial_state(plant, q=None, dq=None, theta="static", dtheta=None):
     return np.concatenate([q, theta, dq, dtheta])
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")  # inlined into the compiled loop: see flexarm.sim.kernel_cache
 def add_joint_torque(q, w, p_rigid, tau):
     """tau += w: the disturbance is a link torque (``disturbance='joint_torque'``)."""
     for i in range(tau.shape[0]):

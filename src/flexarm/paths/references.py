@@ -224,7 +224,7 @@ class PolynomialRestToRest(Reference):
         return np.concatenate([[self.t0, self.duration], self.q0, self.q1, self._coef])
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")  # inlined into the compiled loop: see flexarm.sim.kernel_cache
 def sinusoid_at(t, packed, n):
     """q_d, dq_d, ddq_d of a packed :class:`Sinusoid` (compiled controllers), shape (3, n)."""
     out = np.empty((3, n))
@@ -240,7 +240,7 @@ def sinusoid_at(t, packed, n):
     return out
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")  # inlined into the compiled loop: see flexarm.sim.kernel_cache
 def constant_at(t, packed, n):
     """q_d = value, zero derivatives (:meth:`Constant.compiled`), shape (3, n)."""
     out = np.zeros((3, n))
@@ -248,7 +248,7 @@ def constant_at(t, packed, n):
     return out
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")  # inlined into the compiled loop: see flexarm.sim.kernel_cache
 def rest_shape(tau, coef):
     """``s(tau) = sum_k c_k tau^(r+1+k)`` and its first two derivatives in tau, shape (3,)
     (:func:`rest_to_rest_polynomial` coefficients ``coef``)."""
@@ -262,7 +262,7 @@ def rest_shape(tau, coef):
     return s
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")  # inlined into the compiled loop: see flexarm.sim.kernel_cache
 def rest_to_rest_at(t, packed, n):
     """q_d and two derivatives of :class:`PolynomialRestToRest` (its ``compiled``), shape (3, n).
 

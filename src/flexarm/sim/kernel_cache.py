@@ -21,6 +21,18 @@ recently written other versions (a user switching between checkouts does not rec
 every switch); an existing file is never rewritten, which keeps numba's index valid and the
 cache from growing when the same scenario runs again.
 
+One function per loop
+---------------------
+The generated wrappers and the hot leaf kernels of the common plants and laws (the Ge arm's
+terms, the Liu estimators and BA-OFT step, the packed references: marked ``inline="always"``
+where they are defined) are inlined by numba into the cached ``loop``, which is compiled with
+NumPy's error model: a division by zero gives inf or NaN instead of raising, so the whole
+step is one function without exception branches, and LLVM removes most reference-count
+updates of the small array views and shares the trigonometry. A non-finite value stops the
+loop as before (the readable loop then says why). On the 10 s BA-OFT sweep run this takes a
+run from 0.123 to 0.095 s of CPU (``benchmarks/bench_sweep.py``), for about 10 s more of a
+first compilation.
+
 Loading without numba's compiler set-up
 ---------------------------------------
 Numba's cache loader first refreshes the target context, which imports and registers the
@@ -68,7 +80,7 @@ from flexarm.sim.integrators import rk4_hold_steps
 
 _RK4 = '''
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def rk4(x, u, w_seq, p, h):
     return rk4_hold_steps(x, u, w_seq, p, h, rhs_into)
 '''
@@ -76,14 +88,14 @@ def rk4(x, u, w_seq, p, h):
 #: ``rhs_into`` of a right-hand side without an in-place form
 _COPY_INTO = '''
 
-@numba.njit
+@numba.njit(inline="always")
 def rhs_into(x, u, w, p, out):
     out[:] = rhs(x, u, w, p)
 '''
 
 _LOOP = '''
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def loop(x0, n_samples, period, h, w_all, ch_index, ch_res, ch_src, ch_noise, noise, limits,
          delay, cstate, cparams, n_log, p, max_state, keep_logs):
     return closed_loop(x0, n_samples, period, h, w_all, ch_index, ch_res, ch_src, ch_noise, noise,
@@ -127,9 +139,10 @@ def _bind(alias: str, kernel: Kernel, args: str) -> tuple[list[str], str]:
         imports.append(f"from {module} import {qualname} as {local}")
         names.append(local)
     deps = names[1:1 + len(kernel.deps)]
-    text = f"\n\n@numba.njit\ndef {alias}({args}):\n    return {names[0]}({', '.join([args, *deps])})\n"
+    inline = '\n\n@numba.njit(inline="always")\n'
+    text = f"{inline}def {alias}({args}):\n    return {names[0]}({', '.join([args, *deps])})\n"
     if kernel.into is not None:
-        text += (f"\n\n@numba.njit\ndef {alias}_into({args}, out):\n"
+        text += (f"{inline}def {alias}_into({args}, out):\n"
                  f"    {names[-1]}({', '.join([args, 'out', *deps])})\n")
     return imports, text
 
