@@ -144,6 +144,12 @@ class Plant(ABC):
         """
         return None
 
+    def compiled_fault(self, params) -> bool:
+        """True when a compiled run with ``params`` (of :meth:`compiled_rhs`) stopped where
+        :meth:`dynamics` raises (the compiled right-hand side returned NaN and said why in
+        ``params``): the simulator reruns the readable plant, which raises at that sample."""
+        return False
+
     def state_jacobians(self, x, u, w=None) -> tuple[np.ndarray, np.ndarray]:
         """``(A, B) = (df/dx, df/du)`` of :meth:`dynamics` at ``(x, u, w)`` (t = 0).
 

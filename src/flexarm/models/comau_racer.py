@@ -22,8 +22,10 @@ from typing import Literal
 import numpy as np
 
 from flexarm.errors import ParameterError
+from flexarm.kernel import block
 from flexarm.models.elastic_joint import ElasticJointRobot
 from flexarm.models.rigid_arm import DHLink, RigidArm
+from flexarm.models.rigid_tree_compiled import TREE_BLOCKS
 from flexarm.registry import register_robot
 
 #: Table 1: (d_i m, a_i m, alpha_i rad); joint offsets o_i rad (spec 8.2).
@@ -133,16 +135,26 @@ class PathFrameForceRobot(ElasticJointRobot):
         return accel * (inertia @ np.linalg.solve(J, np.concatenate([e, np.zeros(3)])))
 
     def compiled_rhs(self):
-        """The TCP force in numba (``force_model='tcp_force'``, a spatial trigonometric path):
-        the attached path's compiled projection and frame; the parameters carry the
-        projection's warm start, updated in place as :meth:`link_torque` updates its own.
-        None for the tangential wrench or another path (the readable plant runs)."""
+        """The path-frame force in numba (a spatial trigonometric path): the attached path's
+        compiled projection and frame; the parameters carry the projection's warm start,
+        updated in place as :meth:`link_torque` updates its own, and for the tangential wrench
+        the motor inertias and a fault flag (:meth:`compiled_fault`). None for another path
+        (the readable plant runs)."""
         comp = self.rigid.compiled()
-        force = None if self._coordinates is None else self._coordinates.compiled_force(self._lam)
-        if comp is None or force is None or self.force_model != "tcp_force":
+        motor = self.J if self.force_model == "tangential_wrench" else None
+        force = None if self._coordinates is None else self._coordinates.compiled_force(self._lam, motor)
+        if comp is None or force is None:
             return None
         add_w, blocks = force
         return self.compiled_elastic_rhs(comp[0], add_w, self.rigid.compiled_tree(*blocks))
+
+    def compiled_fault(self, params) -> bool:
+        """True where the compiled tangential wrench met what :meth:`link_torque` refuses
+        (its fault flag, the tree's last block)."""
+        if self.force_model != "tangential_wrench":
+            return False
+        tree = self.compiled_rigid_params(params)
+        return bool(block(tree, TREE_BLOCKS + 3)[0] != 0.0)
 
     def dynamics(self, t, x, u, w):
         if not np.any(w):

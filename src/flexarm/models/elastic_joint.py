@@ -191,6 +191,10 @@ class ElasticJointRobot(Plant):
                                  [self.coulomb_velocity], rigid_params])
         return Kernel(elastic_rhs, (forward_fn, add_w), into=elastic_rhs_into), params
 
+    def compiled_rigid_params(self, params):
+        """The ``rigid_params`` part of :meth:`compiled_elastic_rhs`'s ``params`` (a view)."""
+        return params[5 * self.n + 1:]
+
 
 def elastic_initial_state(plant, q=None, dq=None, theta="static", dtheta=None):
     """``[q, theta, dq, dtheta]`` of an elastic-joint plant (``n``, ``static_motor_position``).

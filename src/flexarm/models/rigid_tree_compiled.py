@@ -372,6 +372,20 @@ def tree_frame_jacobian(q, p):
 
 
 @numba.njit(cache=True)
+def tree_frame_jacobian_mass(q, p):
+    """``(position, J, M)``: :func:`tree_frame_pose`'s position, :func:`tree_frame_jacobian`
+    and :func:`tree_mass_matrix` from one kinematics pass."""
+    n = q.shape[0]
+    rot, pos, motion, mass, first, inertia = _state(q, p)
+    frame_p, frame_r = _frame_pose(p, rot, pos)
+    jac = np.empty((6, n))
+    _frame_jacobian(p, motion, frame_p, jac)
+    mm = np.empty((n, n))
+    _crba(p, motion, mass, first, inertia, mm)
+    return frame_p, jac, mm
+
+
+@numba.njit(cache=True)
 def tree_terms(q, dq, p):
     """``(position, rotation, J, J_dot dq, M, C dq + g)`` of the end-effector frame and the
     arm at (q, dq), as :class:`~flexarm.models.rigid_arm.ArmTerms` (one kinematics pass)."""

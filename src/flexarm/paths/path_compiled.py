@@ -21,7 +21,9 @@ import numba
 import numpy as np
 
 from flexarm.kernel import block, pack_blocks
-from flexarm.models.rigid_tree_compiled import TREE_BLOCKS, tree_add_ee_force, tree_frame_pose
+from flexarm.models.planar_link_chain_compiled import _cholesky, _cholesky_solve
+from flexarm.models.rigid_tree_compiled import (TREE_BLOCKS, tree_add_ee_force, tree_frame_jacobian_mass,
+                                                tree_frame_pose)
 from flexarm.paths.frames import _hermite_normal
 from flexarm.paths.geometric import TrigonometricPath, _trigonometric_derivatives
 
@@ -335,3 +337,79 @@ def add_path_force(q, w, p, tau):
     warm[0], warm[1] = pt[0], 1.0
     tangent, normals = point_fields(pt, 3)[4], point_fields(pt, 3)[6]
     tree_add_ee_force(q, tangent * w[0] + normals[0] * w[1] + normals[1] * w[2], p, tau)
+
+
+@numba.njit(cache=True)
+def add_tangential_wrench(q, w, p, tau):
+    """tau += a_par (M + D_m) J^-1 [e_par; 0] with a_par = w_1 e_par^T J_v (M + D_m)^-1 J_v^T e_par:
+    the tangential wrench of ``PathFrameForceRobot`` (``force_model='tangential_wrench'``),
+    e_par the path tangent at the point closest to the TCP, J the 6 x 6 TCP Jacobian.
+
+    ``p`` is a compiled tree with four blocks after it: the packed path, the projection's warm
+    start (as :func:`add_path_force`), the motor inertias D_m and a fault flag. Where the
+    readable plant raises (w_2 or w_3 nonzero, the projection fails, J singular or not 6 x 6)
+    tau is NaN and the flag is set: the simulator then reruns the readable plant, which raises.
+    """
+    zero = True
+    for i in range(w.shape[0]):
+        zero = zero and w[i] == 0.0
+    if zero:  # no force: no projection (as the readable plant)
+        return
+    n = q.shape[0]
+    warm = block(p, TREE_BLOCKS + 1)
+    pos, jac, inertia = tree_frame_jacobian_mass(q, p)
+    pt = np.empty(point_size(3))
+    ok = path_point(pos, np.zeros(3), warm[0], warm[1] > 0, block(p, TREE_BLOCKS), pt)
+    if ok:
+        warm[0], warm[1] = pt[0], 1.0
+    e = point_fields(pt, 3)[4]
+    col = np.zeros(6)  # J^-1 [e_par; 0]
+    if not (ok and w[1] == 0.0 and w[2] == 0.0 and n == 6 and _lu_solve(jac, e, col)):
+        tau[:] = np.nan
+        block(p, TREE_BLOCKS + 3)[0] = 1.0
+        return
+    motor = block(p, TREE_BLOCKS + 2)
+    for i in range(n):
+        inertia[i, i] += motor[i]
+    force = np.empty(n)  # J_v^T e_par
+    for i in range(n):
+        force[i] = jac[0, i] * e[0] + jac[1, i] * e[1] + jac[2, i] * e[2]
+    low = np.zeros((n, n))
+    _cholesky(inertia, low)
+    acc = np.empty(n)
+    _cholesky_solve(low, force, acc)
+    accel = w[0] * (force @ acc)
+    for i in range(n):
+        tau[i] += accel * (inertia[i] @ col)
+
+
+@numba.njit(cache=True)
+def _lu_solve(a, b, out):
+    """out = a^-1 [b; 0] for the square ``a`` (Gaussian elimination with partial pivoting, as
+    LAPACK's gesv); False where a pivot is zero (singular ``a``)."""
+    n = a.shape[0]
+    m = a.copy()
+    out[:] = 0.0
+    out[:b.shape[0]] = b
+    for k in range(n):
+        piv = k
+        for i in range(k + 1, n):
+            if abs(m[i, k]) > abs(m[piv, k]):
+                piv = i
+        if m[piv, k] == 0.0:
+            return False
+        if piv != k:
+            for j in range(n):
+                m[k, j], m[piv, j] = m[piv, j], m[k, j]
+            out[k], out[piv] = out[piv], out[k]
+        for i in range(k + 1, n):
+            f = m[i, k] / m[k, k]
+            for j in range(k, n):
+                m[i, j] -= f * m[k, j]
+            out[i] -= f * out[k]
+    for i in range(n - 1, -1, -1):
+        acc = out[i]
+        for j in range(i + 1, n):
+            acc -= m[i, j] * out[j]
+        out[i] = acc / m[i, i]
+    return True

@@ -140,17 +140,22 @@ class PathCoordinates:
                 break
         return lam
 
-    def compiled_force(self, lam=None):
+    def compiled_force(self, lam=None, motor_inertia=None):
         """``(add_fn, blocks)``: the path-frame TCP force in numba
         (:func:`flexarm.paths.path_compiled.add_path_force`) and the two blocks it reads after
         the compiled arm (the packed path, the projection warm-started at ``lam``); None but
-        for a spatial trigonometric path."""
-        from flexarm.paths.path_compiled import add_path_force, pack_path
+        for a spatial trigonometric path. With ``motor_inertia`` (D_m, (n,)): the tangential
+        wrench (:func:`~flexarm.paths.path_compiled.add_tangential_wrench`), with D_m and a
+        fault flag as two more blocks."""
+        from flexarm.paths.path_compiled import add_path_force, add_tangential_wrench, pack_path
 
         path = pack_path(self) if self.path.n_position == 3 else None
         if path is None:
             return None
-        return add_path_force, (path, [0.0, 0.0] if lam is None else [lam, 1.0])
+        blocks = (path, [0.0, 0.0] if lam is None else [lam, 1.0])
+        if motor_inertia is None:
+            return add_path_force, blocks
+        return add_tangential_wrench, (*blocks, motor_inertia, [0.0])
 
     # -- coordinates -------------------------------------------------------------
     def evaluate(self, y_t, dy_t, lam_guess: float | None = None) -> PathPoint:

@@ -134,10 +134,14 @@ def simulate(plant, controller, reference, duration_s, x0, *, sensors=None, actu
         if plan is not None:
             try:
                 raw = _run_compiled(plan, plant, sensors, progress)
-            except (*NUMERICAL_FAILURES, _ControllerFault):  # rerun readably: its error, its place
+            except (*NUMERICAL_FAILURES, _ControllerFault, _PlantFault) as exc:
+                # rerun readably: its error, its place (a plant fault: on the readable plant)
                 controller.reset(0.0, y0, reference)
                 sensors.reset()
                 plan = None
+                if isinstance(exc, _PlantFault):
+                    stepper = Integrator(plant, period, method=integrator, substep_s=substep_s,
+                                         compiled=False)
         if raw is None:
             raw = _run_python(plant, controller, reference, x, n_samples, period, sensors, actuators,
                               disturbance, stepper, delay_steps, max_state, progress, keep_logs)
@@ -237,6 +241,11 @@ NUMERICAL_FAILURES = (np.linalg.LinAlgError, FloatingPointError, ZeroDivisionErr
 class _ControllerFault(Exception):
     """A compiled controller returned a non-finite output: the readable law says why (it may
     raise, e.g. a WorkspaceError naming the path point)."""
+
+
+class _PlantFault(Exception):
+    """A compiled plant stopped where its readable dynamics raises (``plant.compiled_fault``):
+    the readable plant says why."""
 
 
 def _run_python(plant, controller, reference, x, n_samples, period, sensors, actuators, disturbance,
@@ -361,6 +370,8 @@ def _run_compiled(plan, plant, sensors, progress):
         ctrl[name] = clog[:, start] if size == () else clog[:, start:start + width]
         start += width
     failure = None
+    if status == 1 and plant.compiled_fault(args[15]):
+        raise _PlantFault
     if status == 1:
         t_bad = n_done * period
         failure = (f"simulation diverged at t = {t_bad:.6g} s: state {np.array2string(x_end, precision=4)} "
