@@ -55,7 +55,7 @@ def loop_costs(duration: float) -> None:
     """Default loop against the readable one, per control period, compilation excluded; the
     Racer scenarios also with their force acting from the start ("force on": the shipped
     pulse starts at 1.5 s), in both force models."""
-    print(f"{'scenario':50s} {'default loop':22s} {'us/period':>10s} {'x real time':>11s} "
+    print(f"{'scenario':60s} {'default loop':22s} {'us/period':>10s} {'x real time':>11s} "
           f"{'readable us':>11s} {'ratio':>7s}")
     force_on = {"disturbances": [{"kind": "pulse", "amplitude": [-100.0, 0.0, 0.0], "t_start": 0.0,
                                   "t_end": 2 * duration}]}
@@ -67,7 +67,7 @@ def loop_costs(duration: float) -> None:
         runs = [run_scenario(name, {"simulation.duration_s": duration, **over, **extra}) for extra in
                 ({}, {"simulation.compiled": False, "simulation.compiled_loop": False})]
         us = [1e6 * r.metrics["wall_time"] / len(r.t) for r in runs]
-        print(f"{label:50s} {loop_name(runs[0]):22s} {us[0]:10.1f} "
+        print(f"{label:60s} {loop_name(runs[0]):22s} {us[0]:10.1f} "
               f"{runs[0].metrics['real_time_factor']:11.2f} {us[1]:11.1f} {us[1] / us[0]:6.1f}x")
     print()
 

@@ -112,8 +112,9 @@ def test_compiled_tangential_wrench_refuses_w2_as_the_readable_plant():
         fault = b.plant.compiled_fault
         b.plant.compiled_fault = lambda p, fault=fault: faults.append(fault(p)) or faults[-1]
         with pytest.raises(ParameterError, match="only the tangential component") as err:
-            simulate(b.plant, b.controller, b.reference, 0.01, b.x0, substep_s=b.scenario.simulation.substep_s,
-                     sensors=b.sensors, disturbance=b.disturbance, compiled=compiled, compiled_loop=compiled)
+            simulate(b.plant, b.controller, b.reference, 0.01, b.x0, sensors=b.sensors,
+                     substep_s=b.scenario.simulation.substep_s, disturbance=b.disturbance,
+                     compiled=compiled, compiled_loop=compiled)
         messages.append(str(err.value))
     assert messages[0] == messages[1]
     assert faults == [True]  # the compiled loop ran, stopped on the plant's fault, once

@@ -73,6 +73,9 @@ def test_tree_equals_pinocchio(name):
         for got, want, what in zip(tree.tree_terms(q, dq, p), terms(q, dq),
                                    ("p", "R", "J", "J_dot dq", "M", "bias"), strict=True):
             _close(got, want, f"tree_terms {what}")
+        for got, want, what in zip(tree.tree_frame_jacobian_mass(q, p),
+                                   (want_pos, arm.jacobian(q), arm.mass_matrix(q)), "pJM", strict=True):
+            _close(got, want, f"tree_frame_jacobian_mass {what}")
         # ddq = M^-1 (tau - n): the solve amplifies round-off by cond(M)
         M = arm.mass_matrix(q)
         ddq_ref = np.linalg.solve(M, ddq - arm.bias(q, dq))

@@ -75,8 +75,11 @@ def test_bischof_force_is_oriented_past_its_start():
     # before the build step the plant refused the force when it started (1.5 s)
     res = run_scenario("bischof2017/path_following", {"simulation.duration_s": 1.5 + 3e-4})
     assert np.abs(res["w"][-1]).max() == 100.0 and np.all(np.isfinite(res["x"]))
+    # without it, the plant refuses the force when it starts (here at 5 ms: the readable loop runs)
+    early = [{"kind": "pulse", "amplitude": [-100.0, 0.0, 0.0], "t_start": 0.005, "t_end": 0.02}]
     with pytest.raises(Exception, match="attach_path_to_force"):
-        run_scenario("bischof2017/path_following", {"simulation.duration_s": 1.5 + 3e-4, "steps": []})
+        run_scenario("bischof2017/path_following",
+                     {"simulation.duration_s": 0.01, "steps": [], "disturbances": early})
 
 
 def test_unknown_step_names_the_field():

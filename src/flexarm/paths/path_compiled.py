@@ -22,8 +22,12 @@ import numpy as np
 
 from flexarm.kernel import block, pack_blocks
 from flexarm.models.planar_link_chain_compiled import _cholesky, _cholesky_solve
-from flexarm.models.rigid_tree_compiled import (TREE_BLOCKS, tree_add_ee_force, tree_frame_jacobian_mass,
-                                                tree_frame_pose)
+from flexarm.models.rigid_tree_compiled import (
+    TREE_BLOCKS,
+    tree_add_ee_force,
+    tree_frame_jacobian_mass,
+    tree_frame_pose,
+)
 from flexarm.paths.frames import _hermite_normal
 from flexarm.paths.geometric import TrigonometricPath, _trigonometric_derivatives
 
