@@ -71,6 +71,10 @@ def simulate(plant, controller, reference, duration_s, x0, *, sensors=None, actu
     compiled, compiled_loop : bool
         Use the plant's compiled right-hand side; run the whole loop compiled where the
         controller has a kernel (:mod:`flexarm.sim.compiled_loop`). False: the readable loop.
+        Where a compiled run stops on a non-finite controller output, or on a non-finite
+        state the plant calls its fault (``plant.compiled_fault(params)``: its compiled
+        right-hand side met what :meth:`dynamics` refuses), the readable loop reruns (on the
+        readable plant after a plant fault) and raises the readable error at the same sample.
     progress : callable(k, N), optional
         Called every 1 % of the run.
     on_compile : callable(), optional
