@@ -19,7 +19,7 @@ SRC = Path(__file__).resolve().parents[1] / "src"
 RUN = """
 import json
 from flexarm.scenario import load_scenario, run_scenario
-r = run_scenario(load_scenario("demo/ge_singular_perturbation"), {"simulation.duration_s": 0.05})
+r = run_scenario(load_scenario("demo/ge_pd_regulation"), {"simulation.duration_s": 0.05})
 print(json.dumps({"compile_s": r.metrics["compile_s"], "meta_compile_s": r.meta["compile_s"],
                   "compiled_loop": r.meta["compiled_loop"], "wall_time": r.metrics["wall_time"]}))
 """
