@@ -14,6 +14,17 @@ def test_rms_of_sine_is_amplitude_over_sqrt2():
     assert metrics.rms_total(t, e) == pytest.approx(np.sqrt(0.125), rel=1e-6)
 
 
+def test_trapezoid_weights_integrate_as_numpy_on_uneven_times():
+    rng = np.random.default_rng(3)
+    t = np.cumsum(rng.uniform(0.001, 0.01, 500))
+    y = rng.normal(size=(500, 3))
+    np.testing.assert_allclose(metrics.trapezoid_weights(t) @ y, np.trapezoid(y, t, axis=0),
+                               rtol=1e-13)
+    e = y[:, :2]
+    assert metrics.rms_total(t, e) == pytest.approx(
+        np.sqrt(np.trapezoid(np.sum(e ** 2, axis=1), t) / (t[-1] - t[0])), rel=1e-13)
+
+
 def test_adjusting_and_first_entry_times():
     t = np.linspace(0, 1, 1001)
     e = np.exp(-10 * t)[:, None] * np.array([[0.1, -0.1]])

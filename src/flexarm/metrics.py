@@ -19,14 +19,25 @@ def _span(t):
     return span
 
 
+def trapezoid_weights(t) -> np.ndarray:
+    """Weights w with ``w @ y`` the trapezoidal integral of samples ``y`` at times ``t``
+    (a matrix-vector product: NumPy's ``trapezoid`` along the first axis of a long (N, n)
+    array is some 10x slower)."""
+    d = np.diff(np.asarray(t, float))
+    w = np.empty(d.size + 1)
+    w[0], w[-1] = 0.5 * d[0], 0.5 * d[-1]
+    w[1:-1] = 0.5 * (d[:-1] + d[1:])
+    return w
+
+
 def rms(t, e) -> np.ndarray:
-    """Per-column sqrt(1/T int e_i^2 dt) (Liu & Huang 2018, (93))."""
-    return np.sqrt(np.trapezoid(np.asarray(e) ** 2, t, axis=0) / _span(t))
+    """Per-column sqrt(1/T int e_i^2 dt) (Liu & Huang 2018, (93)), trapezoidal."""
+    return np.sqrt(trapezoid_weights(t) @ np.asarray(e) ** 2 / _span(t))
 
 
 def rms_total(t, e) -> float:
-    """sqrt(1/T int ||e||^2 dt) (Liu & Huang 2018, (94))."""
-    return float(np.sqrt(np.trapezoid(np.sum(np.asarray(e) ** 2, axis=1), t) / _span(t)))
+    """sqrt(1/T int ||e||^2 dt) (Liu & Huang 2018, (94)), trapezoidal."""
+    return float(np.sqrt(np.sum(rms(t, e) ** 2)))
 
 
 def max_abs(x) -> np.ndarray:
