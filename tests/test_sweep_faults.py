@@ -64,6 +64,10 @@ def assert_exactly_the_plan(table_path, plan):
 
 @pytest.fixture(scope="module")
 def client():
+    # distributed's defaults must be in dask's config before the set below: leaving a set of a
+    # key whose section was missing removes the section (later clusters: KeyError 'comm')
+    import distributed  # noqa: F401
+
     from flexarm.sweep import dask_client
 
     with dask.config.set({"distributed.scheduler.allowed-failures": 0}), dask_client(n_workers=2) as c:
