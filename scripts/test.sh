@@ -3,7 +3,8 @@
 # test suite on the default Python (the first of 3.11, 3.12, 3.13 found, or $PYTHON); then, for
 # every other supported version on the machine, sets up .venv3XX and runs the smoke selection
 # below (models, scenarios, the sampled-data loop, results I/O, figures, animation, CLI
-# tables, doctests): the full suite once, the cross-version check in a few minutes.
+# tables, doctests; not the per-study figure checks, pure Python the full run covers): the
+# full suite once, the cross-version check in a few minutes.
 #   FLEXARM_OTHER_PYTHONS="3.12 3.13"   versions for the smoke runs (default: all others found;
 #                                       "" for none)
 # Arguments are passed to the full run's pytest.
@@ -19,9 +20,11 @@ if [ -f scripts/install_chromium.sh ]; then
 fi
 export MPLBACKEND=Agg
 default="$(.venv/bin/python -c 'import sys; print(f"{sys.version_info[0]}.{sys.version_info[1]}")')"
-# one worker per CPU (pytest-xdist), a test file's tests in the same worker (its fixtures once)
-echo "test: full suite on Python $default (.venv), one worker per CPU"
-.venv/bin/python -m pytest -n auto --dist loadfile "$@"
+# one worker per CPU and one more (pytest-xdist; the extra one runs while others wait on
+# subprocesses and Dask clusters), a test file's tests in the same worker (its fixtures once)
+workers=$(( $(nproc) + 1 ))
+echo "test: full suite on Python $default (.venv), $workers workers"
+.venv/bin/python -m pytest -n "$workers" --dist loadfile "$@"
 
 others="${FLEXARM_OTHER_PYTHONS-3.11 3.12 3.13}"
 for v in $others; do
@@ -30,5 +33,5 @@ for v in $others; do
   venv=".venv${v//./}"
   PYTHON="$py" VENV="$venv" bash scripts/setup.sh
   echo "test: smoke selection on Python $v ($venv)"
-  "$venv/bin/python" -m pytest -q -n auto --dist loadfile "${SMOKE[@]}"
+  "$venv/bin/python" -m pytest -q -n auto --dist loadfile "${SMOKE[@]}" -k "not house_style"
 done
