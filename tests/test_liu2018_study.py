@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from flexarm.reproduce import liu2018 as liu
-from flexarm.reproduce.study import StudyContext
+from flexarm.reproduce.study import LOOP_COST, StudyContext
 
 LIMITS = liu.TORQUE_LIMITS_NM
 FULL = StudyContext(Path("unused"))  # full-length runs, nothing written
@@ -113,6 +113,9 @@ def test_quick_reproduction_writes_records_figures_and_claims(quick_study):
     table1 = [r for r in rows if r["experiment"] == "weak k=1e4 [alternative]"]
     assert {r["controller"] for r in table1} == set(liu.WEAK)
     assert sum(r["paper"] is not None for r in table1) == 24  # 8 columns x 3 controllers
+    # the computing cycle is not timed apart in the compiled loop: the loop cost is reported
+    cost = [r for r in table1 if r["metric"] == LOOP_COST]
+    assert {r["controller"] for r in cost} == set(liu.WEAK) and all(r["ours"] > 0 for r in cost)
     assert len(report.figures) == 10 and all(Path(f).is_file() for f in report.figures)
     # each claim states whether it holds, and one that does not says why (not just a count)
     assert report.claims and all(isinstance(c["holds"], bool) and c["claim"] for c in report.claims)

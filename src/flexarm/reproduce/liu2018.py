@@ -29,7 +29,13 @@ from flexarm import metrics as fm  # noqa: E402
 from flexarm.analysis.closed_loop import sampled_closed_loop  # noqa: E402
 from flexarm.paths.references import Constant  # noqa: E402
 from flexarm.registry import register_study  # noqa: E402
-from flexarm.reproduce.study import Record, StudyContext, StudyReport  # noqa: E402
+from flexarm.reproduce.study import (  # noqa: E402
+    LOOP_COST,
+    Record,
+    StudyContext,
+    StudyReport,
+    loop_us_per_period,
+)
 from flexarm.scenario import (  # noqa: E402
     build,
     load_scenario,  # noqa: E402
@@ -191,6 +197,9 @@ def records_of(experiment: str, r: Run) -> list[Record]:
         ours = _value(r.metrics, key, index)
         out.append(Record(STUDY, experiment, r.label, metric, unit, _paper(r.scenario, key, index),
                           None if ours is None else ours * scale))
+    if r.result.meta.get("compiled_loop"):  # the computing cycle is not timed apart there
+        out.append(Record(STUDY, experiment, r.label, LOOP_COST, "us", None,
+                          loop_us_per_period(r.result)))
     if r.diverged_at is not None:
         out.append(Record(STUDY, experiment, r.label, "diverged at", "s", None, r.diverged_at))
     return out
