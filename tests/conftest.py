@@ -1,6 +1,9 @@
 """Shared fixtures: seeded random states, the Ge arm, its Pinocchio twin, the studies' quick
 reproductions."""
 
+import fcntl
+import pickle
+
 import numpy as np
 import pytest
 
@@ -16,19 +19,33 @@ def rng():
 
 
 @pytest.fixture(scope="session")
-def quick_study(tmp_path_factory):
+def quick_study(tmp_path_factory, worker_id):
     """``quick_study(sid) -> (report, context)``: the study's quick reproduction, made once a
-    session (each takes up to minutes) and shared by the tests that read it: its report, the
-    files in ``context.out_dir`` and the runs it made (``context.runs``). Read, never modify."""
+    test run (each takes up to minutes) and shared by the tests that read it: its report, the
+    files in ``context.out_dir`` and the runs it made (``context.runs``). Read, never modify.
+
+    Shared by the pytest-xdist workers too: the first to ask makes it, under a lock in the
+    run's common temporary folder, and pickles it there; the others load it.
+    """
     from flexarm.registry import STUDIES
     from flexarm.reproduce.study import StudyContext
 
+    base = tmp_path_factory.getbasetemp()
+    root = base if worker_id == "master" else base.parent
     done = {}
 
     def get(sid: str):
         if sid not in done:
-            ctx = StudyContext(tmp_path_factory.mktemp(f"quick_{sid}"), quick=True)
-            done[sid] = (STUDIES.get(sid).factory(ctx), ctx)
+            made = root / f"quick_{sid}.pickle"
+            with (root / f"quick_{sid}.lock").open("w") as lock:
+                fcntl.flock(lock, fcntl.LOCK_EX)
+                if made.exists():
+                    done[sid] = pickle.loads(made.read_bytes())
+                else:
+                    (root / f"quick_{sid}").mkdir(exist_ok=True)
+                    ctx = StudyContext(root / f"quick_{sid}", quick=True)
+                    done[sid] = (STUDIES.get(sid).factory(ctx), ctx)
+                    made.write_bytes(pickle.dumps(done[sid]))
         return done[sid]
 
     return get
