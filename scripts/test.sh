@@ -26,12 +26,25 @@ workers=$(( $(nproc) + 1 ))
 echo "test: full suite on Python $default (.venv), $workers workers"
 .venv/bin/python -m pytest -n "$workers" --dist loadfile "$@"
 
+# the smoke runs side by side, one process each (a version's set-up runs beside the runs
+# before it); each one's output is printed when it ends
 others="${FLEXARM_OTHER_PYTHONS-3.11 3.12 3.13}"
+pids=() logs=() names=()
 for v in $others; do
   [ "$v" = "$default" ] && continue
   py="$(bash scripts/find_python.sh "$v")" || { echo "test: Python $v not on this machine, skipped"; continue; }
   venv=".venv${v//./}"
   PYTHON="$py" VENV="$venv" bash scripts/setup.sh
-  echo "test: smoke selection on Python $v ($venv)"
-  "$venv/bin/python" -m pytest -q -n auto --dist loadfile "${SMOKE[@]}" -k "not house_style"
+  echo "test: smoke selection on Python $v ($venv) started"
+  log="$(mktemp)"
+  "$venv/bin/python" -m pytest -q -p no:xdist "${SMOKE[@]}" -k "not house_style" > "$log" 2>&1 &
+  pids+=("$!") logs+=("$log") names+=("$v")
 done
+status=0
+for i in "${!pids[@]}"; do
+  wait "${pids[$i]}" || status=1
+  echo "test: smoke selection on Python ${names[$i]}:"
+  cat "${logs[$i]}"
+  rm -f "${logs[$i]}"
+done
+exit "$status"

@@ -2,6 +2,7 @@
 reproductions."""
 
 import fcntl
+import os
 import pickle
 
 import numpy as np
@@ -19,7 +20,7 @@ def rng():
 
 
 @pytest.fixture(scope="session")
-def quick_study(tmp_path_factory, worker_id):
+def quick_study(tmp_path_factory):
     """``quick_study(sid) -> (report, context)``: the study's quick reproduction, made once a
     test run (each takes up to minutes) and shared by the tests that read it: its report, the
     files in ``context.out_dir`` and the runs it made (``context.runs``). Read, never modify.
@@ -31,7 +32,7 @@ def quick_study(tmp_path_factory, worker_id):
     from flexarm.reproduce.study import StudyContext
 
     base = tmp_path_factory.getbasetemp()
-    root = base if worker_id == "master" else base.parent
+    root = base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base
     done = {}
 
     def get(sid: str):
