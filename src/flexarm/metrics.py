@@ -37,7 +37,12 @@ def rms(t, e) -> np.ndarray:
 
 def rms_total(t, e) -> float:
     """sqrt(1/T int ||e||^2 dt) (Liu & Huang 2018, (94)), trapezoidal."""
-    return float(np.sqrt(np.sum(rms(t, e) ** 2)))
+    return _total(rms(t, e))
+
+
+def _total(per_column) -> float:
+    """(94) from the per-column RMS values of (93): sqrt of the sum of their squares."""
+    return float(np.sqrt(np.sum(per_column ** 2)))
 
 
 def max_abs(x) -> np.ndarray:
@@ -91,9 +96,10 @@ def settling_time(t, y, final, initial=None, fraction=0.02) -> np.ndarray:
 
 def tracking_metrics(t, e, u, band=ADJUSTING_BAND_RAD) -> dict:
     """The standard set: RMS per joint and total, max |e|, max |u|, adjusting and first-entry times."""
+    per_joint = rms(t, e)
     return {
-        "rms_e": rms(t, e).tolist(),
-        "rms_e_total": rms_total(t, e),
+        "rms_e": per_joint.tolist(),
+        "rms_e_total": _total(per_joint),
         "max_abs_e": max_abs(e).tolist(),
         "max_abs_u": max_abs(u).tolist(),
         "adjusting_time": adjusting_time(t, e, band).tolist(),

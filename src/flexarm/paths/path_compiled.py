@@ -318,6 +318,26 @@ def _polyval(x, c):
     return acc
 
 
+@numba.njit(cache=True, inline="always")
+def _no_force(w):
+    for i in range(w.shape[0]):
+        if w[i] != 0.0:
+            return False
+    return True
+
+
+@numba.njit(cache=True, inline="always")
+def _tcp_path_point(pos, p, pt):
+    """The path point closest to the TCP at ``pos`` into ``pt``, warm-started from the block
+    after the packed path (``p``: a compiled tree, the packed path, ``[lam*, started]``), which
+    it updates as the readable plant updates its own; False where the projection fails."""
+    warm = block(p, TREE_BLOCKS + 1)
+    if not path_point(pos, np.zeros(3), warm[0], warm[1] > 0, block(p, TREE_BLOCKS), pt):
+        return False
+    warm[0], warm[1] = pt[0], 1.0
+    return True
+
+
 @numba.njit(cache=True)
 def add_path_force(q, w, p, tau):
     """tau += J_v^T Q_f(lam*) w: the link torques of a TCP force ``w`` given in the path frame
@@ -327,18 +347,13 @@ def add_path_force(q, w, p, tau):
     blocks after it: the packed path and the projection's warm start ``[lam*, started]``, which
     is updated in place as the readable plant updates its own. NaN where the projection fails.
     """
-    zero = True
-    for i in range(w.shape[0]):
-        zero = zero and w[i] == 0.0
-    if zero:  # no force: no projection (as the readable plant)
+    if _no_force(w):  # no projection (as the readable plant)
         return
-    warm = block(p, TREE_BLOCKS + 1)
     pos, rot = tree_frame_pose(q, p)
     pt = np.empty(point_size(3))
-    if not path_point(pos, np.zeros(3), warm[0], warm[1] > 0, block(p, TREE_BLOCKS), pt):
+    if not _tcp_path_point(pos, p, pt):
         tau[:] = np.nan
         return
-    warm[0], warm[1] = pt[0], 1.0
     tangent, normals = point_fields(pt, 3)[4], point_fields(pt, 3)[6]
     tree_add_ee_force(q, tangent * w[0] + normals[0] * w[1] + normals[1] * w[2], p, tau)
 
@@ -354,18 +369,12 @@ def add_tangential_wrench(q, w, p, tau):
     readable plant raises (w_2 or w_3 nonzero, the projection fails, J singular or not 6 x 6)
     tau is NaN and the flag is set: the simulator then reruns the readable plant, which raises.
     """
-    zero = True
-    for i in range(w.shape[0]):
-        zero = zero and w[i] == 0.0
-    if zero:  # no force: no projection (as the readable plant)
+    if _no_force(w):  # no projection (as the readable plant)
         return
     n = q.shape[0]
-    warm = block(p, TREE_BLOCKS + 1)
     pos, jac, inertia = tree_frame_jacobian_mass(q, p)
     pt = np.empty(point_size(3))
-    ok = path_point(pos, np.zeros(3), warm[0], warm[1] > 0, block(p, TREE_BLOCKS), pt)
-    if ok:
-        warm[0], warm[1] = pt[0], 1.0
+    ok = _tcp_path_point(pos, p, pt)
     e = point_fields(pt, 3)[4]
     col = np.zeros(6)  # J^-1 [e_par; 0]
     if not (ok and w[1] == 0.0 and w[2] == 0.0 and n == 6 and _lu_solve(jac, e, col)):
